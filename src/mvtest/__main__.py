@@ -1,0 +1,3 @@
+from mvtest.cli import main
+
+main()

@@ -1,0 +1,49 @@
+"""Helpers shared by the CLI modules: error translation, JSON output, progress."""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numpy as np
+import typer
+
+from mvtest.errors import MvtestError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def friendly(fn: F) -> F:
+    """Turn an :class:`MvtestError` into ``mvtest: error: <message>`` and its exit code."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except MvtestError as exc:
+            typer.echo(f"mvtest: error: {exc}", err=True)
+            raise typer.Exit(code=exc.exit_code) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, np.generic):
+        return _jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None  # JSON has no NaN/Inf; scripts read null as "not available"
+    return obj
+
+
+def echo_json(obj: Any) -> None:
+    """Print ``obj`` as JSON on stdout (NaN/Inf become null; numpy types become Python)."""
+    typer.echo(json.dumps(_jsonable(obj), indent=2, sort_keys=False))
