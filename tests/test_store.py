@@ -1,0 +1,363 @@
+"""The HDF5 run store: round trips, atomicity, locking, idempotence and its error messages."""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from mvtest.errors import StoreError, StoreLockedError
+from mvtest.io.run import ChannelInfo, Run, RunMeta
+from mvtest.io.store import CHUNK_SAMPLES, Store, entry_sha256, meta_sha256
+
+
+def make_run(
+    run_id: str = "flex-yz-3400-r1",
+    *,
+    n: int = 5000,
+    n_ch: int = 4,
+    seed: int = 0,
+    source_sha: str = "a" * 64,
+    speed_rpm: float = 3400.0,
+    warnings: tuple[str, ...] = ("a1: clipped 0.6 % of samples",),
+    ingested_at: str = "2026-01-01T00:00:00+00:00",
+) -> Run:
+    rng = np.random.default_rng(seed)
+    data = rng.standard_normal((n_ch, n)) * 3.0
+    names = ["a1", "a2", "a3", "a4", "tacho", "fx12"][:n_ch]
+    channels = tuple(
+        ChannelInfo(
+            name=nm, quantity="acceleration", unit="m/s^2", axis="yyzz"[i % 4], source=nm.upper(),
+            sensitivity=1000.0 + i, sensitivity_unit="mV/g", sign=-1 if i == 1 else 1,
+        )
+        for i, nm in enumerate(names)
+    )
+    meta = RunMeta(
+        run_id=run_id, kind="spin", system="seismic", speed_rpm=speed_rpm, plane="yz",
+        configuration="flexible", added_mass_kg=0.01, added_mass_radius_m=0.08, repeat=2,
+        source=f"raw/{run_id}.csv", extra={"operator": "jz", "temp_C": 21.5},
+    )
+    prov = {
+        "source_path": f"/lab/raw/{run_id}.csv", "source_sha256": source_sha,
+        "manifest_path": "/lab/campaign.toml", "manifest_sha256": "b" * 64,
+        "mvtest_version": "0.1.0", "reader": "csv", "ingested_at": ingested_at,
+    }
+    return Run(
+        meta=meta, data=data, fs_hz=2048.0, channels=channels, provenance=prov,
+        warnings=warnings, start_time=dt.datetime(2025, 3, 4, 10, 11, 12, tzinfo=dt.UTC),
+    )
+
+
+@pytest.fixture()
+def store(tmp_path: Path):
+    with Store.create_or_open(tmp_path / "store") as s:
+        yield s
+
+
+def _digest(path: Path) -> tuple[int, str]:
+    return path.stat().st_mtime_ns, hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+# -- round trips ---------------------------------------------------------------------------------
+def test_write_then_read_gives_back_the_same_run(store: Store):
+    run = make_run()
+    assert store.write_run(run) == "ingested"
+    back = store.read_run(run.run_id)
+    # Exact: float64 stored losslessly (lzf is lossless), so any difference is a bug.
+    assert back.data.dtype == np.float64
+    assert np.array_equal(back.data, run.data)
+    assert back.meta == run.meta
+    assert back.channels == run.channels
+    assert back.fs_hz == run.fs_hz
+    assert back.warnings == run.warnings
+    assert back.start_time == run.start_time
+    for k, v in run.provenance.items():
+        assert back.provenance[k] == v
+    assert back.provenance["hdf5_version"] == h5py.version.hdf5_version
+    assert store.run_ids() == [run.run_id]
+
+
+def test_run_info_has_everything_but_the_samples(store: Store):
+    run = make_run(n=3000)
+    store.write_run(run)
+    info = store.run_info(run.run_id)
+    assert info["n_samples"] == 3000 and info["n_channels"] == 4
+    assert info["duration_s"] == pytest.approx(3000 / 2048.0, rel=1e-15)  # one division
+    assert info["speed_rpm"] == 3400.0 and info["plane"] == "yz" and info["repeat"] == 2
+    assert info["extra"] == {"operator": "jz", "temp_C": 21.5}
+    assert [c["name"] for c in info["channels"]] == ["a1", "a2", "a3", "a4"]
+    assert info["channels"][1]["sign"] == -1
+    assert info["warnings"] == list(run.warnings)
+    assert info["provenance"]["source_sha256"] == "a" * 64
+    assert info["start_time"] == "2025-03-04T10:11:12+00:00"
+    assert "data" not in info
+
+
+def test_run_without_warnings_start_time_or_samples_round_trips(store: Store):
+    run = make_run("empty", n=0, warnings=())
+    run = Run(meta=run.meta, data=run.data, fs_hz=run.fs_hz, channels=run.channels,
+              provenance=run.provenance)
+    store.write_run(run)
+    back = store.read_run("empty")
+    assert back.data.shape == (4, 0) and back.warnings == () and back.start_time is None
+
+
+@pytest.mark.parametrize("run_id", ["a/b c", ".hidden", "ü-3400%", "x.h5"])
+def test_any_run_id_is_a_safe_file_name_and_round_trips(store: Store, run_id: str):
+    store.write_run(make_run(run_id, n=10))
+    assert store.run_ids() == [run_id]
+    assert store.read_run(run_id).run_id == run_id
+    (only,) = list((store.root / "runs").iterdir())
+    assert not only.name.startswith(".") and "/" not in only.name
+
+
+@pytest.mark.parametrize("chunk", [1000, CHUNK_SAMPLES, 7, 12345, 10**6])
+def test_iter_chunks_concatenates_to_read_run(tmp_path: Path, chunk: int):
+    n = 70_000 if chunk >= 1000 else 100  # 70 000 > one HDF5 chunk, so chunk borders are crossed
+    with Store.create_or_open(tmp_path / "s") as s:
+        run = make_run(n=n, n_ch=5)
+        s.write_run(run)
+        starts, blocks = zip(*s.iter_chunks(run.run_id, chunk), strict=True)
+    assert list(starts) == list(range(0, n, chunk))
+    assert all(b.shape[1] <= chunk for b in blocks)
+    assert np.array_equal(np.concatenate(blocks, axis=1), run.data)  # exact: same bytes
+
+
+def test_iter_chunks_selects_and_orders_channels(store: Store):
+    run = make_run(n=2500)
+    store.write_run(run)
+    got = np.concatenate([b for _, b in store.iter_chunks(run.run_id, 1000, ["a3", "a1", "a3"])],
+                         axis=1)
+    assert np.array_equal(got, run.data[[2, 0, 2]])
+
+
+def test_iter_chunks_errors(store: Store):
+    store.write_run(make_run(n=10))
+    with pytest.raises(StoreError, match=r"run flex-yz-3400-r1 has no channel 'zz'; it has a1"):
+        list(store.iter_chunks("flex-yz-3400-r1", 5, ["zz"]))
+    with pytest.raises(StoreError, match=r"chunk_samples must be >= 1, got 0"):
+        list(store.iter_chunks("flex-yz-3400-r1", 0))
+
+
+def test_unknown_run_is_named_with_the_runs_there_are(store: Store):
+    with pytest.raises(StoreError, match=r"has no run 'nope'; it has no runs"):
+        store.read_run("nope")
+    store.write_run(make_run("r1", n=10))
+    with pytest.raises(StoreError, match=r"has no run 'nope'; it has r1"):
+        store.run_info("nope")
+
+
+def test_data_is_chunked_along_samples_and_compressed(store: Store):
+    store.write_run(make_run(n=100_000, n_ch=4))
+    with h5py.File(store.root / "runs" / "flex-yz-3400-r1.h5", "r") as f:
+        assert f["data"].chunks == (4, CHUNK_SAMPLES)
+        assert f["data"].compression is not None
+
+
+# -- idempotence, replacement, fingerprints ------------------------------------------------------
+def test_rewriting_the_same_run_is_skipped_and_leaves_the_file_alone(store: Store):
+    store.write_run(make_run())
+    path = store.root / "runs" / "flex-yz-3400-r1.h5"
+    before = _digest(path)
+    # Another ingest of the same source later: only the ingest time differs.
+    assert store.write_run(make_run(ingested_at="2027-01-01T00:00:00+00:00")) == "skipped"
+    assert _digest(path) == before
+
+
+def test_changed_source_under_an_existing_id_is_an_error_unless_replace(store: Store):
+    store.write_run(make_run())
+    changed = make_run(seed=1, source_sha="c" * 64)
+    with pytest.raises(
+        StoreError,
+        match=r"run flex-yz-3400-r1 is already stored from a different source "
+        r"\(stored sha256 aaaaaaaaaaaa, new cccccccccccc\); use --replace",
+    ):
+        store.write_run(changed)
+    assert np.array_equal(store.read_run("flex-yz-3400-r1").data, make_run().data)
+    assert store.write_run(changed, replace=True) == "ingested"
+    assert np.array_equal(store.read_run("flex-yz-3400-r1").data, changed.data)
+
+
+def test_changed_metadata_with_the_same_source_is_an_error_unless_replace(store: Store):
+    store.write_run(make_run())
+    with pytest.raises(StoreError, match=r"run flex-yz-3400-r1 is already stored with different "
+                                         r"metadata .*source sha256 aaaaaaaaaaaa unchanged"):
+        store.write_run(make_run(speed_rpm=3500.0))
+    assert store.write_run(make_run(speed_rpm=3500.0), replace=True) == "ingested"
+    assert store.run_info("flex-yz-3400-r1")["speed_rpm"] == 3500.0
+
+
+def test_fingerprint_follows_data_and_metadata_not_ingest_time(tmp_path: Path):
+    fps = {}
+    for label, run in {
+        "base": make_run(),
+        "later": make_run(ingested_at="2030-01-01T00:00:00+00:00"),
+        "data": make_run(seed=5),
+        "meta": make_run(speed_rpm=3000.0),
+        "warn": make_run(warnings=()),
+    }.items():
+        with Store.create_or_open(tmp_path / label) as s:
+            s.write_run(run)
+            fps[label] = s.fingerprint(run.run_id)
+    assert fps["base"] == fps["later"]
+    assert len({fps[k] for k in ("base", "data", "meta", "warn")}) == 4
+
+
+def test_meta_and_entry_hashes_are_order_independent():
+    assert entry_sha256({"a": 1, "b": [1, 2]}) == entry_sha256({"b": [1, 2], "a": 1})
+    assert entry_sha256({"a": 1}) != entry_sha256({"a": 2})
+    assert meta_sha256(make_run()) == meta_sha256(make_run(ingested_at="x"))
+
+
+# -- read-only use, locking ----------------------------------------------------------------------
+def test_a_reader_cannot_write(tmp_path: Path):
+    Store.create_or_open(tmp_path / "s").close()
+    with Store.open(tmp_path / "s") as s:
+        with pytest.raises(StoreError, match=r"is open read-only; writing run r1 needs"):
+            s.write_run(make_run("r1", n=10))
+        with pytest.raises(StoreError, match=r"is open read-only; writing campaign.json needs"):
+            s.write_campaign({"name": "x"})
+
+
+def test_second_writer_gets_the_lock_error_naming_the_holder(tmp_path: Path):
+    root = tmp_path / "s"
+    with Store.create_or_open(root):
+        with pytest.raises(
+            StoreLockedError,
+            match=rf"store {root} is locked by another mvtest process \(pid {os.getpid()}\); "
+            rf"wait for it or remove {root}/.lock if no such process runs",
+        ) as info:
+            Store.open(root, mode="a")
+        assert info.value.exit_code == 3
+        with pytest.raises(StoreLockedError, match="is locked"):
+            Store.create_or_open(root)
+        with Store.open(root, mode="r") as reader:  # readers need no lock
+            assert reader.run_ids() == []
+    with Store.open(root, mode="a") as again:  # released on close
+        assert again.mode == "a"
+
+
+def test_a_stale_lock_file_of_a_dead_process_does_not_block(tmp_path: Path):
+    Store.create_or_open(tmp_path / "s").close()
+    (tmp_path / "s" / ".lock").write_text("999999\n")  # flock is gone with its process
+    with Store.open(tmp_path / "s", mode="a") as s:
+        assert (s.root / ".lock").read_text().strip() == str(os.getpid())
+
+
+def test_stale_temp_files_are_ignored_by_readers_and_removed_by_writers(tmp_path: Path):
+    root = tmp_path / "s"
+    with Store.create_or_open(root) as s:
+        s.write_run(make_run("r1", n=10))
+    stale = [root / "runs" / ".r2.h5.tmp-4242", root / ".campaign.json.tmp-77"]
+    for p in stale:
+        p.write_bytes(b"half a file")
+    with Store.open(root) as reader:
+        assert reader.run_ids() == ["r1"]
+        assert all(p.exists() for p in stale)
+    with Store.open(root, mode="a"):
+        assert not any(p.exists() for p in stale)
+
+
+# -- opening errors ------------------------------------------------------------------------------
+def test_opening_something_that_is_not_a_store(tmp_path: Path):
+    with pytest.raises(StoreError, match=r"store .*nothing does not exist \(run `mvtest ingest`"):
+        Store.open(tmp_path / "nothing")
+    (tmp_path / "plain").mkdir()
+    with pytest.raises(StoreError, match=r"plain is not an mvtest store \(no mvtest-store.json\)"):
+        Store.open(tmp_path / "plain")
+    (tmp_path / "plain" / "notes.txt").write_text("mine")
+    with pytest.raises(StoreError, match=r"plain is not an mvtest store .*not empty \(it holds "
+                                         r"notes.txt\); choose a new directory"):
+        Store.create_or_open(tmp_path / "plain")
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(StoreError, match=r"afile exists and is not a directory"):
+        Store.create_or_open(tmp_path / "afile")
+    with pytest.raises(StoreError, match=r"mode must be 'r' or 'a', got 'w'"):
+        Store.open(tmp_path / "plain", mode="w")
+
+
+def test_wrong_format_or_version_is_refused(tmp_path: Path):
+    root = tmp_path / "s"
+    Store.create_or_open(root).close()
+    marker = root / "mvtest-store.json"
+    info = json.loads(marker.read_text())
+    assert info["format"] == "mvtest-store" and info["version"] == 1
+    marker.write_text(json.dumps({**info, "version": 2}))
+    with pytest.raises(StoreError, match=r"has format version 2; this mvtest .* reads version 1"):
+        Store.open(root)
+    marker.write_text(json.dumps({"format": "other"}))
+    with pytest.raises(StoreError, match=r"is not an mvtest store \(mvtest-store.json has no format"):
+        Store.open(root)
+    marker.write_text("{truncated")
+    with pytest.raises(StoreError, match=r"mvtest-store.json is unreadable"):
+        Store.open(root)
+
+
+def test_a_store_whose_creation_was_killed_before_its_marker_can_be_created(tmp_path: Path):
+    root = tmp_path / "s"
+    root.mkdir()
+    (root / ".lock").write_text("123\n")
+    (root / ".mvtest-store.json.tmp-123").write_text("{")
+    with Store.create_or_open(root) as s:
+        assert s.run_ids() == []
+    assert not (root / ".mvtest-store.json.tmp-123").exists()
+
+
+def test_an_unreadable_run_file_is_reported(store: Store):
+    (store.root / "runs" / "bad.h5").write_bytes(b"not hdf5")
+    with pytest.raises(StoreError, match=r"run bad \(bad.h5\) is unreadable"):
+        store.read_run("bad")
+
+
+# -- campaign and results ------------------------------------------------------------------------
+def test_campaign_round_trip(store: Store):
+    assert store.campaign() == {}
+    info = {"name": "sample", "rig": {"seismic": {"Ms_kg": 31.2, "d1_m": 0.1}}, "x": None}
+    store.write_campaign(info)
+    assert store.campaign() == info
+    assert not [p for p in store.root.iterdir() if ".tmp-" in p.name]
+    (store.root / "campaign.json").write_text("{")
+    with pytest.raises(StoreError, match=r"campaign.json is unreadable"):
+        store.campaign()
+
+
+def test_results_round_trip_and_keys(tmp_path: Path):
+    root = tmp_path / "s"
+    Store.create_or_open(root).close()
+    with Store.open(root) as s:  # reduce writes results without the lock
+        arrays = {"f_hz": np.linspace(0, 1024, 513), "n": np.arange(3, dtype=np.int32),
+                  "labels": np.array(["Fx", "Fy", "Mz"])}
+        attrs = {"unit": "N^2/Hz", "fs_hz": 2048.0, "nested": {"a": [1, 2]}, "none": None,
+                 "ok": True}
+        s.write_result("spectra/flex-yz-3400-r1", arrays, attrs)
+        s.write_result("spectra/noise-1", {"x": np.zeros(2)}, {})
+        s.write_result("campbell", {"x": np.ones(1)}, {})
+        got, got_attrs = s.read_result("spectra/flex-yz-3400-r1")
+        assert set(got) == set(arrays)
+        for k, v in arrays.items():
+            assert np.array_equal(got[k], v) and got[k].dtype.kind == v.dtype.kind
+        assert got_attrs == attrs
+        assert s.result_keys() == ["campbell", "spectra/flex-yz-3400-r1", "spectra/noise-1"]
+        assert s.result_keys("spectra/") == ["spectra/flex-yz-3400-r1", "spectra/noise-1"]
+        assert (s.reduced_dir / "results" / "campbell.h5").is_file()
+
+
+def test_result_errors(store: Store):
+    with pytest.raises(StoreError, match=r"has no result 'x'; run `mvtest reduce` first"):
+        store.read_result("x")
+    store.write_result("a", {}, {})
+    with pytest.raises(StoreError, match=r"has no result 'x'; it has a"):
+        store.read_result("x")
+    for bad in ("", "../up", "a//b", ".hidden"):
+        with pytest.raises(StoreError, match=r"bad result key"):
+            store.write_result(bad, {}, {})
+    with pytest.raises(StoreError, match=r"result b: bad array name 'x/y'"):
+        store.write_result("b", {"x/y": np.zeros(1)}, {})
+    assert store.result_keys() == ["a"]
+    assert not list((store.reduced_dir / "results").glob(".*"))
