@@ -1,1 +1,40 @@
-"""mvtest.model."""
+"""mvtest.model — the wheel-assembly physics (Zhang, Aglietti & Zhou, Sec. II; Eqs. 21–26).
+
+Pure computation: no file output, no plotting. SI units inside; rpm only in names
+(``speeds_rpm``). DOF orders: grounded (x_w, y_w, z_w, θ_w, φ_w); coupled adds
+(x_c, y_c, z_c, θ_c, φ_c). Complex amplitudes A mean the signal Re(A·e^{iΩt}).
+"""
+
+from mvtest.model.matrices import (
+    COUPLED_DOF,
+    GROUNDED_DOF,
+    SystemMatrices,
+    coupled_matrices,
+    grounded_matrices,
+    system_matrices,
+)
+from mvtest.model.params import (
+    SeismicMass,
+    WheelParams,
+    load_wheel_config,
+    wheel_config_toml,
+    wheel_params_from_dict,
+)
+from mvtest.model.response import ImbalanceResponse, harmonic_response, imbalance_response
+
+__all__ = [
+    "COUPLED_DOF",
+    "GROUNDED_DOF",
+    "ImbalanceResponse",
+    "SeismicMass",
+    "SystemMatrices",
+    "WheelParams",
+    "coupled_matrices",
+    "grounded_matrices",
+    "harmonic_response",
+    "imbalance_response",
+    "load_wheel_config",
+    "system_matrices",
+    "wheel_config_toml",
+    "wheel_params_from_dict",
+]
