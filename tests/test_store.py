@@ -292,7 +292,7 @@ def test_wrong_format_or_version_is_refused(tmp_path: Path):
     with pytest.raises(StoreError, match=r"has format version 2; this mvtest .* reads version 1"):
         Store.open(root)
     marker.write_text(json.dumps({"format": "other"}))
-    with pytest.raises(StoreError, match=r"is not an mvtest store \(mvtest-store.json has no format"):
+    with pytest.raises(StoreError, match=r"not an mvtest store \(mvtest-store.json has no format"):
         Store.open(root)
     marker.write_text("{truncated")
     with pytest.raises(StoreError, match=r"mvtest-store.json is unreadable"):

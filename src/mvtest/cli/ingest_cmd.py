@@ -1,9 +1,128 @@
-"""`mvtest ingest` commands."""
+"""`mvtest ingest` and `mvtest ls`: fill a store from a campaign manifest, list its runs."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from mvtest.cli._common import echo_json, friendly
+
+
+def _failure_line(run_id: str, message: str) -> str:
+    # Reader/validation messages already start "run X in manifest.toml: ..."; don't say it twice.
+    if message.startswith((f"run {run_id} ", f"run {run_id}:")):
+        return message
+    return f"run {run_id}: {message}"
+
+
+@friendly
+def ingest(
+    manifest: Annotated[
+        Path, typer.Argument(help="Campaign manifest (TOML, see docs/manifest.md).")
+    ],
+    store: Annotated[Path, typer.Option("--store", help="Store directory (created if missing).")],
+    replace: Annotated[
+        bool,
+        typer.Option(
+            "--replace", help="Overwrite stored runs whose source or manifest entry changed."
+        ),
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="No progress bar, no summary.")
+    ] = False,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print the summary as JSON on stdout.")
+    ] = False,
+    jobs: Annotated[
+        int, typer.Option("--jobs", "-j", min=1, help="Worker processes reading runs.")
+    ] = 1,
+) -> None:
+    """Read, calibrate and validate every run of MANIFEST into the store.
+
+    Exit code 0 if every run is ingested or unchanged, 1 if any run failed, 2 for a bad
+    manifest or store, 3 if another mvtest process is writing the store.
+    """
+    from mvtest.ingest import ingest_campaign
+
+    show_bar = not quiet and not json_out and sys.stderr.isatty()
+    if show_bar:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+        bar = Progress(
+            TextColumn("ingest"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.description}"), transient=True,
+        )
+        task: list[Any] = []
+
+        def progress(done: int, total: int, run_id: str, status: str) -> None:
+            if not task:
+                task.append(bar.add_task("", total=total))
+            bar.update(task[0], completed=done, description=f"{run_id} {status}")
+
+        with bar:
+            summary = ingest_campaign(manifest, store, replace=replace, progress=progress,
+                                      jobs=jobs)
+    else:
+        summary = ingest_campaign(manifest, store, replace=replace, jobs=jobs)
+
+    if json_out:
+        echo_json(summary.to_dict())
+    else:
+        if not quiet:
+            typer.echo(
+                f"{len(summary.ingested)} runs ingested, {len(summary.skipped)} skipped "
+                f"(unchanged), {len(summary.failed)} failed; store {summary.store}"
+            )
+        for run_id, message in summary.failed:
+            typer.echo(_failure_line(run_id, message), err=True)
+    if summary.failed:
+        raise typer.Exit(code=1)
+
+
+@friendly
+def ls(
+    store: Annotated[Path, typer.Argument(help="Store directory.")],
+    json_out: Annotated[bool, typer.Option("--json", help="Print a JSON list of runs.")] = False,
+) -> None:
+    """List the runs of a store with their metadata and validation warnings."""
+    from mvtest.ingest import list_runs
+
+    runs = list_runs(store)
+    if json_out:
+        keys = ("run_id", "kind", "system", "speed_rpm", "plane", "configuration", "fs_hz",
+                "duration_s", "n_channels", "warnings", "source_sha256")
+        echo_json([{k: r[k] for k in keys} for r in runs])
+        return
+    if not runs:
+        typer.echo(f"store {store} has no runs")
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{store}: {len(runs)} runs")
+    for col, justify in (
+        ("run", "left"), ("kind", "left"), ("system", "left"), ("speed rpm", "right"),
+        ("plane", "left"), ("config", "left"), ("fs Hz", "right"), ("duration s", "right"),
+        ("ch", "right"), ("warnings", "right"),
+    ):
+        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    for r in runs:
+        table.add_row(
+            r["run_id"], r["kind"], r["system"], f"{r['speed_rpm']:g}", r["plane"],
+            r["configuration"], f"{r['fs_hz']:g}", f"{r['duration_s']:.2f}",
+            str(r["n_channels"]), str(len(r["warnings"])),
+        )
+    console = Console(width=max(100, Console().width), soft_wrap=True)
+    console.print(table)
+    for r in runs:
+        for w in r["warnings"]:
+            console.print(f"warning: run {r['run_id']}: {w}", highlight=False, markup=False)
 
 
 def register(app: typer.Typer) -> None:
     """Register this module's commands on the main app."""
+    app.command("ingest")(ingest)
+    app.command("ls")(ls)

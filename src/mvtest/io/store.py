@@ -317,7 +317,8 @@ class Store:
         try:
             root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise StoreError(f"store {root}: cannot create the directory ({exc.strerror})") from None
+            msg = f"store {root}: cannot create the directory ({exc.strerror})"
+            raise StoreError(msg) from None
         fd = cls._acquire_lock(root) if lock else None
         try:
             if (root / _MARKER).exists():
@@ -405,7 +406,8 @@ class Store:
         except OSError as exc:
             os.close(fd)
             if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise StoreError(f"store {root}: cannot lock {lock_path} ({exc.strerror})") from None
+                msg = f"store {root}: cannot lock {lock_path} ({exc.strerror})"
+                raise StoreError(msg) from None
             try:
                 pid = lock_path.read_text().strip() or "unknown"
             except OSError:
@@ -504,7 +506,8 @@ class Store:
             # and the store's .lock already serialises writers.
             f = h5py.File(path, "r", locking=False)
         except OSError as exc:
-            raise StoreError(f"store {self.root}: run {run_id} ({path.name}) is unreadable ({exc})") from None
+            msg = f"store {self.root}: run {run_id} ({path.name}) is unreadable ({exc})"
+            raise StoreError(msg) from None
         try:
             yield f
         finally:
@@ -601,7 +604,9 @@ class Store:
             Unknown run or channel, or ``chunk_samples`` < 1.
         """
         if int(chunk_samples) < 1:
-            raise StoreError(f"store {self.root}: run {run_id}: chunk_samples must be >= 1, got {chunk_samples}")
+            raise StoreError(
+                f"store {self.root}: run {run_id}: chunk_samples must be >= 1, got {chunk_samples}"
+            )
         step = int(chunk_samples)
         with self._open_run(run_id) as f:
             names = [_to_str(n) for n in f["channels"]["name"]]
@@ -802,7 +807,8 @@ class Store:
             with h5py.File(tmp, "w", locking=False) as f:
                 for name, arr in arrays.items():
                     if "/" in name or not name:
-                        raise StoreError(f"store {self.root}: result {key}: bad array name {name!r}")
+                        msg = f"store {self.root}: result {key}: bad array name {name!r}"
+                        raise StoreError(msg)
                     a = np.asarray(arr)
                     if a.dtype.kind in "UO":
                         f.create_dataset(name, data=a.astype(object), dtype=h5py.string_dtype())

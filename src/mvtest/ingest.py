@@ -1,0 +1,358 @@
+"""Ingest a campaign: every run of a manifest, read, calibrated, validated, into the store.
+
+:func:`ingest_campaign` is what ``mvtest ingest`` calls. It loads the manifest first (a bad
+manifest fails before anything is written), takes the store's writer lock, then handles one run
+at a time so memory stays bounded by the largest run: a run whose source and manifest entry are
+unchanged is skipped without parsing its file, a bad run fails alone (its one-line message is
+kept) and the others go on. The library never prints; progress goes to a callback.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import datetime as dt
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mvtest import __version__
+from mvtest.errors import MvtestError, StoreError
+from mvtest.io.run import Run
+from mvtest.io.store import Store, entry_sha256
+
+__all__ = ["IngestSummary", "ProgressCallback", "ingest_campaign", "list_runs"]
+
+#: ``progress(done, total, run_id, status)``: called with status ``"reading"`` before a run is
+#: read and with ``"ingested"``, ``"skipped"`` or ``"failed"`` once it is settled.
+ProgressCallback = Callable[[int, int, str, str], None]
+
+
+@dataclass(frozen=True)
+class IngestSummary:
+    """What an ingest did.
+
+    Attributes
+    ----------
+    ingested : list of str
+        Ids of the runs written (new, or replaced with ``replace=True``).
+    skipped : list of str
+        Ids of the runs already in the store unchanged.
+    failed : list of (str, str)
+        ``(run_id, message)`` for every run that could not be ingested.
+    store : Path
+        The store directory.
+    """
+
+    ingested: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: list[tuple[str, str]] = field(default_factory=list)
+    store: Path = Path()
+
+    @property
+    def ok(self) -> bool:
+        """No run failed."""
+        return not self.failed
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``--json`` form: counts, the failures, and the store path."""
+        return {
+            "ingested": len(self.ingested),
+            "skipped": len(self.skipped),
+            "failed": [{"run_id": r, "error": m} for r, m in self.failed],
+            "store": str(self.store),
+        }
+
+
+def _campaign_info(campaign: Any) -> dict[str, Any]:
+    return {
+        "name": campaign.name,
+        "description": campaign.description,
+        "manifest_path": str(campaign.path),
+        "manifest_sha256": campaign.sha256,
+        "rig": campaign.rig_dict(),
+        "min_resolution_hz": campaign.min_resolution_hz,
+        "spin_tolerance": campaign.spin_tolerance,
+        "mvtest_version": __version__,
+    }
+
+
+def _entry_hash(campaign: Any, spec: Any) -> str:
+    """Hash of everything in the manifest that shapes this run's stored content."""
+    return entry_sha256(
+        {
+            "meta": spec.meta,
+            "fs_hz": spec.fs_hz,
+            "path": str(spec.path),
+            "channels": dict(campaign.channels.get(spec.meta.system, {})),
+            "min_resolution_hz": campaign.min_resolution_hz,
+            "spin_tolerance": campaign.spin_tolerance,
+        }
+    )
+
+
+def _check_same_campaign(store: Store, campaign: Any) -> None:
+    held = store.campaign()
+    if store.run_ids() and held.get("name") not in (None, campaign.name):
+        raise StoreError(
+            f"store {store.root} holds campaign {held.get('name')!r} (from "
+            f"{held.get('manifest_path', '?')}); {campaign.path} is campaign {campaign.name!r}: "
+            "ingest it into another store"
+        )
+
+
+@dataclass(frozen=True)
+class _Job:
+    """One run to read: what a worker needs (picklable)."""
+
+    run_id: str
+    spec: Any
+    provenance: dict[str, Any]
+
+
+def _build(campaign: Any, job: _Job) -> Run | str:
+    """Read one run; a user-facing failure comes back as its message."""
+    from mvtest.io.build import build_run
+
+    try:
+        return build_run(campaign, job.spec, provenance=job.provenance)
+    except MvtestError as exc:
+        return str(exc)
+
+
+_WORKER_CAMPAIGN: Any = None
+
+
+def _init_worker(manifest_path: str) -> None:
+    """Worker start-up: a Campaign holds mapping proxies, which do not pickle, so re-load it."""
+    from mvtest.io.manifest import load_manifest
+
+    global _WORKER_CAMPAIGN
+    _WORKER_CAMPAIGN = load_manifest(manifest_path)
+
+
+def _build_in_worker(run_id: str, provenance: dict[str, Any]) -> tuple[Any, ...] | str:
+    """Process-pool form of :func:`_build`; sends back the Run's parts (they pickle)."""
+    campaign = _WORKER_CAMPAIGN
+    run = _build(campaign, _Job(run_id, campaign.run(run_id), provenance))
+    if isinstance(run, str):
+        return run
+    return (run.meta, run.data, run.fs_hz, run.channels, dict(run.provenance), run.warnings,
+            run.start_time)
+
+
+def _plan(
+    store: Store, campaign: Any, replace: bool
+) -> Iterator[tuple[str, str | None, _Job | None]]:
+    """Per run: ``(run_id, settled_status_or_message, job)``: skip/fail early or a job to read."""
+    from mvtest.io.build import source_sha256
+
+    for spec in campaign.runs:
+        rid = spec.meta.run_id
+        entry = _entry_hash(campaign, spec)
+        try:
+            src_sha = source_sha256(spec.path)
+        except MvtestError as exc:
+            yield rid, f"failed:{exc}", None
+            continue
+        except OSError as exc:
+            yield rid, (f"failed:run {rid} in {campaign.path.name}: cannot read {spec.path} "
+                        f"({exc.strerror})"), None
+            continue
+        if store.has_run(rid):
+            old = store.run_info(rid)["provenance"]
+            old_src = str(old.get("source_sha256", ""))
+            if old_src == src_sha and old.get("manifest_entry_sha256") == entry:
+                yield rid, "skipped", None
+                continue
+            if old_src != src_sha and not replace:
+                # Fail before parsing: the store would refuse this run anyway.
+                yield rid, (
+                    f"failed:run {rid} in {campaign.path.name}: source {spec.meta.source} changed "
+                    f"since it was ingested (stored sha256 {old_src[:12]}, now {src_sha[:12]}); "
+                    "use --replace to overwrite it"
+                ), None
+                continue
+        provenance = {
+            "source_path": str(spec.path),
+            "source_sha256": src_sha,
+            "manifest_path": str(campaign.path),
+            "manifest_sha256": campaign.sha256,
+            "manifest_entry_sha256": entry,
+            "mvtest_version": __version__,
+            "ingested_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        }
+        yield rid, None, _Job(rid, spec, provenance)
+
+
+def ingest_campaign(
+    manifest_path: str | os.PathLike[str],
+    store_path: str | os.PathLike[str],
+    *,
+    replace: bool = False,
+    progress: ProgressCallback | None = None,
+    jobs: int = 1,
+) -> IngestSummary:
+    """Ingest every run of a campaign manifest into a store.
+
+    Parameters
+    ----------
+    manifest_path : path-like
+        The campaign manifest (docs/manifest.md).
+    store_path : path-like
+        The store directory; created if it does not exist (only once the manifest is valid).
+    replace : bool
+        Overwrite stored runs whose source file or manifest entry changed; without it such a
+        run fails with a message naming both source hashes.
+    progress : ProgressCallback, optional
+        ``progress(done, total, run_id, status)``, see :data:`ProgressCallback`.
+    jobs : int
+        Worker processes that read and calibrate runs (the store is written by this process
+        alone). ``1`` reads in-process, one run at a time; memory grows with ``jobs``.
+
+    Returns
+    -------
+    IngestSummary
+        Runs ingested, skipped and failed (with their messages).
+
+    Raises
+    ------
+    ManifestError
+        The manifest is bad: nothing is written, the store is not created.
+    StoreLockedError
+        Another process is writing the store.
+    StoreError
+        The store is not a store, or holds another campaign.
+    """
+    from mvtest.io.manifest import load_manifest
+
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    campaign = load_manifest(manifest_path)
+    summary = IngestSummary(store=Path(store_path).absolute())
+    total = len(campaign.runs)
+    done = 0
+
+    def settle(rid: str, status: str) -> None:
+        nonlocal done
+        done += 1
+        if status == "ingested":
+            summary.ingested.append(rid)
+        elif status == "skipped":
+            summary.skipped.append(rid)
+        else:
+            summary.failed.append((rid, status.removeprefix("failed:")))
+        if progress is not None:
+            progress(done, total, rid, status if status in ("ingested", "skipped") else "failed")
+
+    def write(store: Store, rid: str, run: Run | str) -> None:
+        if isinstance(run, str):
+            settle(rid, "failed:" + run)
+            return
+        try:
+            settle(rid, store.write_run(run, replace=replace))
+        except StoreError as exc:
+            settle(rid, f"failed:{exc}")
+
+    with Store.create_or_open(store_path) as store:
+        _check_same_campaign(store, campaign)
+        if jobs == 1:
+            for rid, early, job in _plan(store, campaign, replace):
+                if job is None:
+                    settle(rid, early or "failed:")
+                    continue
+                if progress is not None:
+                    progress(done, total, rid, "reading")
+                write(store, rid, _build(campaign, job))
+        else:
+            _ingest_parallel(store, campaign, replace, jobs, progress, settle, write, lambda: done,
+                             total)
+        if summary.ingested or summary.skipped:
+            info = _campaign_info(campaign)
+            if store.campaign() != info:
+                store.write_campaign(info)
+    return summary
+
+
+def _ingest_parallel(
+    store: Store, campaign: Any, replace: bool, jobs: int, progress: ProgressCallback | None,
+    settle: Callable[[str, str], None], write: Callable[[Store, str, Run | str], None],
+    done: Callable[[], int], total: int,
+) -> None:
+    """Read runs in ``jobs`` worker processes, at most ``jobs`` in flight; write them here."""
+    # spawn, not fork: a forked worker would share (and outlive us holding) the store's flock.
+    with cf.ProcessPoolExecutor(
+        max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+        initargs=(str(campaign.path),),
+    ) as pool:
+        pending: dict[cf.Future[Any], str] = {}
+
+        def drain(block_until: int) -> None:
+            while len(pending) > block_until:
+                finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                for fut in finished:
+                    rid = pending.pop(fut)
+                    parts = fut.result()
+                    run = parts if isinstance(parts, str) else Run(
+                        meta=parts[0], data=parts[1], fs_hz=parts[2], channels=parts[3],
+                        provenance=parts[4], warnings=parts[5], start_time=parts[6])
+                    write(store, rid, run)
+
+        for rid, early, job in _plan(store, campaign, replace):
+            if job is None:
+                settle(rid, early or "failed:")
+                continue
+            drain(jobs - 1)
+            if progress is not None:
+                progress(done(), total, rid, "reading")
+            pending[pool.submit(_build_in_worker, job.run_id, job.provenance)] = rid
+        drain(0)
+
+
+def list_runs(store_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """What ``mvtest ls`` shows: one dict per run of a store, sorted by run id.
+
+    Opens the store read-only (no lock), so it works while an ingest is running.
+
+    Returns
+    -------
+    list of dict
+        ``run_id, kind, system, speed_rpm, plane, configuration, added_mass_kg, repeat,
+        fs_hz`` (Hz), ``duration_s`` (s), ``n_samples``, ``n_channels``, ``channels`` (names),
+        ``warnings`` (list of str), ``source`` (as in the manifest), ``source_sha256``,
+        ``ingested_at``.
+
+    Raises
+    ------
+    StoreError
+        ``store_path`` is not a store.
+    """
+    with Store.open(store_path, mode="r") as store:
+        out = []
+        for rid in store.run_ids():
+            info = store.run_info(rid)
+            prov = info["provenance"]
+            out.append(
+                {
+                    "run_id": rid,
+                    "kind": info["kind"],
+                    "system": info["system"],
+                    "speed_rpm": info["speed_rpm"],
+                    "plane": info["plane"],
+                    "configuration": info["configuration"],
+                    "added_mass_kg": info["added_mass_kg"],
+                    "repeat": info["repeat"],
+                    "fs_hz": info["fs_hz"],
+                    "duration_s": info["duration_s"],
+                    "n_samples": info["n_samples"],
+                    "n_channels": info["n_channels"],
+                    "channels": [c["name"] for c in info["channels"]],
+                    "warnings": info["warnings"],
+                    "source": info["source"],
+                    "source_sha256": prov.get("source_sha256", ""),
+                    "ingested_at": prov.get("ingested_at", ""),
+                }
+            )
+        return out
