@@ -1,0 +1,656 @@
+"""The campaign manifest: one TOML file describing the rig, the channel maps and the runs.
+
+The contract is docs/manifest.md. :func:`load_manifest` reads and checks everything that can be
+checked without opening the raw files — keys, kinds, systems, planes, units, duplicate run ids,
+that every file exists and every pattern matches — so that a bad manifest fails the whole
+command before anything is written. Every error is a one-line :class:`ManifestError` naming the
+manifest, and the run id, table row or key at fault.
+"""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import hashlib
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from mvtest.errors import ManifestError
+from mvtest.io.calibrate import channel_factor
+from mvtest.io.run import PLANES, RUN_KINDS, SYSTEMS, RunMeta
+
+#: Sensor names each system knows (docs/manifest.md).
+SENSORS: dict[str, tuple[str, ...]] = {
+    "seismic": ("a1", "a2", "a3", "a4", "tacho"),
+    "kistler": ("fx12", "fx34", "fy14", "fy23", "fz1", "fz2", "fz3", "fz4", "tacho"),
+}
+
+DEFAULT_SPIN_TOLERANCE = 0.05
+
+# ---- the dataclasses ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One sensor of a system's channel map.
+
+    Parameters
+    ----------
+    name : str
+        Sensor name (``a1`` … ``a4``, ``fx12`` …, ``tacho``).
+    source : str
+        Channel name in the raw file (CSV column, TDMS ``group/channel`` or channel, UFF id1,
+        .mat variable).
+    quantity : str
+        ``acceleration``, ``force`` or ``tacho``.
+    axis : str
+        ``x``, ``y``, ``z`` or ``""``.
+    sensitivity : float
+        In ``sensitivity_unit`` (1.0 when ``amplifier_N_per_V`` is used).
+    sensitivity_unit : str
+        One of :data:`mvtest.io.calibrate.SENSITIVITY_UNITS` or ``SI``.
+    raw_unit : str
+        Unit of the samples in the file, one of :data:`mvtest.io.calibrate.RAW_UNITS`.
+    sign : int
+        +1, or −1 for a sensor mounted reversed.
+    amplifier_N_per_V : float or None
+        Charge-amplifier range, N per V of output; force = volts × range.
+    optional : bool
+        If true the channel may be absent from a file.
+    """
+
+    name: str
+    source: str
+    quantity: str
+    axis: str
+    sensitivity: float
+    sensitivity_unit: str
+    raw_unit: str
+    sign: int = 1
+    amplifier_N_per_V: float | None = None
+    optional: bool = False
+
+
+@dataclass(frozen=True)
+class SeismicRig:
+    """Seismic mass with four accelerometers (lengths m, masses kg, inertias kg·m²)."""
+
+    Ms_kg: float
+    Isxx_kg_m2: float
+    Isyy_kg_m2: float
+    Iszz_kg_m2: float
+    d1_m: float
+    d2_m: float
+    d3_m: float
+    body_mass_kg: float | None = None
+    body_Ixx_kg_m2: float | None = None
+    body_Iyy_kg_m2: float | None = None
+    body_cm_below_system_cm_m: float | None = None
+
+
+@dataclass(frozen=True)
+class KistlerRig:
+    """Kistler dynamometer: sensors at x = ±a, y = ±b; force plane az0 below the top (m)."""
+
+    type: str
+    a_m: float
+    b_m: float
+    az0_m: float
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run as the manifest declares it.
+
+    Parameters
+    ----------
+    meta : RunMeta
+        The run's metadata.
+    path : Path
+        Absolute path of the raw file.
+    fs_hz : float or None
+        Expected sample rate, Hz (checked against the file; needed for CSV without time).
+    """
+
+    meta: RunMeta
+    path: Path
+    fs_hz: float | None = None
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A loaded, checked manifest.
+
+    Parameters
+    ----------
+    path : Path
+        The manifest file (absolute).
+    sha256 : str
+        Hex SHA-256 of the manifest's bytes.
+    name, description : str
+        From ``[campaign]``.
+    seismic, kistler : SeismicRig or KistlerRig or None
+        The rig sections present.
+    channels : Mapping[str, Mapping[str, ChannelSpec]]
+        System → sensor name → spec, in the manifest's order.
+    runs : tuple of RunSpec
+        All runs of the three forms (blocks, then tables, then patterns), ids unique.
+    min_resolution_hz : float or None
+        Runs shorter than ``1 / min_resolution_hz`` s are errors.
+    spin_tolerance : float
+        Fraction of the nominal speed beyond which a spin peak is warned about.
+    """
+
+    path: Path
+    sha256: str
+    name: str
+    description: str
+    seismic: SeismicRig | None
+    kistler: KistlerRig | None
+    channels: Mapping[str, Mapping[str, ChannelSpec]]
+    runs: tuple[RunSpec, ...]
+    min_resolution_hz: float | None = None
+    spin_tolerance: float = DEFAULT_SPIN_TOLERANCE
+
+    def rig_dict(self) -> dict[str, dict[str, float | str]]:
+        """The rig sections as plain dicts, keys as in the TOML (absent optional keys left out).
+
+        Returns
+        -------
+        dict
+            ``{"seismic": {...}, "kistler": {...}}`` with only the systems present.
+        """
+        out: dict[str, dict[str, float | str]] = {}
+        for system, rig in (("seismic", self.seismic), ("kistler", self.kistler)):
+            if rig is not None:
+                out[system] = {
+                    f.name: getattr(rig, f.name)
+                    for f in fields(rig)
+                    if getattr(rig, f.name) is not None
+                }
+        return out
+
+    def run(self, run_id: str) -> RunSpec:
+        """The run of that id.
+
+        Raises
+        ------
+        ManifestError
+            If there is no such run (the message suggests the closest id).
+        """
+        for spec in self.runs:
+            if spec.meta.run_id == run_id:
+                return spec
+        ids = [s.meta.run_id for s in self.runs]
+        raise ManifestError(f"{self.path}: no run {run_id!r}{_suggest(run_id, ids)}")
+
+
+# ---- helpers --------------------------------------------------------------------------------
+
+
+def _suggest(word: str, choices: Any) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+class _Ctx:
+    """Error context: the manifest's name as the user gave it."""
+
+    def __init__(self, path: Path) -> None:
+        self.name = str(path)
+
+    def fail(self, where: str, what: str) -> ManifestError:
+        return ManifestError(f"{self.name}: {where}: {what}" if where else f"{self.name}: {what}")
+
+
+def _check_keys(
+    ctx: _Ctx, where: str, table: Mapping[str, Any], allowed: tuple[str, ...] | set[str],
+    required: tuple[str, ...] = (),
+) -> None:
+    for key in table:
+        if key not in allowed:
+            raise ctx.fail(where, f"unknown key {key!r}{_suggest(key, allowed)}")
+    for key in required:
+        if key not in table:
+            raise ctx.fail(where, f"missing key {key!r}")
+
+
+def _number(ctx: _Ctx, where: str, key: str, value: Any, *, positive: bool = False,
+            nonnegative: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        if isinstance(value, str):
+            try:
+                value = float(value)
+            except ValueError:
+                raise ctx.fail(where, f"{key} must be a number, got {value!r}") from None
+        else:
+            raise ctx.fail(where, f"{key} must be a number, got {value!r}")
+    value = float(value)
+    if value != value or value in (float("inf"), float("-inf")):
+        raise ctx.fail(where, f"{key} must be finite, got {value}")
+    if positive and not value > 0:
+        raise ctx.fail(where, f"{key} must be > 0, got {value:g}")
+    if nonnegative and value < 0:
+        raise ctx.fail(where, f"{key} must be >= 0, got {value:g}")
+    return value
+
+
+def _string(ctx: _Ctx, where: str, key: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ctx.fail(where, f"{key} must be a string, got {value!r}")
+    return value
+
+
+# ---- sections -------------------------------------------------------------------------------
+
+_SEISMIC_REQUIRED = ("Ms_kg", "Isxx_kg_m2", "Isyy_kg_m2", "Iszz_kg_m2", "d1_m", "d2_m", "d3_m")
+_SEISMIC_OPTIONAL = ("body_mass_kg", "body_Ixx_kg_m2", "body_Iyy_kg_m2",
+                     "body_cm_below_system_cm_m")
+_KISTLER_KEYS = ("type", "a_m", "b_m", "az0_m")
+
+
+def _seismic(ctx: _Ctx, table: Any) -> SeismicRig:
+    where = "[rig.seismic]"
+    if not isinstance(table, dict):
+        raise ctx.fail(where, "must be a table")
+    _check_keys(ctx, where, table, _SEISMIC_REQUIRED + _SEISMIC_OPTIONAL, _SEISMIC_REQUIRED)
+    vals: dict[str, float] = {}
+    for key, value in table.items():
+        # Inertias, masses and the accelerometer spacing are all > 0; the body's c.m. offset
+        # may be of either sign (it is a signed distance).
+        vals[key] = _number(ctx, where, key, value,
+                            positive=key != "body_cm_below_system_cm_m")
+    return SeismicRig(**vals)
+
+
+def _kistler(ctx: _Ctx, table: Any) -> KistlerRig:
+    where = "[rig.kistler]"
+    if not isinstance(table, dict):
+        raise ctx.fail(where, "must be a table")
+    _check_keys(ctx, where, table, _KISTLER_KEYS, _KISTLER_KEYS)
+    return KistlerRig(
+        type=_string(ctx, where, "type", table["type"]),
+        a_m=_number(ctx, where, "a_m", table["a_m"], positive=True),
+        b_m=_number(ctx, where, "b_m", table["b_m"], positive=True),
+        az0_m=_number(ctx, where, "az0_m", table["az0_m"], nonnegative=True),
+    )
+
+
+_CHANNEL_KEYS = ("source", "quantity", "axis", "sensitivity", "sensitivity_unit", "raw_unit",
+                 "sign", "amplifier_N_per_V", "optional")
+
+
+def _channel(ctx: _Ctx, system: str, name: str, table: Any) -> ChannelSpec:
+    where = f"channel {system}.{name}"
+    if not isinstance(table, dict):
+        raise ctx.fail(where, "must be an inline table { source = ..., ... }")
+    _check_keys(ctx, where, table, _CHANNEL_KEYS, ("quantity", "raw_unit"))
+    amp = table.get("amplifier_N_per_V")
+    if amp is not None:
+        if "sensitivity" in table or "sensitivity_unit" in table:
+            raise ctx.fail(where, "give either amplifier_N_per_V or sensitivity/sensitivity_unit, "
+                                  "not both")
+        amp = _number(ctx, where, "amplifier_N_per_V", amp, positive=True)
+        sensitivity, sens_unit = 1.0, "SI"
+    else:
+        sens_unit = _string(ctx, where, "sensitivity_unit", table.get("sensitivity_unit", "SI"))
+        if "sensitivity" not in table and sens_unit != "SI":
+            raise ctx.fail(where, "missing key 'sensitivity'")
+        sensitivity = _number(ctx, where, "sensitivity", table.get("sensitivity", 1.0))
+    sign = table.get("sign", 1)
+    if sign not in (1, -1) or isinstance(sign, bool):
+        raise ctx.fail(where, f"sign must be 1 or -1, got {sign!r}")
+    optional = table.get("optional", False)
+    if not isinstance(optional, bool):
+        raise ctx.fail(where, f"optional must be true or false, got {optional!r}")
+    axis = _string(ctx, where, "axis", table.get("axis", ""))
+    if axis not in ("", "x", "y", "z"):
+        raise ctx.fail(where, f"axis must be x, y or z, got {axis!r}")
+    spec = ChannelSpec(
+        name=name,
+        source=_string(ctx, where, "source", table.get("source", name)),
+        quantity=_string(ctx, where, "quantity", table["quantity"]),
+        axis=axis,
+        sensitivity=sensitivity,
+        sensitivity_unit=sens_unit,
+        raw_unit=_string(ctx, where, "raw_unit", table["raw_unit"]),
+        sign=int(sign),
+        amplifier_N_per_V=amp,
+        optional=optional,
+    )
+    # Unit algebra checked now, so that a bad unit fails the manifest, not each run.
+    channel_factor(spec, where=f"{ctx.name}: {where}")
+    return spec
+
+
+def _channels(ctx: _Ctx, table: Any) -> dict[str, Mapping[str, ChannelSpec]]:
+    if not isinstance(table, dict):
+        raise ctx.fail("[channels]", "must be a table of systems")
+    out: dict[str, Mapping[str, ChannelSpec]] = {}
+    for system, chans in table.items():
+        if system not in SYSTEMS:
+            raise ctx.fail("[channels]", f"unknown system {system!r}{_suggest(system, SYSTEMS)} "
+                                         f"(known: {', '.join(SYSTEMS)})")
+        if not isinstance(chans, dict) or not chans:
+            raise ctx.fail(f"[channels.{system}]", "must be a non-empty table of sensors")
+        specs: dict[str, ChannelSpec] = {}
+        for name, entry in chans.items():
+            if name not in SENSORS[system]:
+                raise ctx.fail(f"[channels.{system}]",
+                               f"unknown sensor {name!r}{_suggest(name, SENSORS[system])} "
+                               f"(known: {', '.join(SENSORS[system])})")
+            specs[name] = _channel(ctx, system, name, entry)
+        sources = [s.source for s in specs.values()]
+        for src in sources:
+            if sources.count(src) > 1:
+                raise ctx.fail(f"[channels.{system}]",
+                               f"source {src!r} is used by more than one sensor")
+        out[system] = MappingProxyType(specs)
+    return out
+
+
+# ---- runs -----------------------------------------------------------------------------------
+
+_RUN_KEYS = ("id", "file", "kind", "system", "speed_rpm", "plane", "configuration",
+             "added_mass_kg", "added_mass_radius_m", "repeat", "fs_hz")
+_RUN_REQUIRED = ("id", "file", "kind", "system")
+
+
+def _run_from_fields(ctx: _Ctx, where: str, values: Mapping[str, Any],
+                     extra: Mapping[str, Any], root: Path) -> RunSpec:
+    """Build one RunSpec from already key-checked values (TOML types or CSV strings)."""
+    for key in _RUN_REQUIRED:
+        if key not in values or values[key] in ("", None):
+            raise ctx.fail(where, f"missing key {key!r}")
+    run_id = str(values["id"]).strip()
+    if not run_id or "/" in run_id or run_id.startswith("."):
+        raise ctx.fail(where, f"bad run id {run_id!r} (no '/', not starting with '.')")
+    where = f"{where} (run {run_id})" if run_id not in where else where
+    kind = str(values["kind"]).strip()
+    if kind not in RUN_KINDS:
+        raise ctx.fail(where, f"unknown kind {kind!r}{_suggest(kind, RUN_KINDS)} "
+                              f"(known: {', '.join(RUN_KINDS)})")
+    system = str(values["system"]).strip()
+    if system not in SYSTEMS:
+        raise ctx.fail(where, f"unknown system {system!r}{_suggest(system, SYSTEMS)} "
+                              f"(known: {', '.join(SYSTEMS)})")
+    plane = str(values.get("plane", "") or "").strip()
+    if plane not in (*PLANES, ""):
+        raise ctx.fail(where, f"unknown plane {plane!r}{_suggest(plane, PLANES)} "
+                              f"(known: {', '.join(PLANES)})")
+
+    def num(key: str, default: float, **kw: bool) -> float:
+        v = values.get(key, "")
+        return default if v in ("", None) else _number(ctx, where, key, v, **kw)
+
+    speed = num("speed_rpm", 0.0, nonnegative=True)
+    if kind == "spin" and speed <= 0:
+        raise ctx.fail(where, "a spin run needs speed_rpm > 0")
+    repeat_f = num("repeat", 1.0, positive=True)
+    if repeat_f != int(repeat_f):
+        raise ctx.fail(where, f"repeat must be a whole number, got {repeat_f:g}")
+    fs = values.get("fs_hz", "")
+    fs_hz = None if fs in ("", None) else _number(ctx, where, "fs_hz", fs, positive=True)
+    file_rel = str(values["file"]).strip()
+    path = (root / file_rel).resolve()
+    if not path.is_file():
+        raise ctx.fail(where, f"file {file_rel} does not exist")
+    meta = RunMeta(
+        run_id=run_id,
+        kind=kind,
+        system=system,
+        speed_rpm=speed,
+        plane=plane,
+        configuration=str(values.get("configuration", "") or "").strip(),
+        added_mass_kg=num("added_mass_kg", 0.0, nonnegative=True),
+        added_mass_radius_m=num("added_mass_radius_m", 0.0, nonnegative=True),
+        repeat=int(repeat_f),
+        source=file_rel,
+        extra=MappingProxyType(dict(extra)),
+    )
+    return RunSpec(meta=meta, path=path, fs_hz=fs_hz)
+
+
+def _run_blocks(ctx: _Ctx, blocks: Any, root: Path) -> list[tuple[str, RunSpec]]:
+    if not isinstance(blocks, list):
+        raise ctx.fail("[[runs]]", "must be an array of tables ([[runs]])")
+    out = []
+    for i, block in enumerate(blocks, start=1):
+        where = f"[[runs]] #{i}" + (f" (run {block['id']})" if isinstance(block, dict)
+                                    and "id" in block else "")
+        if not isinstance(block, dict):
+            raise ctx.fail(where, "must be a table")
+        _check_keys(ctx, where, block, _RUN_KEYS, _RUN_REQUIRED)
+        out.append((where, _run_from_fields(ctx, where, block, {}, root)))
+    return out
+
+
+def _run_tables(ctx: _Ctx, tables: Any, root: Path) -> list[tuple[str, RunSpec]]:
+    if not isinstance(tables, list):
+        raise ctx.fail("[[run_tables]]", "must be an array of tables ([[run_tables]])")
+    out = []
+    for i, table in enumerate(tables, start=1):
+        where = f"[[run_tables]] #{i}"
+        if not isinstance(table, dict):
+            raise ctx.fail(where, "must be a table")
+        _check_keys(ctx, where, table, ("file",), ("file",))
+        rel = _string(ctx, where, "file", table["file"])
+        path = root / rel
+        if not path.is_file():
+            raise ctx.fail(where, f"run table {rel} does not exist")
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            rows = list(csv.reader(fh))
+        rows = [r for r in rows if r and any(c.strip() for c in r)
+                and not r[0].lstrip().startswith("#")]
+        if not rows:
+            raise ctx.fail(f"run table {rel}", "is empty (no header row)")
+        header = [h.strip() for h in rows[0]]
+        for key in _RUN_REQUIRED:
+            if key not in header:
+                raise ctx.fail(f"run table {rel}", f"missing column {key!r}"
+                                                   f"{_suggest(key, header)}")
+        for j, row in enumerate(rows[1:], start=2):
+            rwhere = f"run table {rel} row {j}"
+            if len(row) != len(header):
+                raise ctx.fail(rwhere, f"has {len(row)} fields, the header has {len(header)}")
+            rec = dict(zip(header, (c.strip() for c in row), strict=True))
+            known = {k: v for k, v in rec.items() if k in _RUN_KEYS}
+            # Further columns are the lab's own notes: kept verbatim (RunMeta.extra).
+            extra = {k: v for k, v in rec.items() if k not in _RUN_KEYS}
+            if known.get("id"):
+                rwhere += f" (run {known['id']})"
+            out.append((rwhere, _run_from_fields(ctx, rwhere, known, extra, root)))
+    return out
+
+
+_FIELD = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
+
+
+def _glob_to_regex(pattern: str) -> re.Pattern[str]:
+    """Regex for a glob with ``{field}`` placeholders; each field a named group."""
+    out: list[str] = []
+    pos = 0
+    seen: set[str] = set()
+    for m in _FIELD.finditer(pattern):
+        out.append(_glob_literal(pattern[pos:m.start()]))
+        name = m.group(1)
+        # A repeated field must match the same text both times.
+        out.append(f"(?P={name})" if name in seen else f"(?P<{name}>[^/]+?)")
+        seen.add(name)
+        pos = m.end()
+    out.append(_glob_literal(pattern[pos:]))
+    return re.compile("".join(out))
+
+
+def _glob_literal(text: str) -> str:
+    parts = []
+    i = 0
+    while i < len(text):
+        if text.startswith("**/", i):
+            parts.append("(?:.*/)?")
+            i += 3
+        elif text.startswith("**", i):
+            parts.append(".*")
+            i += 2
+        elif text[i] == "*":
+            parts.append("[^/]*")
+            i += 1
+        elif text[i] == "?":
+            parts.append("[^/]")
+            i += 1
+        else:
+            parts.append(re.escape(text[i]))
+            i += 1
+    return "".join(parts)
+
+
+def _run_patterns(ctx: _Ctx, patterns: Any, root: Path) -> list[tuple[str, RunSpec]]:
+    if not isinstance(patterns, list):
+        raise ctx.fail("[[run_patterns]]", "must be an array of tables ([[run_patterns]])")
+    out = []
+    allowed = ("glob", *[k for k in _RUN_KEYS if k != "file"])
+    for i, pat in enumerate(patterns, start=1):
+        where = f"[[run_patterns]] #{i}"
+        if not isinstance(pat, dict):
+            raise ctx.fail(where, "must be a table")
+        _check_keys(ctx, where, pat, allowed, ("glob",))
+        glob = _string(ctx, where, "glob", pat["glob"])
+        where = f"{where} (glob {glob!r})"
+        id_template = pat.get("id")
+        fields_in_glob = set(_FIELD.findall(glob))
+        if id_template is not None:
+            id_template = _string(ctx, where, "id", id_template)
+            for name in _FIELD.findall(id_template):
+                if name not in fields_in_glob:
+                    raise ctx.fail(where, f"id template uses {{{name}}}, which the glob lacks")
+        for name in fields_in_glob:
+            if name in pat:
+                raise ctx.fail(where, f"{name!r} is both a glob field and a default")
+            if name in ("file", "fs_hz") or name == "id":
+                raise ctx.fail(where, f"{{{name}}} cannot be a glob field")
+        regex = _glob_to_regex(glob)
+        candidates = sorted(root.glob(_FIELD.sub("*", glob)))
+        matched = 0
+        for cand in candidates:
+            if not cand.is_file():
+                continue
+            rel = cand.relative_to(root).as_posix()
+            m = regex.fullmatch(rel)
+            if m is None:
+                continue
+            matched += 1
+            found = m.groupdict()
+            values: dict[str, Any] = {k: v for k, v in pat.items() if k not in ("glob", "id")}
+            extra: dict[str, Any] = {}
+            for name, text in found.items():
+                if name in _RUN_KEYS:
+                    values[name] = text
+                else:
+                    extra[name] = text  # a field that is not a run key: the lab's own label
+            values["file"] = rel
+            if id_template is not None:
+                values["id"] = _FIELD.sub(lambda g, f=found: f[g.group(1)], id_template)
+            else:
+                values["id"] = cand.stem
+            out.append((f"{where} file {rel}",
+                        _run_from_fields(ctx, f"{where} file {rel}", values, extra, root)))
+        if matched == 0:
+            raise ctx.fail(where, "matches no file")
+    return out
+
+
+# ---- entry point ----------------------------------------------------------------------------
+
+_TOP_KEYS = ("campaign", "rig", "channels", "runs", "run_tables", "run_patterns")
+_CAMPAIGN_KEYS = ("name", "description", "min_resolution_hz", "spin_tolerance")
+
+
+def load_manifest(path: str | Path) -> Campaign:
+    """Read and check a campaign manifest (docs/manifest.md).
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file. Paths inside it are relative to its folder.
+
+    Returns
+    -------
+    Campaign
+        Everything the manifest says, checked; runs in the order blocks, tables, patterns.
+
+    Raises
+    ------
+    ManifestError
+        One line naming the manifest and the run, row or key at fault.
+    """
+    path = Path(path)
+    ctx = _Ctx(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise ManifestError(f"{path}: manifest does not exist") from None
+    except OSError as exc:
+        raise ManifestError(f"{path}: cannot read manifest: {exc.strerror}") from None
+    try:
+        doc = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ManifestError(f"{path}: manifest is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ManifestError(f"{path}: not valid TOML: {exc}") from None
+    root = path.resolve().parent
+
+    _check_keys(ctx, "", doc, _TOP_KEYS, ("campaign",))
+    camp = doc["campaign"]
+    if not isinstance(camp, dict):
+        raise ctx.fail("[campaign]", "must be a table")
+    _check_keys(ctx, "[campaign]", camp, _CAMPAIGN_KEYS, ("name",))
+    min_res = camp.get("min_resolution_hz")
+    if min_res is not None:
+        min_res = _number(ctx, "[campaign]", "min_resolution_hz", min_res, positive=True)
+    tol = _number(ctx, "[campaign]", "spin_tolerance",
+                  camp.get("spin_tolerance", DEFAULT_SPIN_TOLERANCE), positive=True)
+
+    rig = doc.get("rig", {})
+    if not isinstance(rig, dict):
+        raise ctx.fail("[rig]", "must be a table")
+    _check_keys(ctx, "[rig]", rig, SYSTEMS)
+    seismic = _seismic(ctx, rig["seismic"]) if "seismic" in rig else None
+    kistler = _kistler(ctx, rig["kistler"]) if "kistler" in rig else None
+    channels = _channels(ctx, doc.get("channels", {}))
+
+    found = (_run_blocks(ctx, doc.get("runs", []), root)
+             + _run_tables(ctx, doc.get("run_tables", []), root)
+             + _run_patterns(ctx, doc.get("run_patterns", []), root))
+    if not found:
+        raise ctx.fail("", "declares no runs ([[runs]], [[run_tables]] or [[run_patterns]])")
+    first_seen: dict[str, str] = {}
+    rigs = {"seismic": seismic, "kistler": kistler}
+    for where, spec in found:
+        rid = spec.meta.run_id
+        if rid in first_seen:
+            raise ctx.fail(where, f"duplicate run id {rid!r} (first declared in "
+                                  f"{first_seen[rid]})")
+        first_seen[rid] = where
+        system = spec.meta.system
+        if system not in channels:
+            raise ctx.fail(where, f"system {system!r} has no channel map [channels.{system}]")
+        if rigs[system] is None:
+            raise ctx.fail(where, f"system {system!r} is used but there is no [rig.{system}]")
+
+    return Campaign(
+        path=path.resolve(),
+        sha256=hashlib.sha256(data).hexdigest(),
+        name=_string(ctx, "[campaign]", "name", camp["name"]),
+        description=_string(ctx, "[campaign]", "description", camp.get("description", "")),
+        seismic=seismic,
+        kistler=kistler,
+        channels=MappingProxyType(channels),
+        runs=tuple(spec for _, spec in found),
+        min_resolution_hz=min_res,
+        spin_tolerance=tol,
+    )

@@ -1,0 +1,163 @@
+"""Delimited text (CSV): one column per channel, optionally a time column.
+
+Layout::
+
+    # fs_hz = 2048            (optional header comments, ``key = value``)
+    # unit a1 = V             (unit of one column)
+    time,a1,a2,a3,a4          (header row; ``time``/``t``/``time_s`` is the time axis)
+    0.0,0.012,...
+
+Without a time column and without ``# fs_hz``, the sample rate must come from the manifest.
+Parsing uses the pandas C engine (float64, exact round trip of ``repr``-written floats).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mvtest.errors import ReaderError
+from mvtest.io.readers._common import head, is_time_name
+from mvtest.io.run import RawRecording
+
+NAME = "csv"
+EXTENSIONS = (".csv", ".txt", ".dat")
+
+_DELIMITERS = (",", ";", "\t")
+
+
+def _header_line(text: str) -> tuple[int, str | None]:
+    """(number of leading comment/blank lines, first other line) of a text head."""
+    n = 0
+    for line in text.splitlines():
+        if line.strip() == "" or line.lstrip().startswith("#"):
+            n += 1
+            continue
+        return n, line
+    return n, None
+
+
+def sniff(path: Path) -> bool:
+    """Text without NUL bytes whose first non-comment line has a delimiter."""
+    data = head(path)
+    if not data or b"\0" in data:
+        return False
+    text = data.decode("utf-8", errors="ignore")
+    _, line = _header_line(text)
+    return line is not None and any(d in line for d in _DELIMITERS)
+
+
+def _parse_comments(lines: list[str], path: Path) -> tuple[float | None, dict[str, str], dict]:
+    fs: float | None = None
+    units: dict[str, str] = {}
+    meta: dict[str, str] = {}
+    for line in lines:
+        body = line.strip().lstrip("#").strip()
+        if "=" not in body:
+            continue
+        key, _, value = body.partition("=")
+        key, value = key.strip(), value.strip()
+        if key.lower().startswith("unit "):
+            units[key[5:].strip()] = value
+        elif key.lower() in ("fs_hz", "fs", "sample_rate_hz"):
+            try:
+                fs = float(value)
+            except ValueError:
+                raise ReaderError(f"{path}: header '# {key} = {value}' is not a number") from None
+            if not fs > 0:
+                raise ReaderError(f"{path}: header '# {key} = {value}' must be > 0")
+        else:
+            meta[key] = value
+    return fs, units, meta
+
+
+def read(path: Path) -> RawRecording:
+    """Read a CSV file.
+
+    Raises
+    ------
+    ReaderError
+        Empty file, no header, duplicate or empty column names, non-numeric values, no data
+        rows, or a last line cut short (truncated file).
+    """
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ReaderError(f"{path}: cannot read: {exc.strerror}") from None
+    if size == 0:
+        raise ReaderError(f"{path}: file is empty (0 bytes)")
+    # Header comments are few and short: read them as text, leave the body to pandas.
+    comments: list[str] = []
+    header: str | None = None
+    with path.open("r", encoding="utf-8", errors="replace", newline="") as fh:
+        for line in fh:
+            if line.strip() == "" or line.lstrip().startswith("#"):
+                comments.append(line)
+                continue
+            header = line.rstrip("\r\n")
+            break
+    if header is None:
+        raise ReaderError(f"{path}: no header row (only comments or blank lines)")
+    sep = next((d for d in _DELIMITERS if d in header), ",")
+    names = [c.strip() for c in header.split(sep)]
+    if any(not n for n in names):
+        raise ReaderError(f"{path}: header row has an empty column name: {header!r}")
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise ReaderError(f"{path}: duplicate column names {', '.join(dupes)}")
+    fs, units, meta = _parse_comments(comments, path)
+
+    # A file cut while being written ends without a newline, mid-row.
+    with path.open("rb") as fh:
+        fh.seek(max(0, size - 65536))
+        tail = fh.read()
+    if not tail.endswith((b"\n", b"\r")):
+        last = tail.rsplit(b"\n", 1)[-1].decode("utf-8", errors="replace")
+        parts = last.split(sep)
+        # Fewer fields than the header, or an empty last field: the write stopped mid-row.
+        if (len(parts) < len(names) or not parts[-1].strip()) and last.strip() != header.strip():
+            filled = sum(1 for p in parts if p.strip())
+            raise ReaderError(
+                f"{path}: truncated: the last line has {filled} of {len(names)} fields "
+                "and no line end"
+            )
+    try:
+        df = pd.read_csv(
+            path,
+            sep=sep,
+            engine="c",
+            dtype=np.float64,
+            skipinitialspace=True,
+            comment="#",
+        )
+    except ValueError as exc:
+        msg = str(exc).splitlines()[0]
+        raise ReaderError(f"{path}: non-numeric value: {msg}") from None
+    except pd.errors.ParserError as exc:
+        msg = str(exc).strip().splitlines()[0]
+        raise ReaderError(f"{path}: cannot parse: {msg}") from None
+    df.columns = [str(c).strip() for c in df.columns]
+    if len(df) == 0:
+        raise ReaderError(f"{path}: header but no data rows")
+    time_cols = [c for c in df.columns if is_time_name(c)]
+    if len(time_cols) > 1:
+        raise ReaderError(f"{path}: more than one time column ({', '.join(time_cols)})")
+    time_s = df[time_cols[0]].to_numpy() if time_cols else None
+    channels = {c: df[c].to_numpy() for c in df.columns if c not in time_cols}
+    if not channels:
+        raise ReaderError(f"{path}: no data columns besides the time column")
+    unknown = sorted(set(units) - set(df.columns))
+    if unknown:
+        raise ReaderError(f"{path}: '# unit' header names no such column: {', '.join(unknown)}")
+    return RawRecording(
+        path=path,
+        channels=channels,
+        fs_hz=fs,
+        time_s=time_s,
+        units={c: units.get(c, "") for c in channels},
+        metadata=meta,
+    )
+

@@ -1,0 +1,122 @@
+"""NI TDMS files (LabVIEW, NI DAQ), via npTDMS.
+
+Every channel is named ``group/channel``; a channel name that is unique across groups is also
+accepted alone (``metadata["aliases"]``). The sample rate comes from the waveform property
+``wf_increment`` (s), the start time from ``wf_start_time``, units from ``unit_string``. A channel
+named ``time``/``t``/``time_s`` without ``wf_increment`` is taken as the time axis. The file is
+read whole (``TdmsFile.read``): our runs fit in memory, and it is the fastest path.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from mvtest.errors import ReaderError
+from mvtest.io.readers._common import head, is_time_name, to_datetime
+from mvtest.io.run import RawRecording
+
+NAME = "tdms"
+EXTENSIONS = (".tdms",)
+
+
+def sniff(path: Path) -> bool:
+    """A TDMS segment starts with the tag ``TDSm``."""
+    return head(path, 4) == b"TDSm"
+
+
+class _Collect(logging.Handler):
+    """Keeps npTDMS's warnings: it reports a truncated last segment only through logging."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+def read(path: Path) -> RawRecording:
+    """Read a TDMS file.
+
+    Raises
+    ------
+    ReaderError
+        Not a TDMS file, truncated (last segment shorter than its header says), no channels,
+        or channels whose ``wf_increment`` differ.
+    """
+    from nptdms import TdmsFile
+
+    path = Path(path)
+    if path.stat().st_size == 0:
+        raise ReaderError(f"{path}: file is empty (0 bytes)")
+    logger = logging.getLogger("nptdms")
+    handler = _Collect()
+    logger.addHandler(handler)
+    old_propagate = logger.propagate
+    logger.propagate = False  # the library must not print; we turn these into an error
+    try:
+        tdms = TdmsFile.read(path)
+    except Exception as exc:  # npTDMS raises ValueError/KeyError/struct.error on bad bytes
+        raise ReaderError(f"{path}: not a readable TDMS file: {exc}") from None
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = old_propagate
+    if any("less data than expected" in m or "not a multiple" in m for m in handler.messages):
+        raise ReaderError(f"{path}: truncated: the last TDMS segment holds less data than its "
+                          "header declares")
+
+    channels: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    increments: dict[str, float] = {}
+    starts = []
+    plain: dict[str, list[str]] = {}
+    time_s = None
+    props_kept: dict[str, dict[str, str]] = {}
+    for group in tdms.groups():
+        for ch in group.channels():
+            key = f"{group.name}/{ch.name}"
+            props = dict(ch.properties)
+            data = ch[:]
+            if data.dtype.kind not in "fiu":
+                continue  # strings, timestamps: not samples
+            if is_time_name(ch.name):
+                time_s = np.asarray(data, dtype=np.float64)
+                continue
+            channels[key] = np.asarray(data)
+            units[key] = str(props.get("unit_string", ""))
+            if "wf_increment" in props:
+                increments[key] = float(props["wf_increment"])
+            if "wf_start_time" in props:
+                starts.append(to_datetime(props["wf_start_time"]))
+            plain.setdefault(ch.name, []).append(key)
+            props_kept[key] = {k: str(v) for k, v in props.items()
+                               if k not in ("wf_increment", "wf_start_time", "unit_string")}
+    if not channels:
+        raise ReaderError(f"{path}: no numeric channels in the TDMS file")
+    fs_hz = None
+    if increments:
+        values = sorted(set(increments.values()))
+        if values[-1] - values[0] > 1e-9 * values[0]:
+            desc = ", ".join(f"{k} {1 / v:g} Hz" for k, v in increments.items())
+            raise ReaderError(f"{path}: channels have different sample rates ({desc})")
+        if not values[0] > 0:
+            raise ReaderError(f"{path}: wf_increment must be > 0, got {values[0]}")
+        fs_hz = 1.0 / values[0]
+    aliases = {name: keys[0] for name, keys in plain.items() if len(keys) == 1}
+    starts = [s for s in starts if s is not None]
+    return RawRecording(
+        path=path,
+        channels=channels,
+        fs_hz=fs_hz,
+        time_s=time_s,
+        units=units,
+        start_time=min(starts) if starts else None,
+        metadata={
+            "aliases": aliases,
+            "file_properties": {k: str(v) for k, v in tdms.properties.items()},
+            "channel_properties": props_kept,
+        },
+    )

@@ -1,0 +1,287 @@
+"""Checks on a run's data: errors stop the run, warnings are kept with it.
+
+Errors (:class:`ValidationError`, one line naming the manifest, the run and the file): missing
+channels, channels of different length, a time column that is not increasing or not uniform,
+no sample rate or one that disagrees with the manifest by more than :data:`FS_TOLERANCE`,
+NaN/Inf samples (count and first time), and a record too short for the campaign's
+``min_resolution_hz``. Unknown units are caught by :mod:`mvtest.io.calibrate`.
+
+Warnings (plain strings): channels in the file that the map does not use, clipping (samples
+stuck at a channel's extreme) and a spin peak far from the nominal speed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mvtest.errors import ValidationError
+from mvtest.io.calibrate import find_source
+from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
+from mvtest.units import hz_to_rpm
+
+if TYPE_CHECKING:  # pragma: no cover
+    from mvtest.io.manifest import ChannelSpec
+
+#: Largest relative difference between the file's and the manifest's sample rate.
+FS_TOLERANCE = 1e-3
+#: Largest relative deviation of one time step from the mean step. 1 % admits times written
+#: with 6 decimals at 10 kHz (±5e-7 s on a 1e-4 s step) yet catches one dropped sample (100 %).
+TIME_STEP_TOLERANCE = 1e-2
+#: Clipping: this fraction of samples at the channel's max (or min) ...
+CLIP_FRACTION = 0.005
+#: ... or this many consecutive samples there.
+CLIP_RUN = 10
+
+
+def _where(run_id: str, manifest: str, raw_name: str) -> str:
+    return f"run {run_id} in {manifest} ({raw_name})"
+
+
+def check_recording(
+    raw: RawRecording,
+    specs: Mapping[str, ChannelSpec],
+    *,
+    run_id: str,
+    manifest: str,
+    fs_expected_hz: float | None,
+) -> tuple[float, list[str]]:
+    """Check a raw recording against its channel map and the manifest's sample rate.
+
+    Parameters
+    ----------
+    raw : RawRecording
+        What the reader found.
+    specs : Mapping[str, ChannelSpec]
+        The system's channel map.
+    run_id, manifest : str
+        For messages.
+    fs_expected_hz : float or None
+        The manifest's ``fs_hz`` for this run, Hz.
+
+    Returns
+    -------
+    fs_hz : float
+        The sample rate to use, Hz (the file's, else the time column's, else the manifest's).
+    warnings : list of str
+        Extra channels in the file.
+
+    Raises
+    ------
+    ValidationError
+        See the module docstring.
+    """
+    where = _where(run_id, manifest, raw.path.name)
+    used: dict[str, str] = {}  # sensor name -> key in raw.channels
+    missing = []
+    for name, spec in specs.items():
+        key = find_source(raw, spec.source)
+        if key is None:
+            if not spec.optional:
+                missing.append(f"{name} (source {spec.source!r})")
+        else:
+            used[name] = key
+    if missing:
+        raise ValidationError(
+            f"{where}: missing channel{'s' if len(missing) > 1 else ''} {', '.join(missing)}; "
+            f"the file has {', '.join(raw.channels) or 'no channels'}"
+        )
+    warnings: list[str] = []
+    extra = [k for k in raw.channels if k not in used.values()]
+    if extra:
+        warnings.append(f"channels in the file not in the channel map (ignored): "
+                        f"{', '.join(extra)}")
+
+    lengths = {name: len(raw.channels[key]) for name, key in used.items()}
+    if raw.time_s is not None:
+        lengths["time"] = len(raw.time_s)
+    if len(set(lengths.values())) > 1:
+        desc = ", ".join(f"{k} {v}" for k, v in lengths.items())
+        raise ValidationError(f"{where}: channels differ in length (samples: {desc})")
+    n = next(iter(lengths.values()))
+    if n < 2:
+        raise ValidationError(f"{where}: only {n} sample(s) per channel")
+
+    fs_time = None
+    if raw.time_s is not None:
+        t = np.asarray(raw.time_s, dtype=np.float64)
+        if not np.all(np.isfinite(t)):
+            i = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise ValidationError(f"{where}: time column has a non-finite value at sample {i}")
+        dt = np.diff(t)
+        bad = np.flatnonzero(dt <= 0)
+        if bad.size:
+            i = int(bad[0]) + 1
+            raise ValidationError(
+                f"{where}: time column is not increasing at sample {i} "
+                f"(t = {t[i - 1]:.6g} s then {t[i]:.6g} s)"
+            )
+        step = (t[-1] - t[0]) / (n - 1)
+        dev = np.abs(dt - step)
+        j = int(np.argmax(dev))
+        if dev[j] > TIME_STEP_TOLERANCE * step:
+            raise ValidationError(
+                f"{where}: time column is not uniform: step {dt[j]:.6g} s at t = {t[j]:.6g} s "
+                f"vs mean step {step:.6g} s"
+            )
+        fs_time = 1.0 / step
+
+    fs = raw.fs_hz
+    if fs is not None and fs_time is not None and abs(fs_time - fs) > FS_TOLERANCE * fs:
+        raise ValidationError(f"{where}: the file declares {fs:g} Hz but its time column gives "
+                              f"{fs_time:.6g} Hz")
+    if fs is None:
+        fs = fs_time
+    if fs is None:
+        if fs_expected_hz is None:
+            raise ValidationError(f"{where}: no sample rate: the file has no time column or "
+                                  "rate, and the manifest gives no fs_hz")
+        fs = fs_expected_hz
+    elif fs_expected_hz is not None and abs(fs - fs_expected_hz) > FS_TOLERANCE * fs_expected_hz:
+        raise ValidationError(
+            f"{where}: sample rate {fs:.6g} Hz differs from the manifest's fs_hz = "
+            f"{fs_expected_hz:g} by {100 * abs(fs - fs_expected_hz) / fs_expected_hz:.2g} % "
+            f"(tolerance {100 * FS_TOLERANCE:g} %)"
+        )
+
+    problems = []
+    for name, key in used.items():
+        x = np.asarray(raw.channels[key])
+        if x.dtype.kind != "f":
+            continue
+        finite = np.isfinite(x)
+        if finite.all():
+            continue
+        for label, mask in (("NaN", np.isnan(x)), ("infinite", np.isinf(x))):
+            count = int(np.count_nonzero(mask))
+            if count:
+                i = int(np.argmax(mask))
+                t0 = raw.time_s[i] - raw.time_s[0] if raw.time_s is not None else i / fs
+                problems.append(f"channel {name} has {count} {label} samples from {t0:.2f} s")
+    if problems:
+        raise ValidationError(f"{where}: {'; '.join(problems)}")
+    return float(fs), warnings
+
+
+def check_duration(n_samples: int, fs_hz: float, *, min_resolution_hz: float | None,
+                   where: str) -> None:
+    """Error if a record is shorter than ``1 / min_resolution_hz`` s.
+
+    Raises
+    ------
+    ValidationError
+        The record is too short for the requested frequency resolution.
+    """
+    if min_resolution_hz is None:
+        return
+    duration = n_samples / fs_hz
+    needed = 1.0 / min_resolution_hz
+    if duration < needed * (1 - 1e-9):
+        raise ValidationError(
+            f"{where}: record is {duration:.3g} s long, too short for min_resolution_hz = "
+            f"{min_resolution_hz:g} (needs at least {needed:.3g} s)"
+        )
+
+
+def _longest_run(mask: np.ndarray) -> int:
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.view(np.int8), [0]))))
+    return int((edges[1::2] - edges[0::2]).max()) if edges.size else 0
+
+
+def clipping_warnings(data: np.ndarray, channels: Sequence[ChannelInfo]) -> list[str]:
+    """Warn for channels stuck at their extreme: ≥ 0.5 % of samples or ≥ 10 in a row.
+
+    Tacho channels are skipped: a once-per-revolution pulse sits at its extremes by design.
+    """
+    out = []
+    for x, info in zip(data, channels, strict=True):
+        if info.quantity == "tacho":
+            continue
+        n = x.size
+        hi, lo = float(x.max()), float(x.min())
+        if hi == lo:
+            out.append(f"channel {info.name} is constant at {hi:g} {info.unit} (stuck sensor?)")
+            continue
+        for label, value in (("maximum", hi), ("minimum", lo)):
+            mask = x == value
+            count = int(np.count_nonzero(mask))
+            if count < 2:
+                continue
+            longest = _longest_run(mask) if count >= CLIP_RUN else 1
+            if count >= CLIP_FRACTION * n or longest >= CLIP_RUN:
+                out.append(
+                    f"channel {info.name} may be clipped: {count} samples "
+                    f"({100 * count / n:.2g} %, {longest} in a row) at its {label} "
+                    f"{value:.6g} {info.unit}"
+                )
+    return out
+
+
+def _local_spin_estimate(x: np.ndarray, fs_hz: float, nominal_hz: float, *,
+                         search: float = 0.1) -> float:
+    """Fallback peak finder: Hann-windowed, 4× zero-padded FFT peak, parabolic refinement."""
+    n = x.size
+    nfft = 1 << int(np.ceil(np.log2(4 * n)))
+    mag = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(n), nfft))
+    f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
+    band = np.flatnonzero((f >= nominal_hz * (1 - search)) & (f <= nominal_hz * (1 + search)))
+    if band.size == 0:
+        return float("nan")
+    k = int(band[np.argmax(mag[band])])
+    if 0 < k < mag.size - 1:
+        a, b, c = np.log(mag[k - 1:k + 2] + 1e-300)
+        den = a - 2 * b + c
+        shift = 0.5 * (a - c) / den if den < 0 else 0.0
+        return float(f[k] + shift * (f[1] - f[0]))
+    return float(f[k])
+
+
+def _spin_estimator() -> Callable[..., float]:
+    # The dsp engineer's estimator, once it exists; the fallback keeps ingest working until then.
+    try:
+        from mvtest.dsp.harmonics import estimate_spin_frequency
+    except ImportError:
+        return _local_spin_estimate
+    return estimate_spin_frequency
+
+
+def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: float, meta: RunMeta,
+                  *, tolerance: float) -> list[str]:
+    """Warn when the measured spin peak is further than ``tolerance`` from the nominal speed.
+
+    Seismic runs use the lateral accelerometers a1 and a2, Kistler runs the lateral force sums
+    fx12 + fx34 and fy14 + fy23; the measured speed is the mean of their peak frequencies.
+    """
+    if meta.kind != "spin" or meta.speed_rpm <= 0:
+        return []
+    nominal = meta.speed_hz
+    # Search well beyond the tolerance, so that a speed outside it is found and reported
+    # rather than clamped to the window's edge; 0.4 stays clear of the 0.5× and 2× orders.
+    search = min(max(3 * tolerance, 0.25), 0.4)
+    if nominal * (1 + search) >= fs_hz / 2:
+        return [f"cannot check the spin speed: {meta.speed_rpm:g} rpm is near or above the "
+                f"Nyquist frequency ({fs_hz / 2:g} Hz)"]
+    rows = {c.name: i for i, c in enumerate(channels)}
+    signals = []
+    if meta.system == "seismic":
+        signals = [data[rows[n]] for n in ("a1", "a2") if n in rows]
+    else:
+        for a, b in (("fx12", "fx34"), ("fy14", "fy23")):
+            if a in rows and b in rows:
+                signals.append(data[rows[a]] + data[rows[b]])
+    if not signals:
+        return []
+    estimate = _spin_estimator()
+    found = [estimate(x, fs_hz, nominal, search=search) for x in signals]
+    found = [f for f in found if np.isfinite(f)]
+    if not found:
+        return []
+    measured = float(np.mean(found))
+    off = abs(measured - nominal) / nominal
+    if off > tolerance:
+        return [f"spin peak at {hz_to_rpm(measured):.0f} rpm ({measured:.3f} Hz) is "
+                f"{100 * off:.1f} % from the nominal {meta.speed_rpm:g} rpm "
+                f"(tolerance {100 * tolerance:g} %)"]
+    return []
