@@ -10,6 +10,8 @@ kept) and the others go on. The library never prints; progress goes to a callbac
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import dataclasses
 import datetime as dt
 import multiprocessing as mp
 import os
@@ -125,12 +127,18 @@ def _build(campaign: Any, job: _Job) -> Run | str:
 _WORKER_CAMPAIGN: Any = None
 
 
-def _init_worker(manifest_path: str) -> None:
-    """Worker start-up: a Campaign holds mapping proxies, which do not pickle, so re-load it."""
-    from mvtest.io.manifest import load_manifest
+def _init_worker(campaign: Any, lock_fd: int | None) -> None:
+    """Worker start-up (forked): drop our copy of the store's lock fd, keep the campaign.
 
+    A forked worker shares the parent's open lock file; closing its descriptor (not unlocking,
+    which would release the parent's lock too) makes sure only the parent holds the lock, so a
+    killed ingest never leaves workers that keep the store locked.
+    """
     global _WORKER_CAMPAIGN
-    _WORKER_CAMPAIGN = load_manifest(manifest_path)
+    if lock_fd is not None:
+        with contextlib.suppress(OSError):
+            os.close(lock_fd)
+    _WORKER_CAMPAIGN = campaign
 
 
 def _build_in_worker(run_id: str, provenance: dict[str, Any]) -> tuple[Any, ...] | str:
@@ -139,7 +147,8 @@ def _build_in_worker(run_id: str, provenance: dict[str, Any]) -> tuple[Any, ...]
     run = _build(campaign, _Job(run_id, campaign.run(run_id), provenance))
     if isinstance(run, str):
         return run
-    return (run.meta, run.data, run.fs_hz, run.channels, dict(run.provenance), run.warnings,
+    meta = dataclasses.replace(run.meta, extra=dict(run.meta.extra))  # proxies do not pickle
+    return (meta, run.data, run.fs_hz, run.channels, dict(run.provenance), run.warnings,
             run.start_time)
 
 
@@ -282,10 +291,10 @@ def _ingest_parallel(
     done: Callable[[], int], total: int,
 ) -> None:
     """Read runs in ``jobs`` worker processes, at most ``jobs`` in flight; write them here."""
-    # spawn, not fork: a forked worker would share (and outlive us holding) the store's flock.
+    # fork: workers start without re-importing scipy & co and get the campaign without pickling.
     with cf.ProcessPoolExecutor(
-        max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-        initargs=(str(campaign.path),),
+        max_workers=jobs, mp_context=mp.get_context("fork"), initializer=_init_worker,
+        initargs=(campaign, store._lock_fd),
     ) as pool:
         pending: dict[cf.Future[Any], str] = {}
 
