@@ -1,0 +1,294 @@
+"""From calibrated channels to interface loads: which equation, which inertia, which plane.
+
+A :class:`LoadRecipe` is built once per run from its metadata, channel names and the rig
+(``store.campaign()["rig"]``); :meth:`LoadRecipe.apply` then turns any block of samples
+(the whole record or one chunk — every equation here is instantaneous and linear, so chunking
+cannot change a result) into the run's quantities. The equations themselves are the
+``mvtest.dsp.loads`` kernels; this module only chooses and wires them.
+
+Planes (docs/reduced.md): a ``yz`` run gives ``Fy`` and ``Mx`` from Eq. 28; an ``xz`` run has
+the wheel turned 90° about its axis, so the rig's lateral axis is the wheel's x axis and a
+rotation about the rig's x axis is one about the wheel's −y axis: Eq. 28 gives ``Fx`` and
+``My = −M``. Kistler runs give all six loads (Eq. 20 and the standard moment equations).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mvtest.dsp import loads as dsp_loads
+from mvtest.errors import ReduceError
+
+SEISMIC_CHANNELS = ("a1", "a2", "a3", "a4")
+KISTLER_CHANNELS = ("fx12", "fx34", "fy14", "fy23", "fz1", "fz2", "fz3", "fz4")
+TACHO = "tacho"
+
+#: SI unit of each quantity (ASCII spelling shared with ``mvtest.dsp``).
+UNITS = {
+    "Fx": "N", "Fy": "N", "Fz": "N",
+    "Mx": "N·m", "My": "N·m", "Mz": "N·m",
+    "a1": "m/s^2", "a2": "m/s^2", "a3": "m/s^2", "a4": "m/s^2",
+}
+
+_SEISMIC_KEYS = ("Ms_kg", "Isxx_kg_m2", "d1_m", "d2_m", "d3_m")
+_BODY_KEYS = ("body_mass_kg", "body_Ixx_kg_m2", "body_cm_below_system_cm_m")
+_KISTLER_KEYS = ("a_m", "b_m", "az0_m")
+
+
+@dataclass(frozen=True)
+class LoadRecipe:
+    """How one run's channels become its quantities.
+
+    Attributes
+    ----------
+    run_id : str
+        For messages.
+    system : str
+        ``seismic`` or ``kistler``.
+    plane : str
+        ``xz`` or ``yz`` (seismic); the Kistler table gives both planes at once.
+    method : str
+        ``eq28-system``, ``eq28-body`` or ``kistler-eq20``: written beside every number.
+    quantities : tuple of str
+        Output quantities in order; the first two are the run's lateral force and moment.
+    channels : tuple of str
+        Input channels needed, in the order :meth:`apply` expects them.
+    params : dict
+        The geometry used (SI floats), recorded in the results' attrs.
+    """
+
+    run_id: str
+    system: str
+    plane: str
+    method: str
+    quantities: tuple[str, ...]
+    channels: tuple[str, ...]
+    params: Mapping[str, float]
+
+    @property
+    def force(self) -> str:
+        """The lateral force of the run's plane (``Fy`` for yz, ``Fx`` for xz)."""
+        return self.quantities[0]
+
+    @property
+    def moment(self) -> str:
+        """The moment of the run's plane (``Mx`` for yz, ``My`` for xz)."""
+        return self.quantities[1]
+
+    def units(self) -> dict[str, str]:
+        """Quantity → SI unit."""
+        return {q: UNITS[q] for q in self.quantities}
+
+    def apply(self, block: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Loads from a block of samples.
+
+        Parameters
+        ----------
+        block : numpy.ndarray
+            ``(len(channels), m)`` samples in SI (m/s² or N), rows in :attr:`channels` order.
+
+        Returns
+        -------
+        values : numpy.ndarray
+            ``(len(quantities), m)``: forces in N, moments in N·m, accelerations in m/s².
+        moment_axial : numpy.ndarray or None
+            Seismic runs: the plane's interface moment recovered from a3/a4 (Eq. 27), N·m,
+            with the same sign convention as ``values[1]`` — for the consistency figure.
+        """
+        p = self.params
+        if self.system == "seismic":
+            a1, a2, a3, a4 = block
+            force, moment = dsp_loads.seismic_interface_loads(
+                a1, a2, p["Ms"], p["Isxx"], p["d1"], p["d2"]
+            )
+            # Eq. 27's a3/a4 moment is about the c.m.; moved to the interface (+ d2 F, NOTES 15).
+            moment_axial = dsp_loads.interface_moment_from_axial(
+                a3, a4, force, p["Isxx"], p["d2"], p["d3"]
+            )
+            sign = -1.0 if self.plane == "xz" else 1.0  # xz: Eq. 28's moment is −My
+            values = np.vstack([force, sign * np.asarray(moment), a1, a2, a3, a4])
+            return values, sign * moment_axial
+        f = dsp_loads.kistler_loads(*block, p["a"], p["b"], p["az0"])
+        # The wheel is mounted on the top surface: its interface moments are the top-surface ones.
+        f = {**f, "Mx": f["Mx_top"], "My": f["My_top"]}
+        return np.vstack([np.asarray(f[q], dtype=float) for q in self.quantities]), None
+
+
+def _rig_float(section: Mapping[str, Any], key: str, run_id: str, system: str) -> float:
+    if key not in section:
+        raise ReduceError(
+            f"run {run_id}: the store's rig.{system} has no {key} (needed for the loads)"
+        )
+    value = float(section[key])
+    if not np.isfinite(value):
+        raise ReduceError(f"run {run_id}: rig.{system}.{key} = {value} is not finite")
+    return value
+
+
+def make_recipe(
+    run_id: str,
+    system: str,
+    plane: str,
+    channel_names: Sequence[str],
+    rig: Mapping[str, Any],
+    inertia: str = "system",
+) -> LoadRecipe:
+    """Choose the equations for one run.
+
+    Parameters
+    ----------
+    run_id, system, plane : str
+        From the run's metadata.
+    channel_names : sequence of str
+        The run's channels.
+    rig : mapping
+        ``store.campaign()["rig"]`` (docs/manifest.md keys).
+    inertia : str
+        ``"system"`` or ``"body"`` (seismic runs only; NOTES item 15).
+
+    Raises
+    ------
+    ReduceError
+        Unknown system, a seismic run without a plane, a missing channel or rig key.
+    """
+    names = tuple(channel_names)
+    if system == "seismic":
+        missing = [c for c in SEISMIC_CHANNELS if c not in names]
+        if missing:
+            raise ReduceError(
+                f"run {run_id}: seismic run lacks channel(s) {', '.join(missing)} "
+                f"(it has {', '.join(names)})"
+            )
+        if plane not in ("xz", "yz"):
+            raise ReduceError(
+                f"run {run_id}: seismic run needs plane xz or yz to name its loads, got {plane!r}"
+            )
+        sec = rig.get("seismic")
+        if not sec:
+            raise ReduceError(f"run {run_id}: the store's campaign has no rig.seismic section")
+        ms, isxx, d1, d2, d3 = (_rig_float(sec, k, run_id, "seismic") for k in _SEISMIC_KEYS)
+        params = {"Ms": ms, "Isxx": isxx, "d1": d1, "d2": d2, "d3": d3}
+        if inertia == "body":
+            mb, ib, e = (_rig_float(sec, k, run_id, "seismic") for k in _BODY_KEYS)
+            d1b, d2b = dsp_loads.body_distances(d1, d2, e)
+            params = {"Ms": mb, "Isxx": ib, "d1": float(d1b), "d2": float(d2b), "d3": d3}
+        elif inertia != "system":
+            raise ReduceError(f"run {run_id}: inertia must be system or body, got {inertia!r}")
+        qs = ("Fy", "Mx") if plane == "yz" else ("Fx", "My")
+        return LoadRecipe(
+            run_id, system, plane, f"eq28-{inertia}", qs + SEISMIC_CHANNELS,
+            SEISMIC_CHANNELS, params,
+        )
+    if system == "kistler":
+        missing = [c for c in KISTLER_CHANNELS if c not in names]
+        if missing:
+            raise ReduceError(
+                f"run {run_id}: kistler run lacks channel(s) {', '.join(missing)} "
+                f"(it has {', '.join(names)})"
+            )
+        sec = rig.get("kistler")
+        if not sec:
+            raise ReduceError(f"run {run_id}: the store's campaign has no rig.kistler section")
+        a, b, az0 = (_rig_float(sec, k, run_id, "kistler") for k in _KISTLER_KEYS)
+        # The run's plane picks which lateral pair leads (rms_N/rms_Nm); yz when unspecified.
+        lead = ("Fx", "My") if plane == "xz" else ("Fy", "Mx")
+        rest = tuple(q for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz") if q not in lead)
+        return LoadRecipe(
+            run_id, system, plane or "yz", "kistler-eq20", lead + rest, KISTLER_CHANNELS,
+            {"a": a, "b": b, "az0": az0},
+        )
+    raise ReduceError(f"run {run_id}: unknown measurement system {system!r} (seismic or kistler)")
+
+
+@dataclass(frozen=True)
+class RunLoads:
+    """A run's quantities as time series (in memory).
+
+    Attributes
+    ----------
+    run_id : str
+    fs_hz : float
+        Sample rate, Hz.
+    method : str
+        e.g. ``eq28-system``.
+    values : dict
+        Quantity → samples (N, N·m or m/s²), read-only.
+    units : dict
+        Quantity → unit.
+    moment_consistency : float
+        Relative rms difference of the a3/a4 moment against Eq. 28's (seismic), NaN otherwise.
+    """
+
+    run_id: str
+    fs_hz: float
+    method: str
+    values: Mapping[str, np.ndarray]
+    units: Mapping[str, str]
+    moment_consistency: float
+
+
+def run_loads(run: Any, rig: Mapping[str, Any], inertia: str = "system") -> RunLoads:
+    """Interface loads of an in-memory :class:`mvtest.io.run.Run`.
+
+    Parameters
+    ----------
+    run : mvtest.io.run.Run
+        The calibrated run.
+    rig : mapping
+        ``store.campaign()["rig"]``.
+    inertia : str
+        ``"system"`` (Eq. 28 as published) or ``"body"``.
+
+    Returns
+    -------
+    RunLoads
+    """
+    recipe = make_recipe(
+        run.run_id, run.meta.system, run.meta.plane, run.channel_names, rig, inertia
+    )
+    block = np.vstack([run.channel(c) for c in recipe.channels])
+    values, m_axial = recipe.apply(block)
+    acc = ConsistencyAccumulator()
+    if m_axial is not None:
+        acc.update(values[1], m_axial)
+    out = {}
+    for q, v in zip(recipe.quantities, values, strict=True):
+        v = np.array(v, dtype=float)
+        v.flags.writeable = False
+        out[q] = v
+    return RunLoads(run.run_id, run.fs_hz, recipe.method, out, recipe.units(), acc.result())
+
+
+class ConsistencyAccumulator:
+    """Relative rms difference ``rms(M_axial − M_eq28) / rms(M_eq28)`` accumulated over chunks.
+
+    Means are removed first (a DC offset of an accelerometer is not a disagreement of the two
+    equations about the dynamic moment); the sums are exact, so chunking changes nothing but
+    rounding.
+    """
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._s = np.zeros(5)  # Σm, Σa, Σm², Σa², Σma
+
+    def update(self, m28: np.ndarray, m_axial: np.ndarray) -> None:
+        """Add a chunk of both moment estimates (N·m)."""
+        m = np.asarray(m28, dtype=float)
+        a = np.asarray(m_axial, dtype=float)
+        self.n += m.size
+        self._s += [m.sum(), a.sum(), m @ m, a @ a, m @ a]
+
+    def result(self) -> float:
+        """The figure (dimensionless); NaN when nothing was accumulated or Eq. 28's moment is 0."""
+        if self.n == 0:
+            return float("nan")
+        sm, sa, smm, saa, sma = self._s / self.n
+        var_m = smm - sm * sm
+        var_d = (saa - sa * sa) + var_m - 2.0 * (sma - sm * sa)
+        if not var_m > 0:
+            return float("nan")
+        return float(np.sqrt(max(var_d, 0.0) / var_m))

@@ -1,0 +1,512 @@
+"""Reduce one run: loads → spectra, band rms, spin and harmonics, spectral peaks.
+
+:func:`reduce_run` reads a run from the store — whole (``chunk_samples=None``) or chunk by chunk
+with bounded memory — and returns a :class:`RunResult`: plain rows for the tidy tables plus the
+spectra arrays. It only composes :mod:`mvtest.dsp` kernels; the per-run table rows are the
+contract of docs/reduced.md.
+
+It is a pure function of (run samples and metadata, rig, settings), so runs can be reduced in any
+order, in other processes or on a Dask cluster, and cached under the run's fingerprint and the
+settings hash.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import signal as sps
+
+from mvtest.dsp import harmonics as dsp_harm
+from mvtest.dsp import spectra as dsp_spec
+from mvtest.errors import MvtestError, ReduceError
+from mvtest.reduce.loads import TACHO, ConsistencyAccumulator, LoadRecipe, make_recipe
+from mvtest.reduce.settings import ReduceSettings
+
+#: Quantities whose spectral peaks become Campbell test points (per run: force and moment).
+_PEAK_QUANTITIES = 2
+
+
+@dataclass
+class RunResult:
+    """Everything reduce keeps of one run.
+
+    Attributes
+    ----------
+    run_id : str
+    fingerprint : str
+        The store's fingerprint of the run when it was reduced.
+    row : dict
+        The run's ``runs.csv`` row.
+    harmonics : list of dict
+        ``harmonics.csv`` rows (spin runs only).
+    band_rms : list of dict
+        ``band_rms.csv`` rows.
+    peaks : list of dict
+        Spectral peaks (``run_id, quantity, frequency_hz, amplitude, snr_db``): Campbell points.
+    spectra : dict of numpy.ndarray
+        ``frequency_hz``, ``psd_<Q>``, ``amplitude_<Q>``, ``cumrms_<Q>``.
+    spectra_attrs : dict
+        ``window, nperseg, noverlap, enbw_hz, fs_hz, units`` … (docs/reduced.md).
+    """
+
+    run_id: str
+    fingerprint: str
+    row: dict[str, Any]
+    harmonics: list[dict[str, Any]] = field(default_factory=list)
+    band_rms: list[dict[str, Any]] = field(default_factory=list)
+    peaks: list[dict[str, Any]] = field(default_factory=list)
+    spectra: dict[str, np.ndarray] = field(default_factory=dict)
+    spectra_attrs: dict[str, Any] = field(default_factory=dict)
+
+    def tables(self) -> dict[str, Any]:
+        """The rows as one JSON-able dict (what the cache stores beside the arrays)."""
+        return {
+            "row": self.row, "harmonics": self.harmonics, "band_rms": self.band_rms,
+            "peaks": self.peaks,
+        }
+
+    @classmethod
+    def from_cache(
+        cls, run_id: str, fingerprint: str, tables: Mapping[str, Any],
+        spectra: dict[str, np.ndarray] | None = None, spectra_attrs: dict[str, Any] | None = None,
+    ) -> RunResult:
+        """Rebuild a result from what :meth:`tables` and the spectra key stored."""
+        return cls(
+            run_id, fingerprint, dict(tables["row"]), list(tables["harmonics"]),
+            list(tables["band_rms"]), list(tables["peaks"]), spectra or {}, spectra_attrs or {},
+        )
+
+
+def choose_nperseg(fs_hz: float, n_samples: int, settings: ReduceSettings) -> int:
+    """Welch segment length: ``settings.nperseg`` or the power of two nearest ``fs/resolution``.
+
+    Capped at the record length (a record shorter than one segment is one segment).
+    """
+    if settings.nperseg is not None:
+        n = int(settings.nperseg)
+    else:
+        n = 1 << max(3, round(math.log2(fs_hz / settings.resolution_hz)))
+    return int(min(n, n_samples))
+
+
+# ---------------------------------------------------------------------------------------------
+# accumulation: the same object serves the in-memory path (one "chunk") and the streaming path
+# ---------------------------------------------------------------------------------------------
+class _Accumulator:
+    """Welch spectra of each unit group and the moment-consistency sums, fed block by block."""
+
+    def __init__(self, recipe: LoadRecipe, fs_hz: float, nperseg: int, s: ReduceSettings):
+        self.recipe = recipe
+        units = recipe.units()
+        # One Welch accumulator per unit (a Spectrum carries one unit): forces, moments, accels.
+        self.groups: dict[str, list[int]] = {}
+        for i, q in enumerate(recipe.quantities):
+            self.groups.setdefault(units[q], []).append(i)
+        self.welch = {
+            u: dsp_spec.StreamingWelch(
+                fs_hz, nperseg=nperseg, unit=u, window=s.window, overlap=s.overlap
+            )
+            for u in self.groups
+        }
+        self.consistency = ConsistencyAccumulator()
+
+    def update(self, values: np.ndarray, m_axial: np.ndarray | None) -> None:
+        for u, rows in self.groups.items():
+            self.welch[u].update(values[rows])
+        if m_axial is not None:
+            self.consistency.update(values[1], m_axial)
+
+    def spectra(self) -> dict[str, dsp_spec.Spectrum]:
+        """Quantity → PSD Spectrum (1-D values)."""
+        out = {}
+        for u, rows in self.groups.items():
+            spec = self.welch[u].result("psd")
+            for j, i in enumerate(rows):
+                out[self.recipe.quantities[i]] = _row(spec, j)
+        return out
+
+
+def _row(spec: dsp_spec.Spectrum, j: int) -> dsp_spec.Spectrum:
+    return dsp_spec.Spectrum(
+        spec.frequency_hz, spec.values[j], spec.kind, spec.unit, spec.window, spec.nperseg,
+        spec.noverlap, spec.fs_hz, spec.enbw_hz, spec.signal_unit, spec.n_segments,
+        spec.detrend,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+def reduce_run(
+    store: Any,
+    run_id: str,
+    settings: ReduceSettings,
+    rig: Mapping[str, Any] | None = None,
+    *,
+    chunk_samples: int | None = None,
+) -> RunResult:
+    """Reduce one stored run.
+
+    Parameters
+    ----------
+    store : mvtest.io.store.Store
+        Open store (read mode is enough).
+    run_id : str
+        The run.
+    settings : ReduceSettings
+        What to compute.
+    rig : mapping, optional
+        ``store.campaign()["rig"]``; read from the store when omitted.
+    chunk_samples : int, optional
+        Read the run in blocks of this many samples (bounded memory: streaming Welch and
+        streaming harmonic sums). ``None``: read the whole run at once.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    ReduceError
+        The run cannot be reduced (missing channels or rig keys, too short, no spin peak …);
+        the message names the run.
+    """
+    info = store.run_info(run_id)
+    if rig is None:
+        rig = store.campaign().get("rig", {})
+    names = [c["name"] for c in info["channels"]]
+    recipe = make_recipe(run_id, info["system"], info["plane"], names, rig, settings.inertia)
+    fs = float(info["fs_hz"])
+    n = int(info["n_samples"])
+    nperseg = choose_nperseg(fs, n, settings)
+    if n < 2 * nperseg and n < 8:
+        raise ReduceError(f"run {run_id}: only {n} samples, too short to reduce")
+    has_tacho = TACHO in names
+    is_spin = info["kind"] == "spin" and float(info["speed_rpm"]) > 0
+    try:
+        if chunk_samples is None or chunk_samples >= n:
+            core = _reduce_in_memory(store, run_id, recipe, fs, nperseg, settings, info,
+                                     has_tacho, is_spin)
+        else:
+            core = _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info,
+                                     has_tacho, is_spin, int(chunk_samples))
+    except ReduceError as exc:
+        if str(exc).startswith(f"run {run_id}"):
+            raise
+        raise ReduceError(f"run {run_id}: {exc}") from None
+    return _assemble(run_id, info, recipe, settings, nperseg, *core)
+
+
+def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: str):
+    """Orders below Nyquist, the noise band and the noise segment length (same for both paths)."""
+    orders = tuple(o for o in s.orders if o * spin_hz < 0.45 * fs)
+    if not orders:
+        raise ReduceError(f"run {run_id}: spin {spin_hz:.4g} Hz is too close to Nyquist")
+    band = spin_hz / 2.0 if s.noise_band_hz is None else float(s.noise_band_hz)
+    # >= 40 Welch bins across the noise band, at most the record (as dsp's default does).
+    noise_nperseg = int(min(n, 1 << max(3, math.ceil(math.log2(40.0 * fs / band)))))
+    return orders, band, noise_nperseg
+
+
+def _harmonics_by_quantity(res: list[Any], recipe: LoadRecipe) -> dict[str, list[Any]]:
+    """Split 2-D Harmonic results (arrays over quantities) into per-quantity lists."""
+    out: dict[str, list[Any]] = {q: [] for q in recipe.quantities}
+    for h in res:
+        for i, q in enumerate(recipe.quantities):
+            out[q].append(_HarmonicRow(h.order, h.frequency_hz, float(h.amplitude[i]),
+                                       float(h.phase_deg[i]), float(h.snr_db[i]),
+                                       float(h.noise_amplitude[i])))
+    return out
+
+
+@dataclass(frozen=True)
+class _HarmonicRow:
+    order: float
+    frequency_hz: float
+    amplitude: float
+    phase_deg: float
+    snr_db: float
+    noise_amplitude: float
+
+
+def _reduce_in_memory(store, run_id, recipe, fs, nperseg, settings, info, has_tacho, is_spin):
+    run = store.read_run(run_id)
+    block = np.vstack([run.channel(c) for c in recipe.channels])
+    values, m_axial = recipe.apply(block)
+    acc = _Accumulator(recipe, fs, nperseg, settings)
+    acc.update(values, m_axial)
+    spin_hz, t_ref, spin_method = float("nan"), None, ""
+    harmonics: dict[str, list[Any]] = {}
+    if is_spin:
+        nominal = float(info["speed_rpm"]) / 60.0
+        if has_tacho:
+            tacho = run.channel(TACHO)
+            times = dsp_harm.tacho_pulse_times(tacho, fs)
+            spin_hz = float(dsp_harm.spin_frequency_from_tacho(tacho, fs))
+            t_ref = float(times[0])
+            spin_method = "tacho"
+        else:
+            spin_hz = float(dsp_harm.estimate_spin_frequency(
+                values[0], fs, nominal, search=settings.search_fraction))
+            spin_method = "spectrum"
+        orders, band, noise_nperseg = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
+        res = dsp_harm.harmonic_amplitudes(
+            values, fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
+            noise_nperseg=noise_nperseg,
+        )
+        harmonics = _harmonics_by_quantity(res, recipe)
+    return acc, spin_hz, spin_method, t_ref is not None, harmonics
+
+
+def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_tacho, is_spin,
+                      chunk):
+    n = int(info["n_samples"])
+    use_tacho = has_tacho and is_spin
+    channels = list(recipe.channels) + ([TACHO] if use_tacho else [])
+    acc = _Accumulator(recipe, fs, nperseg, settings)
+    nominal = float(info["speed_rpm"]) / 60.0
+    zoom = None if use_tacho or not is_spin else _StreamingSpinZoom(
+        fs, n, nominal, settings.search_fraction)
+    t_lo, t_hi = np.inf, -np.inf
+    # pass 1: spectra, the tacho's range (for its threshold) or the spin zoom sums
+    for first, block in store.iter_chunks(run_id, chunk, channels):
+        values, m_axial = recipe.apply(block[: len(recipe.channels)])
+        acc.update(values, m_axial)
+        if use_tacho:
+            t_lo, t_hi = min(t_lo, float(block[-1].min())), max(t_hi, float(block[-1].max()))
+        elif zoom is not None:
+            zoom.update(values[0], first)
+    spin_hz, t_ref, spin_method = float("nan"), None, ""
+    harmonics: dict[str, list[Any]] = {}
+    if not is_spin:
+        return acc, spin_hz, spin_method, False, harmonics
+    if use_tacho:
+        # pass 2: tacho pulse times (one float per revolution)
+        times = _streaming_pulse_times(store, run_id, chunk, fs, t_lo, t_hi, nominal)
+        spin_hz, t_ref = _spin_from_pulse_times(times, run_id), float(times[0])
+        spin_method = "tacho"
+    else:
+        spin_hz = zoom.result()
+        spin_method = "spectrum"
+    # pass 3: harmonic least-squares sums at the exact line frequencies
+    orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
+    sh = dsp_harm.StreamingHarmonics(
+        fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
+        noise_nperseg=noise_nperseg,
+    )
+    for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
+        values, _ = recipe.apply(block)
+        sh.update(values)
+    harmonics = _harmonics_by_quantity(sh.result(), recipe)
+    return acc, spin_hz, spin_method, use_tacho, harmonics
+
+
+# --- MINIMAL STREAMING VERSIONS OF TWO DSP KERNELS (to be moved into mvtest.dsp.harmonics) ---
+# dsp has tacho_pulse_times / spin_frequency_from_tacho / estimate_spin_frequency for whole
+# records only. The two helpers below are their chunked equivalents, written to give the same
+# numbers as the in-memory kernels (tested in tests/test_reduce.py: streaming == in-memory).
+def _streaming_pulse_times(store, run_id, chunk, fs, lo_v, hi_v, nominal_hz) -> np.ndarray:
+    """Tacho pulse times over chunks: same threshold and hysteresis as tacho_pulse_times."""
+    if not hi_v > lo_v:
+        raise ReduceError(f"run {run_id}: tacho channel is constant: no once-per-rev pulses")
+    thr = 0.5 * (lo_v + hi_v)
+    rearm = thr - 0.2 * (hi_v - lo_v)
+    armed = False  # the signal went below the re-arm level since the last accepted pulse
+    prev: float | None = None
+    times: list[float] = []
+    for first, block in store.iter_chunks(run_id, chunk, [TACHO]):
+        x = block[0] if prev is None else np.concatenate([[prev], block[0]])
+        base = first if prev is None else first - 1
+        up = np.flatnonzero((x[:-1] < thr) & (x[1:] >= thr)) + 1
+        below = np.flatnonzero(x < rearm)
+        last = -1
+        for i in up:
+            j = np.searchsorted(below, last + 1)
+            if armed or (j < below.size and below[j] < i):
+                frac = (thr - x[i - 1]) / (x[i] - x[i - 1])
+                times.append((base + i - 1 + frac) / fs)
+                last, armed = int(i), False
+        armed = armed or bool(np.any(below > last))
+        prev = float(x[-1])
+    return np.asarray(times)
+
+
+def _spin_from_pulse_times(times: np.ndarray, run_id: str) -> float:
+    """Spin frequency (Hz): inverse slope of a straight-line fit of pulse time vs count."""
+    if times.size < 2:
+        raise ReduceError(
+            f"run {run_id}: tacho channel has {times.size} once-per-rev pulse(s); need 2"
+        )
+    k = np.arange(times.size, dtype=float)
+    return float(1.0 / np.polyfit(k, times, 1)[0])
+
+
+class _StreamingSpinZoom:
+    """Chunked equivalent of ``estimate_spin_frequency`` (Hann-windowed zoom DTFT + parabola).
+
+    The Hann window spans the whole record (its length is known from the store), the DTFT on the
+    16×-oversampled grid is a sum over samples, so chunk sums add up; the mean is removed
+    through the window's own DTFT.
+    """
+
+    _OVERSAMPLE = 16
+
+    def __init__(self, fs: float, n: int, nominal_hz: float, search: float) -> None:
+        self.fs, self.n = fs, n
+        lo, hi = nominal_hz * (1.0 - search), nominal_hz * (1.0 + search)
+        df = fs / n
+        if hi >= fs / 2.0 or hi - lo < 4.0 * df:
+            raise ReduceError(
+                f"spin search band {lo:.4g}-{hi:.4g} Hz does not fit the record "
+                f"(resolution {df:.4g} Hz, Nyquist {fs / 2:.4g} Hz)"
+            )
+        self.m = int(math.ceil((hi - lo) / df * self._OVERSAMPLE)) + 1
+        self.lo, self.step = lo, df / self._OVERSAMPLE
+        self.grid = lo + np.arange(self.m) * self.step
+        self.sx = np.zeros(self.m, dtype=complex)  # Σ w x e^{-iωt}
+        self.sw = np.zeros(self.m, dtype=complex)  # Σ w e^{-iωt}
+        self.total = 0.0
+
+    def _dtft(self, y: np.ndarray, first: int) -> np.ndarray:
+        z = sps.zoom_fft(y, [self.lo, self.lo + self.m * self.step], m=self.m, fs=self.fs)
+        return z * np.exp(-2j * np.pi * self.grid * first / self.fs)
+
+    def update(self, x: np.ndarray, first: int) -> None:
+        idx = first + np.arange(x.size)
+        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * idx / (self.n - 1))  # symmetric Hann, length n
+        self.sx += self._dtft(w * x, first)
+        self.sw += self._dtft(w, first)
+        self.total += float(x.sum())
+
+    def result(self) -> float:
+        spec = self.sx - (self.total / self.n) * self.sw
+        power = spec.real**2 + spec.imag**2
+        k = int(np.argmax(power))
+        if k in (0, self.m - 1) or power[k] <= 0.0:
+            raise ReduceError(f"no spectral peak within the spin search band around "
+                              f"{self.grid[self.m // 2]:.4g} Hz")
+        y0, y1, y2 = np.log(power[k - 1 : k + 2] + power[k] * 1e-300)
+        den = y0 - 2.0 * y1 + y2
+        delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        return float(self.grid[k] + delta * self.step)
+
+
+# ---------------------------------------------------------------------------------------------
+def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperseg: int,
+              acc: _Accumulator, spin_hz: float, spin_method: str, tacho_ref: bool,
+              harmonics: Mapping[str, list[Any]]) -> RunResult:
+    psds = acc.spectra()
+    units = recipe.units()
+    first = next(iter(psds.values()))
+    arrays: dict[str, np.ndarray] = {"frequency_hz": np.asarray(first.frequency_hz)}
+    rms_by_q: dict[str, float] = {}
+    band_rows: list[dict[str, Any]] = []
+    nyq = first.fs_hz / 2.0
+    bands = {name: (lo, min(hi, nyq)) for name, lo, hi in settings.bands if lo < nyq}
+    meta_cols = {
+        "run_id": run_id, "configuration": info["configuration"], "plane": recipe.plane,
+        "speed_rpm": float(info["speed_rpm"]),
+    }
+    for q, p in psds.items():
+        arrays[f"psd_{q}"] = np.asarray(p.values)
+        arrays[f"amplitude_{q}"] = np.asarray(p.amplitude().values)
+        arrays[f"cumrms_{q}"] = np.asarray(dsp_spec.cumulative_rms(p).values)
+        rms_by_q[q] = float(dsp_spec.rms(p))
+        for name, value in dsp_spec.band_rms(p, bands).items():
+            lo, hi = bands[name]
+            band_rows.append({**meta_cols, "quantity": q, "band": name, "band_lo_hz": lo,
+                              "band_hi_hz": hi, "rms": float(value), "unit": units[q]})
+    spectra_attrs = {
+        "kind": "psd", "window": first.window, "nperseg": first.nperseg,
+        "noverlap": first.noverlap, "enbw_hz": first.enbw_hz, "fs_hz": first.fs_hz,
+        "resolution_hz": first.resolution_hz, "n_segments": first.n_segments,
+        "detrend": first.detrend, "units": units,
+        "psd_units": {q: p.unit for q, p in psds.items()},
+        "load_method": recipe.method, "run_id": run_id,
+    }
+    warnings = list(info.get("warnings", []))
+    consistency = acc.consistency.result()
+    harm_rows: list[dict[str, Any]] = []
+    for q, hs in harmonics.items():
+        for h in hs:
+            harm_rows.append({
+                "run_id": run_id, "system": info["system"],
+                "configuration": info["configuration"], "plane": recipe.plane,
+                "speed_rpm": float(info["speed_rpm"]), "spin_hz": spin_hz,
+                "order": float(h.order), "frequency_hz": float(h.frequency_hz), "quantity": q,
+                "amplitude": float(h.amplitude), "unit": units[q],
+                "phase_deg": float(h.phase_deg), "snr_db": float(h.snr_db),
+                "phase_ref": "tacho" if tacho_ref else "first-sample",
+                "added_mass_kg": float(info["added_mass_kg"]), "repeat": int(info["repeat"]),
+                "kind": info["kind"], "load_method": recipe.method,
+            })
+    if math.isfinite(spin_hz) and float(info["speed_rpm"]) > 0:
+        nominal = float(info["speed_rpm"]) / 60.0
+        if abs(spin_hz - nominal) > settings.search_fraction * nominal:
+            warnings.append(
+                f"measured spin {spin_hz:.3f} Hz is more than {settings.search_fraction:.0%} "
+                f"from the nominal {nominal:.3f} Hz"
+            )
+    row = {
+        "run_id": run_id, "kind": info["kind"], "system": info["system"],
+        "configuration": info["configuration"], "plane": recipe.plane,
+        "speed_rpm": float(info["speed_rpm"]), "spin_hz": spin_hz, "fs_hz": float(info["fs_hz"]),
+        "duration_s": float(info["n_samples"]) / float(info["fs_hz"]),
+        "rms_N": rms_by_q[recipe.force], "rms_Nm": rms_by_q[recipe.moment],
+        "added_mass_kg": float(info["added_mass_kg"]), "repeat": int(info["repeat"]),
+        "load_method": recipe.method, "moment_consistency": consistency,
+        "warnings": ";".join(warnings),
+        "spin_method": spin_method, "force_quantity": recipe.force,
+        "moment_quantity": recipe.moment,
+        "added_mass_radius_m": float(info.get("added_mass_radius_m", 0.0)),
+        "n_samples": int(info["n_samples"]),
+    }
+    peaks = []
+    for q in recipe.quantities[:_PEAK_QUANTITIES]:
+        peaks.extend(_spectral_peaks(run_id, q, psds[q], settings))
+    return RunResult(run_id, str(info.get("fingerprint", "")), row, harm_rows, band_rows, peaks,
+                     arrays, spectra_attrs)
+
+
+def _spectral_peaks(run_id: str, q: str, psd: dsp_spec.Spectrum,
+                    s: ReduceSettings) -> list[dict[str, Any]]:
+    """Peaks of a PSD standing ``campbell_snr_db`` above the local median floor.
+
+    The floor is a running median over ±16 bins (robust to the peak itself); a peak's frequency
+    is refined by a parabola through the log-PSD of the peak bin and its two neighbours.
+    """
+    p = np.asarray(psd.values, dtype=float)
+    if p.size < 8:
+        return []
+    floor = _running_median(p, 33)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(floor > 0, p / floor, 0.0)
+    idx, _ = sps.find_peaks(p)
+    idx = idx[(idx >= 2) & (ratio[idx] >= 10.0 ** (s.campbell_snr_db / 10.0))]
+    if idx.size == 0:
+        return []
+    idx = idx[np.argsort(ratio[idx])[::-1][: s.campbell_max_peaks]]
+    amp = psd.amplitude().values
+    df = psd.resolution_hz
+    out = []
+    for k in sorted(idx):
+        y0, y1, y2 = np.log(np.maximum(p[k - 1 : k + 2], 1e-300))
+        den = y0 - 2.0 * y1 + y2
+        delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        out.append({
+            "run_id": run_id, "quantity": q, "frequency_hz": float((k + delta) * df),
+            "amplitude": float(amp[k]), "snr_db": float(10.0 * np.log10(ratio[k])),
+        })
+    return out
+
+
+def _running_median(p: np.ndarray, width: int) -> np.ndarray:
+    half = width // 2
+    padded = np.pad(p, half, mode="reflect")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, width)
+    return np.median(windows, axis=-1)
+
+
+__all__ = ["RunResult", "reduce_run", "choose_nperseg", "MvtestError"]

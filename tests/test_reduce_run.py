@@ -1,0 +1,175 @@
+"""Per-run reduction: loads round trips (Eq. 28, Kistler), harmonics, streaming == in-memory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_reduce_support import FS, RIG, kistler_run, make_store, seismic_run
+
+from mvtest.errors import ReduceError
+from mvtest.io.store import Store
+from mvtest.reduce.loads import make_recipe, run_loads
+from mvtest.reduce.per_run import reduce_run
+from mvtest.reduce.settings import ReduceSettings, parse_band, parse_orders
+
+
+def _known_loads(n, seed=3):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / FS
+    F = 0.7 * np.cos(2 * np.pi * 13.1 * t + 0.2) + 0.01 * rng.normal(size=n)
+    M = 0.03 * np.sin(2 * np.pi * 13.1 * t) + 0.001 * rng.normal(size=n)
+    return F, M
+
+
+# --- loads on Run objects ---------------------------------------------------------------------
+@pytest.mark.parametrize("plane", ["yz", "xz"])
+def test_eq28_round_trips_known_loads_through_forward_kinematics(plane):
+    # forward Eq. 27 (rigid body) then Eq. 28 back: exact algebra, so only rounding remains
+    run = seismic_run("r", plane=plane, duration_s=2.0, noise=0.01)
+    F, M = run_loads(run, RIG).values, None
+    s = RIG["seismic"]
+    # rebuild the loads that made the run from its own accelerations' definition
+    from mvtest.dsp.loads import seismic_accelerations
+    Fq, Mq = ("Fy", "Mx") if plane == "yz" else ("Fx", "My")
+    m_rig = F[Mq] if plane == "yz" else -F[Mq]
+    a = seismic_accelerations(F[Fq], m_rig, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"],
+                              s["d3_m"])
+    for i, name in enumerate(("a1", "a2", "a3", "a4")):
+        np.testing.assert_allclose(a[i], run.channel(name), rtol=1e-10, atol=1e-14)
+
+
+def test_eq28_recovers_the_loads_that_made_the_accelerations():
+    n = 4096
+    F, M = _known_loads(n)
+    s = RIG["seismic"]
+    from mvtest.dsp.loads import seismic_accelerations
+    from mvtest.io.run import ChannelInfo, Run, RunMeta
+    a = seismic_accelerations(F, -M, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"], s["d3_m"])
+    chans = tuple(ChannelInfo(f"a{i}", "acceleration", "m/s^2") for i in range(1, 5))
+    run = Run(RunMeta("xz-run", "spin", "seismic", 786.0, "xz"), np.vstack(a), FS, chans)
+    out = run_loads(run, RIG)
+    # tolerance: pure linear algebra in float64, errors ~1e-15 relative
+    np.testing.assert_allclose(out.values["Fx"], F, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.values["My"], M, rtol=0, atol=1e-12)  # xz: My = −(Eq. 28 M)
+    assert out.method == "eq28-system"
+    assert out.moment_consistency == pytest.approx(0.0, abs=1e-9)  # rigid body: a3/a4 agree
+
+
+def test_body_inertia_variant_is_recorded_and_differs_by_the_mass_ratio():
+    run = seismic_run("r", duration_s=2.0)
+    sys_ = run_loads(run, RIG, "system")
+    body = run_loads(run, RIG, "body")
+    assert body.method == "eq28-body"
+    # data made with the system inertia: the body variant reads lower by about Mb/Ms (NOTES 15)
+    ratio = np.std(body.values["Fy"]) / np.std(sys_.values["Fy"])
+    s = RIG["seismic"]
+    assert ratio == pytest.approx(s["body_mass_kg"] / s["Ms_kg"], rel=0.02)  # lever-arm shift
+
+
+def test_kistler_round_trips_six_known_loads():
+    n = 2048
+    rng = np.random.default_rng(5)
+    loads = {q: rng.normal(size=n) for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")}
+    run = kistler_run("k", loads)
+    out = run_loads(run, RIG)
+    assert out.method == "kistler-eq20"
+    for q, v in loads.items():
+        np.testing.assert_allclose(out.values[q], v, rtol=0, atol=1e-12)  # exact algebra
+
+
+def test_missing_channel_and_rig_key_errors_name_the_run():
+    run = seismic_run("yz-3400", duration_s=1.0)
+    with pytest.raises(ReduceError, match="run yz-3400: seismic run lacks channel"):
+        make_recipe("yz-3400", "seismic", "yz", ["a1", "a2", "a3"], RIG)
+    with pytest.raises(ReduceError, match="run yz-3400: the store's rig.seismic has no d3_m"):
+        rig = {"seismic": {k: v for k, v in RIG["seismic"].items() if k != "d3_m"}}
+        run_loads(run, rig)
+    with pytest.raises(ReduceError, match="rig.seismic has no body_mass_kg"):
+        rig = {"seismic": {k: v for k, v in RIG["seismic"].items() if not k.startswith("body")}}
+        run_loads(run, rig, "body")
+    with pytest.raises(ReduceError, match="needs plane xz or yz"):
+        make_recipe("r", "seismic", "", ["a1", "a2", "a3", "a4"], RIG)
+    with pytest.raises(ReduceError, match="unknown measurement system 'laser'"):
+        make_recipe("r", "laser", "yz", [], RIG)
+    with pytest.raises(ReduceError, match="kistler run lacks channel"):
+        make_recipe("r", "kistler", "", ["fx12"], RIG)
+    with pytest.raises(ReduceError, match="has no rig.kistler section"):
+        make_recipe("r", "kistler", "", list(("fx12", "fx34", "fy14", "fy23", "fz1", "fz2",
+                                              "fz3", "fz4")), {"seismic": RIG["seismic"]})
+
+
+def test_settings_parsing_errors():
+    assert parse_orders("0.5, 1,2") == (0.5, 1.0, 2.0)
+    with pytest.raises(ReduceError, match="--orders: 'x' is not a number"):
+        parse_orders("1,x")
+    with pytest.raises(ReduceError, match="orders must be > 0"):
+        parse_orders("0")
+    assert parse_band("hf:100:700") == ("hf", 100.0, 700.0)
+    with pytest.raises(ReduceError, match="is not name:lo:hi"):
+        parse_band("hf:100")
+    with pytest.raises(ReduceError, match="needs 0 <= lo < hi"):
+        parse_band("hf:700:100")
+    with pytest.raises(ReduceError, match="inertia must be one of system, body"):
+        ReduceSettings(inertia="wheel")
+    assert ReduceSettings(orders=(2.0,)).orders == (1.0, 2.0)  # 1× always included
+    assert ReduceSettings().run_hash() == ReduceSettings(compare_speed_rpm=1000).run_hash()
+    assert ReduceSettings().run_hash() != ReduceSettings(window="flattop").run_hash()
+
+
+# --- reduce_run on a real store --------------------------------------------------------------
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("reduce-run") / "store"
+    runs = [
+        seismic_run("yz-1207", speed_rpm=1200.0, spin_hz=20.13, seed=1),
+        seismic_run("xz-1207", plane="xz", speed_rpm=1200.0, spin_hz=20.13, tacho=False, seed=2),
+        seismic_run("noise-1", kind="noise", seed=3),
+    ]
+    make_store(root, runs)
+    return Store.open(root)
+
+
+def test_harmonics_recover_known_lines_with_tacho_phase(store):
+    res = reduce_run(store, "yz-1207", ReduceSettings())
+    assert res.row["spin_method"] == "tacho"
+    # spin from an exact ramp tacho: only rounding of the crossing interpolation
+    assert res.row["spin_hz"] == pytest.approx(20.13, rel=1e-9)
+    h = {(r["quantity"], r["order"]): r for r in res.harmonics}
+    # white noise 1e-3 N over 8 s: amplitude error ~ sqrt(2 N0/T) ≈ 1e-5 N, i.e. 2e-5 relative
+    assert h[("Fy", 1.0)]["amplitude"] == pytest.approx(0.5, rel=1e-3)
+    assert h[("Fy", 1.0)]["phase_deg"] == pytest.approx(np.rad2deg(0.3), abs=0.05)
+    assert h[("Fy", 2.0)]["amplitude"] == pytest.approx(0.05, rel=1e-2)
+    assert h[("Mx", 1.0)]["amplitude"] == pytest.approx(0.02, rel=1e-3)
+    assert h[("Fy", 1.0)]["snr_db"] > 40 and h[("Fy", 3.0)]["snr_db"] < 10
+    assert res.row["load_method"] == "eq28-system"
+
+
+def test_spectra_parseval_and_rms_columns(store):
+    res = reduce_run(store, "noise-1", ReduceSettings())
+    run = store.read_run("noise-1")
+    F = run_loads(run, RIG).values["Fy"]
+    # Welch PSD with 50 % overlap Hann: the integral estimates the variance within ~3 % for
+    # 8 s of white noise in 2 s segments (7 segments, each ±~20 % but averaged)
+    assert res.row["rms_N"] == pytest.approx(np.std(F), rel=0.05)
+    cum = res.spectra["cumrms_Fy"]
+    assert cum[-1] == pytest.approx(res.row["rms_N"], rel=1e-12)  # cumulative ends at the rms
+    assert res.harmonics == [] and np.isnan(res.row["spin_hz"])
+    bands = {r["band"]: r["rms"] for r in res.band_rms if r["quantity"] == "Fy"}
+    # the default bands lf 0-100 and hf 100-512 (clipped at Nyquist) tile the band
+    assert np.hypot(bands["lf"], bands["hf"]) == pytest.approx(res.row["rms_N"], rel=1e-9)
+
+
+@pytest.mark.parametrize("run_id", ["yz-1207", "xz-1207", "noise-1"])
+@pytest.mark.parametrize("chunk", [777, 4096])
+def test_streaming_equals_in_memory(store, run_id, chunk):
+    s = ReduceSettings()
+    a = reduce_run(store, run_id, s)
+    b = reduce_run(store, run_id, s, chunk_samples=chunk)
+    for k, v in a.spectra.items():
+        np.testing.assert_allclose(b.spectra[k], v, rtol=1e-9, atol=1e-300)  # same sums, reordered
+    np.testing.assert_allclose(b.row["spin_hz"], a.row["spin_hz"], rtol=1e-9)
+    assert len(a.harmonics) == len(b.harmonics)
+    for ha, hb in zip(a.harmonics, b.harmonics, strict=True):
+        assert hb["amplitude"] == pytest.approx(ha["amplitude"], rel=1e-7, abs=1e-12)
+        assert hb["phase_deg"] == pytest.approx(ha["phase_deg"], abs=1e-5)
+    assert a.row["rms_N"] == pytest.approx(b.row["rms_N"], rel=1e-9)
