@@ -11,8 +11,15 @@ import pytest
 import scipy.io
 
 from mvtest.errors import ReaderError
-from mvtest.io.readers import KNOWN_FORMATS, detect_format, read_raw
-from mvtest.io.readers import csv_reader, mat_reader, tdms_reader, uff_reader
+from mvtest.io.readers import (
+    KNOWN_FORMATS,
+    csv_reader,
+    detect_format,
+    mat_reader,
+    read_raw,
+    tdms_reader,
+    uff_reader,
+)
 
 FS = 2048.0
 N = 1000

@@ -57,13 +57,13 @@ SENSITIVITY_UNITS: dict[str, tuple[str, str]] = {
 #: Quantities a channel may measure → the dimension of its calibrated samples.
 QUANTITY_DIMENSION = {"acceleration": "acceleration", "force": "force", "tacho": "voltage"}
 
-#: Spellings of units that acquisition software writes, mapped to ours. Case matters for the
-#: rest (``mV`` is not ``MV``), so only unambiguous variants are listed.
+#: Spellings of units that acquisition software writes, mapped to ours. Symbols are matched
+#: case-sensitively (``MV`` is a megavolt, not ``mV``); only spelled-out words ignore case.
 _FILE_UNIT_ALIASES = {
-    "v": "V", "volt": "V", "volts": "V", "mv": "mV", "uv": "uV", "µv": "uV", "μv": "uV",
-    "pc": "pC", "nc": "nC", "g": "g", "m/s^2": "m/s^2", "m/s2": "m/s^2", "m/s²": "m/s^2",
-    "m/s/s": "m/s^2", "m s^-2": "m/s^2", "n": "N", "newton": "N", "newtons": "N",
+    "v": "V", "mv": "mV", "uv": "uV", "µV": "uV", "μV": "uV", "pc": "pC", "nc": "nC",
+    "m/s2": "m/s^2", "m/s²": "m/s^2", "m/s/s": "m/s^2", "m s^-2": "m/s^2", "n": "N",
 }
+_FILE_UNIT_WORDS = {"volt": "V", "volts": "V", "newton": "N", "newtons": "N"}
 
 
 def normalise_file_unit(unit: str) -> str | None:
@@ -77,7 +77,7 @@ def normalise_file_unit(unit: str) -> str | None:
         return ""
     if u in RAW_UNITS:
         return u
-    return _FILE_UNIT_ALIASES.get(u.lower())
+    return _FILE_UNIT_ALIASES.get(u) or _FILE_UNIT_WORDS.get(u.lower())
 
 
 def channel_factor(spec: ChannelSpec, *, where: str) -> tuple[float, str]:
@@ -245,5 +245,6 @@ def calibrate(
     n = next(iter(lengths.values()), 0)
     data = np.empty((len(rows), n), dtype=np.float64)
     for i, (x, factor) in enumerate(rows):
-        np.multiply(x, factor, out=data[i])
+        # dtype: float32 samples × a Python float would otherwise be computed in float32.
+        np.multiply(x, factor, out=data[i], dtype=np.float64)
     return data, tuple(infos)

@@ -274,7 +274,10 @@ def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: floa
     if not signals:
         return []
     estimate = _spin_estimator()
-    found = [estimate(x, fs_hz, nominal, search=search) for x in signals]
+    try:
+        found = [estimate(x, fs_hz, nominal, search=search) for x in signals]
+    except ValueError as exc:  # dsp's DspError: e.g. a record too short to resolve the band
+        return [f"cannot check the spin speed: {exc}"]
     found = [f for f in found if np.isfinite(f)]
     if not found:
         return []
