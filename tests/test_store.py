@@ -12,9 +12,17 @@ import h5py
 import numpy as np
 import pytest
 
+import mvtest.io.store as store_mod
 from mvtest.errors import StoreError, StoreLockedError
 from mvtest.io.run import ChannelInfo, Run, RunMeta
-from mvtest.io.store import CHUNK_SAMPLES, Store, entry_sha256, meta_sha256
+from mvtest.io.store import (
+    CHUNK_SAMPLES,
+    COMPRESSION,
+    Store,
+    chunk_length,
+    entry_sha256,
+    meta_sha256,
+)
 
 
 def make_run(
@@ -69,7 +77,7 @@ def test_write_then_read_gives_back_the_same_run(store: Store):
     run = make_run()
     assert store.write_run(run) == "ingested"
     back = store.read_run(run.run_id)
-    # Exact: float64 stored losslessly (lzf is lossless), so any difference is a bug.
+    # Exact: float64 stored losslessly (no filter or a lossless one), so any difference is a bug.
     assert back.data.dtype == np.float64
     assert np.array_equal(back.data, run.data)
     assert back.meta == run.meta
@@ -153,11 +161,29 @@ def test_unknown_run_is_named_with_the_runs_there_are(store: Store):
         store.run_info("nope")
 
 
-def test_data_is_chunked_along_samples_and_compressed(store: Store):
-    store.write_run(make_run(n=100_000, n_ch=4))
+@pytest.mark.parametrize(
+    ("n", "chunk"), [(100_000, 50_000), (65_536, 65_536), (65_537, 32_769), (10, 10), (1, 1)]
+)
+def test_data_is_chunked_along_samples_in_equal_chunks(store: Store, n: int, chunk: int):
+    assert chunk_length(n) == chunk
+    store.write_run(make_run(n=n, n_ch=4))
     with h5py.File(store.root / "runs" / "flex-yz-3400-r1.h5", "r") as f:
-        assert f["data"].chunks == (4, CHUNK_SAMPLES)
-        assert f["data"].compression is not None
+        assert f["data"].chunks == (4, chunk)
+        assert f["data"].compression == COMPRESSION[0]
+    # waste of the last chunk: under one sample per chunk
+    n_chunks = -(-n // chunk)
+    assert n_chunks * chunk - n < n_chunks and chunk <= CHUNK_SAMPLES
+
+
+@pytest.mark.parametrize("codec", [("lzf", False), ("gzip", True)])
+def test_the_compressed_layouts_round_trip_too(tmp_path: Path, monkeypatch, codec):
+    monkeypatch.setattr(store_mod, "COMPRESSION", codec)
+    with Store.create_or_open(tmp_path / "s") as s:
+        run = make_run(n=70_000)
+        s.write_run(run)
+        with h5py.File(s.root / "runs" / "flex-yz-3400-r1.h5", "r") as f:
+            assert f["data"].compression == codec[0] and f["data"].shuffle == codec[1]
+        assert np.array_equal(s.read_run(run.run_id).data, run.data)  # lossless codecs
 
 
 # -- idempotence, replacement, fingerprints ------------------------------------------------------

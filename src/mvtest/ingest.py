@@ -22,6 +22,8 @@ from typing import Any
 
 from mvtest import __version__
 from mvtest.errors import MvtestError, StoreError
+from mvtest.io.build import build_run, source_sha256
+from mvtest.io.manifest import load_manifest
 from mvtest.io.run import Run
 from mvtest.io.store import Store, entry_sha256
 
@@ -116,8 +118,6 @@ class _Job:
 
 def _build(campaign: Any, job: _Job) -> Run | str:
     """Read one run; a user-facing failure comes back as its message."""
-    from mvtest.io.build import build_run
-
     try:
         return build_run(campaign, job.spec, provenance=job.provenance)
     except MvtestError as exc:
@@ -156,8 +156,6 @@ def _plan(
     store: Store, campaign: Any, replace: bool
 ) -> Iterator[tuple[str, str | None, _Job | None]]:
     """Per run: ``(run_id, settled_status_or_message, job)``: skip/fail early or a job to read."""
-    from mvtest.io.build import source_sha256
-
     for spec in campaign.runs:
         rid = spec.meta.run_id
         entry = _entry_hash(campaign, spec)
@@ -235,8 +233,6 @@ def ingest_campaign(
     StoreError
         The store is not a store, or holds another campaign.
     """
-    from mvtest.io.manifest import load_manifest
-
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     campaign = load_manifest(manifest_path)

@@ -51,6 +51,7 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "Store",
+    "chunk_length",
     "entry_sha256",
     "meta_sha256",
 ]
@@ -59,11 +60,13 @@ __all__ = [
 FORMAT = "mvtest-store"
 #: Store layout version this code reads and writes.
 FORMAT_VERSION = 1
-#: Samples per HDF5 chunk along the time axis (clipped to the record length).
+#: Largest number of samples per HDF5 chunk along the time axis.
 CHUNK_SAMPLES = 65536
-#: HDF5 filter for ``/data``: ``(compression, shuffle)``. lzf: see docs/store.md for the
-#: measurement (reads at ~1 GB/s; noisy float64 barely compresses, tacho/quiet channels do).
-COMPRESSION: tuple[str | None, bool] = ("lzf", False)
+#: HDF5 filter for ``/data``: ``(compression, shuffle)``, e.g. ``("lzf", False)`` or
+#: ``("gzip", True)``. None by default: measured (benchmarks/bench_ingest.py, docs/store.md),
+#: calibrated float64 accelerometer records compress 0.99× (lzf) to 1.18× (gzip 1 + shuffle)
+#: while writing 5-9× and reading 2-3× slower than no filter.
+COMPRESSION: tuple[str | None, bool] = (None, False)
 
 _MARKER = "mvtest-store.json"
 _CAMPAIGN = "campaign.json"
@@ -97,6 +100,17 @@ _META_FIELDS = (
     "repeat",
     "source",
 )
+
+
+def chunk_length(n_samples: int) -> int:
+    """Samples per chunk for a record: at most :data:`CHUNK_SAMPLES`, chunks of equal length.
+
+    HDF5 allocates whole chunks, so a record of 200 000 samples in chunks of 65 536 would
+    carry a 31 % empty last chunk; 4 chunks of 50 000 carry none. The waste is under one
+    sample per chunk.
+    """
+    n_chunks = -(-n_samples // CHUNK_SAMPLES)
+    return max(1, -(-n_samples // max(1, n_chunks)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -711,7 +725,7 @@ class Store:
                 f.create_dataset(
                     "data",
                     data=data,
-                    chunks=(n_ch, min(CHUNK_SAMPLES, n)),
+                    chunks=(n_ch, chunk_length(n)),
                     compression=codec,
                     shuffle=shuffle,
                 )
