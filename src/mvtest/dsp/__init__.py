@@ -1,1 +1,65 @@
-"""mvtest.dsp."""
+"""Signal-processing kernels: pure functions on NumPy arrays with an explicit sample rate.
+
+Sub-modules: :mod:`~mvtest.dsp.spectra` (Welch PSD, amplitude spectrum, rms, streaming Welch),
+:mod:`~mvtest.dsp.harmonics` (spin frequency, lines at exact orders, streaming sums),
+:mod:`~mvtest.dsp.loads` (Eq. 28 seismic-mass loads, Kistler 9253B12 equations) and
+:mod:`~mvtest.dsp.campaign` (orbits, critical speed, detectability, harmonic model, cascades).
+Nothing here knows of files or runs; errors are :class:`DspError` (a ReduceError and ValueError).
+"""
+
+from mvtest.dsp._common import DspError
+from mvtest.dsp.campaign import (
+    Cascade,
+    ForceOrbit,
+    HarmonicModelTerm,
+    PeakEstimate,
+    cascade_matrix,
+    critical_speed_from_peak,
+    first_detectable,
+    fit_harmonic_model,
+    force_orbit,
+)
+from mvtest.dsp.harmonics import (
+    Harmonic,
+    StreamingHarmonics,
+    TachoReference,
+    estimate_spin_frequency,
+    harmonic_amplitudes,
+    spin_frequency_from_tacho,
+    tacho_pulse_times,
+    tacho_reference,
+)
+from mvtest.dsp.loads import (
+    body_distances,
+    interface_moment_from_axial,
+    kistler_channels,
+    kistler_loads,
+    moment_consistency,
+    moment_from_axial,
+    seismic_accelerations,
+    seismic_interface_loads,
+)
+from mvtest.dsp.spectra import (
+    SPECTRUM_KINDS,
+    Spectrum,
+    StreamingWelch,
+    amplitude_spectrum,
+    band_rms,
+    cumulative_rms,
+    default_nperseg,
+    enbw_hz,
+    rms,
+    welch_psd,
+)
+
+__all__ = [
+    "SPECTRUM_KINDS", "Cascade", "DspError", "ForceOrbit", "Harmonic", "HarmonicModelTerm",
+    "PeakEstimate", "Spectrum", "StreamingHarmonics", "StreamingWelch", "amplitude_spectrum",
+    "band_rms", "body_distances", "cascade_matrix", "critical_speed_from_peak",
+    "cumulative_rms", "default_nperseg", "enbw_hz", "estimate_spin_frequency",
+    "first_detectable", "fit_harmonic_model", "force_orbit", "harmonic_amplitudes",
+    "interface_moment_from_axial", "kistler_channels", "kistler_loads", "moment_consistency",
+    "moment_from_axial", "rms", "seismic_accelerations", "seismic_interface_loads",
+    "spin_frequency_from_tacho", "tacho_pulse_times", "tacho_reference", "TachoReference",
+    "welch_psd",
+]

@@ -1,0 +1,357 @@
+"""Campaign-level kernels: force orbits, critical speed, first detectable line, harmonic model,
+cascades. Inputs are arrays of per-run numbers; speed units are whatever the caller passes
+unless a name says otherwise (``omega_rad_s``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from mvtest.dsp._common import DspError
+from mvtest.dsp.spectra import Spectrum
+
+# ---------------------------------------------------------------------------------------------
+# force orbit
+
+
+@dataclass(frozen=True)
+class ForceOrbit:
+    """Ellipse traced by (Fx, Fy) = (Re(X e^{iΩt}), Re(Y e^{iΩt})).
+
+    Parameters
+    ----------
+    semi_major, semi_minor : float
+        Semi-axes (signal unit), ``semi_major >= semi_minor >= 0``.
+    orientation_deg : float
+        Angle of the major axis from +x towards +y (deg, in (−90, 90]).
+    direction : {"forward", "backward", "linear"}
+        Sense of travel: ``forward`` = from +x towards +y (the sense of a positive Ω about z),
+        ``linear`` when the orbit degenerates to a line (relative tolerance 1e-9).
+    forward, backward : float
+        Radii of the forward and backward circular components, ``|X + iY|/2`` and
+        ``|X − iY|/2``; semi-axes are their sum and difference.
+    """
+
+    semi_major: float
+    semi_minor: float
+    orientation_deg: float
+    direction: str
+    forward: float
+    backward: float
+
+
+def force_orbit(X: complex, Y: complex) -> ForceOrbit:
+    """Ellipse of a harmonic force from its two complex amplitudes.
+
+    Parameters
+    ----------
+    X, Y : complex
+        Complex amplitudes ``A e^{i phase}`` of Fx and Fy at the same frequency and phase origin
+        (e.g. :attr:`mvtest.dsp.harmonics.Harmonic.complex_amplitude` of the two planes).
+
+    Notes
+    -----
+    ``Fx + i Fy = F₊ e^{iΩt} + conj(F₋) e^{−iΩt}`` with ``F₊ = (X + iY)/2`` and
+    ``F₋ = (X − iY)/2``: a forward circle of radius |F₊| plus a backward one of radius |F₋|. The
+    semi-axes are ``|F₊| ± |F₋|``, the major axis points at ``(arg F₊ − arg F₋)/2``.
+    """
+    X, Y = complex(X), complex(Y)
+    fp = (X + 1j * Y) / 2.0
+    fm = (X - 1j * Y) / 2.0
+    rp, rm = abs(fp), abs(fm)
+    major, minor = rp + rm, abs(rp - rm)
+    if major == 0.0:
+        return ForceOrbit(0.0, 0.0, 0.0, "linear", 0.0, 0.0)
+    # the backward component is conj(fm) e^{-iΩt}; the two meet (sum largest) along this angle
+    angle = 0.5 * (np.angle(fp) - np.angle(fm))
+    deg = math.degrees(angle) % 180.0
+    if deg > 90.0:
+        deg -= 180.0
+    if deg <= -90.0:
+        deg += 180.0
+    if abs(rp - rm) <= 1e-9 * major:
+        direction = "linear"
+    else:
+        direction = "forward" if rp > rm else "backward"
+    return ForceOrbit(major, minor, deg, direction, rp, rm)
+
+
+# ---------------------------------------------------------------------------------------------
+# critical speed
+
+
+class PeakEstimate(NamedTuple):
+    """A refined amplitude peak: the speed (caller's unit) and amplitude at the vertex."""
+
+    speed: float
+    amplitude: float
+
+
+def _sorted_pairs(speeds, values, what: str) -> tuple[np.ndarray, np.ndarray]:
+    s = np.asarray(speeds, dtype=float)
+    v = np.asarray(values, dtype=float)
+    if s.ndim != 1 or v.shape != s.shape:
+        raise DspError(
+            f"speeds and {what} must be 1-D of equal length, got {s.shape} and {v.shape}"
+        )
+    if s.size == 0:
+        raise DspError("no speeds given")
+    if not (np.all(np.isfinite(s)) and np.all(np.isfinite(v))):
+        raise DspError(f"speeds and {what} must be finite")
+    order = np.argsort(s, kind="stable")
+    s, v = s[order], v[order]
+    if np.any(np.diff(s) == 0):
+        dup = s[1:][np.diff(s) == 0][0]
+        raise DspError(f"speed {dup:g} appears more than once; average repeats first")
+    return s, v
+
+
+def critical_speed_from_peak(speeds, amplitudes) -> PeakEstimate:
+    """Critical speed from an amplitude-against-speed sweep: the peak, refined by a parabola.
+
+    Parameters
+    ----------
+    speeds : array_like
+        Spin speeds (any unit, e.g. rpm); sorted here.
+    amplitudes : array_like
+        Amplitude of the fundamental at each speed.
+
+    Returns
+    -------
+    PeakEstimate
+        ``(speed, amplitude)`` at the vertex of the parabola through the largest sample and its
+        two neighbours (in speed; unequal steps allowed).
+
+    Raises
+    ------
+    DspError
+        Fewer than 3 speeds, or the largest amplitude at the first or last speed (the peak is not
+        inside the sweep).
+    """
+    s, a = _sorted_pairs(speeds, amplitudes, "amplitudes")
+    if s.size < 3:
+        raise DspError(f"need at least 3 speeds to locate a peak, got {s.size}")
+    k = int(np.argmax(a))
+    if k in (0, s.size - 1):
+        raise DspError(
+            f"largest amplitude is at the {'first' if k == 0 else 'last'} speed ({s[k]:g}): "
+            "no critical speed inside the sweep"
+        )
+    x0, x1, x2 = s[k - 1 : k + 2]
+    y0, y1, y2 = a[k - 1 : k + 2]
+    # Lagrange parabola through the three points; vertex where its derivative vanishes
+    d01, d12 = (y1 - y0) / (x1 - x0), (y2 - y1) / (x2 - x1)
+    d02 = (d12 - d01) / (x2 - x0)  # second divided difference = half the curvature
+    if d02 >= 0.0:
+        return PeakEstimate(float(x1), float(y1))
+    xv = 0.5 * (x0 + x1) - d01 / (2.0 * d02)
+    yv = y0 + d01 * (xv - x0) + d02 * (xv - x0) * (xv - x1)
+    return PeakEstimate(float(xv), float(yv))
+
+
+# ---------------------------------------------------------------------------------------------
+# first detectable line
+
+
+def first_detectable(speeds, amplitudes=None, noise_levels=None, *, snr_db=None,
+                     threshold_db: float = 10.0, consecutive: int = 1) -> float | None:
+    """First speed at which a line stands above the noise by ``threshold_db``.
+
+    Parameters
+    ----------
+    speeds : array_like
+        Speeds of the sweep (any unit); sorted here.
+    amplitudes, noise_levels : array_like, optional
+        Line amplitude and noise amplitude (same unit) per speed; SNR = 20 log10(amp / noise).
+    snr_db : array_like, optional
+        The SNR per speed directly (e.g. :attr:`Harmonic.snr_db`), instead of the two above.
+    threshold_db : float
+        Criterion: SNR ≥ threshold (dB).
+    consecutive : int
+        The criterion must hold at this many consecutive speed steps; the first of them is
+        returned.
+
+    Returns
+    -------
+    float or None
+        The speed, or ``None`` when no step passes.
+    """
+    if (snr_db is None) == (amplitudes is None and noise_levels is None):
+        raise DspError("give either amplitudes and noise_levels, or snr_db (not both)")
+    if snr_db is None:
+        if amplitudes is None or noise_levels is None:
+            raise DspError("amplitudes and noise_levels must be given together")
+        amp = np.asarray(amplitudes, dtype=float)
+        noise = np.asarray(noise_levels, dtype=float)
+        if amp.shape != noise.shape:
+            raise DspError(f"amplitudes {amp.shape} and noise_levels {noise.shape} differ in shape")
+        if np.any(noise <= 0):
+            raise DspError("noise_levels must be positive")
+        with np.errstate(divide="ignore"):
+            snr = 20.0 * np.log10(np.abs(amp) / noise)
+    else:
+        snr = np.asarray(snr_db, dtype=float)
+    s, snr = _sorted_pairs(speeds, np.nan_to_num(snr, neginf=-np.inf), "snr")
+    if isinstance(consecutive, bool) or int(consecutive) != consecutive or consecutive < 1:
+        raise DspError(f"consecutive must be a positive integer, got {consecutive!r}")
+    k = int(consecutive)
+    ok = snr >= float(threshold_db)
+    run = 0
+    for i, passed in enumerate(ok):
+        run = run + 1 if passed else 0
+        if run == k:
+            return float(s[i - k + 1])
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# empirical harmonic model (Masterson & Miller)
+
+
+@dataclass(frozen=True)
+class HarmonicModelTerm:
+    """One order of the empirical model ``F = C Ω²`` at ``order × spin``.
+
+    Parameters
+    ----------
+    order : float
+        Harmonic order h_i.
+    coefficient : float
+        C_i (signal unit · s², e.g. N s² with Ω in rad/s).
+    r_squared : float
+        Coefficient of determination against the mean (can be negative for a poor fit).
+    max_speed_rad_s : float
+        Upper speed bound used (rad/s); points above it were left out.
+    n_points : int
+        Points used.
+    """
+
+    order: float
+    coefficient: float
+    r_squared: float
+    max_speed_rad_s: float
+    n_points: int
+
+
+def fit_harmonic_model(omega_rad_s, amplitudes, orders: Sequence[float] = (1.0,), *,
+                       max_speed_rad_s: float | None = None) -> list[HarmonicModelTerm]:
+    """Least-squares fit of ``F_i = C_i Ω²`` per order (through the origin in Ω²).
+
+    Parameters
+    ----------
+    omega_rad_s : array_like
+        Spin speeds Ω (rad/s), shape (n,).
+    amplitudes : array_like
+        Line amplitudes, shape (n,) for one order or (orders, n).
+    orders : sequence of float
+        The orders h_i of the rows of ``amplitudes``.
+    max_speed_rad_s : float, optional
+        Use only Ω ≤ this bound (below the first critical speed); default all.
+
+    Returns
+    -------
+    list of HarmonicModelTerm
+        ``C = Σ Ω² F / Σ Ω⁴`` and ``r² = 1 − Σ(F − CΩ²)² / Σ(F − mean F)²`` per order.
+    """
+    w = np.asarray(omega_rad_s, dtype=float)
+    amp = np.atleast_2d(np.asarray(amplitudes, dtype=float))
+    orders = tuple(float(o) for o in orders)
+    if w.ndim != 1 or amp.shape != (len(orders), w.size):
+        raise DspError(
+            f"amplitudes must have shape (orders={len(orders)}, speeds={w.size}), got {amp.shape}"
+        )
+    bound = math.inf if max_speed_rad_s is None else float(max_speed_rad_s)
+    use = (w <= bound) & np.isfinite(w)
+    n = int(np.count_nonzero(use))
+    if n < 2:
+        raise DspError(
+            f"{n} speed(s) at or below the bound {bound:g} rad/s: need at least 2 to fit C Ω²"
+        )
+    x = w[use] ** 2
+    out = []
+    for o, row in zip(orders, amp, strict=True):
+        y = row[use]
+        if not np.all(np.isfinite(y)):
+            raise DspError(f"order {o:g}: amplitudes must be finite")
+        c = float(np.dot(x, y) / np.dot(x, x))
+        ss_res = float(np.sum((y - c * x) ** 2))
+        ss_tot = float(np.sum((y - y.mean()) ** 2))
+        r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else (1.0 if ss_res == 0 else -math.inf)
+        out.append(HarmonicModelTerm(o, c, r2, float(np.max(w[use])) if bound == math.inf
+                                     else bound, n))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# cascade
+
+
+@dataclass(frozen=True)
+class Cascade:
+    """Speed × frequency matrix of spectra (Figs. 14–15).
+
+    Parameters
+    ----------
+    speed : numpy.ndarray
+        Speeds (caller's unit), shape (n,), increasing.
+    frequency_hz : numpy.ndarray
+        Common frequency grid (Hz), shape (m,).
+    values : numpy.ndarray
+        Shape (n, m), of ``kind`` in ``unit``.
+    kind, unit : str
+        As the input spectra.
+    """
+
+    speed: np.ndarray
+    frequency_hz: np.ndarray
+    values: np.ndarray
+    kind: str
+    unit: str
+
+
+def cascade_matrix(speeds, spectra: Sequence[Spectrum], *, frequency_hz=None) -> Cascade:
+    """Stack single-channel spectra into a speed × frequency matrix.
+
+    Parameters
+    ----------
+    speeds : array_like
+        Speed of each spectrum (any unit); rows are sorted by it.
+    spectra : sequence of Spectrum
+        Same kind and unit, one channel each.
+    frequency_hz : array_like, optional
+        Common grid. Default: the input grid when all agree, else the finest grid among them
+        cut to the lowest maximum frequency; spectra on other grids are interpolated linearly.
+    """
+    s = np.asarray(speeds, dtype=float)
+    spectra = list(spectra)
+    if s.ndim != 1 or s.size != len(spectra) or s.size == 0:
+        raise DspError(
+            f"need one speed per spectrum, got {s.size} speeds for {len(spectra)} spectra"
+        )
+    kinds = {sp.kind for sp in spectra}
+    units = {sp.unit for sp in spectra}
+    if len(kinds) > 1 or len(units) > 1:
+        raise DspError(f"spectra mix kinds {sorted(kinds)} / units {sorted(units)}")
+    for i, sp in enumerate(spectra):
+        if sp.values.ndim != 1:
+            raise DspError(f"spectrum {i} has {sp.values.shape[0]} channels; give one channel each")
+    if frequency_hz is not None:
+        grid = np.asarray(frequency_hz, dtype=float)
+    elif all(sp.frequency_hz.shape == spectra[0].frequency_hz.shape
+             and np.array_equal(sp.frequency_hz, spectra[0].frequency_hz) for sp in spectra):
+        grid = spectra[0].frequency_hz
+    else:
+        finest = min(spectra, key=lambda sp: sp.resolution_hz)
+        fmax = min(sp.frequency_hz[-1] for sp in spectra)
+        grid = finest.frequency_hz[finest.frequency_hz <= fmax]
+    rows = np.array([
+        sp.values if np.array_equal(sp.frequency_hz, grid)
+        else np.interp(grid, sp.frequency_hz, sp.values, left=np.nan, right=np.nan)
+        for sp in spectra
+    ])
+    order = np.argsort(s, kind="stable")
+    return Cascade(s[order], np.array(grid), rows[order], kinds.pop(), units.pop())

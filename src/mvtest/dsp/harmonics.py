@@ -1,0 +1,505 @@
+"""Harmonics: the measured spin frequency, and line amplitudes and phases at exact frequencies.
+
+Phase convention: a line is ``x(t) = A cos(2π f t + phase)`` with ``t = 0`` at the first sample
+(or at ``t0_s`` when the caller gives the absolute time of the first sample). With a tacho,
+``reference_time_s`` (a once-per-rev pulse time, same time base) is the phase origin instead:
+``x(t) = A cos(2π f (t − t_ref) + phase)``.
+
+Amplitudes and phases come from one linear least-squares fit of a constant and a cosine/sine pair
+at each requested order's exact frequency ``order × spin_hz`` (the normal equations are sums over
+samples, so they accumulate chunk by chunk). The signal-to-noise figure compares the line with the
+noise the same fit would see: the local noise floor ``N0`` (unit²/Hz) is the median of a Welch PSD
+(Kaiser β = 14, sidelobes < −117 dB) over a band around the line with ±6 bins around every
+requested line excluded, corrected for the median's
+bias (χ² with 2 × segments degrees of freedom); noise alone gives a fitted amplitude of rms
+``A_noise = sqrt(2 N0 / T)`` over a record of T seconds, and ``snr_db = 20 log10(A / A_noise)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal as sps
+from scipy import stats
+
+from mvtest.dsp._common import DspError, as_signal, check_fs
+from mvtest.dsp.spectra import Spectrum, StreamingWelch
+
+
+@dataclass(frozen=True)
+class Harmonic:
+    """One spectral line at an exact multiple of the spin frequency.
+
+    Parameters
+    ----------
+    order : float
+        Multiple of the spin frequency (0.5, 1, 2 …).
+    frequency_hz : float
+        ``order × spin_hz`` (Hz).
+    amplitude : float or numpy.ndarray
+        Peak amplitude (signal unit); an array (channels,) for 2-D input.
+    phase_deg : float or numpy.ndarray
+        Phase (deg, in (−180, 180]) in ``A cos(2π f t + phase)``; see the module's convention.
+    snr_db : float or numpy.ndarray
+        ``20 log10(amplitude / noise_amplitude)`` (dB).
+    noise_amplitude : float or numpy.ndarray
+        rms amplitude that noise alone would give in this fit, ``sqrt(2 N0 / T)`` (signal unit).
+    noise_psd : float or numpy.ndarray
+        Local noise floor N0 (unit²/Hz).
+    unit : str
+        Signal unit.
+    """
+
+    order: float
+    frequency_hz: float
+    amplitude: float | np.ndarray
+    phase_deg: float | np.ndarray
+    snr_db: float | np.ndarray
+    noise_amplitude: float | np.ndarray = math.nan
+    noise_psd: float | np.ndarray = math.nan
+    unit: str = ""
+
+    @property
+    def complex_amplitude(self) -> complex | np.ndarray:
+        """``A e^{i phase}``, so that the line is ``Re(A e^{i phase} e^{2πi f t})``."""
+        return self.amplitude * np.exp(1j * np.deg2rad(self.phase_deg))
+
+
+# ---------------------------------------------------------------------------------------------
+# spin frequency
+
+
+def _check_positive(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DspError(f"{name} must be a positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise DspError(f"{name} must be a positive number, got {value!r}")
+    return v
+
+
+def estimate_spin_frequency(x, fs_hz: float, nominal_hz: float, *, search: float = 0.1,
+                            order: float = 1.0) -> float:
+    """Measure the spin frequency from the line nearest the nominal speed.
+
+    Parameters
+    ----------
+    x : array_like
+        Signal (n,) or channels (ch, n); channels' powers are summed.
+    fs_hz : float
+        Sample rate (Hz).
+    nominal_hz : float
+        Nominal spin frequency (Hz), e.g. ``rpm_to_hz(speed_rpm)``.
+    search : float
+        Half-width of the search band as a fraction of the nominal: the peak is sought in
+        ``order × nominal × (1 ± search)``.
+    order : float
+        Which order's line to use (1 = the fundamental).
+
+    Returns
+    -------
+    float
+        Spin frequency (Hz) = the line's frequency / ``order``.
+
+    Notes
+    -----
+    The peak of the Hann-windowed DTFT (summed over channels) is found on a grid 16 × finer than
+    the record's resolution ``fs/n`` with a chirp-z zoom transform, then refined by a parabola
+    through the log-magnitude at the peak and its neighbours (the Hann main lobe is close to a
+    Gaussian there). For one sine the bias is far below 10⁻³ of a bin, well below the noise-limited
+    (Cramér–Rao) spread of a real measurement.
+    """
+    fs = check_fs(fs_hz)
+    arr = np.atleast_2d(as_signal(x))
+    nominal = _check_positive("nominal_hz", nominal_hz)
+    order = _check_positive("order", order)
+    if not 0.0 < float(search) < 1.0:
+        raise DspError(f"search must be a fraction in (0, 1), got {search!r}")
+    n = arr.shape[-1]
+    lo, hi = order * nominal * (1.0 - search), order * nominal * (1.0 + search)
+    if hi >= fs / 2.0:
+        raise DspError(
+            f"search band {lo:.4g}–{hi:.4g} Hz reaches the Nyquist frequency {fs / 2:.4g} Hz"
+        )
+    df = fs / n
+    if hi - lo < 4.0 * df:
+        raise DspError(
+            f"search band {lo:.4g}–{hi:.4g} Hz spans less than 4 bins of the record's "
+            f"resolution {df:.4g} Hz; record too short ({n / fs:.3g} s) for nominal "
+            f"{nominal:.4g} Hz"
+        )
+    oversample = 16
+    # evaluate 4 bins beyond each edge: a maximum out there means the band holds no line of
+    # its own, only the skirt of one outside (or a sidelobe of it)
+    ext = 4.0 * df
+    g_lo = max(lo - ext, 0.0)
+    m = int(math.ceil((hi + ext - g_lo) / df * oversample)) + 1
+    grid = g_lo + np.arange(m) * (df / oversample)
+    w = sps.get_window("hann", n, fftbins=False)
+    xw = (arr - arr.mean(axis=-1, keepdims=True)) * w
+    spec = sps.zoom_fft(xw, [g_lo, g_lo + m * df / oversample], m=m, fs=fs, axis=-1)
+    if not np.any(xw):
+        raise DspError("signal is identically constant: no spin line to measure")
+    power = np.sum(spec.real**2 + spec.imag**2, axis=0)
+    k = int(np.argmax(power))
+    if not lo <= grid[k] <= hi or k in (0, m - 1):
+        raise DspError(
+            f"no spectral peak within ±{search:.0%} of {order:g} × nominal {nominal:.4g} Hz "
+            f"({lo:.4g}–{hi:.4g} Hz): the spectrum is largest at {grid[k]:.4g} Hz, outside it"
+        )
+    y0, y1, y2 = np.log(power[k - 1 : k + 2] + power[k] * 1e-300)
+    denom = y0 - 2.0 * y1 + y2
+    delta = 0.5 * (y0 - y2) / denom if denom < 0 else 0.0
+    return float((grid[k] + delta * df / oversample) / order)
+
+
+def tacho_pulse_times(tacho, fs_hz: float, *, threshold: float | None = None,
+                      edge: str = "rising", t0_s: float = 0.0) -> np.ndarray:
+    """Times (s) of the once-per-rev pulses of a tacho channel, interpolated between samples.
+
+    Parameters
+    ----------
+    tacho : array_like
+        Tacho samples, shape (n,).
+    fs_hz : float
+        Sample rate (Hz).
+    threshold : float, optional
+        Crossing level; default halfway between the channel's minimum and maximum. A crossing
+        counts only after the signal has been back below a level 20 % of the range under the
+        threshold (hysteresis against noise on the edge).
+    edge : {"rising", "falling"}
+        Which edge marks the pulse.
+    t0_s : float
+        Time of the first sample (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Pulse times (s), increasing; linear interpolation of the crossing between two samples.
+    """
+    fs = check_fs(fs_hz)
+    x = as_signal(tacho, "tacho")
+    if x.ndim != 1:
+        raise DspError(f"tacho must be one channel (n,), got shape {x.shape}")
+    if edge not in ("rising", "falling"):
+        raise DspError(f"edge must be 'rising' or 'falling', got {edge!r}")
+    if edge == "falling":
+        x = -x
+        threshold = None if threshold is None else -float(threshold)
+    lo_v, hi_v = float(np.min(x)), float(np.max(x))
+    if hi_v - lo_v <= 0.0:
+        raise DspError("tacho channel is constant: no once-per-rev pulses")
+    thr = 0.5 * (lo_v + hi_v) if threshold is None else float(threshold)
+    rearm = thr - 0.2 * (hi_v - lo_v)
+    up = np.flatnonzero((x[:-1] < thr) & (x[1:] >= thr)) + 1
+    armed_idx = np.flatnonzero(x < rearm)
+    accepted: list[int] = []
+    last = -1
+    for i in up:
+        # accept when the signal dipped below the re-arm level since the last accepted pulse
+        j = np.searchsorted(armed_idx, last + 1)
+        if j < armed_idx.size and armed_idx[j] < i:
+            accepted.append(int(i))
+            last = int(i)
+    idx = np.asarray(accepted, dtype=int)
+    frac = (thr - x[idx - 1]) / (x[idx] - x[idx - 1])
+    return float(t0_s) + (idx - 1 + frac) / fs
+
+
+@dataclass(frozen=True)
+class TachoReference:
+    """Spin rate and phase origin from a once-per-rev tacho.
+
+    Parameters
+    ----------
+    spin_hz : float
+        Spin frequency (Hz): inverse slope of the pulse times against the pulse count.
+    reference_time_s : float
+        Fitted time of the first pulse (s), the intercept of that line: the phase origin to pass
+        as ``reference_time_s``. Fitting averages the ±half-sample quantisation of each edge.
+    pulse_times_s : numpy.ndarray
+        The detected pulse times (s).
+    """
+
+    spin_hz: float
+    reference_time_s: float
+    pulse_times_s: np.ndarray
+
+
+def tacho_reference(tacho, fs_hz: float, *, threshold: float | None = None,
+                    edge: str = "rising", max_jitter: float = 0.25,
+                    t0_s: float = 0.0) -> TachoReference:
+    """Spin frequency and phase origin from a once-per-rev tacho channel.
+
+    The pulse times are fitted with a straight line against the pulse count (least squares).
+
+    Parameters
+    ----------
+    tacho, fs_hz, threshold, edge, t0_s
+        As in :func:`tacho_pulse_times`.
+    max_jitter : float
+        Largest accepted deviation of one pulse interval from the median interval, as a fraction
+        (a larger one means missing or extra pulses).
+    """
+    times = tacho_pulse_times(tacho, fs_hz, threshold=threshold, edge=edge, t0_s=t0_s)
+    if times.size < 2:
+        raise DspError(
+            f"tacho channel has {times.size} once-per-rev pulse(s); need at least 2 to measure "
+            "the spin frequency"
+        )
+    dt = np.diff(times)
+    med = float(np.median(dt))
+    dev = float(np.max(np.abs(dt - med)) / med)
+    if dev > max_jitter:
+        raise DspError(
+            f"tacho pulse intervals range from {dt.min():.4g} s to {dt.max():.4g} s "
+            f"(median {med:.4g} s): missing or extra pulses; check the tacho channel or threshold"
+        )
+    k = np.arange(times.size, dtype=float)
+    slope, intercept = np.polyfit(k, times, 1)
+    return TachoReference(float(1.0 / slope), float(intercept), times)
+
+
+def spin_frequency_from_tacho(tacho, fs_hz: float, *, threshold: float | None = None,
+                              edge: str = "rising", max_jitter: float = 0.25) -> float:
+    """Spin frequency (Hz) from a once-per-rev tacho channel (see :func:`tacho_reference`)."""
+    return tacho_reference(tacho, fs_hz, threshold=threshold, edge=edge,
+                           max_jitter=max_jitter).spin_hz
+
+
+# ---------------------------------------------------------------------------------------------
+# line amplitudes by least squares at exact frequencies
+
+
+#: Window of the noise-floor PSD: Kaiser β = 14 has sidelobes below −117 dB, so a line 110 dB
+#: above the floor does not leak into it; its main lobe reaches the first null at 4.6 bins.
+NOISE_WINDOW = ("kaiser", 14.0)
+#: Bins excluded on each side of every requested line when taking the noise floor.
+NOISE_EXCLUDE_BINS = 6
+
+
+def _default_noise_nperseg(fs: float, noise_band_hz: float) -> int:
+    """Power of two giving at least 40 Welch bins across the noise band."""
+    return 1 << max(3, math.ceil(math.log2(40.0 * fs / noise_band_hz)))
+
+
+class StreamingHarmonics:
+    """Least-squares line amplitudes accumulated over successive chunks.
+
+    The normal equations ``G c = b`` of the fit (a constant plus a cosine/sine pair per order)
+    are sums over samples with the absolute time of each sample, so they accumulate chunk by
+    chunk; a :class:`~mvtest.dsp.spectra.StreamingWelch` alongside gives the noise floor. Memory
+    is a (2J+1)² matrix and one Welch spectrum per channel, whatever the record length.
+
+    Parameters
+    ----------
+    fs_hz : float
+        Sample rate (Hz).
+    spin_hz : float
+        Spin frequency (Hz), measured (:func:`estimate_spin_frequency`,
+        :func:`spin_frequency_from_tacho`).
+    orders : sequence of float
+        Orders to fit (positive multiples of the spin frequency, below Nyquist).
+    t0_s : float
+        Absolute time of the first sample of the first chunk (s).
+    reference_time_s : float, optional
+        Phase origin (a tacho pulse time in the same time base); default t = 0.
+    noise_band_hz : float, optional
+        Width of the band centred on each line in which the noise floor is taken (Hz);
+        default ``spin_hz / 2`` (the band stays between neighbouring half-orders).
+    noise_nperseg : int, optional
+        Welch segment length for the noise floor; default the power of two giving ≥ 40 bins
+        across the noise band.
+    unit : str
+        Signal unit, carried to the results.
+    """
+
+    #: Samples per block of the design matrix: bounds the temporary memory of an update.
+    _BLOCK = 1 << 16
+
+    def __init__(self, fs_hz: float, spin_hz: float, orders: Sequence[float] = (1.0,), *,
+                 t0_s: float = 0.0, reference_time_s: float | None = None,
+                 noise_band_hz: float | None = None, noise_nperseg: int | None = None,
+                 unit: str = "N") -> None:
+        self.fs_hz = check_fs(fs_hz)
+        self.spin_hz = _check_positive("spin_hz", spin_hz)
+        try:
+            self.orders = tuple(float(o) for o in orders)
+        except TypeError:
+            raise DspError(f"orders must be a sequence of numbers, got {orders!r}") from None
+        if not self.orders:
+            raise DspError("orders is empty: give at least one order, e.g. (1.0,)")
+        for o in self.orders:
+            if not math.isfinite(o) or o <= 0.0:
+                raise DspError(f"orders must be positive multiples of the spin, got {o!r}")
+            if o * self.spin_hz >= self.fs_hz / 2.0:
+                raise DspError(
+                    f"order {o:g} of spin {self.spin_hz:.4g} Hz is at {o * self.spin_hz:.4g} Hz, "
+                    f"at or above the Nyquist frequency {self.fs_hz / 2:.4g} Hz"
+                )
+        if len(set(self.orders)) != len(self.orders):
+            raise DspError(f"orders contain duplicates: {self.orders}")
+        self.freqs_hz = np.array(self.orders) * self.spin_hz
+        self.t0_s = float(t0_s)
+        self.reference_time_s = None if reference_time_s is None else float(reference_time_s)
+        self.noise_band_hz = (self.spin_hz / 2.0 if noise_band_hz is None
+                              else _check_positive("noise_band_hz", noise_band_hz))
+        if noise_nperseg is None:
+            noise_nperseg = _default_noise_nperseg(self.fs_hz, self.noise_band_hz)
+        self.unit = unit
+        self._welch = StreamingWelch(self.fs_hz, nperseg=noise_nperseg, unit=unit,
+                                     window=NOISE_WINDOW)
+        ncol = 1 + 2 * len(self.orders)
+        self._G = np.zeros((ncol, ncol))
+        self._b: np.ndarray | None = None
+        self._one_d: bool | None = None
+        self.n_samples = 0
+
+    def _design(self, i0: int, m: int) -> np.ndarray:
+        t = self.t0_s + (i0 + np.arange(m)) / self.fs_hz
+        arg = 2.0 * np.pi * np.outer(t, self.freqs_hz)
+        a = np.empty((m, 1 + 2 * len(self.orders)))
+        a[:, 0] = 1.0
+        a[:, 1::2] = np.cos(arg)
+        a[:, 2::2] = np.sin(arg)
+        return a
+
+    def update(self, chunk) -> None:
+        """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
+        if np.size(chunk) == 0:
+            return
+        arr = as_signal(chunk, "chunk")
+        one_d = arr.ndim == 1
+        arr2 = np.atleast_2d(arr)
+        if self._one_d is None:
+            self._one_d = one_d
+            self._b = np.zeros((self._G.shape[0], arr2.shape[0]))
+        elif one_d != self._one_d or arr2.shape[0] != self._b.shape[1]:
+            raise DspError(f"chunk has shape {arr.shape}, unlike the earlier chunks")
+        self._welch.update(arr)
+        m = arr2.shape[1]
+        for s in range(0, m, self._BLOCK):
+            e = min(m, s + self._BLOCK)
+            a = self._design(self.n_samples + s, e - s)
+            self._G += a.T @ a
+            self._b += a.T @ arr2[:, s:e].T
+        self.n_samples += m
+
+    def _noise_psd(self, psd: Spectrum) -> np.ndarray:
+        """Noise floor N0 (unit²/Hz) per line and channel: shape (orders, channels)."""
+        f, df = psd.frequency_hz, psd.resolution_hz
+        p = np.atleast_2d(psd.values)
+        nu = 2.0 * psd.n_segments
+        median_bias = stats.chi2.median(nu) / nu  # median / mean of a χ²_ν / ν ordinate
+        excluded = np.zeros(f.size, dtype=bool)
+        for fl in self.freqs_hz:
+            excluded |= np.abs(f - fl) <= NOISE_EXCLUDE_BINS * df  # the line's main lobe
+        excluded |= f < 2.0 * df  # DC and its leakage after mean removal
+        out = np.empty((self.freqs_hz.size, p.shape[0]))
+        for j, (o, fl) in enumerate(zip(self.orders, self.freqs_hz, strict=True)):
+            band = (np.abs(f - fl) <= self.noise_band_hz / 2.0) & ~excluded
+            nb = int(np.count_nonzero(band))
+            if nb < 5:
+                raise DspError(
+                    f"noise band {self.noise_band_hz:.3g} Hz around the {o:g}× line at {fl:.4g} Hz "
+                    f"holds {nb} PSD bins (resolution {df:.3g} Hz) once the lines are excluded; "
+                    "need 5: widen noise_band_hz or use a longer record"
+                )
+            out[j] = np.median(p[:, band], axis=1) / median_bias
+        return out
+
+    def result(self) -> list[Harmonic]:
+        """The fitted lines, one :class:`Harmonic` per order (array fields for 2-D input)."""
+        if self._b is None:
+            raise DspError("streaming harmonics have seen no samples")
+        n_ls = self.n_samples
+        if n_ls < self._G.shape[0]:
+            raise DspError(f"{n_ls} samples cannot fit {len(self.orders)} orders")
+        scale = np.sqrt(np.diag(self._G))
+        gn = self._G / np.outer(scale, scale)
+        cond = np.linalg.cond(gn)
+        if not np.isfinite(cond) or cond > 1e8:
+            duration = n_ls / self.fs_hz
+            raise DspError(
+                f"orders {self.orders} at spin {self.spin_hz:.4g} Hz cannot be separated in "
+                f"{duration:.3g} s (lines closer than the resolution {1 / duration:.3g} Hz)"
+            )
+        c = np.linalg.solve(gn, self._b / scale[:, None]) / scale[:, None]
+        a_cos, a_sin = c[1::2], c[2::2]  # (orders, channels)
+        amp = np.hypot(a_cos, a_sin)
+        phase = np.arctan2(-a_sin, a_cos)
+        if self.reference_time_s is not None:
+            phase = phase + 2.0 * np.pi * self.freqs_hz[:, None] * self.reference_time_s
+        phase_deg = np.rad2deg(np.angle(np.exp(1j * phase)))  # wrapped to (-180, 180]
+        n0 = self._noise_psd(self._welch.result())
+        noise_amp = np.sqrt(2.0 * n0 * self.fs_hz / n_ls)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            snr = 20.0 * np.log10(amp / noise_amp)
+        out = []
+        for j, o in enumerate(self.orders):
+            def pick(v: np.ndarray, j: int = j):
+                return float(v[j, 0]) if self._one_d else v[j].copy()
+
+            out.append(Harmonic(o, float(self.freqs_hz[j]), pick(amp), pick(phase_deg), pick(snr),
+                                pick(noise_amp), pick(n0), self.unit))
+        return out
+
+
+def harmonic_amplitudes(x, fs_hz: float, spin_hz: float, orders: Sequence[float] = (1.0,), *,
+                        t0_s: float = 0.0, noise_band_hz: float | None = None,
+                        reference_time_s: float | None = None, noise_nperseg: int | None = None,
+                        unit: str = "N") -> list[Harmonic]:
+    """Amplitude, phase and SNR of lines at exact multiples of the spin frequency.
+
+    Parameters
+    ----------
+    x : array_like
+        Signal (n,) or channels (ch, n) in ``unit``.
+    fs_hz : float
+        Sample rate (Hz).
+    spin_hz : float
+        Spin frequency (Hz).
+    orders : sequence of float
+        Orders (0.5, 1, 2, 3 …); lines at ``order × spin_hz``.
+    t0_s : float
+        Time of the first sample (s); phases refer to t = 0.
+    noise_band_hz : float, optional
+        Width of the noise band around each line (Hz); default ``spin_hz / 2``.
+    reference_time_s : float, optional
+        Phase origin, e.g. a tacho pulse time from :func:`tacho_pulse_times`.
+    noise_nperseg : int, optional
+        Welch segment for the noise floor; default ≥ 40 bins across the noise band, at most the
+        record length.
+    unit : str
+        Signal unit.
+
+    Returns
+    -------
+    list of Harmonic
+        One per order, in the order given.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fs = 1000.0
+    >>> t = np.arange(10_000) / fs
+    >>> x = 2.0 * np.cos(2 * np.pi * 12.34 * t + 0.5) + 0.3 * np.cos(2 * np.pi * 24.68 * t)
+    >>> h1, h2 = harmonic_amplitudes(x, fs, 12.34, (1.0, 2.0))
+    >>> round(h1.amplitude, 9), round(h1.phase_deg, 6), round(h2.amplitude, 9)
+    (2.0, 28.64789, 0.3)
+    """
+    arr = as_signal(x)
+    fs = check_fs(fs_hz)
+    spin_hz = _check_positive("spin_hz", spin_hz)
+    band = spin_hz / 2.0 if noise_band_hz is None else noise_band_hz
+    if noise_nperseg is None:
+        noise_nperseg = min(arr.shape[-1], _default_noise_nperseg(fs, _check_positive(
+            "noise_band_hz", band)))
+    acc = StreamingHarmonics(fs, spin_hz, orders, t0_s=t0_s, reference_time_s=reference_time_s,
+                             noise_band_hz=noise_band_hz, noise_nperseg=noise_nperseg, unit=unit)
+    acc.update(arr)
+    return acc.result()

@@ -1,0 +1,246 @@
+"""Interface loads from the seismic mass (Eqs. 27–28) and the Kistler 9253B12 table (Eq. 20).
+
+Pure array functions: accelerations (m/s²) or channel forces (N) in, loads (N, N·m) out; geometry
+and inertia are passed as floats (SI). Every function broadcasts over its array arguments, so
+time series, spectra of complex amplitudes or single values all work.
+
+Seismic-mass geometry (paper Fig. 6, NOTES items 14–15): accelerometer 1 (lateral) lies ``d1``
+below the system c.m., accelerometer 2 (lateral) ``d2`` above it at the wheel/seismic-mass
+interface level, accelerometers 3 and 4 (axial) at ±``d3`` across. Rigid body, Eq. 27::
+
+    a1 = F/Ms + (M_sx/I) d1,   a2 = F/Ms − (M_sx/I) d2,   a3 = (M_sx/I) d3,   a4 = −(M_sx/I) d3
+
+and the interface moment is ``M_ix = M_sx + d2 F`` (the force is the same at both points).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mvtest.dsp._common import DspError
+
+
+def _pos(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DspError(f"{name} must be a positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise DspError(f"{name} must be a positive number, got {value!r}")
+    return v
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DspError(f"{name} must be a finite number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise DspError(f"{name} must be a finite number, got {value!r}")
+    return v
+
+
+def _check_geometry(Ms: float, Isxx: float, d1: float, d2: float) -> tuple[float, ...]:
+    Ms, Isxx = _pos("Ms (kg)", Ms), _pos("Isxx (kg m^2)", Isxx)
+    d1, d2 = _finite("d1 (m)", d1), _finite("d2 (m)", d2)
+    if d1 + d2 <= 0.0:
+        raise DspError(
+            f"accelerometers 1 and 2 must be apart: d1 + d2 = {d1 + d2:g} m (d1={d1:g}, d2={d2:g})"
+        )
+    return Ms, Isxx, d1, d2
+
+
+def seismic_interface_loads(a1, a2, Ms: float, Isxx: float, d1: float, d2: float):
+    """Lateral force and moment at the wheel/seismic-mass interface, Eq. 28 as published.
+
+    Parameters
+    ----------
+    a1, a2 : array_like
+        Lateral accelerations (m/s²) of accelerometers 1 (``d1`` below the c.m.) and 2 (``d2``
+        above it, at the interface level).
+    Ms : float
+        Mass (kg): the whole suspended system as published, or the seismic body alone for the
+        seismic-body variant (NOTES 15; distances from :func:`body_distances`).
+    Isxx : float
+        Moment of inertia about the c.m. (kg m²), of the same body as ``Ms``.
+    d1, d2 : float
+        Distances (m) of accelerometers 1 and 2 below/above that c.m.
+
+    Returns
+    -------
+    F_i, M_i : numpy.ndarray
+        Interface force (N) and moment (N·m)::
+
+            [F_i; M_i] = 1/(d1+d2) [[Ms d2, Ms d1], [Ms d2² + Isxx, Ms d2 d1 − Isxx]] [a1; a2]
+
+    Notes
+    -----
+    Inverts Eq. 27 with ``M_ix = M_sx + d2 F`` (interface at accelerometer 2's level). Exact for
+    a rigid body; with the whole-system inertia and a soft suspension the load is high by about
+    M_wheel/M_body (NOTES 15) — the caller records which inertia was used.
+    """
+    Ms, Isxx, d1, d2 = _check_geometry(Ms, Isxx, d1, d2)
+    a1, a2 = np.asarray(a1), np.asarray(a2)
+    s = d1 + d2
+    force = (Ms * d2 * a1 + Ms * d1 * a2) / s
+    moment = ((Ms * d2**2 + Isxx) * a1 + (Ms * d2 * d1 - Isxx) * a2) / s
+    return force, moment
+
+
+def body_distances(d1: float, d2: float, e: float) -> tuple[float, float]:
+    """Accelerometer distances from the seismic body's own c.m. (seismic-body variant, NOTES 15).
+
+    Parameters
+    ----------
+    d1, d2 : float
+        Distances (m) of accelerometers 1 (below) and 2 (above) from the system c.m.
+    e : float
+        Distance (m) of the body's c.m. below the system c.m. (negative if above).
+
+    Returns
+    -------
+    d1_b, d2_b : float
+        ``d1 − e`` and ``d2 + e`` (m).
+    """
+    d1, d2, e = _finite("d1 (m)", d1), _finite("d2 (m)", d2), _finite("e (m)", e)
+    return d1 - e, d2 + e
+
+
+def moment_from_axial(a3, a4, Isxx: float, d3: float):
+    """Moment about the c.m. from the axial accelerometers 3 and 4 (Eq. 27).
+
+    ``a3 = (M/I) d3`` and ``a4 = −(M/I) d3``; the least-squares solution of both is
+    ``M_sx = Isxx (a3 − a4) / (2 d3)`` (N·m).
+    """
+    Isxx, d3 = _pos("Isxx (kg m^2)", Isxx), _pos("d3 (m)", d3)
+    return Isxx * (np.asarray(a3) - np.asarray(a4)) / (2.0 * d3)
+
+
+def interface_moment_from_axial(a3, a4, F_i, Isxx: float, d2: float, d3: float):
+    """Interface moment from accelerometers 3, 4: ``M_ix = M_sx + d2 F_i`` (N·m).
+
+    ``F_i`` is the lateral interface force (N), e.g. from :func:`seismic_interface_loads`.
+    """
+    d2 = _finite("d2 (m)", d2)
+    return moment_from_axial(a3, a4, Isxx, d3) + d2 * np.asarray(F_i)
+
+
+def moment_consistency(moment_axial, moment_eq28) -> float:
+    """Relative rms difference ``rms(M_axial − M_28) / rms(M_28)`` of two moment estimates."""
+    ma, m28 = np.asarray(moment_axial), np.asarray(moment_eq28)
+    if ma.shape != m28.shape:
+        raise DspError(f"moment arrays differ in shape: {ma.shape} vs {m28.shape}")
+    ref = float(np.sqrt(np.mean(np.abs(m28) ** 2)))
+    if ref == 0.0:
+        raise DspError("Eq. 28 moment is identically zero: relative difference undefined")
+    return float(np.sqrt(np.mean(np.abs(ma - m28) ** 2)) / ref)
+
+
+def seismic_accelerations(F_i, M_i, Ms: float, Isxx: float, d1: float, d2: float, d3: float):
+    """Forward rigid-body kinematics (Eq. 27): accelerometer signals for known interface loads.
+
+    Parameters
+    ----------
+    F_i, M_i : array_like
+        Interface force (N) and moment (N·m).
+    Ms, Isxx, d1, d2, d3 : float
+        Mass (kg), inertia (kg m²), distances (m) as in :func:`seismic_interface_loads`.
+
+    Returns
+    -------
+    a1, a2, a3, a4 : numpy.ndarray
+        Accelerations (m/s²), with ``M_sx = M_i − d2 F_i``.
+    """
+    Ms, Isxx, d1, d2 = _check_geometry(Ms, Isxx, d1, d2)
+    d3 = _pos("d3 (m)", d3)
+    F = np.asarray(F_i)
+    alpha = (np.asarray(M_i) - d2 * F) / Isxx  # angular acceleration M_sx / I (rad/s²)
+    lin = F / Ms
+    return lin + alpha * d1, lin - alpha * d2, alpha * d3, -alpha * d3
+
+
+# ---------------------------------------------------------------------------------------------
+# Kistler 9253B12
+
+
+def _kistler_geometry(a: float, b: float, az0: float) -> tuple[float, float, float]:
+    return _pos("a (m)", a), _pos("b (m)", b), _finite("az0 (m)", az0)
+
+
+def kistler_loads(fx12, fx34, fy14, fy23, fz1, fz2, fz3, fz4, a: float, b: float,
+                  az0: float) -> dict[str, np.ndarray]:
+    """Six loads from the eight channels of a Kistler 9253B12 table.
+
+    Sensors 1 at (+a, +b), 2 at (−a, +b), 3 at (−a, −b), 4 at (+a, −b) in the force plane.
+
+    Parameters
+    ----------
+    fx12, fx34, fy14, fy23, fz1, fz2, fz3, fz4 : array_like
+        Channel forces (N).
+    a, b : float
+        Sensor offsets along x and y (m).
+    az0 : float
+        Distance of the force plane below the top (reference) surface (m).
+
+    Returns
+    -------
+    dict
+        ``Fx, Fy, Fz`` (N, Eq. 20); ``Mx, My, Mz`` about the force-plane centre (N·m)::
+
+            Mx = b (fz1 + fz2 − fz3 − fz4)     My = a (−fz1 + fz2 + fz3 − fz4)
+            Mz = b (−fx12 + fx34) + a (fy14 − fy23)
+
+        and ``Mx_top = Mx + Fy az0``, ``My_top = My − Fx az0`` about the top surface.
+    """
+    a, b, az0 = _kistler_geometry(a, b, az0)
+    fx12, fx34, fy14, fy23 = (np.asarray(v) for v in (fx12, fx34, fy14, fy23))
+    fz1, fz2, fz3, fz4 = (np.asarray(v) for v in (fz1, fz2, fz3, fz4))
+    Fx = fx12 + fx34
+    Fy = fy14 + fy23
+    Fz = fz1 + fz2 + fz3 + fz4
+    Mx = b * (fz1 + fz2 - fz3 - fz4)
+    My = a * (-fz1 + fz2 + fz3 - fz4)
+    Mz = b * (-fx12 + fx34) + a * (fy14 - fy23)
+    return {"Fx": Fx, "Fy": Fy, "Fz": Fz, "Mx": Mx, "My": My, "Mz": Mz,
+            "Mx_top": Mx + Fy * az0, "My_top": My - Fx * az0}
+
+
+def kistler_channels(Fx, Fy, Fz, Mx, My, Mz, a: float, b: float,
+                     az0: float) -> dict[str, np.ndarray]:
+    """One consistent distribution of a known load over the eight Kistler channels.
+
+    Parameters
+    ----------
+    Fx, Fy, Fz : array_like
+        Forces (N).
+    Mx, My, Mz : array_like
+        Moments about the TOP surface centre (N·m), i.e. ``Mx_top``, ``My_top``, ``Mz`` of
+        :func:`kistler_loads`.
+    a, b, az0 : float
+        As in :func:`kistler_loads`.
+
+    Returns
+    -------
+    dict
+        ``fx12, fx34, fy14, fy23, fz1 … fz4`` (N). The table is statically indeterminate (eight
+        channels, six loads): Mz is shared equally between the x and y pairs and the vertical
+        forces are the minimum-norm solution ``fz_i = Fz/4 ± Mx/(4b) ± My/(4a)``, so
+        :func:`kistler_loads` of the result returns the load.
+    """
+    a, b, az0 = _kistler_geometry(a, b, az0)
+    Fx, Fy, Fz = np.asarray(Fx), np.asarray(Fy), np.asarray(Fz)
+    Mz = np.asarray(Mz)
+    mx = np.asarray(Mx) - Fy * az0  # moment about the force-plane centre
+    my = np.asarray(My) + Fx * az0
+    return {
+        "fx12": Fx / 2 - Mz / (4 * b),
+        "fx34": Fx / 2 + Mz / (4 * b),
+        "fy14": Fy / 2 + Mz / (4 * a),
+        "fy23": Fy / 2 - Mz / (4 * a),
+        "fz1": Fz / 4 + mx / (4 * b) - my / (4 * a),
+        "fz2": Fz / 4 + mx / (4 * b) + my / (4 * a),
+        "fz3": Fz / 4 - mx / (4 * b) + my / (4 * a),
+        "fz4": Fz / 4 - mx / (4 * b) - my / (4 * a),
+    }

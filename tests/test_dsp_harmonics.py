@@ -1,0 +1,259 @@
+"""mvtest.dsp.harmonics against synthetic sines of known amplitude, phase and frequency."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mvtest.dsp import (
+    DspError,
+    StreamingHarmonics,
+    estimate_spin_frequency,
+    harmonic_amplitudes,
+    spin_frequency_from_tacho,
+    tacho_pulse_times,
+    tacho_reference,
+)
+
+FS = 2048.0
+
+
+def _lines(t, spin, lines):
+    """Sum of A cos(2π h f t + φ) for (h, A, φ) in lines."""
+    return sum(a * np.cos(2 * np.pi * h * spin * t + ph) for h, a, ph in lines)
+
+
+def _tacho(t, spin, t_first, width=0.004, rise=0.002):
+    """Once-per-rev 5 V pulse train with linear rising edges crossing 2.5 V at t_first + k/spin."""
+    phase = np.mod(t - t_first + rise / 2, 1.0 / spin)
+    return np.where(phase < width, 5.0 * np.clip(phase / rise, 0.0, 1.0), 0.0)
+
+
+def _square_tacho(t, spin, t_first, width=0.002):
+    """Once-per-rev pulse with a step edge (the edge time is known to ±half a sample only)."""
+    phase = np.mod(t - t_first, 1.0 / spin)
+    return np.where(phase < width, 5.0, 0.0)
+
+
+# --- amplitudes and phases at exact frequencies -----------------------------------------------
+
+@settings(max_examples=30, deadline=None)
+@given(spin=st.floats(3.0, 60.0), a1=st.floats(0.01, 10.0), p1=st.floats(-3.1, 3.1),
+       a2=st.floats(0.01, 10.0), p2=st.floats(-3.1, 3.1), a05=st.floats(0.01, 10.0),
+       p05=st.floats(-3.1, 3.1), n=st.integers(4000, 12000))
+def test_off_bin_sines_recovered_to_a_tenth_of_a_percent(spin, a1, p1, a2, p2, a05, p05, n):
+    # noise-free lines at arbitrary (off-bin) frequencies: the joint least-squares fit is exact
+    # up to rounding, far inside the 0.1 % of the brief (phase checked to 0.06° = 1e-3 rad)
+    t = np.arange(n) / FS
+    x = _lines(t, spin, [(1.0, a1, p1), (2.0, a2, p2), (0.5, a05, p05)]) + 0.7
+    hs = harmonic_amplitudes(x, FS, spin, (0.5, 1.0, 2.0), noise_band_hz=40.0, noise_nperseg=n)
+    for h, (a, p) in zip(hs, [(a05, p05), (a1, p1), (a2, p2)], strict=True):
+        assert h.frequency_hz == pytest.approx(h.order * spin, rel=1e-15)
+        assert h.amplitude == pytest.approx(a, rel=1e-3)
+        assert np.angle(np.exp(1j * (np.deg2rad(h.phase_deg) - p))) == pytest.approx(0.0, abs=1e-3)
+
+
+def test_phase_convention_is_cosine_with_t0_at_first_sample():
+    # x = A cos(2π f t + φ) with t = 0 at the first sample; a sine is a cosine at −90°
+    t = np.arange(8192) / FS
+    (h,) = harmonic_amplitudes(np.sin(2 * np.pi * 17.3 * t), FS, 17.3)
+    assert h.phase_deg == pytest.approx(-90.0, abs=1e-6)
+    # the same samples said to start at t0 = 0.25 s: phase refers to absolute t = 0
+    (h0,) = harmonic_amplitudes(np.sin(2 * np.pi * 17.3 * t), FS, 17.3, t0_s=0.25)
+    expected = np.rad2deg(np.angle(np.exp(1j * (-np.pi / 2 - 2 * np.pi * 17.3 * 0.25))))
+    assert h0.phase_deg == pytest.approx(expected, abs=1e-6)
+    assert h.complex_amplitude == pytest.approx(-1j, abs=1e-9)
+
+
+def test_phase_relative_to_tacho_pulse():
+    # line = A cos(2π h f (t − t_p) + φ_rel): the tacho-referenced phase is φ_rel, for each order
+    spin, tp = 23.7, 0.0123
+    t = np.arange(20480) / FS
+    x = 2.0 * np.cos(2 * np.pi * spin * (t - tp) + 0.4) + 0.5 * np.cos(4 * np.pi * spin * (t - tp)
+                                                                       - 1.2)
+    pulses = tacho_pulse_times(_tacho(t, spin, tp), FS)
+    hs = harmonic_amplitudes(x, FS, spin, (1.0, 2.0), reference_time_s=pulses[0])
+    # the crossing of a linear edge is interpolated exactly: reference to 1e-9 s, phase to 1e-5°
+    assert pulses[0] == pytest.approx(tp, abs=1e-9)
+    assert hs[0].phase_deg == pytest.approx(np.rad2deg(0.4), abs=1e-5)
+    assert hs[1].phase_deg == pytest.approx(np.rad2deg(-1.2), abs=1e-5)
+
+
+def test_tacho_reference_averages_step_edge_quantisation():
+    # a step edge is known to ±half a sample (0.24 ms, i.e. 2° at 24 Hz) per pulse; the fitted
+    # intercept over ~240 pulses averages it: std ≈ 2 · (1/fs/√12) / √N ≈ 1.2e-5 s; 5e-5 s bound
+    spin, tp = 23.7, 0.0123
+    t = np.arange(20480) / FS
+    ref = tacho_reference(_square_tacho(t, spin, tp), FS)
+    assert ref.reference_time_s == pytest.approx(tp, abs=5e-5)
+    assert ref.spin_hz == pytest.approx(spin, rel=1e-5)
+    assert ref.pulse_times_s.size == int((t[-1] - tp) * spin) + 1
+    assert tacho_reference(_tacho(t, spin, tp), FS, t0_s=10.0).reference_time_s == pytest.approx(
+        10.0 + tp, abs=1e-9)
+
+
+def test_multichannel_fields_are_arrays_per_channel():
+    t = np.arange(10000) / FS
+    x = np.vstack([3.0 * np.cos(2 * np.pi * 11.0 * t), 1.5 * np.cos(2 * np.pi * 11.0 * t + 1.0)])
+    (h,) = harmonic_amplitudes(x, FS, 11.0, unit="m/s^2")
+    np.testing.assert_allclose(h.amplitude, [3.0, 1.5], rtol=1e-9)
+    np.testing.assert_allclose(h.phase_deg, [0.0, np.rad2deg(1.0)], atol=1e-7)
+    assert h.unit == "m/s^2"
+
+
+def test_snr_matches_white_noise_theory():
+    # line A in white noise σ over n samples: noise PSD 2σ²/fs, noise amplitude sqrt(2 N0 fs/n),
+    # SNR = 10 log10(A² n / (4 σ²)). The noise floor is a median over ~80 Welch bins of 4
+    # segments: its spread is ~0.3 dB, so ±1 dB is a 3-sigma bound
+    rng = np.random.default_rng(12)
+    n, sigma, a, spin = 1 << 16, 0.5, 0.05, 9.77
+    t = np.arange(n) / FS
+    x = a * np.cos(2 * np.pi * spin * t) + rng.normal(0, sigma, n)
+    (h,) = harmonic_amplitudes(x, FS, spin, noise_band_hz=5.0)
+    assert h.noise_psd == pytest.approx(2 * sigma**2 / FS, rel=0.25)
+    assert h.noise_amplitude == pytest.approx(np.sqrt(4 * sigma**2 / n), rel=0.13)
+    assert h.snr_db == pytest.approx(10 * np.log10(a**2 * n / (4 * sigma**2)), abs=1.0)
+    # and the amplitude itself is within 4 noise amplitudes (4-sigma of the LS estimate)
+    assert abs(h.amplitude - a) < 4 * np.sqrt(4 * sigma**2 / n) / np.sqrt(2)
+
+
+def test_noise_floor_excludes_the_lines():
+    # a strong line and a noise floor: the floor must not be raised by the line's own bins
+    rng = np.random.default_rng(1)
+    n = 1 << 15
+    t = np.arange(n) / FS
+    x = 100.0 * np.cos(2 * np.pi * 30.1 * t) + rng.normal(0, 0.01, n)
+    (h,) = harmonic_amplitudes(x, FS, 30.1)
+    # Hann leakage of a 100-amplitude line is > 2σ²/fs within ±3 bins only; 2× covers the
+    # median's spread with one segment
+    assert h.noise_psd < 2.0 * 2 * 0.01**2 / FS
+
+
+# --- streaming ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("chunk", [1000, 4096, 17_777])
+def test_streaming_harmonics_equal_in_memory(chunk):
+    rng = np.random.default_rng(9)
+    n, spin = 60_000, 14.2
+    t = np.arange(n) / FS + 3.0
+    x = np.vstack([_lines(t, spin, [(1, 1.0, 0.2), (3, 0.2, -1.0)]) + rng.normal(0, 0.1, n),
+                   rng.normal(0, 0.1, n)])
+    ref = harmonic_amplitudes(x, FS, spin, (1.0, 3.0), t0_s=3.0, noise_nperseg=8192)
+    acc = StreamingHarmonics(FS, spin, (1.0, 3.0), t0_s=3.0, noise_nperseg=8192)
+    for i in range(0, n, chunk):
+        acc.update(x[:, i:i + chunk])
+    got = acc.result()
+    # same sums in a different order: agreement to rounding (1e-9 relative)
+    for g, r in zip(got, ref, strict=True):
+        for field in ("amplitude", "phase_deg", "snr_db", "noise_psd", "noise_amplitude"):
+            np.testing.assert_allclose(getattr(g, field), getattr(r, field), rtol=1e-9,
+                                       atol=1e-9)
+    # and both recover the absolute-time phase of the first channel's lines (noise 0.1 over
+    # 60000 samples: amplitude error ~1e-3, phase ~1e-3 rad; 0.5° is > 5 sigma)
+    assert got[0].phase_deg[0] == pytest.approx(np.rad2deg(0.2), abs=0.5)
+    assert got[1].amplitude[0] == pytest.approx(0.2, abs=0.005)
+
+
+# --- spin frequency -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("f0", [10.0, 10.037, 47.123456])
+def test_spin_frequency_estimate_off_bin(f0):
+    # noise-free: the refined peak is within 1e-4 of a bin (bin = fs/n = 0.2 Hz here)
+    n = 10240
+    t = np.arange(n) / FS
+    x = _lines(t, f0, [(1, 1.0, 0.7), (2, 0.3, 0.0)])
+    est = estimate_spin_frequency(x, FS, f0 * 1.04)
+    assert est == pytest.approx(f0, abs=1e-4 * FS / n)
+    # from the second order's line
+    assert estimate_spin_frequency(x, FS, f0 * 0.97, order=2.0) == pytest.approx(f0, abs=1e-4)
+
+
+def test_spin_frequency_estimate_in_noise_near_cramer_rao():
+    # Cramér–Rao bound for one sine: std(f) = sqrt(6 σ² / (A² n (2π)² T²)); within 5 sigma
+    rng = np.random.default_rng(4)
+    n, f0, sigma = 20480, 23.4567, 0.3
+    t = np.arange(n) / FS
+    x = np.vstack([np.cos(2 * np.pi * f0 * t + 1) + rng.normal(0, sigma, n),
+                   0.5 * np.cos(2 * np.pi * f0 * t) + rng.normal(0, sigma, n)])
+    crb = np.sqrt(6 * sigma**2 / (1.0 * n * (2 * np.pi) ** 2 * (n / FS) ** 2))
+    assert estimate_spin_frequency(x, FS, 24.0) == pytest.approx(f0, abs=5 * crb)
+
+
+def test_spin_frequency_from_tacho():
+    # step edges (±half-sample quantisation, 0.24 ms) and noise, over ~760 revolutions: the slope
+    # of the fit is good to ~1e-7 relative; 1e-5 is a safe bound
+    spin = 37.91
+    t = np.arange(40960) / FS
+    tacho = _square_tacho(t, spin, 0.0071) + 0.05 * np.random.default_rng(0).normal(size=t.size)
+    assert spin_frequency_from_tacho(tacho, FS) == pytest.approx(spin, rel=1e-5)
+    assert spin_frequency_from_tacho(-tacho, FS, edge="falling") == pytest.approx(spin, rel=1e-5)
+
+
+# --- errors -----------------------------------------------------------------------------------
+
+def test_tacho_errors():
+    t = np.arange(4096) / FS
+    with pytest.raises(DspError, match=r"tacho channel has 1 once-per-rev pulse\(s\)"):
+        spin_frequency_from_tacho(_tacho(t, 0.3, 0.1), FS)
+    tacho = _tacho(t, 10.0, 0.0)
+    tacho[(t > 0.25) & (t < 0.35)] = 0.0  # one pulse lost
+    with pytest.raises(DspError, match="missing or extra pulses"):
+        spin_frequency_from_tacho(tacho, FS)
+    with pytest.raises(DspError, match="tacho channel is constant"):
+        tacho_pulse_times(np.ones(100), FS)
+    with pytest.raises(DspError, match="edge must be 'rising' or 'falling'"):
+        tacho_pulse_times(tacho, FS, edge="up")
+    with pytest.raises(DspError, match=r"tacho must be one channel \(n,\)"):
+        tacho_pulse_times(np.zeros((2, 10)), FS)
+
+
+def test_spin_estimate_errors():
+    t = np.arange(8192) / FS
+    x = np.cos(2 * np.pi * 30.0 * t)
+    with pytest.raises(DspError,
+                       match=r"no spectral peak within ±10% of 1 × nominal 20 Hz \(18–22 Hz\)"):
+        estimate_spin_frequency(x, FS, 20.0)
+    with pytest.raises(DspError, match="reaches the Nyquist frequency"):
+        estimate_spin_frequency(x, FS, 1000.0)
+    with pytest.raises(DspError, match="spans less than 4 bins"):
+        estimate_spin_frequency(x[:200], FS, 5.0)
+    with pytest.raises(DspError, match="nominal_hz must be a positive number, got 0"):
+        estimate_spin_frequency(x, FS, 0.0)
+    with pytest.raises(DspError, match=r"search must be a fraction in \(0, 1\)"):
+        estimate_spin_frequency(x, FS, 30.0, search=1.5)
+    with pytest.raises(DspError, match="identically constant"):
+        estimate_spin_frequency(np.zeros(8192), FS, 30.0)
+
+
+def test_harmonic_errors():
+    t = np.arange(8192) / FS
+    x = np.cos(2 * np.pi * 30.0 * t)
+    with pytest.raises(DspError, match="order 40 of spin 30 Hz is at 1200 Hz, at or above"):
+        harmonic_amplitudes(x, FS, 30.0, (1.0, 40.0))
+    with pytest.raises(DspError, match="orders must be positive multiples of the spin, got 0"):
+        harmonic_amplitudes(x, FS, 30.0, (0.0,))
+    with pytest.raises(DspError, match="orders is empty"):
+        harmonic_amplitudes(x, FS, 30.0, ())
+    with pytest.raises(DspError, match="orders contain duplicates"):
+        harmonic_amplitudes(x, FS, 30.0, (1.0, 1.0))
+    with pytest.raises(DspError, match="orders must be a sequence of numbers"):
+        harmonic_amplitudes(x, FS, 30.0, 1.0)
+    with pytest.raises(DspError, match="cannot be separated in 4 s"):
+        harmonic_amplitudes(x, FS, 30.0, (1.0, 1.0 + 1e-9))
+    with pytest.raises(DspError, match="holds 0 PSD bins .* need 5: widen noise_band_hz"):
+        harmonic_amplitudes(x[:1024], FS, 30.0, noise_band_hz=1.0)
+    with pytest.raises(DspError, match="spin_hz must be a positive number"):
+        harmonic_amplitudes(x, FS, -3.0)
+    acc = StreamingHarmonics(FS, 30.0)
+    with pytest.raises(DspError, match="have seen no samples"):
+        acc.result()
+    acc.update(x[:5])
+    acc.update(np.zeros(0))  # empty chunks are ignored
+    with pytest.raises(DspError, match=r"chunk has shape \(2, 5\), unlike the earlier chunks"):
+        acc.update(np.zeros((2, 5)))
+    acc3 = StreamingHarmonics(FS, 30.0, (1.0, 2.0, 3.0))
+    acc3.update(x[:5])
+    with pytest.raises(DspError, match="5 samples cannot fit 3 orders"):
+        acc3.result()
