@@ -1,9 +1,130 @@
-"""`mvtest reduce` commands."""
+"""`mvtest reduce`: per-run spectra, harmonics and loads, then the campaign tables."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from mvtest.cli._common import echo_json, friendly
+
+
+def _settings(orders: str | None, inertia: str, bands: list[str] | None, detect_snr_db: float,
+              detect_consecutive: int, compare_speed_rpm: float, resolution_hz: float) -> Any:
+    from mvtest.reduce.settings import DEFAULT_BANDS, ReduceSettings, parse_band, parse_orders
+
+    kw: dict[str, Any] = {
+        "inertia": inertia, "detect_snr_db": detect_snr_db,
+        "detect_consecutive": detect_consecutive, "compare_speed_rpm": compare_speed_rpm,
+        "resolution_hz": resolution_hz,
+    }
+    if orders:
+        kw["orders"] = parse_orders(orders)
+    if bands:
+        named = {b[0]: b for b in DEFAULT_BANDS}
+        for text in bands:
+            b = parse_band(text)
+            named[b[0]] = b  # a --band with a default's name replaces it
+        kw["bands"] = tuple(named.values())
+    return ReduceSettings(**kw)
+
+
+@friendly
+def reduce(
+    store: Annotated[Path, typer.Argument(help="Store directory (mvtest ingest).")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Directory for the CSV tables [STORE/reduced].")
+    ] = None,
+    model: Annotated[
+        Path | None,
+        typer.Option("--model", help="Wheel config: match Campbell test points to its modes."),
+    ] = None,
+    orders: Annotated[
+        str | None,
+        typer.Option("--orders", help="Harmonic orders, e.g. 0.5,1,2,3,4,5 (1 always included)."),
+    ] = None,
+    inertia: Annotated[
+        str,
+        typer.Option("--inertia", help="Eq. 28 inertia: system (as published) or body (NOTES 15)."),
+    ] = "system",
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Worker processes.")] = 1,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask distributed scheduler address (tcp://host:8786)."),
+    ] = None,
+    chunk_samples: Annotated[
+        int | None,
+        typer.Option("--chunk-samples", help="Read runs in blocks of N samples (bounded memory)."),
+    ] = None,
+    detect_snr_db: Annotated[
+        float,
+        typer.Option("--detect-snr-db",
+                     help="Minimum detectable force: 1x line SNR threshold vs local noise (dB)."),
+    ] = 10.0,
+    detect_consecutive: Annotated[
+        int,
+        typer.Option("--detect-consecutive",
+                     help="... that must hold at this many consecutive speed steps."),
+    ] = 1,
+    band: Annotated[
+        list[str] | None,
+        typer.Option("--band", help="Named band name:lo:hi in Hz (repeatable; defaults "
+                                    "lf:0:100, hf:100:700)."),
+    ] = None,
+    compare_speed_rpm: Annotated[
+        float, typer.Option("--compare-speed-rpm", help="Flexible-vs-rigid comparison speed.")
+    ] = 2400.0,
+    resolution_hz: Annotated[
+        float, typer.Option("--resolution-hz", help="Target Welch resolution (Hz).")
+    ] = 0.5,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")] = False,
+) -> None:
+    """Reduce every run of STORE (cached: unchanged runs are not read again) and write the
+    campaign tables (docs/reduced.md).
+
+    Exit code 0 if every run was reduced or unchanged, 1 if any run failed, 2 for a bad store
+    or option.
+    """
+    from mvtest.reduce import reduce_store
+
+    settings = _settings(orders, inertia, band, detect_snr_db, detect_consecutive,
+                         compare_speed_rpm, resolution_hz)
+    kwargs = dict(settings=settings, out_dir=out, model_config=model, jobs=jobs,
+                  scheduler=scheduler, chunk_samples=chunk_samples)
+    if not quiet and not json_out and sys.stderr.isatty():
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+        bar = Progress(TextColumn("reduce"), BarColumn(), MofNCompleteColumn(),
+                       TextColumn("{task.description}"), transient=True)
+        task: list[Any] = []
+
+        def progress(event: str, done: int, total: int, run_id: str) -> None:
+            if not task:
+                task.append(bar.add_task("", total=total))
+            bar.update(task[0], completed=done, description=f"{run_id} {event}")
+
+        with bar:
+            summary = reduce_store(store, progress=progress, **kwargs)
+    else:
+        summary = reduce_store(store, **kwargs)
+    if json_out:
+        echo_json(summary.to_json())
+    elif not quiet:
+        typer.echo(
+            f"{summary.runs_reduced} runs reduced, {summary.runs_unchanged} unchanged, "
+            f"{len(summary.failed)} failed; tables in {summary.out}"
+            + ("" if summary.tables_rebuilt else " (nothing changed)")
+        )
+    for run_id, message in summary.failed:
+        typer.echo(message if message.startswith(f"run {run_id}") else f"run {run_id}: {message}",
+                   err=True)
+    if summary.failed:
+        raise typer.Exit(code=1)
 
 
 def register(app: typer.Typer) -> None:
     """Register this module's commands on the main app."""
+    app.command("reduce")(reduce)

@@ -204,7 +204,11 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
     orders = tuple(o for o in s.orders if o * spin_hz < 0.45 * fs)
     if not orders:
         raise ReduceError(f"run {run_id}: spin {spin_hz:.4g} Hz is too close to Nyquist")
-    band = spin_hz / 2.0 if s.noise_band_hz is None else float(s.noise_band_hz)
+    # Default band: half the spin (between neighbouring half-orders), but never narrower than
+    # 40 bins of the record's resolution, or slow runs would leave no noise bins once the lines
+    # (±3 bins each) are excluded.
+    band = max(spin_hz / 2.0, 40.0 * fs / n) if s.noise_band_hz is None else float(
+        s.noise_band_hz)
     # >= 40 Welch bins across the noise band, at most the record (as dsp's default does).
     noise_nperseg = int(min(n, 1 << max(3, math.ceil(math.log2(40.0 * fs / band)))))
     return orders, band, noise_nperseg
@@ -239,25 +243,36 @@ def _reduce_in_memory(store, run_id, recipe, fs, nperseg, settings, info, has_ta
     acc.update(values, m_axial)
     spin_hz, t_ref, spin_method = float("nan"), None, ""
     harmonics: dict[str, list[Any]] = {}
+    warnings: list[str] = []
     if is_spin:
         nominal = float(info["speed_rpm"]) / 60.0
         if has_tacho:
             tacho = run.channel(TACHO)
-            times = dsp_harm.tacho_pulse_times(tacho, fs)
-            spin_hz = float(dsp_harm.spin_frequency_from_tacho(tacho, fs))
-            t_ref = float(times[0])
-            spin_method = "tacho"
-        else:
-            spin_hz = float(dsp_harm.estimate_spin_frequency(
-                values[0], fs, nominal, search=settings.search_fraction))
-            spin_method = "spectrum"
-        orders, band, noise_nperseg = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
-        res = dsp_harm.harmonic_amplitudes(
-            values, fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
-            noise_nperseg=noise_nperseg,
-        )
-        harmonics = _harmonics_by_quantity(res, recipe)
-    return acc, spin_hz, spin_method, t_ref is not None, harmonics
+            try:
+                times = dsp_harm.tacho_pulse_times(tacho, fs)
+                spin_hz = float(dsp_harm.spin_frequency_from_tacho(tacho, fs))
+                t_ref = float(times[0])
+                spin_method = "tacho"
+            except ReduceError as exc:
+                warnings.append(f"tacho unusable ({exc}); spin measured from the spectrum")
+        if not spin_method:
+            try:
+                spin_hz = float(dsp_harm.estimate_spin_frequency(
+                    values[0], fs, nominal, search=settings.search_fraction))
+                spin_method = "spectrum"
+            except ReduceError as exc:
+                warnings.append(f"no spin measured ({exc}); no harmonics")
+        if spin_method:
+            try:
+                orders, band, nn = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
+                res = dsp_harm.harmonic_amplitudes(
+                    values, fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
+                    noise_nperseg=nn,
+                )
+                harmonics = _harmonics_by_quantity(res, recipe)
+            except ReduceError as exc:
+                warnings.append(f"no harmonics ({exc})")
+    return acc, spin_hz, spin_method, t_ref is not None, harmonics, warnings
 
 
 def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_tacho, is_spin,
@@ -267,8 +282,13 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
     channels = list(recipe.channels) + ([TACHO] if use_tacho else [])
     acc = _Accumulator(recipe, fs, nperseg, settings)
     nominal = float(info["speed_rpm"]) / 60.0
-    zoom = None if use_tacho or not is_spin else _StreamingSpinZoom(
-        fs, n, nominal, settings.search_fraction)
+    zoom = None
+    zoom_error = ""
+    if is_spin and not use_tacho:
+        try:
+            zoom = _StreamingSpinZoom(fs, n, nominal, settings.search_fraction)
+        except ReduceError as exc:
+            zoom_error = str(exc)
     t_lo, t_hi = np.inf, -np.inf
     # pass 1: spectra, the tacho's range (for its threshold) or the spin zoom sums
     for first, block in store.iter_chunks(run_id, chunk, channels):
@@ -280,34 +300,68 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
             zoom.update(values[0], first)
     spin_hz, t_ref, spin_method = float("nan"), None, ""
     harmonics: dict[str, list[Any]] = {}
+    warnings: list[str] = []
     if not is_spin:
-        return acc, spin_hz, spin_method, False, harmonics
+        return acc, spin_hz, spin_method, False, harmonics, warnings
     if use_tacho:
         # pass 2: tacho pulse times (one float per revolution)
-        times = _streaming_pulse_times(store, run_id, chunk, fs, t_lo, t_hi, nominal)
-        spin_hz, t_ref = _spin_from_pulse_times(times, run_id), float(times[0])
-        spin_method = "tacho"
-    else:
-        spin_hz = zoom.result()
-        spin_method = "spectrum"
+        try:
+            times = _streaming_pulse_times(store, run_id, chunk, fs, t_lo, t_hi)
+            spin_hz, t_ref = _spin_from_pulse_times(times, run_id), float(times[0])
+            spin_method = "tacho"
+        except ReduceError as exc:
+            warnings.append(f"tacho unusable ({_strip(exc, run_id)}); spin measured from the "
+                            "spectrum")
+            zoom = _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings, warnings)
+    if not spin_method and zoom is not None:
+        try:
+            spin_hz = zoom.result()
+            spin_method = "spectrum"
+        except ReduceError as exc:
+            warnings.append(f"no spin measured ({exc}); no harmonics")
+    if zoom_error:
+        warnings.append(f"no spin measured ({zoom_error}); no harmonics")
+    if not spin_method:
+        return acc, spin_hz, spin_method, False, harmonics, warnings
     # pass 3: harmonic least-squares sums at the exact line frequencies
-    orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
-    sh = dsp_harm.StreamingHarmonics(
-        fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
-        noise_nperseg=noise_nperseg,
-    )
-    for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
+    try:
+        orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
+        sh = dsp_harm.StreamingHarmonics(
+            fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
+            noise_nperseg=noise_nperseg,
+        )
+        for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
+            values, _ = recipe.apply(block)
+            sh.update(values)
+        harmonics = _harmonics_by_quantity(sh.result(), recipe)
+    except ReduceError as exc:
+        warnings.append(f"no harmonics ({_strip(exc, run_id)})")
+    return acc, spin_hz, spin_method, t_ref is not None, harmonics, warnings
+
+
+def _strip(exc: Exception, run_id: str) -> str:
+    msg = str(exc)
+    prefix = f"run {run_id}: "
+    return msg[len(prefix):] if msg.startswith(prefix) else msg
+
+
+def _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings, warnings):
+    try:
+        zoom = _StreamingSpinZoom(fs, n, nominal, settings.search_fraction)
+    except ReduceError as exc:
+        warnings.append(f"no spin measured ({exc}); no harmonics")
+        return None
+    for first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
         values, _ = recipe.apply(block)
-        sh.update(values)
-    harmonics = _harmonics_by_quantity(sh.result(), recipe)
-    return acc, spin_hz, spin_method, use_tacho, harmonics
+        zoom.update(values[0], first)
+    return zoom
 
 
 # --- MINIMAL STREAMING VERSIONS OF TWO DSP KERNELS (to be moved into mvtest.dsp.harmonics) ---
 # dsp has tacho_pulse_times / spin_frequency_from_tacho / estimate_spin_frequency for whole
 # records only. The two helpers below are their chunked equivalents, written to give the same
 # numbers as the in-memory kernels (tested in tests/test_reduce.py: streaming == in-memory).
-def _streaming_pulse_times(store, run_id, chunk, fs, lo_v, hi_v, nominal_hz) -> np.ndarray:
+def _streaming_pulse_times(store, run_id, chunk, fs, lo_v, hi_v) -> np.ndarray:
     """Tacho pulse times over chunks: same threshold and hysteresis as tacho_pulse_times."""
     if not hi_v > lo_v:
         raise ReduceError(f"run {run_id}: tacho channel is constant: no once-per-rev pulses")
@@ -396,7 +450,7 @@ class _StreamingSpinZoom:
 # ---------------------------------------------------------------------------------------------
 def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperseg: int,
               acc: _Accumulator, spin_hz: float, spin_method: str, tacho_ref: bool,
-              harmonics: Mapping[str, list[Any]]) -> RunResult:
+              harmonics: Mapping[str, list[Any]], extra_warnings: list[str]) -> RunResult:
     psds = acc.spectra()
     units = recipe.units()
     first = next(iter(psds.values()))
@@ -414,6 +468,8 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
         arrays[f"amplitude_{q}"] = np.asarray(p.amplitude().values)
         arrays[f"cumrms_{q}"] = np.asarray(dsp_spec.cumulative_rms(p).values)
         rms_by_q[q] = float(dsp_spec.rms(p))
+        band_rows.append({**meta_cols, "quantity": q, "band": "all", "band_lo_hz": 0.0,
+                          "band_hi_hz": nyq, "rms": rms_by_q[q], "unit": units[q]})
         for name, value in dsp_spec.band_rms(p, bands).items():
             lo, hi = bands[name]
             band_rows.append({**meta_cols, "quantity": q, "band": name, "band_lo_hz": lo,
@@ -426,7 +482,7 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
         "psd_units": {q: p.unit for q, p in psds.items()},
         "load_method": recipe.method, "run_id": run_id,
     }
-    warnings = list(info.get("warnings", []))
+    warnings = list(info.get("warnings", [])) + list(extra_warnings)
     consistency = acc.consistency.result()
     harm_rows: list[dict[str, Any]] = []
     for q, hs in harmonics.items():
@@ -438,6 +494,7 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
                 "order": float(h.order), "frequency_hz": float(h.frequency_hz), "quantity": q,
                 "amplitude": float(h.amplitude), "unit": units[q],
                 "phase_deg": float(h.phase_deg), "snr_db": float(h.snr_db),
+                "noise_amplitude": float(h.noise_amplitude),
                 "phase_ref": "tacho" if tacho_ref else "first-sample",
                 "added_mass_kg": float(info["added_mass_kg"]), "repeat": int(info["repeat"]),
                 "kind": info["kind"], "load_method": recipe.method,

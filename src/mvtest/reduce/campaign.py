@@ -1,0 +1,527 @@
+"""Campaign-level tables from the per-run results (cheap: no samples are read here).
+
+Grouping rules (docs/reduced.md):
+
+* A **ladder** is the set of spin runs of one (system, configuration, added_mass_kg). Its
+  quantities carry their plane: ``Fx``/``My`` are the xz plane, ``Fy``/``Mx`` the yz plane (a
+  seismic xz run gives Fx/My, a yz run Fy/Mx, a Kistler run all of them).
+* A ladder whose median speed step is at most ``detect_max_step_rpm`` is a **detection sweep**
+  (the paper's 10 rpm sweep, Fig. 9): it gives ``min_detectable.csv`` and nothing else.
+  The other ladders give critical speeds and orbits; per (system, configuration) the
+  non-detection ladder with the most speeds is the **main** ladder, which gives the cascades,
+  the empirical harmonic model and the flexible-vs-rigid comparison.
+* Repeats at one nominal speed are averaged: amplitudes as the mean of the complex amplitudes
+  when every repeat is tacho-referenced (phases share an origin), else as the mean magnitude;
+  spectra by averaging power.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mvtest.dsp import campaign as dsp_camp
+from mvtest.dsp import spectra as dsp_spec
+from mvtest.dsp._common import DspError
+from mvtest.errors import ReduceError
+from mvtest.reduce.loads import UNITS
+from mvtest.reduce.per_run import RunResult
+from mvtest.reduce.settings import ReduceSettings
+from mvtest.units import rpm_to_rad_s
+
+#: Lateral quantities and the plane each belongs to.
+PLANE_OF = {"Fx": "xz", "My": "xz", "Fy": "yz", "Mx": "yz"}
+FORCES = ("Fx", "Fy")
+CASCADE_QUANTITIES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+
+
+def plane_of(q: str, run_plane: str = "") -> str:
+    """The plane of a quantity (``Fz``/``Mz``/accelerations: the run's plane)."""
+    return PLANE_OF.get(q, run_plane)
+
+
+def key_segment(text: str) -> str:
+    """A result-key segment for a free label (empty → ``none``; odd characters → ``_``)."""
+    out = "".join(c if (c.isalnum() or c in "_.=+@,-") else "_" for c in str(text))
+    if not out or out[0] in ".-":
+        out = "none" if not out else "_" + out
+    return out
+
+
+@dataclass
+class CampaignTables:
+    """The campaign-level tables (lists of rows) and arrays (result key → (arrays, attrs))."""
+
+    tables: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    arrays: dict[str, tuple[dict[str, np.ndarray], dict[str, Any]]] = field(default_factory=dict)
+
+
+@dataclass
+class _Ladder:
+    system: str
+    configuration: str
+    added_mass_kg: float
+    speeds: list[float]
+    detection: bool = False
+    main: bool = False
+
+    @property
+    def step_rpm(self) -> float:
+        s = np.unique(self.speeds)
+        return float(np.median(np.diff(s))) if s.size > 1 else math.nan
+
+
+def _ladders(results: Sequence[RunResult], s: ReduceSettings) -> dict[tuple, _Ladder]:
+    out: dict[tuple, _Ladder] = {}
+    for r in results:
+        row = r.row
+        if row["kind"] != "spin" or not row["speed_rpm"] > 0:
+            continue
+        key = (row["system"], row["configuration"], float(row["added_mass_kg"]))
+        lad = out.setdefault(key, _Ladder(*key, []))
+        lad.speeds.append(float(row["speed_rpm"]))
+    best: dict[tuple, _Ladder] = {}
+    for lad in out.values():
+        lad.detection = bool(lad.step_rpm <= s.detect_max_step_rpm)
+        if lad.detection:
+            continue
+        k = (lad.system, lad.configuration)
+        if k not in best or len(set(lad.speeds)) > len(set(best[k].speeds)):
+            best[k] = lad
+    for lad in best.values():
+        lad.main = True
+    return out
+
+
+def _ladder_key(row: Mapping[str, Any]) -> tuple:
+    return (row["system"], row["configuration"], float(row["added_mass_kg"]))
+
+
+@dataclass
+class _Line:
+    """Averaged line of one (ladder, quantity, order) at one nominal speed."""
+
+    speed_rpm: float
+    spin_hz: float
+    amplitude: float
+    complex_amplitude: complex
+    noise_amplitude: float
+    snr_db: float
+    tacho: bool
+    n: int
+
+
+def _lines(results: Sequence[RunResult]) -> dict[tuple, dict[float, _Line]]:
+    """(ladder key, quantity, order) → {speed_rpm: averaged line}."""
+    acc: dict[tuple, dict[float, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in results:
+        for h in r.harmonics:
+            acc[(_ladder_key(h), h["quantity"], float(h["order"]))][float(h["speed_rpm"])].append(h)
+    out: dict[tuple, dict[float, _Line]] = {}
+    for k, by_speed in acc.items():
+        out[k] = {}
+        for sp, hs in sorted(by_speed.items()):
+            z = np.array([h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"])) for h in hs])
+            tacho = all(h.get("phase_ref") == "tacho" for h in hs)
+            amp = float(abs(z.mean())) if tacho else float(np.mean(np.abs(z)))
+            zc = complex(z.mean()) if tacho else complex(z[0])
+            noise = float(np.sqrt(np.mean([h.get("noise_amplitude", math.nan) ** 2 for h in hs])))
+            noise /= math.sqrt(len(hs)) if tacho else 1.0  # coherent averaging lowers the noise
+            snr = 20.0 * math.log10(amp / noise) if noise > 0 and amp > 0 else (
+                float(np.mean([h["snr_db"] for h in hs])))
+            out[k][sp] = _Line(sp, float(np.mean([h["spin_hz"] for h in hs])), amp, zc, noise,
+                               snr, tacho, len(hs))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+def critical_speeds(lines, ladders) -> list[dict[str, Any]]:
+    """``critical_speeds.csv`` rows: peak of the 1× line against speed, per ladder and quantity."""
+    rows = []
+    for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
+        lad = ladders.get(lk)
+        if order != 1.0 or q not in PLANE_OF or lad is None or lad.detection:
+            continue
+        sp = np.array(sorted(by_speed))
+        amp = np.array([by_speed[v].amplitude for v in sp])
+        try:
+            pk = dsp_camp.critical_speed_from_peak(sp, amp)
+            crit, peak, method = pk.speed, pk.amplitude, "parabolic-peak-1x"
+            k = int(np.argmax(amp))
+            step = float((sp[k + 1] - sp[k - 1]) / 2.0)
+        except DspError as exc:
+            crit, peak, step = math.nan, float(np.max(amp)) if amp.size else math.nan, math.nan
+            method = f"none: {exc}"
+        rows.append({
+            "configuration": lk[1], "plane": PLANE_OF[q], "system": lk[0], "quantity": q,
+            "critical_speed_rpm": crit, "peak_amplitude": peak, "unit": UNITS[q],
+            "speed_step_rpm": step if math.isfinite(step) else lad.step_rpm, "method": method,
+            "added_mass_kg": lk[2], "n_speeds": int(sp.size), "main_ladder": lad.main,
+        })
+    return rows
+
+
+def min_detectable(lines, ladders, s: ReduceSettings) -> list[dict[str, Any]]:
+    """``min_detectable.csv`` rows: first speed of a detection sweep whose 1× force line passes."""
+    crit = (f"1x line snr_db >= {s.detect_snr_db:g} dB (vs local noise floor) at "
+            f"{s.detect_consecutive} consecutive speed step(s)")
+    rows = []
+    for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
+        lad = ladders.get(lk)
+        if order != 1.0 or q not in FORCES or lad is None or not lad.detection:
+            continue
+        sp = np.array(sorted(by_speed))
+        snr = np.array([by_speed[v].snr_db for v in sp])
+        first = dsp_camp.first_detectable(sp, snr_db=snr, threshold_db=s.detect_snr_db,
+                                          consecutive=s.detect_consecutive)
+        line = by_speed[float(first)] if first is not None else None
+        rows.append({
+            "configuration": lk[1], "plane": PLANE_OF[q], "quantity": q,
+            "speed_rpm": float(first) if first is not None else math.nan,
+            "spin_hz": line.spin_hz if line else math.nan,
+            "amplitude": line.amplitude if line else math.nan, "unit": UNITS[q],
+            "noise_amplitude": line.noise_amplitude if line else math.nan,
+            "snr_db": line.snr_db if line else math.nan, "criterion": crit,
+            "system": lk[0], "added_mass_kg": lk[2], "speed_step_rpm": lad.step_rpm,
+        })
+    return rows
+
+
+def orbits(lines, ladders) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """``orbits.csv`` rows (every speed of every non-detection ladder with both planes) + tubes."""
+    rows = []
+    tubes: dict[str, Any] = {}
+    pairs = {"force": ("Fx", "Fy"), "moment": ("Mx", "My")}
+    keys = {(lk, o) for (lk, q, o) in lines}
+    for lk, order in sorted(keys, key=str):
+        lad = ladders.get(lk)
+        if lad is None or lad.detection:
+            continue
+        for kind, (qx, qy) in pairs.items():
+            bx, by = lines.get((lk, qx, order)), lines.get((lk, qy, order))
+            if not bx or not by:
+                continue
+            tube = []
+            for sp in sorted(set(bx) & set(by)):
+                lx, ly = bx[sp], by[sp]
+                ob = dsp_camp.force_orbit(lx.complex_amplitude, ly.complex_amplitude)
+                row = {
+                    "configuration": lk[1], "speed_rpm": sp, "order": order, "quantity": kind,
+                    "x_amplitude": lx.amplitude, "x_phase_deg": float(np.angle(
+                        lx.complex_amplitude, deg=True)),
+                    "y_amplitude": ly.amplitude, "y_phase_deg": float(np.angle(
+                        ly.complex_amplitude, deg=True)),
+                    "semi_major": ob.semi_major, "semi_minor": ob.semi_minor,
+                    "orientation_deg": ob.orientation_deg, "direction": ob.direction,
+                    "system": lk[0], "added_mass_kg": lk[2],
+                    "phase_ref": "tacho" if (lx.tacho and ly.tacho) else "none (orientation "
+                    "and direction meaningless)",
+                    "unit": UNITS[qx],
+                }
+                rows.append(row)
+                tube.append(row)
+            if tube and order == 1.0 and lad.main:
+                key = f"tube/{key_segment(lk[1])}/{key_segment(lk[0])}/{kind}"
+                tubes[key] = ({
+                    "speed_rpm": np.array([r["speed_rpm"] for r in tube]),
+                    "semi_major": np.array([r["semi_major"] for r in tube]),
+                    "semi_minor": np.array([r["semi_minor"] for r in tube]),
+                    "orientation_deg": np.array([r["orientation_deg"] for r in tube]),
+                    "x_amplitude": np.array([r["x_amplitude"] for r in tube]),
+                    "y_amplitude": np.array([r["y_amplitude"] for r in tube]),
+                }, {"configuration": lk[1], "system": lk[0], "quantity": kind, "order": 1.0,
+                    "unit": UNITS[qx]})
+    return rows, tubes
+
+
+def harmonic_model(lines, ladders, crit_rows, s: ReduceSettings) -> list[dict[str, Any]]:
+    """``harmonic_model.csv``: F_i = C_i Ω² per order, main ladder, below the first critical."""
+    # the first critical speed of a plane: the lowest found for any of its quantities
+    crit: dict[tuple, float] = {}
+    for r in crit_rows:
+        if r["main_ladder"] and math.isfinite(r["critical_speed_rpm"]):
+            k = (r["system"], r["configuration"], r["plane"])
+            crit[k] = min(crit.get(k, math.inf), r["critical_speed_rpm"])
+    rows = []
+    for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
+        lad = ladders.get(lk)
+        if lad is None or not lad.main or q not in PLANE_OF:
+            continue
+        sp = np.array(sorted(by_speed))
+        amp = np.array([by_speed[v].amplitude for v in sp])
+        snr = np.array([by_speed[v].snr_db for v in sp])
+        c = crit.get((lk[0], lk[1], PLANE_OF[q]))
+        max_rpm = s.model_speed_fraction * c if c else float(sp.max())
+        try:
+            (term,) = dsp_camp.fit_harmonic_model(rpm_to_rad_s(sp), amp[None, :], (order,),
+                                                  max_speed_rad_s=rpm_to_rad_s(max_rpm))
+        except DspError:
+            continue
+        used = sp <= max_rpm
+        med_snr = float(np.median(snr[used]))
+        rows.append({
+            "configuration": lk[1], "plane": PLANE_OF[q], "quantity": q, "order": order,
+            "C": term.coefficient, "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
+            "max_speed_rpm": max_rpm, "r2": term.r_squared, "n_points": term.n_points,
+            "system": lk[0], "median_snr_db": med_snr,
+            "detected": bool(med_snr >= s.detect_snr_db),
+            "bound": f"{s.model_speed_fraction:g} x critical speed" if c else "all speeds",
+        })
+    return rows
+
+
+def noise(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dict]]):
+    """``noise.csv`` rows (whole band and named bands) and ``noise/...`` mean PSD arrays."""
+    groups: dict[tuple, list[RunResult]] = defaultdict(list)
+    for r in results:
+        if r.row["kind"] == "noise":
+            groups[(r.row["configuration"], r.row["plane"], r.row["system"])].append(r)
+    rows, arrays = [], {}
+    for (cfg, plane, system), rs in sorted(groups.items()):
+        loaded = [spectra(r.run_id) for r in rs]
+        quantities = [k[4:] for k in loaded[0][0] if k.startswith("psd_")]
+        for q in quantities:
+            if q not in PLANE_OF and q not in ("Fz", "Mz"):
+                continue  # noise tables are about loads (accelerations stay in spectra/)
+            f = loaded[0][0]["frequency_hz"]
+            psd = np.mean([np.interp(f, a["frequency_hz"], a[f"psd_{q}"]) for a, _ in loaded],
+                          axis=0)
+            fs = float(loaded[0][1]["fs_hz"])
+            whole = math.sqrt(np.mean([_row_rms(r, q) ** 2 for r in rs]))
+            rows.append({"configuration": cfg, "plane": plane_of(q, plane), "system": system,
+                         "quantity": q, "rms": whole, "unit": UNITS[q], "band_lo_hz": 0.0,
+                         "band_hi_hz": fs / 2.0, "n_runs": len(rs), "band": "all"})
+            bands: dict[str, list[dict]] = defaultdict(list)
+            for r in rs:
+                for b in r.band_rms:
+                    if b["quantity"] == q:
+                        bands[b["band"]].append(b)
+            for name, bs in bands.items():
+                if name == "all":
+                    continue
+                rows.append({"configuration": cfg, "plane": plane_of(q, plane), "system": system,
+                             "quantity": q,
+                             "rms": math.sqrt(np.mean([b["rms"] ** 2 for b in bs])),
+                             "unit": UNITS[q], "band_lo_hz": bs[0]["band_lo_hz"],
+                             "band_hi_hz": bs[0]["band_hi_hz"], "n_runs": len(bs), "band": name})
+            key = f"noise/{key_segment(cfg)}/{key_segment(plane_of(q, plane))}/{q}"
+            arrays[key] = ({"frequency_hz": f, "psd": psd},
+                           {"configuration": cfg, "plane": plane_of(q, plane), "system": system,
+                            "quantity": q, "unit": f"{UNITS[q]}^2/Hz", "n_runs": len(rs),
+                            "runs": [r.run_id for r in rs]})
+    return rows, arrays
+
+
+def _row_rms(r: RunResult, q: str) -> float:
+    for b in r.band_rms:
+        if b["quantity"] == q and b["band"] == "all":
+            return float(b["rms"])
+    return math.nan
+
+
+def _spectrum(arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any], q: str,
+              kind: str = "amplitude") -> dsp_spec.Spectrum:
+    p = dsp_spec.Spectrum(arrays["frequency_hz"], arrays[f"psd_{q}"], "psd",
+                          f"{UNITS[q]}^2/Hz", attrs["window"], attrs["nperseg"],
+                          attrs["noverlap"], attrs["fs_hz"], attrs["enbw_hz"], UNITS[q],
+                          attrs.get("n_segments", 1), attrs.get("detrend", "constant"))
+    return p if kind == "psd" else p.amplitude()
+
+
+def cascades(results, ladders, spectra) -> dict[str, Any]:
+    """``cascade/<configuration>/<plane>/<Q>`` arrays from the main ladders' spectra."""
+    out = {}
+    by_ladder: dict[tuple, list[RunResult]] = defaultdict(list)
+    for r in results:
+        if r.row["kind"] == "spin" and r.row["speed_rpm"] > 0:
+            by_ladder[_ladder_key(r.row)].append(r)
+    for lk, rs in sorted(by_ladder.items(), key=str):
+        lad = ladders.get(lk)
+        if lad is None or not lad.main:
+            continue
+        per_q: dict[str, dict[float, list[dsp_spec.Spectrum]]] = defaultdict(
+            lambda: defaultdict(list))
+        for r in rs:
+            arrays, attrs = spectra(r.run_id)
+            for q in CASCADE_QUANTITIES:
+                if f"psd_{q}" in arrays:
+                    per_q[q][float(r.row["speed_rpm"])].append(_spectrum(arrays, attrs, q, "psd"))
+        for q, by_speed in per_q.items():
+            speeds = sorted(by_speed)
+            specs = []
+            for sp in speeds:
+                group = by_speed[sp]
+                base = group[0]
+                if len(group) > 1:  # power-average repeats on the first one's grid
+                    vals = np.mean([np.interp(base.frequency_hz, g.frequency_hz, g.values)
+                                    for g in group], axis=0)
+                    base = dsp_spec.Spectrum(base.frequency_hz, vals, "psd", base.unit,
+                                             base.window, base.nperseg, base.noverlap,
+                                             base.fs_hz, base.enbw_hz, base.signal_unit,
+                                             base.n_segments, base.detrend)
+                specs.append(base.amplitude())
+            cas = dsp_camp.cascade_matrix(np.array(speeds), specs)
+            plane = plane_of(q, rs[0].row["plane"])
+            key = f"cascade/{key_segment(lk[1])}/{key_segment(plane)}/{q}"
+            if lk[0] != "seismic":
+                key = f"cascade/{key_segment(lk[1])}/{key_segment(plane)}/{q}@{lk[0]}"
+            out[key] = ({"speed_rpm": np.asarray(cas.speed), "frequency_hz": cas.frequency_hz,
+                         "amplitude": cas.values},
+                        {"configuration": lk[1], "plane": plane, "system": lk[0], "quantity": q,
+                         "unit": UNITS[q], "kind": "amplitude (peak, window-corrected)",
+                         "added_mass_kg": lk[2]})
+    return out
+
+
+def compare(results, ladders, spectra, s: ReduceSettings):
+    """Flexible vs rigid at ``compare_speed_rpm`` (Figs. 16–17): rows and arrays per plane/Q."""
+    pick: dict[tuple, RunResult] = {}
+    for r in results:
+        row = r.row
+        lad = ladders.get(_ladder_key(row)) if row["kind"] == "spin" else None
+        if lad is None or not lad.main:
+            continue
+        k = (row["system"], row["configuration"], row["plane"])
+        tol = 0.5 * (lad.step_rpm if math.isfinite(lad.step_rpm) else s.compare_speed_rpm)
+        d = abs(row["speed_rpm"] - s.compare_speed_rpm)
+        if d <= tol and (k not in pick or d < abs(pick[k].row["speed_rpm"] - s.compare_speed_rpm)):
+            pick[k] = r
+    rows = []
+    arrays: dict[str, Any] = {}
+    band = next((b for b in s.bands if b[0] == "hf"), None)
+    for (system, cfg, plane), r in sorted(pick.items()):
+        arr, attrs = spectra(r.run_id)
+        for q in (r.row["force_quantity"], r.row["moment_quantity"]):
+            p = _spectrum(arr, attrs, q, "psd")
+            for b in r.band_rms:
+                if b["quantity"] == q:
+                    rows.append({"configuration": cfg, "plane": plane, "system": system,
+                                 "quantity": q, "run_id": r.run_id, "speed_rpm": r.row["speed_rpm"],
+                                 "band": b["band"], "band_lo_hz": b["band_lo_hz"],
+                                 "band_hi_hz": b["band_hi_hz"], "rms": b["rms"], "unit": UNITS[q]})
+            f = np.asarray(p.frequency_hz)
+            lo, hi = (band[1], band[2]) if band else (0.0, p.fs_hz / 2)
+            inband = (f >= lo) & (f <= hi)
+            cum = np.sqrt(np.cumsum(np.where(inband, p.values, 0.0)) * p.resolution_hz)
+            key = f"compare/{key_segment(plane)}/{q}/{key_segment(cfg)}"
+            arrays[key] = ({"frequency_hz": f, "amplitude": np.asarray(p.amplitude().values),
+                            "psd": np.asarray(p.values), "cumrms_band": cum},
+                           {"configuration": cfg, "plane": plane, "system": system,
+                            "quantity": q, "run_id": r.run_id, "speed_rpm": r.row["speed_rpm"],
+                            "band_lo_hz": lo, "band_hi_hz": hi, "unit": UNITS[q]})
+    return rows, arrays
+
+
+def campbell_points(results: Sequence[RunResult], model: Any = None) -> list[dict[str, Any]]:
+    """``campbell_test.csv``: spectral peaks of every run, matched to the nearest model mode.
+
+    Parameters
+    ----------
+    model : callable, optional
+        ``model(system, speeds_rpm) -> (mode_names, whirl (n, m), frequencies_hz (n, m))``;
+        ``system`` is ``coupled`` for seismic runs and ``grounded`` for Kistler runs.
+    """
+    rows = []
+    for r in results:
+        spin = r.row["spin_hz"]
+        for p in r.peaks:
+            order = math.nan
+            if math.isfinite(spin) and spin > 0:
+                h = p["frequency_hz"] / spin
+                nearest = round(h * 2) / 2
+                if nearest > 0 and abs(p["frequency_hz"] - nearest * spin) < 0.01 * max(
+                        p["frequency_hz"], 1.0):
+                    order = nearest
+            rows.append({
+                "run_id": r.run_id, "kind": r.row["kind"], "configuration": r.row["configuration"],
+                "plane": plane_of(p["quantity"], r.row["plane"]), "system": r.row["system"],
+                "speed_rpm": r.row["speed_rpm"], "frequency_hz": p["frequency_hz"],
+                "amplitude": p["amplitude"], "quantity": p["quantity"], "model_mode": "",
+                "model_whirl": "", "model_frequency_hz": math.nan, "diff_hz": math.nan,
+                "harmonic_order": order, "snr_db": p["snr_db"], "unit": UNITS[p["quantity"]],
+            })
+    if model is None or not rows:
+        return rows
+    by_system: dict[str, list[dict]] = defaultdict(list)
+    for row in rows:
+        by_system["coupled" if row["system"] == "seismic" else "grounded"].append(row)
+    for system, rs in by_system.items():
+        speeds = np.unique([row["speed_rpm"] for row in rs])
+        names, whirl, freq = model(system, speeds)
+        for row in rs:
+            i = int(np.searchsorted(speeds, row["speed_rpm"]))
+            j = int(np.nanargmin(np.abs(freq[i] - row["frequency_hz"])))
+            row.update(model_mode=names[j], model_whirl=str(whirl[i, j]),
+                       model_frequency_hz=float(freq[i, j]),
+                       diff_hz=float(row["frequency_hz"] - freq[i, j]))
+    return rows
+
+
+def build_tables(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dict]],
+                 settings: ReduceSettings, model: Any = None) -> CampaignTables:
+    """All campaign tables and arrays from the per-run results.
+
+    Parameters
+    ----------
+    results : sequence of RunResult
+        Per-run results (rows; spectra are fetched on demand through ``spectra``).
+    spectra : callable
+        ``run_id -> (arrays, attrs)`` of ``spectra/<run_id>``.
+    settings : ReduceSettings
+    model : callable, optional
+        See :func:`campbell_points`.
+    """
+    results = sorted(results, key=lambda r: r.run_id)
+    ladders = _ladders(results, settings)
+    lines = _lines(results)
+    out = CampaignTables()
+    t = out.tables
+    t["runs"] = [r.row for r in results]
+    t["harmonics"] = [h for r in results for h in r.harmonics]
+    t["band_rms"] = [b for r in results for b in r.band_rms]
+    t["critical_speeds"] = critical_speeds(lines, ladders)
+    t["min_detectable"] = min_detectable(lines, ladders, settings)
+    t["orbits"], tubes = orbits(lines, ladders)
+    t["harmonic_model"] = harmonic_model(lines, ladders, t["critical_speeds"], settings)
+    t["noise"], noise_arrays = noise(results, spectra)
+    t["campbell_test"] = campbell_points(results, model)
+    t["compare"], compare_arrays = compare(results, ladders, spectra, settings)
+    out.arrays.update(tubes)
+    out.arrays.update(noise_arrays)
+    out.arrays.update(cascades(results, ladders, spectra))
+    out.arrays.update(compare_arrays)
+    return out
+
+
+def model_matcher(config_path: str) -> Callable[[str, Iterable[float]], tuple]:
+    """A :func:`campbell_points` model from a wheel config (``mvtest.model``).
+
+    Raises
+    ------
+    ReduceError
+        The model package cannot provide a Campbell diagram.
+    """
+    from mvtest.model import load_wheel_config
+
+    try:
+        from mvtest.model import campbell
+    except ImportError:  # not re-exported (yet)
+        from mvtest.model.modes import campbell
+
+    p = load_wheel_config(config_path)
+
+    def match(system: str, speeds_rpm: Iterable[float]):
+        sp = np.asarray(list(speeds_rpm), dtype=float)
+        if system == "coupled" and getattr(p, "seismic", None) is None:
+            raise ReduceError(
+                f"model {config_path}: no seismic mass, cannot match seismic-mass test points"
+            )
+        res = campbell(p, sp, system)
+        return res.mode_names, res.whirl, res.frequencies_hz
+
+    return match

@@ -1,0 +1,396 @@
+"""``reduce_store``: every run of a store reduced (cached, in parallel if asked), then the tables.
+
+Caching: each run's result is stored under ``runs/<run_id>`` (rows, attrs ``fingerprint`` and
+``settings_hash``) and ``spectra/<run_id>`` (arrays). A run whose store fingerprint and per-run
+settings hash match its cached result is not read again; a new or changed run is reduced alone.
+The campaign tables are rebuilt from the per-run results (no samples read) unless nothing at all
+changed since the last reduction (same runs, fingerprints, full settings hash and model), in
+which case nothing is written.
+
+Execution: ``jobs=1`` reduces in this process; ``jobs>1`` in a process pool; ``scheduler`` sends
+each run as one task to a Dask distributed scheduler (workers must see the store's path). The
+results are the same in every mode: a run's reduction depends on nothing but its data, the rig
+and the settings. Only this process writes results.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mvtest.errors import MvtestError, ReduceError, StoreError
+from mvtest.io.store import Store
+from mvtest.reduce.campaign import CampaignTables, build_tables, model_matcher
+from mvtest.reduce.per_run import RunResult, reduce_run
+from mvtest.reduce.settings import ReduceSettings
+
+#: Column order of every CSV (docs/reduced.md); further keys of a row follow in sorted order.
+COLUMNS: dict[str, tuple[str, ...]] = {
+    "runs": ("run_id", "kind", "system", "configuration", "plane", "speed_rpm", "spin_hz",
+             "fs_hz", "duration_s", "rms_N", "rms_Nm", "added_mass_kg", "repeat", "load_method",
+             "moment_consistency", "warnings"),
+    "harmonics": ("run_id", "system", "configuration", "plane", "speed_rpm", "spin_hz", "order",
+                  "frequency_hz", "quantity", "amplitude", "unit", "phase_deg", "snr_db"),
+    "critical_speeds": ("configuration", "plane", "system", "quantity", "critical_speed_rpm",
+                        "peak_amplitude", "unit", "speed_step_rpm", "method"),
+    "min_detectable": ("configuration", "plane", "quantity", "speed_rpm", "spin_hz", "amplitude",
+                       "unit", "noise_amplitude", "snr_db", "criterion"),
+    "noise": ("configuration", "plane", "system", "quantity", "rms", "unit", "band_lo_hz",
+              "band_hi_hz", "n_runs"),
+    "band_rms": ("run_id", "configuration", "plane", "speed_rpm", "quantity", "band",
+                 "band_lo_hz", "band_hi_hz", "rms", "unit"),
+    "campbell_test": ("run_id", "kind", "configuration", "plane", "system", "speed_rpm",
+                      "frequency_hz", "amplitude", "quantity", "model_mode", "model_whirl",
+                      "model_frequency_hz", "diff_hz"),
+    "orbits": ("configuration", "speed_rpm", "order", "quantity", "x_amplitude", "x_phase_deg",
+               "y_amplitude", "y_phase_deg", "semi_major", "semi_minor", "orientation_deg",
+               "direction"),
+    "harmonic_model": ("configuration", "plane", "quantity", "order", "C", "C_unit",
+                       "max_speed_rpm", "r2", "n_points"),
+    "compare": ("configuration", "plane", "system", "quantity", "run_id", "speed_rpm", "band",
+                "band_lo_hz", "band_hi_hz", "rms", "unit"),
+}
+
+_STATE = "reduce-state.json"
+
+#: progress(event, done, total, run_id): event is "cached", "reduced", "failed" or "tables".
+ProgressFn = Callable[[str, int, int, str], None]
+
+
+@dataclass
+class ReduceSummary:
+    """What :func:`reduce_store` did.
+
+    Attributes
+    ----------
+    runs_reduced, runs_unchanged : int
+    failed : list of (run_id, message)
+    out : Path
+        Where the CSVs are.
+    tables : CampaignTables or None
+        The campaign tables (``None`` when nothing changed and nothing was rebuilt).
+    tables_rebuilt : bool
+    """
+
+    runs_reduced: int
+    runs_unchanged: int
+    failed: list[tuple[str, str]]
+    out: Path
+    tables_rebuilt: bool
+    tables: CampaignTables | None = None
+    settings_hash: str = ""
+    reduced_ids: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``mvtest reduce --json`` object (docs/reduced.md)."""
+        t = self.tables.tables if self.tables else _read_back(self.out)
+        return {
+            "runs_reduced": self.runs_reduced,
+            "runs_unchanged": self.runs_unchanged,
+            "critical_speeds": [
+                {k: r[k] for k in ("configuration", "plane", "quantity", "critical_speed_rpm")}
+                for r in t.get("critical_speeds", [])
+            ],
+            "min_detectable": [
+                {k: r[k] for k in ("configuration", "plane", "quantity", "speed_rpm", "amplitude")}
+                for r in t.get("min_detectable", [])
+            ],
+            "noise_rms": [
+                {k: r[k] for k in ("configuration", "plane", "quantity", "rms", "unit")}
+                for r in t.get("noise", []) if r.get("band", "all") == "all"
+            ],
+            "failed": [{"run_id": rid, "error": msg} for rid, msg in self.failed],
+            "out": str(self.out),
+        }
+
+
+def _read_back(out: Path) -> dict[str, list[dict[str, Any]]]:
+    """Rows of the CSVs already on disk (for the summary of a no-op reduction)."""
+    res: dict[str, list[dict[str, Any]]] = {}
+    for name in ("critical_speeds", "min_detectable", "noise"):
+        path = out / f"{name}.csv"
+        if path.is_file():
+            with path.open(newline="", encoding="utf-8") as fh:
+                res[name] = [{k: _num(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+    return res
+
+
+def _num(v: str) -> Any:
+    if v == "":
+        return math.nan  # how the CSVs spell "not available"; JSON prints null
+    try:
+        return float(v)
+    except ValueError:
+        return v
+
+
+# ---------------------------------------------------------------------------------------------
+def _task(root: str, run_id: str, settings: ReduceSettings, rig: Mapping[str, Any],
+          chunk_samples: int | None) -> RunResult | tuple[str, str]:
+    """One run in a worker: a result, or ``(run_id, message)`` for a user-facing failure."""
+    try:
+        store = Store.open(root, mode="r")
+        try:
+            return reduce_run(store, run_id, settings, rig, chunk_samples=chunk_samples)
+        finally:
+            store.close()
+    except MvtestError as exc:
+        return (run_id, str(exc))
+
+
+def _cached(store: Store, run_id: str, fingerprint: str, run_hash: str,
+            have: set[str]) -> RunResult | None:
+    key = f"runs/{run_id}"
+    if key not in have:
+        return None
+    try:
+        _arrays, attrs = store.read_result(key)
+    except (StoreError, OSError, ValueError):
+        return None
+    if attrs.get("fingerprint") != fingerprint or attrs.get("settings_hash") != run_hash:
+        return None
+    return RunResult.from_cache(run_id, fingerprint, attrs["tables"])
+
+
+def _save(store: Store, res: RunResult, run_hash: str) -> None:
+    # spectra first, the small marker last: a crash in between leaves the run "not cached"
+    store.write_result(f"spectra/{res.run_id}", res.spectra,
+                       {**res.spectra_attrs, "fingerprint": res.fingerprint,
+                        "settings_hash": run_hash})
+    store.write_result(f"runs/{res.run_id}", {},
+                       {"fingerprint": res.fingerprint, "settings_hash": run_hash,
+                        "tables": res.tables()})
+
+
+def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping[str, Any],
+             chunk_samples: int | None, jobs: int, scheduler: str | None,
+             ) -> Iterator[RunResult | tuple[str, str]]:
+    if not todo:
+        return
+    if scheduler:
+        try:
+            from distributed import Client
+            from distributed import as_completed as dask_completed
+        except ImportError:
+            raise ReduceError(
+                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')") from None
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+        try:
+            futures = [client.submit(_task, str(root), rid, settings, dict(rig), chunk_samples,
+                                     key=f"mvtest-reduce-{rid}-{os.getpid()}", pure=False)
+                       for rid in todo]
+            for fut in dask_completed(futures):
+                yield fut.result()
+        finally:
+            client.close()
+        return
+    if jobs <= 1 or len(todo) == 1:
+        for rid in todo:
+            yield _task(str(root), rid, settings, rig, chunk_samples)
+        return
+    with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
+        futs = [pool.submit(_task, str(root), rid, settings, dict(rig), chunk_samples)
+                for rid in todo]
+        for fut in as_completed(futs):
+            yield fut.result()
+
+
+def reduce_store(
+    store_path: str | os.PathLike[str],
+    *,
+    settings: ReduceSettings | None = None,
+    out_dir: str | os.PathLike[str] | None = None,
+    model_config: str | os.PathLike[str] | None = None,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    chunk_samples: int | None = None,
+    progress: ProgressFn | None = None,
+) -> ReduceSummary:
+    """Reduce every run of a store and write the campaign tables.
+
+    Parameters
+    ----------
+    store_path : path-like
+        An mvtest store (``mvtest ingest``).
+    settings : ReduceSettings, optional
+        What to compute (defaults: :class:`ReduceSettings`).
+    out_dir : path-like, optional
+        Where the CSVs go; default ``STORE/reduced``. Arrays always go to the store's results.
+    model_config : path-like, optional
+        A wheel config: Campbell test points are matched to its modes.
+    jobs : int
+        Worker processes for the per-run reductions (1: this process).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``); overrides ``jobs``.
+    chunk_samples : int, optional
+        Read runs in blocks of this many samples (bounded memory); default whole runs.
+    progress : callable, optional
+        ``progress(event, done, total, run_id)``.
+
+    Returns
+    -------
+    ReduceSummary
+
+    Raises
+    ------
+    StoreError
+        Not a store.
+    ReduceError
+        Bad options, no runs, every run failed, or the model cannot be used.
+    """
+    settings = settings or ReduceSettings()
+    if jobs < 1:
+        raise ReduceError(f"--jobs must be >= 1, got {jobs}")
+    if chunk_samples is not None and chunk_samples < 1:
+        raise ReduceError(f"--chunk-samples must be >= 1, got {chunk_samples}")
+    store = Store.open(store_path, mode="r")
+    try:
+        return _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_samples,
+                       progress or (lambda *a: None))
+    finally:
+        store.close()
+
+
+def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_samples, progress):
+    run_ids = store.run_ids()
+    if not run_ids:
+        raise ReduceError(f"store {store.root} holds no runs (run `mvtest ingest` first)")
+    rig = store.campaign().get("rig", {})
+    out = Path(out_dir) if out_dir is not None else store.reduced_dir
+    run_hash = settings.run_hash()
+    total = len(run_ids)
+    results: dict[str, RunResult] = {}
+    fingerprints = {rid: store.fingerprint(rid) for rid in run_ids}
+    todo = []
+    have = set(store.result_keys("runs/"))
+    for rid in run_ids:
+        cached = _cached(store, rid, fingerprints[rid], run_hash, have)
+        if cached is None:
+            todo.append(rid)
+        else:
+            results[rid] = cached
+            progress("cached", len(results), total, rid)
+    failed: list[tuple[str, str]] = []
+    reduced: list[str] = []
+    for res in _execute(store.root, todo, settings, rig, chunk_samples, jobs, scheduler):
+        if isinstance(res, tuple):
+            failed.append(res)
+            progress("failed", len(results) + len(failed), total, res[0])
+            continue
+        if res.fingerprint != fingerprints[res.run_id]:
+            # the run changed while we read it: keep this result out of the cache
+            failed.append((res.run_id, f"run {res.run_id} changed during the reduction; "
+                                        "reduce again"))
+            continue
+        _save(store, res, run_hash)
+        results[res.run_id] = res
+        reduced.append(res.run_id)
+        progress("reduced", len(results) + len(failed), total, res.run_id)
+    if not results:
+        raise ReduceError(
+            f"store {store.root}: no run could be reduced; first failure: "
+            f"{failed[0][1] if failed else 'none'}"
+        )
+    model_hash = _file_hash(model_config) if model_config else ""
+    state = {
+        "settings_hash": settings.full_hash(),
+        "model": model_hash,
+        "runs": {rid: fingerprints[rid] for rid in sorted(results)},
+        "out": str(out.absolute()),
+    }
+    state_path = store.reduced_dir / _STATE
+    outputs_exist = all((out / f"{n}.csv").is_file() for n in COLUMNS)
+    if not reduced and outputs_exist and _read_state(state_path) == state:
+        return ReduceSummary(0, len(results), failed, out, False, None, run_hash)
+    model = model_matcher(str(model_config)) if model_config else None
+
+    spectra_cache: dict[str, tuple[dict, dict]] = {}
+
+    def spectra(rid: str) -> tuple[dict, dict]:
+        if rid not in spectra_cache:
+            spectra_cache[rid] = store.read_result(f"spectra/{rid}")
+        return spectra_cache[rid]
+
+    tables = build_tables(list(results.values()), spectra, settings, model)
+    progress("tables", total, total, "")
+    out.mkdir(parents=True, exist_ok=True)
+    for name, rows in tables.tables.items():
+        _write_csv_if_changed(out / f"{name}.csv", rows, COLUMNS.get(name, ()))
+    for key, (arrays, attrs) in tables.arrays.items():
+        store.write_result(key, arrays, attrs)
+    store.write_result("settings", {}, {**settings.as_dict(), "settings_hash": run_hash,
+                                         "full_hash": settings.full_hash(),
+                                         "run_dict": settings.run_dict(),
+                                         "model_config": str(model_config or "")})
+    _write_state(state_path, state)
+    return ReduceSummary(len(reduced), len(results) - len(reduced), failed, out, True, tables,
+                         run_hash, reduced)
+
+
+# ---------------------------------------------------------------------------------------------
+def _file_hash(path: str | os.PathLike[str]) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise ReduceError(f"model config {path}: cannot be read ({exc.strerror})") from None
+
+
+def _read_state(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def _write_state(path: Path, state: Mapping[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(state, sort_keys=True, indent=1), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool | np.bool_):
+        return "true" if v else "false"
+    if isinstance(v, float | np.floating):
+        return "" if not math.isfinite(float(v)) else repr(float(v))
+    if v is None:
+        return ""
+    return str(v)
+
+
+def csv_text(rows: list[Mapping[str, Any]], columns: tuple[str, ...]) -> str:
+    """Rows as CSV text: the contract's columns first, then any further keys (sorted)."""
+    extra = sorted({k for r in rows for k in r} - set(columns))
+    cols = list(columns) + extra
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_fmt(r.get(c)) for c in cols])
+    return buf.getvalue()
+
+
+def _write_csv_if_changed(path: Path, rows: list[Mapping[str, Any]], columns: tuple[str, ...],
+                          ) -> bool:
+    text = csv_text(rows, columns)
+    if path.is_file() and path.read_text(encoding="utf-8") == text:
+        return False
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return True
