@@ -14,7 +14,6 @@ from mvtest.io.build import build_run, source_sha256
 from mvtest.io.manifest import load_manifest
 from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
 from mvtest.io.validate import (
-    _local_spin_estimate,
     check_duration,
     check_recording,
     clipping_warnings,
@@ -230,15 +229,6 @@ def test_clipping_thresholds():
     assert "constant" in clipping_warnings(np.zeros((1, 10)), [_A])[0]
 
 
-def test_local_spin_estimate_against_a_known_sine():
-    fs, f = 1000.0, 47.3
-    t = np.arange(5000) / fs
-    x = np.sin(2 * np.pi * f * t + 0.4) + 0.3 * np.sin(2 * np.pi * 2 * f * t)
-    # Hann + 4× zero-padding + parabolic refinement: bias well under 0.01 of the 0.2 Hz bin.
-    assert abs(_local_spin_estimate(x, fs, 50.0, search=0.1) - f) < 2e-3
-    assert np.isnan(_local_spin_estimate(x, fs, 50.0, search=1e-6))
-
-
 def test_spin_warnings_kistler_and_edge_cases():
     fs = 1000.0
     t = np.arange(4000) / fs
@@ -252,5 +242,8 @@ def test_spin_warnings_kistler_and_edge_cases():
                          tolerance=0.02) == []
     fast = RunMeta(run_id="f", kind="spin", system="kistler", speed_rpm=29_000.0)
     assert "Nyquist" in spin_warnings(data, chans, fs, fast, tolerance=0.05)[0]
+    short = RunMeta(run_id="s", kind="spin", system="kistler", speed_rpm=60.0)
+    assert "cannot check the spin speed" in spin_warnings(data[:, :200], chans, fs, short,
+                                                          tolerance=0.05)[0]
     no_lateral = [ChannelInfo(name=n, quantity="force", unit="N") for n in ("fz1", "fz2")]
     assert spin_warnings(data, no_lateral, fs, meta, tolerance=0.02) == []

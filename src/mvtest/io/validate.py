@@ -12,11 +12,12 @@ stuck at a channel's extreme) and a spin peak far from the nominal speed.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mvtest.dsp.harmonics import estimate_spin_frequency
 from mvtest.errors import ValidationError
 from mvtest.io.calibrate import find_source
 from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
@@ -219,40 +220,13 @@ def clipping_warnings(data: np.ndarray, channels: Sequence[ChannelInfo]) -> list
     return out
 
 
-def _local_spin_estimate(x: np.ndarray, fs_hz: float, nominal_hz: float, *,
-                         search: float = 0.1) -> float:
-    """Fallback peak finder: Hann-windowed, 4× zero-padded FFT peak, parabolic refinement."""
-    n = x.size
-    nfft = 1 << int(np.ceil(np.log2(4 * n)))
-    mag = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(n), nfft))
-    f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
-    band = np.flatnonzero((f >= nominal_hz * (1 - search)) & (f <= nominal_hz * (1 + search)))
-    if band.size == 0:
-        return float("nan")
-    k = int(band[np.argmax(mag[band])])
-    if 0 < k < mag.size - 1:
-        a, b, c = np.log(mag[k - 1:k + 2] + 1e-300)
-        den = a - 2 * b + c
-        shift = 0.5 * (a - c) / den if den < 0 else 0.0
-        return float(f[k] + shift * (f[1] - f[0]))
-    return float(f[k])
-
-
-def _spin_estimator() -> Callable[..., float]:
-    # The dsp engineer's estimator, once it exists; the fallback keeps ingest working until then.
-    try:
-        from mvtest.dsp.harmonics import estimate_spin_frequency
-    except ImportError:
-        return _local_spin_estimate
-    return estimate_spin_frequency
-
-
 def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: float, meta: RunMeta,
                   *, tolerance: float) -> list[str]:
     """Warn when the measured spin peak is further than ``tolerance`` from the nominal speed.
 
     Seismic runs use the lateral accelerometers a1 and a2, Kistler runs the lateral force sums
-    fx12 + fx34 and fy14 + fy23; the measured speed is the mean of their peak frequencies.
+    fx12 + fx34 and fy14 + fy23, through
+    :func:`mvtest.dsp.harmonics.estimate_spin_frequency` (their powers summed).
     """
     if meta.kind != "spin" or meta.speed_rpm <= 0:
         return []
@@ -273,15 +247,15 @@ def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: floa
                 signals.append(data[rows[a]] + data[rows[b]])
     if not signals:
         return []
-    estimate = _spin_estimator()
     try:
-        found = [estimate(x, fs_hz, nominal, search=search) for x in signals]
+        # One estimate from all the lateral signals: the estimator sums their powers, so a
+        # sign convention or a node of one sensor does not matter.
+        measured = float(estimate_spin_frequency(np.vstack(signals), fs_hz, nominal,
+                                                 search=search))
     except ValueError as exc:  # dsp's DspError: e.g. a record too short to resolve the band
         return [f"cannot check the spin speed: {exc}"]
-    found = [f for f in found if np.isfinite(f)]
-    if not found:
+    if not np.isfinite(measured):
         return []
-    measured = float(np.mean(found))
     off = abs(measured - nominal) / nominal
     if off > tolerance:
         return [f"spin peak at {hz_to_rpm(measured):.0f} rpm ({measured:.3f} Hz) is "
