@@ -195,7 +195,10 @@ def first_detectable(speeds, amplitudes=None, noise_levels=None, *, snr_db=None,
             snr = 20.0 * np.log10(np.abs(amp) / noise)
     else:
         snr = np.asarray(snr_db, dtype=float)
-    s, snr = _sorted_pairs(speeds, np.nan_to_num(snr, neginf=-np.inf), "snr")
+    if np.any(np.isnan(snr)):
+        raise DspError(f"snr has {int(np.count_nonzero(np.isnan(snr)))} NaN value(s)")
+    # −inf (a zero amplitude) is a legitimate SNR: clip it for the finiteness check only
+    s, snr = _sorted_pairs(speeds, np.maximum(snr, -1e300), "snr")
     if isinstance(consecutive, bool) or int(consecutive) != consecutive or consecutive < 1:
         raise DspError(f"consecutive must be a positive integer, got {consecutive!r}")
     k = int(consecutive)
