@@ -5,6 +5,7 @@ Pure computation: no file output, no plotting. SI units inside; rpm only in name
 (x_c, y_c, z_c, θ_c, φ_c). Complex amplitudes A mean the signal Re(A·e^{iΩt}).
 """
 
+from mvtest.model.fit import FitResult, fit_parameters, load_measured, measured_from_dict
 from mvtest.model.matrices import (
     COUPLED_DOF,
     GROUNDED_DOF,
@@ -12,6 +13,14 @@ from mvtest.model.matrices import (
     coupled_matrices,
     grounded_matrices,
     system_matrices,
+)
+from mvtest.model.modes import (
+    MODE_NAMES,
+    CampbellResult,
+    CriticalSpeed,
+    campbell,
+    critical_speeds,
+    standstill_frequencies,
 )
 from mvtest.model.params import (
     SeismicMass,
@@ -23,6 +32,16 @@ from mvtest.model.params import (
 from mvtest.model.response import ImbalanceResponse, harmonic_response, imbalance_response
 
 __all__ = [
+    "MODE_NAMES",
+    "CampbellResult",
+    "CriticalSpeed",
+    "FitResult",
+    "campbell",
+    "critical_speeds",
+    "fit_parameters",
+    "load_measured",
+    "measured_from_dict",
+    "standstill_frequencies",
     "COUPLED_DOF",
     "GROUNDED_DOF",
     "ImbalanceResponse",
