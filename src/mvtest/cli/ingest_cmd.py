@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -47,6 +48,12 @@ def ingest(
     """
     from mvtest.ingest import ingest_campaign
 
+    # The application owns logging: npTDMS prints its warnings about truncated files through
+    # a console handler of its own, while the TDMS reader collects the same records (they
+    # still propagate) and raises one ReaderError. Mute only that handler, not the loggers.
+    from nptdms.log import log_manager
+
+    log_manager.console_handler.setLevel(logging.CRITICAL + 1)
     show_bar = not quiet and not json_out and sys.stderr.isatty()
     if show_bar:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
