@@ -46,12 +46,12 @@ def ingest(
     Exit code 0 if every run is ingested or unchanged, 1 if any run failed, 2 for a bad
     manifest or store, 3 if another mvtest process is writing the store.
     """
-    from mvtest.ingest import ingest_campaign
-
     # The application owns logging: npTDMS prints its warnings about truncated files through
     # a console handler of its own, while the TDMS reader collects the same records (they
     # still propagate) and raises one ReaderError. Mute only that handler, not the loggers.
     from nptdms.log import log_manager
+
+    from mvtest.ingest import ingest_campaign
 
     log_manager.console_handler.setLevel(logging.CRITICAL + 1)
     show_bar = not quiet and not json_out and sys.stderr.isatty()
