@@ -2,8 +2,67 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from mvtest.cli._common import echo_json, friendly
+
+
+def _split(ids: str | None) -> tuple[str, ...]:
+    return tuple(s.strip() for s in ids.split(",") if s.strip()) if ids else ()
+
+
+@friendly
+def report(
+    store: Annotated[Path, typer.Argument(help="The store directory (after `mvtest reduce`).")],
+    out: Annotated[Path, typer.Option("--out", help="Output directory for the report.")],
+    model: Annotated[Path | None, typer.Option(
+        "--model", help="Wheel config (TOML): model curves and the model columns of tables.")
+    ] = None,
+    compare_speed_rpm: Annotated[float, typer.Option(
+        "--compare-speed-rpm", help="Speed of the flexible-vs-rigid comparison (rpm).")
+    ] = 2400.0,
+    formats: Annotated[str, typer.Option(
+        "--formats", help="Per-figure files, comma-separated: png, svg, pdf.")
+    ] = "png,svg,pdf",
+    reduced_dir: Annotated[Path | None, typer.Option(
+        "--reduced-dir", help="Reduced tables, if not STORE/reduced (`reduce --out`).")
+    ] = None,
+    thumbnails: Annotated[str | None, typer.Option(
+        "--thumbnails", help="Figure ids to write as small PNGs for a README, comma-separated.")
+    ] = None,
+    thumbnails_dir: Annotated[Path | None, typer.Option(
+        "--thumbnails-dir", help="Where thumbnails go (default OUT/thumbnails).")
+    ] = None,
+    thumbnail_width: Annotated[int, typer.Option(
+        "--thumbnail-width", min=16, help="Thumbnail width in pixels.")
+    ] = 480,
+    quiet: Annotated[bool, typer.Option("--quiet", help="Print nothing but errors.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Figures, tables and a self-contained HTML report from a reduced store."""
+    from mvtest.report import build_report  # imported here: keeps `mvtest --help` light
+
+    summary = build_report(
+        store, out, model_config=model, compare_speed_rpm=compare_speed_rpm, formats=formats,
+        reduced_dir=reduced_dir, thumbnails=_split(thumbnails), thumbnails_dir=thumbnails_dir,
+        thumbnail_width_px=thumbnail_width,
+    )
+    if as_json:
+        echo_json(summary.to_dict())
+        return
+    if quiet:
+        return
+    n_ok = sum(f.ok for f in summary.figures)
+    typer.echo(f"report: {summary.html}")
+    typer.echo(f"figures: {n_ok} of {len(summary.figures)} produced; pdf: {summary.pdf}")
+    for item in [*summary.figures, *summary.tables]:
+        if not item.ok:
+            typer.echo(f"  {item.id}: {item.status}")
 
 
 def register(app: typer.Typer) -> None:
     """Register this module's commands on the main app."""
+    app.command("report")(report)

@@ -1,0 +1,288 @@
+"""``build_report``: the reduced results of a store -> figures, tables, one HTML file, one PDF.
+
+Output layout (``OUT``)::
+
+    OUT/report.html               self-contained (figures as base64 PNG, inline CSS)
+    OUT/report_figures.pdf        every figure, one per page (matplotlib PdfPages)
+    OUT/figures/<id>.png|svg|pdf  each figure in the requested formats
+    OUT/figures/<id>.csv          the data the figure plots (tidy, SI)
+    OUT/tables/<id>.csv           each table (tidy, SI)
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import hashlib
+import json
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mvtest.errors import ReportError
+from mvtest.report.data import ReducedResults, ResultSource, load_reduced, results_hash
+from mvtest.report.figures import FigureResult, ReportOptions, build_figures
+from mvtest.report.modelctx import ModelContext
+from mvtest.report.tables import TableResult, build_tables
+
+#: Per-figure file formats understood by ``--formats``.
+FORMATS: tuple[str, ...] = ("png", "svg", "pdf")
+
+
+@dataclass
+class ReportSummary:
+    """What :func:`build_report` produced.
+
+    Attributes
+    ----------
+    html : Path
+        The HTML document.
+    pdf : Path
+        The PDF with every figure.
+    out_dir : Path
+        The output directory.
+    figures : list[FigureResult]
+        Every figure, produced or missing (with the reason), in the paper's order.
+    tables : list[TableResult]
+        Every table, likewise.
+    provenance : dict
+        What the report was made from (also shown in the HTML).
+    thumbnails : list[Path]
+        README thumbnails written (``thumbnails=`` option).
+    """
+
+    html: Path
+    pdf: Path
+    out_dir: Path
+    figures: list[FigureResult]
+    tables: list[TableResult]
+    provenance: dict[str, Any]
+    thumbnails: list[Path] = field(default_factory=list)
+
+    def figure(self, fid: str) -> FigureResult:
+        """The figure with id ``fid`` (KeyError if there is none)."""
+        for f in self.figures:
+            if f.id == fid:
+                return f
+        raise KeyError(fid)
+
+    def table(self, tid: str) -> TableResult:
+        """The table with id ``tid`` (KeyError if there is none)."""
+        for t in self.tables:
+            if t.id == tid:
+                return t
+        raise KeyError(tid)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``mvtest report --json`` object."""
+        return {
+            "html": str(self.html),
+            "pdf": str(self.pdf),
+            "figures": [{"id": f.id, "files": list(f.files), "status": f.status}
+                        for f in self.figures],
+            "tables": [{"id": t.id, "files": list(t.files), "status": t.status}
+                       for t in self.tables],
+            "thumbnails": [str(p) for p in self.thumbnails],
+        }
+
+
+def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
+    """``"png,svg"`` or an iterable -> validated tuple of formats.
+
+    Raises
+    ------
+    ReportError
+        An unknown format (the message lists the known ones).
+    """
+    items = formats.split(",") if isinstance(formats, str) else list(formats)
+    out = tuple(dict.fromkeys(s.strip().lower().lstrip(".") for s in items if s.strip()))
+    bad = [f for f in out if f not in FORMATS]
+    if bad or not out:
+        raise ReportError(f"unknown figure format(s) {', '.join(bad) or '(none given)'}; "
+                          f"known: {', '.join(FORMATS)}")
+    return out
+
+
+def _provenance(r: ReducedResults, model: ModelContext | None) -> dict[str, Any]:
+    from mvtest import __version__
+
+    settings = r.settings()
+    prov: dict[str, Any] = {
+        "store": str(Path(r.store_path).absolute()),
+        "reduced results": str(Path(r.reduced_dir).absolute()),
+        "results hash (sha256 of campaign.json and reduced/)": results_hash(r),
+        "campaign": r.campaign.get("name", "(unknown)"),
+        "manifest": f"{r.campaign.get('manifest_path', '?')} "
+                    f"(sha256 {r.campaign.get('manifest_sha256', '?')})",
+        "mvtest version": __version__,
+        "model config": "(none)" if model is None
+        else f"{model.path.absolute()} (sha256 {model.sha256})",
+        "model parameters (SI)": model.parameters() if model is not None else "(none)",
+        "reduce settings": {k: json.dumps(v, default=str) if isinstance(v, list | dict) else v
+                            for k, v in settings.items()} if settings else "(no settings result)",
+        "date (UTC)": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+    }
+    return prov
+
+
+def build_report(
+    store_path: Path | str,
+    out_dir: Path | str,
+    *,
+    model_config: Path | str | None = None,
+    compare_speed_rpm: float = 2400.0,
+    formats: str | Sequence[str] = FORMATS,
+    reduced_dir: Path | str | None = None,
+    band_hz: tuple[float, float] = (100.0, 700.0),
+    thumbnails: Sequence[str] = (),
+    thumbnails_dir: Path | str | None = None,
+    thumbnail_width_px: int = 480,
+    progress: Callable[[str], None] | None = None,
+    opener: Callable[[Path], ResultSource] | None = None,
+) -> ReportSummary:
+    """Produce the test report of a reduced store.
+
+    Parameters
+    ----------
+    store_path : path
+        The store (``mvtest reduce`` must have run on it).
+    out_dir : path
+        Where the report goes (created; existing report files are overwritten).
+    model_config : path, optional
+        A wheel config (TOML) for the model curves and the model columns of the tables.
+    compare_speed_rpm : float
+        Speed of the flexible-vs-rigid comparison (Figs. 16-17), rpm.
+    formats : str or sequence of str
+        Per-figure files: any of ``png``, ``svg``, ``pdf``.
+    reduced_dir : path, optional
+        Where the reduced CSV tables are, if not ``STORE/reduced`` (``reduce --out``).
+    band_hz : (float, float)
+        Band of the cumulative rms (Fig. 17), Hz.
+    thumbnails : sequence of str
+        Figure ids to write as small PNGs (for a README), into ``thumbnails_dir``.
+    thumbnails_dir : path, optional
+        Default ``OUT/thumbnails``.
+    thumbnail_width_px : int
+        Width of each thumbnail in pixels.
+    progress : callable, optional
+        Called with a short message at each step (the library never prints).
+    opener : callable, optional
+        ``path -> ResultSource`` (default: the store, read-only).
+
+    Returns
+    -------
+    ReportSummary
+
+    Raises
+    ------
+    ReportError
+        The store has no reduced results, a table is malformed, a format or a thumbnail id is
+        unknown, or the output directory cannot be written.
+    ConfigError
+        The model config is invalid (from :mod:`mvtest.model`).
+    """
+    fmts = parse_formats(formats)
+    say = progress or (lambda _msg: None)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ReportError(f"report output {out} exists and is not a directory")
+    reduced = load_reduced(store_path, reduced_dir=reduced_dir, opener=opener)
+    try:
+        model = ModelContext.load(model_config) if model_config is not None else None
+        opts = ReportOptions(compare_speed_rpm=float(compare_speed_rpm),
+                             band_hz=(float(band_hz[0]), float(band_hz[1])))
+        say("figures")
+        figures = build_figures(reduced, model, opts)
+        say("tables")
+        tables = build_tables(reduced, model)
+        known = {f.id for f in figures}
+        bad = [t for t in thumbnails if t not in known]
+        if bad:
+            raise ReportError(f"unknown figure id(s) for thumbnails: {', '.join(bad)}; "
+                              f"known: {', '.join(sorted(known))}")
+        prov = _provenance(reduced, model)
+    finally:
+        close = getattr(reduced.source, "close", None)
+        if callable(close):
+            close()
+    return _write(out, reduced, figures, tables, prov, fmts, thumbnails, thumbnails_dir,
+                  thumbnail_width_px, say)
+
+
+def _write(out: Path, reduced: ReducedResults, figures: list[FigureResult],
+           tables: list[TableResult], prov: dict[str, Any], fmts: tuple[str, ...],
+           thumbnails: Sequence[str], thumbnails_dir: Path | str | None, thumb_px: int,
+           say: Callable[[str], None]) -> ReportSummary:
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from mvtest.report.html import figure_png_base64, render_html
+    from mvtest.report.style import freeze_layout, save_figure
+
+    fig_dir, tab_dir = out / "figures", out / "tables"
+    try:
+        fig_dir.mkdir(parents=True, exist_ok=True)
+        tab_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"cannot create report directory {out}: {exc.strerror}") from None
+    pdf_path = out / "report_figures.pdf"
+    png_b64: dict[str, str] = {}
+    with PdfPages(pdf_path, metadata={"Creator": "mvtest report", "CreationDate": None}) as pdf:
+        for f in figures:
+            if not f.ok or f.figure is None:
+                continue
+            say(f"figure {f.id}")
+            files = save_figure(f.figure, fig_dir / f.id, fmts)
+            freeze_layout(f.figure)  # laid out once by the first save; later draws reuse it
+            if f.data is not None:
+                csv = fig_dir / f"{f.id}.csv"
+                f.data.to_csv(csv, index=False)
+                files.append(csv)
+            f.files = [str(p) for p in files]
+            pdf.savefig(f.figure)
+            png = fig_dir / f"{f.id}.png"
+            png_b64[f.id] = (base64.b64encode(png.read_bytes()).decode("ascii") if "png" in fmts
+                             else figure_png_base64(f.figure))
+    for t in tables:
+        if t.ok and t.data is not None:
+            csv = tab_dir / f"{t.id}.csv"
+            t.data.to_csv(csv, index=False)
+            t.files = [str(csv)]
+    title = f"Microvibration test report — {reduced.campaign.get('name', reduced.store_path)}"
+    html_path = out / "report.html"
+    html_path.write_text(render_html(title, prov, figures, tables, png_b64), encoding="utf-8")
+    thumbs: list[Path] = []
+    if thumbnails:
+        tdir = Path(thumbnails_dir) if thumbnails_dir is not None else out / "thumbnails"
+        thumbs = write_thumbnails({f.id: f for f in figures}, thumbnails, tdir, thumb_px)
+    return ReportSummary(html_path, pdf_path, out, figures, tables, prov, thumbs)
+
+
+def write_thumbnails(figures: dict[str, FigureResult], ids: Sequence[str], dest: Path,
+                     width_px: int = 480) -> list[Path]:
+    """Write the figures ``ids`` as PNGs ``width_px`` wide into ``dest`` (for a README).
+
+    Raises
+    ------
+    ReportError
+        An id is unknown or its figure is missing (the reason is given).
+    """
+    dest.mkdir(parents=True, exist_ok=True)
+    out = []
+    for fid in ids:
+        f = figures.get(fid)
+        if f is None:
+            raise ReportError(f"no figure {fid!r} for a thumbnail; known: "
+                              f"{', '.join(sorted(figures))}")
+        if not f.ok or f.figure is None:
+            raise ReportError(f"figure {fid} cannot be a thumbnail: {f.status}")
+        width_in = f.figure.get_size_inches()[0]
+        path = dest / f"{fid}.png"
+        f.figure.savefig(path, format="png", dpi=width_px / width_in)
+        out.append(path)
+    return out
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

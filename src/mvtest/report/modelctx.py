@@ -1,0 +1,141 @@
+"""The optional model side of the report: a wheel config and the predictions drawn from it.
+
+Everything is computed on first use and cached, so a report without Figs. 4/7/12 never runs
+the model. A model routine that raises an :class:`~mvtest.errors.MvtestError` marks only the
+figure or table that needed it as missing (with the message); any other exception is a bug and
+propagates.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mvtest.errors import MvtestError, ReportError
+
+#: The report's name for each model system, by the reduced tables' ``system`` column.
+SYSTEM_OF_RIG: dict[str, str] = {"kistler": "grounded", "seismic": "coupled"}
+
+
+class ModelUnavailable(Exception):
+    """A model prediction cannot be made; the message says why (shown in the report)."""
+
+
+@dataclass
+class ModelContext:
+    """A loaded wheel config and cached predictions.
+
+    Attributes
+    ----------
+    path : Path
+        The config file.
+    sha256 : str
+        Its content hash (provenance).
+    params : Any
+        The :class:`mvtest.model.WheelParams` loaded from it.
+    """
+
+    path: Path
+    sha256: str
+    params: Any
+    _cache: dict[tuple, Any] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def load(cls, path: Path | str) -> ModelContext:
+        """Load the wheel config at ``path`` (ConfigError from the model, one line)."""
+        path = Path(path)
+        if not path.is_file():
+            raise ReportError(f"model config {path} does not exist")
+        import mvtest.model as model
+
+        if not hasattr(model, "load_wheel_config"):
+            raise ReportError("mvtest.model has no load_wheel_config in this installation")
+        params = model.load_wheel_config(path)
+        return cls(path, hashlib.sha256(path.read_bytes()).hexdigest(), params)
+
+    @property
+    def has_seismic(self) -> bool:
+        """Whether the config describes the seismic mass (the coupled model exists)."""
+        return getattr(self.params, "seismic", None) is not None
+
+    def parameters(self) -> dict[str, Any]:
+        """The resolved parameters (paper symbols, SI) for the provenance section."""
+        to_dict = getattr(self.params, "to_dict", None)
+        return dict(to_dict()) if callable(to_dict) else {}
+
+    def _call(self, name: str, key: tuple, *args: Any, **kwargs: Any) -> Any:
+        if key in self._cache:
+            value = self._cache[key]
+            if isinstance(value, ModelUnavailable):
+                raise value
+            return value
+        import mvtest.model as model
+
+        fn = getattr(model, name, None)
+        try:
+            if fn is None:
+                raise ModelUnavailable(f"mvtest.model.{name} is not available")
+            value = fn(*args, **kwargs)
+        except MvtestError as exc:
+            value = ModelUnavailable(f"model {name} failed for {self.path}: {exc}")
+        except ModelUnavailable as exc:
+            value = exc
+        self._cache[key] = value
+        if isinstance(value, ModelUnavailable):
+            raise value
+        return value
+
+    def _check_system(self, system: str) -> None:
+        if system == "coupled" and not self.has_seismic:
+            raise ModelUnavailable(f"model config {self.path.name} has no seismic mass")
+
+    def campbell(self, speeds_rpm: np.ndarray, system: str) -> Any:
+        """:func:`mvtest.model.campbell` on ``speeds_rpm`` (rpm)."""
+        self._check_system(system)
+        speeds = np.asarray(speeds_rpm, dtype=float)
+        return self._call("campbell", ("campbell", system, speeds.tobytes()),
+                          self.params, speeds, system=system)
+
+    def critical_speeds(self, system: str, max_speed_rpm: float = 20000.0) -> list[Any]:
+        """Forward-whirl 1x critical speeds (rpm) of ``system``."""
+        self._check_system(system)
+        return list(self._call("critical_speeds", ("critical", system, max_speed_rpm),
+                               self.params, system=system, orders=(1.0,),
+                               max_speed_rpm=max_speed_rpm))
+
+    def standstill(self, system: str) -> dict[str, Any]:
+        """Standstill frequencies (Hz): ``{"lateral": [4 sorted], "axial": fz}``."""
+        self._check_system(system)
+        return dict(self._call("standstill_frequencies", ("standstill", system),
+                               self.params, system))
+
+    def response(self, speeds_rpm: np.ndarray, system: str) -> Any:
+        """:func:`mvtest.model.imbalance_response` (both imbalances) on ``speeds_rpm``."""
+        self._check_system(system)
+        speeds = np.asarray(speeds_rpm, dtype=float)
+        return self._call("imbalance_response", ("response", system, speeds.tobytes()),
+                          self.params, speeds, system=system, imbalance="both")
+
+    def accelerometers(self, rig: dict[str, Any], me_kg: float, radius_m: float,
+                       height_m: float, speeds_rpm: np.ndarray) -> np.ndarray:
+        """Rigid-system accelerometer amplitudes a1..a4 (complex, m/s²), shape (n, 4)."""
+        import mvtest.model as model
+
+        rig_cls = getattr(model, "RigidSeismicRig", None)
+        if rig_cls is None:
+            raise ModelUnavailable("mvtest.model.RigidSeismicRig is not available")
+        try:
+            rig_obj = rig_cls(Ms=float(rig["Ms_kg"]), Isxx=float(rig["Isxx_kg_m2"]),
+                              Isyy=float(rig["Isyy_kg_m2"]), Iszz=float(rig["Iszz_kg_m2"]),
+                              d1=float(rig["d1_m"]), d2=float(rig["d2_m"]),
+                              d3=float(rig["d3_m"]))
+        except KeyError as exc:
+            raise ModelUnavailable(f"the campaign's seismic rig lacks {exc.args[0]}") from None
+        speeds = np.asarray(speeds_rpm, dtype=float)
+        key = ("accel", repr(rig_obj), me_kg, radius_m, height_m, speeds.tobytes())
+        return np.asarray(self._call("accelerometer_prediction", key, rig_obj, me_kg, radius_m,
+                                     height_m, speeds, self.params.Iz))

@@ -1,0 +1,94 @@
+"""One look for every report figure, without touching matplotlib's global state.
+
+Figures are created as :class:`matplotlib.figure.Figure` with an Agg canvas attached (no
+``pyplot``, no ``matplotlib.use``), so importing the report never selects a backend for the
+caller and figures are garbage-collected like ordinary objects.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+#: Colours by role, used the same way in every figure (colour-blind-safe Okabe-Ito set).
+COLORS: dict[str, str] = {
+    "model": "#0072B2",
+    "model2": "#56B4E9",
+    "test": "#D55E00",
+    "test2": "#E69F00",
+    "noise": "#7F7F7F",
+    "flexible": "#0072B2",
+    "rigid": "#D55E00",
+    "critical": "#009E73",
+    "order": "#CC79A7",
+    "onex": "#000000",
+}
+#: Line styles by whirl direction (Campbell diagrams).
+WHIRL_STYLE: dict[str, str] = {"forward": "-", "backward": "--", "axial": ":"}
+#: Colours for a1..a4 (Fig. 7).
+ACCEL_COLORS: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7")
+
+FONT_SIZE = 9.0
+DPI_FILE = 150
+DPI_EMBED = 96
+
+
+def new_figure(width_in: float = 6.4, height_in: float = 4.2) -> Figure:
+    """A blank figure with an Agg canvas (the only way report code makes figures)."""
+    fig = Figure(figsize=(width_in, height_in), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def style_axes(ax, xlabel: str, ylabel: str, title: str | None = None) -> None:  # noqa: ANN001
+    """Labels (with units), grid and font sizes, the same on every axes."""
+    ax.set_xlabel(xlabel, fontsize=FONT_SIZE)
+    ax.set_ylabel(ylabel, fontsize=FONT_SIZE)
+    if title:
+        ax.set_title(title, fontsize=FONT_SIZE + 1)
+    ax.tick_params(labelsize=FONT_SIZE - 1)
+    if getattr(ax, "name", "") != "3d":
+        ax.grid(True, which="major", alpha=0.35, linewidth=0.6)
+        ax.grid(True, which="minor", alpha=0.15, linewidth=0.4)
+
+
+def legend(ax, **kwargs) -> None:  # noqa: ANN001, ANN003
+    """A legend only when something is labelled (an empty legend box says nothing)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(fontsize=FONT_SIZE - 1, framealpha=0.85, **kwargs)
+
+
+def freeze_layout(fig: Figure) -> None:
+    """Keep the current (constrained) layout and stop recomputing it on every draw.
+
+    The constrained layout costs about half of each draw; once a figure has been saved (which
+    lays it out), its axes positions are final, so further outputs (PDF page, embedded PNG)
+    reuse them. Call only after the figure has been drawn once.
+    """
+    if fig.get_layout_engine() is not None:
+        fig.set_layout_engine("none")
+
+
+def save_figure(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:
+    """Write ``fig`` as ``stem.<fmt>`` for each format; returns the paths written."""
+    out: list[Path] = []
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        fig.savefig(path, format=fmt, dpi=DPI_FILE if fmt == "png" else None,
+                    metadata=_metadata(fmt))
+        out.append(path)
+    return out
+
+
+def _metadata(fmt: str) -> dict[str, str | None] | None:
+    # A fixed creator and no creation date keep vector files reproducible for the same data.
+    if fmt == "pdf":
+        return {"Creator": "mvtest report", "CreationDate": None}
+    if fmt == "svg":
+        return {"Creator": "mvtest report", "Date": None}
+    if fmt == "png":
+        return {"Software": "mvtest report"}
+    return None

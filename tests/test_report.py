@@ -1,0 +1,620 @@
+"""`mvtest report`: figures carry the data they should, tables compute differences right, the
+HTML is self-contained and opens in a browser, a partial campaign still reports, errors are
+one line. Data: the hand-made reduced store of tests/test_report_fixture.py (closed forms)."""
+
+from __future__ import annotations
+
+import base64
+import html.parser
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mvtest.cli import app
+from mvtest.errors import ReportError
+from mvtest.report import build_report, parse_formats
+from mvtest.report.data import load_reduced
+from mvtest.report.figures import (
+    ReportOptions,
+    build_figures,
+    cumulative_band_rms,
+    fig_accel,
+    fig_amplitude,
+    fig_campbell,
+    fig_noise,
+    orbit_points,
+)
+from mvtest.report.style import new_figure, save_figure
+from mvtest.report.tables import build_tables
+
+sys.path.insert(0, str(Path(__file__).parent))
+import test_report_fixture as fx  # noqa: E402
+
+# Numbers go through CSV text (repr round trip) and float arithmetic of a few operations:
+# relative 1e-9 is far above that rounding and far below any real mistake.
+RTOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory) -> Path:
+    return fx.make_store(tmp_path_factory.mktemp("rep") / "store").store
+
+
+@pytest.fixture(scope="module")
+def reduced(store):
+    return load_reduced(store)
+
+
+@pytest.fixture(scope="module")
+def model_figs(reduced):
+    return {f.id: f for f in build_figures(reduced, fx.FakeModel(), ReportOptions())}
+
+
+@pytest.fixture(scope="module")
+def report(store, tmp_path_factory):
+    """The whole report once (no model), PNG files only: rendering dominates the test time."""
+    return build_report(store, tmp_path_factory.mktemp("out") / "report", formats="png",
+                        thumbnails=("fig12_amplitude_flexible", "fig17_cumulative_rms"),
+                        thumbnail_width_px=320)
+
+
+def _lines(ax):
+    return {ln.get_label(): ln.get_xydata() for ln in ax.get_lines()}
+
+
+# ---- every figure, produced ------------------------------------------------------------------
+
+EXPECTED_IDS = {
+    "fig04_campbell_grounded", "fig04_campbell_coupled", "fig07_accel_verification",
+    "fig08_noise_psd", "fig09_min_detectable", "fig11_force_tube_flexible",
+    "fig11_force_tube_rigid", "fig12_amplitude_flexible", "fig13_amplitude_rigid",
+    "fig14_cascade_force_flexible", "fig14_cascade_force_map_flexible",
+    "fig15_cascade_moment_flexible", "fig15_cascade_moment_map_flexible",
+    "fig14_cascade_force_rigid", "fig14_cascade_force_map_rigid",
+    "fig15_cascade_moment_rigid", "fig15_cascade_moment_map_rigid",
+    "fig16_compare_spectra", "fig17_cumulative_rms",
+}
+
+
+def test_every_figure_is_produced_with_its_files(report):
+    ids = {f.id for f in report.figures}
+    assert ids == EXPECTED_IDS
+    for f in report.figures:
+        assert f.status == "ok", (f.id, f.status)
+        names = sorted(Path(p).name for p in f.files)
+        assert names == [f"{f.id}.csv", f"{f.id}.png"], f.id
+        assert Path(f.files[0]).stat().st_size > 0
+    assert report.pdf.read_bytes()[:5] == b"%PDF-"
+    # one page per figure: PdfPages writes one /Type /Page object per savefig
+    assert report.pdf.read_bytes().count(b"/Type /Page\n") + \
+        report.pdf.read_bytes().count(b"/Type /Page ") >= len(EXPECTED_IDS)
+
+
+def test_svg_and_pdf_outputs_are_vector(tmp_path):
+    fig = new_figure()
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1], label="a line")
+    files = save_figure(fig, tmp_path / "f", ("svg", "pdf", "png"))
+    assert [p.suffix for p in files] == [".svg", ".pdf", ".png"]
+    svg = files[0].read_text()
+    assert "<svg" in svg and "<path" in svg  # drawn as paths, not a raster
+    assert files[1].read_bytes()[:5] == b"%PDF-"
+    assert files[2].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_no_model_captions_say_what_is_missing(report):
+    f = report.figure("fig04_campbell_coupled")
+    assert "Model curves missing: no model config given" in f.caption
+    assert report.table("table1_standstill").status.startswith("missing: no model config")
+
+
+# ---- Fig. 4 ----------------------------------------------------------------------------------
+
+def test_campbell_carries_model_curves_1x_line_and_test_points(model_figs):
+    f = model_figs["fig04_campbell_coupled"]
+    lines = _lines(f.figure.axes[0])
+    one_x = lines["1× spin speed"]
+    np.testing.assert_allclose(one_x[:, 1], one_x[:, 0] / 60.0, rtol=RTOL)
+    fwd = lines["model w3 (forward whirl)"]
+    np.testing.assert_allclose(fwd[:, 1], fx.FakeModel.campbell_curves(fwd[:, 0])[:, 0],
+                               rtol=RTOL)
+    assert "model w2 (backward whirl)" in lines and "model wz (axial whirl)" in lines
+    assert f.figure.axes[0].get_lines()[1].get_linestyle() == "--"  # backward dashed
+    pts = next(v for k, v in lines.items() if k.startswith("test spectral peaks (seismic"))
+    # seismic peaks of the fixture: 6 spin (58 + s/1000 Hz) and 4 standstill
+    expected = sorted([(s, 58.0 + s / 1000.0) for s in fx.SWEEP_RPM]
+                      + [(0.0, v) for v in (27.0, 29.0, 57.0, 46.0)])
+    np.testing.assert_allclose(sorted(map(tuple, pts)), expected, rtol=RTOL)
+    assert f.figure.axes[0].get_xlabel() == "Spin speed (rpm)"
+    assert f.figure.axes[0].get_ylabel() == "Frequency (Hz)"
+
+
+def test_campbell_without_seismic_model_marks_coupled_model_missing(reduced):
+    out = {f.id: f for f in fig_campbell(reduced, fx.NoSeismicModel(), ReportOptions())}
+    assert out["fig04_campbell_grounded"].ok
+    assert "has no seismic mass" in out["fig04_campbell_coupled"].caption
+
+
+# ---- Fig. 7 ----------------------------------------------------------------------------------
+
+def test_accel_verification_test_means_and_model_curves(model_figs):
+    f = model_figs["fig07_accel_verification"]
+    lines = _lines(f.figure.axes[0])
+    for k, q in enumerate(("a1", "a2", "a3", "a4")):
+        test = next(v for lab, v in lines.items() if lab.startswith(f"{q} test"))
+        # repeats at 0.8 and 1.2 of the law: their mean is the law
+        np.testing.assert_allclose(test[:, 1], [fx.accel_amplitude(q, s) for s in test[:, 0]],
+                                   rtol=RTOL)
+        np.testing.assert_allclose(test[:, 0], fx.ACCEL_RPM)
+        model = lines[f"{q} model (rigid system)"]
+        np.testing.assert_allclose(model[:, 1], np.abs(fx.FakeModel.accel_pred(model[:, 0]))[:, k],
+                                   rtol=RTOL)
+
+
+def test_accel_verification_missing_without_added_mass_runs(tmp_path):
+    r = load_reduced(fx.make_store(tmp_path / "s", kinds="spin-flexible").store)
+    f = fig_accel(r, None, ReportOptions())[0]
+    assert f.status == ("missing: harmonics.csv has no 1× a1..a4 amplitudes of runs with an "
+                        "added mass")
+
+
+# ---- Fig. 8 ----------------------------------------------------------------------------------
+
+def test_noise_psd_against_spinning_runs_with_rms_in_legend(model_figs):
+    f = model_figs["fig08_noise_psd"]
+    lines = _lines(f.figure.axes[0])
+    noise = lines["background noise, rms 2.5 mN"]
+    np.testing.assert_allclose(noise[:, 1], fx.NOISE_PSD, rtol=RTOL)
+    rms = np.sqrt(fx.PSD_LEVEL["rigid"] * 1000.0) * 1e3
+    assert f"100 rpm (rigid-yz-100), rms {rms:.3g} mN" in lines
+    assert f"600 rpm (rigid-yz-600), rms {rms:.3g} mN" in lines
+    assert f.figure.axes[0].get_ylabel() == "PSD of Fy (N²/Hz)"
+
+
+def test_noise_missing_when_campaign_has_no_noise_runs(tmp_path):
+    r = load_reduced(fx.make_store(tmp_path / "s", kinds="spin-flexible").store)
+    f = fig_noise(r, None, ReportOptions())[0]
+    assert f.status.startswith("missing: no noise/<configuration>/<plane>/F? PSD results")
+
+
+# ---- Fig. 9 ----------------------------------------------------------------------------------
+
+def test_min_detectable_marks_the_detected_peak(model_figs):
+    ax = model_figs["fig09_min_detectable"].figure.axes[0]
+    lines = _lines(ax)
+    det = next(v for k, v in lines.items() if k.startswith("detected: 0.8 mN at 140 rpm"))
+    np.testing.assert_allclose(det, [[140.0 / 60.0, 0.8]], rtol=RTOL)  # (Hz, mN)
+    noise = lines["noise amplitude near the spin frequency"]
+    np.testing.assert_allclose(noise[:, 1], 0.1, rtol=RTOL)  # 1e-4 N in mN
+
+
+# ---- Fig. 11 ---------------------------------------------------------------------------------
+
+def test_force_tube_orbits_are_the_closed_form_ellipses(report):
+    f = report.figure("fig11_force_tube_flexible")
+    df = pd.read_csv(Path(f.files[0]).with_suffix(".csv"))
+    assert sorted(df["speed_rpm"].unique()) == list(fx.ORBIT_RPM)
+    for s, g in df.groupby("speed_rpm"):
+        a = fx.sweep_amplitude("flexible", "yz", s)
+        # equal amplitudes 90° apart: a circle of radius a
+        np.testing.assert_allclose(np.hypot(g["Fx"], g["Fy"]), a, rtol=RTOL)
+    # the 3-D artists carry the same points (x: speed, y: Fx, z: Fy)
+    ln = f.figure.axes[0].get_lines()[0]
+    xs, ys, zs = ln.get_data_3d()
+    np.testing.assert_allclose(xs, fx.ORBIT_RPM[0])
+    np.testing.assert_allclose(np.hypot(ys, zs), fx.sweep_amplitude("flexible", "yz",
+                                                                     fx.ORBIT_RPM[0]), rtol=RTOL)
+
+
+def test_orbit_points_closed_form():
+    x, y = orbit_points(2.0, 0.0, 1.0, -90.0, n=5)  # t = 0, π/2, π, 3π/2, 2π
+    np.testing.assert_allclose(x, [2, 0, -2, 0, 2], atol=1e-12)
+    np.testing.assert_allclose(y, [0, 1, 0, -1, 0], atol=1e-12)
+
+
+# ---- Figs. 12-13 -----------------------------------------------------------------------------
+
+def test_amplitude_vs_speed_test_model_and_critical_speeds(model_figs):
+    f = model_figs["fig12_amplitude_flexible"]
+    for ax, plane, k in zip(f.figure.axes, ("xz", "yz"), (0, 1), strict=True):
+        lines = _lines(ax)
+        test = lines["test (seismic, mean over repeats)"]
+        np.testing.assert_allclose(test[:, 0], fx.SWEEP_RPM)
+        np.testing.assert_allclose(
+            test[:, 1], [fx.sweep_amplitude("flexible", plane, s) for s in fx.SWEEP_RPM],
+            rtol=RTOL)
+        model = lines["model imbalance response (coupled)"]
+        np.testing.assert_allclose(model[:, 1],
+                                   np.abs(fx.FakeModel.response_force(model[:, 0])[:, k]),
+                                   rtol=RTOL)
+        crit = fx.CRIT[("flexible", plane)]
+        vline = lines[f"test critical speed {crit:.0f} rpm (seismic)"]
+        np.testing.assert_allclose(vline[:, 0], crit)
+    assert f.figure.axes[0].get_ylabel() == "1× amplitude of Fx (N)"
+    rigid = model_figs["fig13_amplitude_rigid"]
+    assert "Model curve not drawn: the model config describes the soft suspension" in \
+        rigid.caption
+
+
+def test_amplitude_missing_without_harmonics(tmp_path):
+    r = load_reduced(fx.make_store(tmp_path / "s", kinds="spin-flexible").store)
+    (r.reduced_dir / "harmonics.csv").unlink()
+    r = load_reduced(r.store_path)
+    assert fig_amplitude(r, None, ReportOptions())[0].status == \
+        "missing: harmonics.csv is missing"
+
+
+# ---- Figs. 14-15 -----------------------------------------------------------------------------
+
+def test_cascade_map_and_waterfall_carry_the_cascade(report):
+    f = report.figure("fig14_cascade_force_map_rigid")
+    df = pd.read_csv(Path(f.files[0]).with_suffix(".csv"))
+    cas = df[df["kind"] == "cascade"]
+    expected = fx.cascade_amplitude(np.array(fx.SWEEP_RPM), fx.FREQ, "rigid", "Fy")
+    got = cas.pivot(index="speed_rpm", columns="frequency_hz", values="amplitude")
+    np.testing.assert_allclose(got.to_numpy(), expected, rtol=RTOL)
+    lines = df[df["kind"] == "order_line"]
+    np.testing.assert_allclose(lines["frequency_hz"], lines["order"] * lines["speed_rpm"] / 60,
+                               rtol=RTOL)
+    assert sorted(lines["order"].unique()) == [1.0, 2.0]  # the orders in harmonics.csv
+    mesh = f.figure.axes[0].collections[0]
+    np.testing.assert_allclose(np.asarray(mesh.get_array()).reshape(expected.shape), expected,
+                               rtol=RTOL)
+    w = report.figure("fig15_cascade_moment_flexible").figure.axes[0]
+    xs, ys, zs = w.get_lines()[2].get_data_3d()  # third speed's spectrum
+    np.testing.assert_allclose(ys, fx.SWEEP_RPM[2])
+    np.testing.assert_allclose(zs, fx.cascade_amplitude(np.array(fx.SWEEP_RPM), fx.FREQ,
+                                                        "flexible", "Mx")[2], rtol=RTOL)
+    assert w.get_zlabel() == "Amplitude of Mx (N·m)"
+
+
+# ---- Figs. 16-17 -----------------------------------------------------------------------------
+
+def test_compare_spectra_and_cumulative_rms_closed_form(report):
+    f16 = report.figure("fig16_compare_spectra")
+    lines = _lines(f16.figure.axes[0])
+    flex = lines["flexible, 2400 rpm (flexible-yz-2400, Fy)"]
+    np.testing.assert_allclose(flex[:, 1], np.sqrt(2 * fx.PSD_LEVEL["flexible"]), rtol=RTOL)
+    f17 = report.figure("fig17_cumulative_rms")
+    df = pd.read_csv(Path(f17.files[0]).with_suffix(".csv"))
+    for conf, g in df.groupby("configuration"):
+        # a flat PSD c: cumulative rms from 100 Hz is sqrt(c (f - 100))
+        np.testing.assert_allclose(g["cumulative_rms"],
+                                   np.sqrt(fx.PSD_LEVEL[conf] * (g["frequency_hz"] - 100.0)),
+                                   rtol=RTOL, atol=1e-15)
+        assert g["frequency_hz"].iloc[0] == 100.0 and g["frequency_hz"].iloc[-1] == 700.0
+    label = next(k for k in _lines(f17.figure.axes[0]) if k.startswith("rigid"))
+    total = np.sqrt(fx.PSD_LEVEL["rigid"] * 600.0) * 1e3
+    assert label == f"rigid: {total:.3g} mN rms in 100–700 Hz (reduce: {total:.3g} mN)"
+
+
+def test_cumulative_band_rms_off_bin_edges_and_linear_psd():
+    f = np.linspace(0.0, 1000.0, 1001)
+    p = 2e-6 * f  # PSD linear in f: ∫_lo^hi = 1e-6 (hi² - lo²), exact for the trapezoid rule
+    ff, c = cumulative_band_rms(f, p, 100.5, 699.25)
+    assert ff[0] == 100.5 and ff[-1] == 699.25
+    np.testing.assert_allclose(c, np.sqrt(1e-6 * (ff**2 - 100.5**2)), rtol=1e-12)
+
+
+def test_compare_missing_with_one_configuration(tmp_path):
+    s = build_report(fx.make_store(tmp_path / "s", kinds="spin-flexible").store,
+                     tmp_path / "out", formats="png")
+    st = {f.id: f.status for f in s.figures}
+    assert st["fig16_compare_spectra"] == ("missing: needs spin runs with spectra near 2400 rpm "
+                                           "in two configurations; found 'flexible'")
+    assert st["fig12_amplitude_flexible"] == "ok"
+    assert st["fig14_cascade_force_flexible"] == "ok"
+    for fid in ("fig07_accel_verification", "fig08_noise_psd", "fig09_min_detectable",
+                "fig11_force_tube"):
+        assert st[fid].startswith("missing: "), fid
+    text = s.html.read_text()
+    assert "Lateral force background noise and spinning disturbances: not available — no " \
+           "noise/" in text
+    assert "Minimum detectable load: not available — min_detectable.csv is missing" in text
+    _check_html(s)
+
+
+# ---- tables ----------------------------------------------------------------------------------
+
+def test_table1_model_against_test_with_differences(reduced):
+    t = {x.id: x for x in build_tables(reduced, fx.FakeModel())}["table1_standstill"]
+    df = t.data.set_index(["system", "mode"])
+    lo = "lateral, lower pair (backward + forward)"
+    up = "lateral, upper pair (backward + forward)"
+    # coupled: model 28/59/47 Hz, test peaks 27 & 29 (mean 28), 57, 46
+    assert df.loc[("coupled", lo), "test_hz"] == 28.0
+    assert df.loc[("coupled", lo), "n_test_peaks"] == 2
+    assert df.loc[("coupled", up), "diff_hz"] == pytest.approx(-2.0, rel=RTOL)
+    assert df.loc[("coupled", up), "diff_pct"] == pytest.approx(-200.0 / 59.0, rel=RTOL)
+    assert df.loc[("coupled", "axial"), "diff_hz"] == pytest.approx(-1.0, rel=RTOL)
+    # grounded: one peak at 26 Hz; the 1 Hz peak is further than 20 % from every mode
+    assert df.loc[("grounded", lo), "test_hz"] == 26.0
+    assert df.loc[("grounded", lo), "n_test_peaks"] == 1
+    assert np.isnan(df.loc[("grounded", up), "test_hz"])
+
+
+def test_table1_uses_reduce_match_without_model(tmp_path):
+    st = fx.make_store(tmp_path / "s").store
+    ct = pd.read_csv(st / "reduced" / "campbell_test.csv")
+    stand = ct["kind"] == "standstill"
+    ct["model_mode"] = ct["model_mode"].astype(object)
+    ct.loc[stand, "model_mode"] = "w3"
+    ct.loc[stand, "model_frequency_hz"] = 30.0
+    ct.to_csv(st / "reduced" / "campbell_test.csv", index=False)
+    t = {x.id: x for x in build_tables(load_reduced(st), None)}["table1_standstill"]
+    row = t.data.set_index("system").loc["coupled"]
+    assert row["test_hz"] == pytest.approx((27 + 29 + 57 + 46) / 4, rel=RTOL)
+    assert row["diff_pct"] == pytest.approx(100 * ((27 + 29 + 57 + 46) / 4 - 30) / 30, rel=RTOL)
+
+
+def test_table2_critical_speeds_in_rpm_hz_and_percent(reduced):
+    t = {x.id: x for x in build_tables(reduced, fx.FakeModel())}["table2_critical_speeds"]
+    df = t.data
+    x = df[(df["system"] == "coupled") & (df["axis"] == "x")].iloc[0]
+    assert (x["model_rpm"], x["test_rpm"]) == (3480.0, 3600.0)
+    assert x["diff_rpm"] == 120.0 and x["diff_hz"] == pytest.approx(2.0, rel=RTOL)
+    assert x["diff_pct"] == pytest.approx(100 * 120 / 3480, rel=RTOL)
+    g = df[df["system"] == "grounded"].iloc[0]  # no grounded test: model listed alone
+    assert g["model_rpm"] == 3120.0 and np.isnan(g["test_rpm"])
+
+
+def test_campaign_tables_are_passed_through(report):
+    noise = pd.read_csv(report.table("table_noise_rms").files[0])
+    assert noise.loc[0, "rms"] == 0.0025
+    qa = report.table("table_qa_warnings").data
+    assert list(qa["warning"]) == ["spin peak 6% off nominal", "channel a2 clipped 3 samples"]
+    assert report.table("table_harmonic_model").data.loc[0, "C"] == 1.8e-5
+    assert report.table("table_min_detectable").data.loc[0, "speed_rpm"] == 140.0
+
+
+# ---- the HTML document -----------------------------------------------------------------------
+
+class _Collect(html.parser.HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs: list[dict] = []
+        self.ids: list[str] = []
+        self.external: list[str] = []
+        self.h2: list[str] = []
+        self._in_h2 = False
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "id" in a:
+            self.ids.append(a["id"])
+        if tag == "img":
+            self.imgs.append(a)
+        for k in ("src", "href"):
+            if k in a and not a[k].startswith(("data:", "#")):
+                self.external.append(a[k])
+        self._in_h2 = tag == "h2"
+
+    def handle_data(self, data):
+        if self._in_h2:
+            self.h2.append(data)
+            self._in_h2 = False
+
+
+def _check_html(summary):
+    p = _Collect()
+    p.feed(summary.html.read_text(encoding="utf-8"))
+    p.close()
+    assert p.external == []  # nothing to fetch: self-contained
+    ok = [f.id for f in summary.figures if f.ok]
+    fig_imgs = [i for i in p.imgs if i["src"].startswith("data:image/png;base64,")]
+    assert len(fig_imgs) == len(ok)
+    for img in fig_imgs:
+        png = base64.b64decode(img["src"].split(",", 1)[1])
+        assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    for item in [*summary.figures, *summary.tables]:
+        assert item.id in p.ids, item.id
+    return p
+
+
+def test_html_parses_embeds_every_figure_in_paper_order(report):
+    p = _check_html(report)
+    order = ["Provenance", "Natural frequencies", "Verification", "Background noise",
+             "Minimum detectable", "Fundamental harmonic", "Soft-suspension", "Empirical",
+             "Per-run quality"]
+    assert [next(i for i, h in enumerate(p.h2) if h.startswith(o)) for o in order] == \
+        list(range(len(order)))
+    text = report.html.read_text()
+    store = str(report.provenance["store"])
+    assert store in text and report.provenance[
+        "results hash (sha256 of campaign.json and reduced/)"] in text
+    assert "0123abcd" in text  # the reduce settings' hash
+    assert "mvtest version" in text and "date (UTC)" in text
+
+
+def test_results_hash_changes_with_the_reduced_results(tmp_path):
+    from mvtest.report.data import results_hash
+
+    st = fx.make_store(tmp_path / "s", kinds="spin-flexible").store
+    h1 = results_hash(load_reduced(st))
+    assert results_hash(load_reduced(st)) == h1
+    with (st / "reduced" / "runs.csv").open("a") as fh:
+        fh.write("\n")
+    assert results_hash(load_reduced(st)) != h1
+
+
+def test_html_opens_in_headless_chromium(report, tmp_path):
+    exe = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
+                if shutil.which(n)), None)
+    if exe is None:
+        pytest.skip("no chromium binary on PATH (CI installs it: apt-get install chromium)")
+    shot = tmp_path / "shot.png"
+    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run",
+           f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}",
+           "--window-size=1100,2000", report.html.resolve().as_uri()]
+    proc = subprocess.run(cmd, capture_output=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-2000:]
+    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.image
+
+    img = matplotlib.image.imread(shot)
+    # the page rendered something: not a single flat colour
+    assert float(np.std(img[..., :3])) > 0.01
+
+
+# ---- thumbnails ------------------------------------------------------------------------------
+
+def test_thumbnails_are_written_at_the_requested_width(report):
+    import matplotlib.image
+
+    assert [p.name for p in report.thumbnails] == ["fig12_amplitude_flexible.png",
+                                                   "fig17_cumulative_rms.png"]
+    for p in report.thumbnails:
+        assert matplotlib.image.imread(p).shape[1] == 320
+
+
+# ---- errors ----------------------------------------------------------------------------------
+
+def test_error_store_does_not_exist(tmp_path):
+    with pytest.raises(ReportError, match=r"store .*nowhere does not exist"):
+        build_report(tmp_path / "nowhere", tmp_path / "out")
+
+
+def test_error_not_a_store(tmp_path):
+    (tmp_path / "plain").mkdir()
+    with pytest.raises(ReportError, match=r"cannot report on .*plain: .*is not an mvtest store"):
+        build_report(tmp_path / "plain", tmp_path / "out")
+
+
+def test_error_store_not_reduced(tmp_path):
+    from mvtest.io.store import Store
+
+    Store.create_or_open(tmp_path / "s", lock=False).close()
+    with pytest.raises(ReportError, match=r"has no reduced results .*run `mvtest reduce"):
+        build_report(tmp_path / "s", tmp_path / "out")
+    (tmp_path / "s" / "reduced").mkdir()
+    with pytest.raises(ReportError, match=r"holds none of the reduced tables"):
+        build_report(tmp_path / "s", tmp_path / "out")
+
+
+def test_error_table_lacks_a_contract_column(tmp_path):
+    st = fx.make_store(tmp_path / "s", kinds="spin-flexible").store
+    df = pd.read_csv(st / "reduced" / "critical_speeds.csv").drop(columns="critical_speed_rpm")
+    df.to_csv(st / "reduced" / "critical_speeds.csv", index=False)
+    with pytest.raises(ReportError, match=r"critical_speeds.csv lacks column\(s\) "
+                                          r"critical_speed_rpm"):
+        build_report(st, tmp_path / "out")
+
+
+def test_error_table_unparsable(tmp_path):
+    st = fx.make_store(tmp_path / "s", kinds="spin-flexible").store
+    (st / "reduced" / "noise.csv").write_text('a,b\n"unterminated,1\n')
+    with pytest.raises(ReportError, match=r"noise.csv cannot be parsed"):
+        build_report(st, tmp_path / "out")
+
+
+def test_error_unknown_format():
+    with pytest.raises(ReportError, match=r"unknown figure format\(s\) jpg; known: png, svg, pdf"):
+        parse_formats("png,jpg")
+    assert parse_formats(" PNG,.svg,png") == ("png", "svg")
+
+
+def test_error_out_is_a_file_and_unknown_thumbnail(store, tmp_path):
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(ReportError, match=r"report output .*f exists and is not a directory"):
+        build_report(store, tmp_path / "f")
+    with pytest.raises(ReportError, match=r"unknown figure id\(s\) for thumbnails: fig99"):
+        build_report(store, tmp_path / "o", thumbnails=("fig99",))
+
+
+def test_error_thumbnail_of_a_missing_figure(tmp_path):
+    from mvtest.report.build import write_thumbnails
+    from mvtest.report.figures import FigureResult
+
+    figs = {"a": FigureResult("a", "qa", "A", status="missing: no data")}
+    with pytest.raises(ReportError, match=r"figure a cannot be a thumbnail: missing: no data"):
+        write_thumbnails(figs, ["a"], tmp_path)
+    with pytest.raises(ReportError, match=r"no figure 'b' for a thumbnail; known: a"):
+        write_thumbnails(figs, ["b"], tmp_path)
+
+
+def test_error_model_config_missing(store, tmp_path):
+    with pytest.raises(ReportError, match=r"model config .*none.toml does not exist"):
+        build_report(store, tmp_path / "o", model_config=tmp_path / "none.toml")
+
+
+def test_error_unknown_plane():
+    from mvtest.report.data import lateral_quantity
+
+    with pytest.raises(ReportError, match=r"unknown plane 'xy' in the reduced tables"):
+        lateral_quantity("xy")
+
+
+# ---- CLI -------------------------------------------------------------------------------------
+
+def test_cli_passes_arguments_to_the_library(monkeypatch, tmp_path):
+    import mvtest.report as rep
+
+    seen = {}
+
+    class _S:
+        figures, tables = [], []
+        html, pdf = tmp_path / "r.html", tmp_path / "r.pdf"
+
+        def to_dict(self):
+            return {"html": str(self.html), "pdf": str(self.pdf), "figures": [], "tables": []}
+
+    def fake(store, out, **kw):
+        seen.update(store=store, out=out, **kw)
+        return _S()
+
+    monkeypatch.setattr(rep, "build_report", fake, raising=False)
+    res = CliRunner().invoke(app, ["report", "ST", "--out", "OUT", "--model", "w.toml",
+                                   "--compare-speed-rpm", "3000", "--formats", "svg",
+                                   "--thumbnails", "fig04_campbell_coupled,fig17_cumulative_rms",
+                                   "--json"])
+    assert res.exit_code == 0, res.output
+    assert seen["store"] == Path("ST") and seen["out"] == Path("OUT")
+    assert seen["model_config"] == Path("w.toml") and seen["compare_speed_rpm"] == 3000.0
+    assert seen["formats"] == "svg"
+    assert seen["thumbnails"] == ("fig04_campbell_coupled", "fig17_cumulative_rms")
+
+
+def test_cli_json_shape_and_error_line(tmp_path):
+    st = fx.make_store(tmp_path / "s", kinds="spin-flexible").store
+    res = CliRunner().invoke(app, ["report", str(st), "--out", str(tmp_path / "o"),
+                                   "--formats", "png", "--json"])
+    assert res.exit_code == 0, res.output
+    import json
+
+    d = json.loads(res.stdout)
+    assert set(d) >= {"html", "pdf", "figures", "tables"}
+    assert Path(d["html"]).is_file() and Path(d["pdf"]).is_file()
+    f = {x["id"]: x for x in d["figures"]}
+    assert f["fig12_amplitude_flexible"]["status"] == "ok"
+    assert f["fig12_amplitude_flexible"]["files"][0].endswith("fig12_amplitude_flexible.png")
+    assert f["fig08_noise_psd"]["status"].startswith("missing: ")
+    assert {"id", "files", "status"} <= set(d["tables"][0])
+    bad = CliRunner().invoke(app, ["report", str(tmp_path / "nope"), "--out", str(tmp_path)])
+    assert bad.exit_code == 2
+    assert bad.stderr.strip().startswith("mvtest: error: store ")
+    assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_package_import_does_not_load_matplotlib():
+    code = ("import sys, mvtest.report, mvtest.cli; "
+            "print(any(m == 'matplotlib' or m.startswith('matplotlib.') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_figure_has_no_pyplot_state():
+    here = str(Path(__file__).parent)
+    code = (f"import sys; sys.path.insert(0, {here!r}); import test_report_fixture; "
+            "import mvtest.report.figures, mvtest.report.build; "
+            "print('matplotlib.pyplot' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
