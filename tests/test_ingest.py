@@ -265,7 +265,7 @@ N_BIG = 40
 def big_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """40 small runs, and a reference store ingested without interruption."""
     root = tmp_path_factory.mktemp("big")
-    manifest = make_campaign(root / "camp", N_BIG, n_samples=4096)
+    manifest = make_campaign(root / "camp", N_BIG, n_samples=2048)
     ingest_campaign(manifest, root / "reference")
     return manifest, root / "reference"
 
@@ -316,10 +316,10 @@ def test_kill_9_mid_campaign_loses_nothing_and_a_rerun_finishes(big_campaign, tm
         ids = s.run_ids()
         assert len(ids) >= landed
         for rid in ids:
-            assert s.read_run(rid).n_samples == 4096
-    rerun = subprocess.run([MVTEST, "ingest", str(manifest), "--store", str(store), "--json"],
-                           capture_output=True, text=True, timeout=120)
-    assert rerun.returncode == 0, rerun.stderr
+            assert s.read_run(rid).n_samples == 2048
+    # The same command again (in-process: a second interpreter start-up adds nothing here).
+    rerun = runner.invoke(app, ["ingest", str(manifest), "--store", str(store), "--json"])
+    assert rerun.exit_code == 0, rerun.output
     out = json.loads(rerun.stdout)
     assert out["failed"] == [] and out["skipped"] == len(ids)
     assert out["ingested"] == N_BIG - len(ids)
@@ -333,13 +333,12 @@ def test_two_ingests_at_once_one_wins_the_other_is_told_and_exits_3(
     store = tmp_path / "store"
     first = _start_ingest(manifest, store)
     _stop_after_runs_land(first, store, 1)  # the first holds the lock, mid-campaign
-    try:
-        second = subprocess.run([MVTEST, "ingest", str(manifest), "--store", str(store)],
-                                capture_output=True, text=True, timeout=120)
+    try:  # the second ingest is this test's own process
+        second = runner.invoke(app, ["ingest", str(manifest), "--store", str(store)])
     finally:
         first.send_signal(signal.SIGCONT)
     out, err = first.communicate(timeout=120)
-    assert second.returncode == 3
+    assert second.exit_code == 3
     assert second.stderr == (
         f"mvtest: error: store {store} is locked by another mvtest process (pid {first.pid}); "
         f"wait for it or remove {store}/.lock if no such process runs\n")
