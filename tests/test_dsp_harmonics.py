@@ -10,6 +10,8 @@ from hypothesis import strategies as st
 from mvtest.dsp import (
     DspError,
     StreamingHarmonics,
+    StreamingSpinEstimate,
+    StreamingTacho,
     estimate_spin_frequency,
     harmonic_amplitudes,
     spin_frequency_from_tacho,
@@ -189,6 +191,60 @@ def test_spin_frequency_from_tacho():
     tacho = _square_tacho(t, spin, 0.0071) + 0.05 * np.random.default_rng(0).normal(size=t.size)
     assert spin_frequency_from_tacho(tacho, FS) == pytest.approx(spin, rel=1e-5)
     assert spin_frequency_from_tacho(-tacho, FS, edge="falling") == pytest.approx(spin, rel=1e-5)
+
+
+@pytest.mark.parametrize("chunk", [999, 4096, 30_000])
+def test_streaming_spin_estimate_equals_in_memory(chunk):
+    # the same sums in chunks: equal to rounding (1e-9 of a bin); noise and two channels
+    rng = np.random.default_rng(5)
+    n, f0 = 30_000, 31.4159
+    t = np.arange(n) / FS
+    x = np.vstack([np.cos(2 * np.pi * f0 * t) + rng.normal(0, 0.5, n) + 3.0,
+                   0.2 * np.sin(2 * np.pi * f0 * t) + rng.normal(0, 0.5, n)])
+    ref = estimate_spin_frequency(x, FS, 30.0)
+    est = StreamingSpinEstimate(FS, n, 30.0)
+    for i in range(0, n, chunk):
+        est.update(x[:, i:i + chunk])
+    assert est.result() == pytest.approx(ref, abs=1e-9 * FS / n)
+    assert ref == pytest.approx(f0, abs=0.01 * FS / n)  # and it is right (CRB ~ 1e-4 bin here)
+
+
+@pytest.mark.parametrize("chunk", [1, 37, 5000])
+def test_streaming_tacho_equals_in_memory(chunk):
+    # chunk boundaries anywhere, including on an edge: same pulses as the whole-record detector
+    spin = 29.3
+    t = np.arange(12_000) / FS
+    tacho = _tacho(t, spin, 0.004) + 0.2 * np.random.default_rng(2).normal(size=t.size)
+    ref = tacho_pulse_times(tacho, FS, threshold=2.5, t0_s=1.0)
+    lo, hi = tacho.min(), tacho.max()
+    det = StreamingTacho(FS, 2.5, 2.5 - 0.2 * (hi - lo), t0_s=1.0)
+    for i in range(0, t.size, chunk):
+        det.update(tacho[i:i + chunk])
+    np.testing.assert_allclose(det.pulse_times_s, ref, rtol=0, atol=1e-12)
+    assert det.result().spin_hz == pytest.approx(spin, rel=1e-5)
+    # a falling-edge stream of the inverted channel finds the same pulses
+    inv = StreamingTacho(FS, -2.5, -2.5 + 0.2 * (hi - lo), edge="falling", t0_s=1.0)
+    inv.update(-tacho)
+    np.testing.assert_allclose(inv.pulse_times_s, ref, rtol=0, atol=1e-12)
+
+
+def test_streaming_spin_and_tacho_errors():
+    with pytest.raises(DspError, match="n_total must be an integer >= 2, got 1.5"):
+        StreamingSpinEstimate(FS, 1.5, 10.0)
+    est = StreamingSpinEstimate(FS, 10_000, 30.0)
+    est.update(np.zeros((2, 100)))
+    with pytest.raises(DspError, match="chunk has 1 channels, earlier chunks 2"):
+        est.update(np.zeros(100))
+    with pytest.raises(DspError, match="chunks add up to 10100 samples, more than n_total=10000"):
+        est.update(np.zeros((2, 10_000)))
+    with pytest.raises(DspError, match="spin estimate has seen 100 of n_total=10000 samples"):
+        est.result()
+    with pytest.raises(DspError, match="rearm_level 3.0 must lie on the far side of threshold"):
+        StreamingTacho(FS, 2.5, 3.0)
+    with pytest.raises(DspError, match="edge must be 'rising' or 'falling'"):
+        StreamingTacho(FS, 2.5, 1.0, edge="both")
+    with pytest.raises(DspError, match=r"tacho must be one channel \(n,\)"):
+        StreamingTacho(FS, 2.5, 1.0).update(np.zeros((2, 5)))
 
 
 # --- errors -----------------------------------------------------------------------------------

@@ -223,6 +223,21 @@ def test_streaming_welch_equals_scipy_welch_on_the_whole_record(nperseg, overlap
     assert got.n_segments == (n - int(nperseg * overlap)) // (nperseg - int(nperseg * overlap))
 
 
+@pytest.mark.parametrize("shape", [(5000,), (3, 7001)])
+@pytest.mark.parametrize("window, overlap, detrend", [("hann", 0.5, "constant"),
+                                                      (("kaiser", 8.0), 0.3, "linear"),
+                                                      ("flattop", 0.0, "none")])
+def test_welch_psd_equals_scipy_welch(shape, window, overlap, detrend):
+    # scipy.signal.welch is the independent implementation; 1e-10 of the peak (rounding only)
+    x = np.random.default_rng(8).normal(size=shape) + 2.0
+    s = welch_psd(x, FS, nperseg=600, window=window, overlap=overlap, detrend=detrend)
+    f, ref = sps.welch(x, FS, window=window, nperseg=600, noverlap=int(600 * overlap),
+                       detrend=False if detrend == "none" else detrend)
+    np.testing.assert_array_equal(s.frequency_hz, f)
+    np.testing.assert_allclose(s.values, ref, rtol=1e-10, atol=1e-10 * ref.max())
+    assert s.window == (window if isinstance(window, str) else "(kaiser, 8.0)")
+
+
 def test_streaming_welch_one_d_and_other_kinds():
     x = np.random.default_rng(4).normal(size=9000)
     acc = StreamingWelch(FS, nperseg=512)

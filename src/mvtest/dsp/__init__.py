@@ -22,6 +22,8 @@ from mvtest.dsp.campaign import (
 from mvtest.dsp.harmonics import (
     Harmonic,
     StreamingHarmonics,
+    StreamingSpinEstimate,
+    StreamingTacho,
     TachoReference,
     estimate_spin_frequency,
     harmonic_amplitudes,
@@ -53,13 +55,13 @@ from mvtest.dsp.spectra import (
 )
 
 __all__ = [
-    "SPECTRUM_KINDS", "Cascade", "DspError", "ForceOrbit", "Harmonic", "HarmonicModelTerm",
-    "PeakEstimate", "Spectrum", "StreamingHarmonics", "StreamingWelch", "amplitude_spectrum",
-    "band_rms", "body_distances", "cascade_matrix", "critical_speed_from_peak",
-    "cumulative_rms", "default_nperseg", "enbw_hz", "estimate_spin_frequency",
-    "first_detectable", "fit_harmonic_model", "force_orbit", "harmonic_amplitudes",
-    "interface_moment_from_axial", "kistler_channels", "kistler_loads", "moment_consistency",
-    "moment_from_axial", "rms", "seismic_accelerations", "seismic_interface_loads",
-    "spin_frequency_from_tacho", "tacho_pulse_times", "tacho_reference", "TachoReference",
+    "Cascade", "DspError", "ForceOrbit", "Harmonic", "HarmonicModelTerm", "PeakEstimate",
+    "SPECTRUM_KINDS", "Spectrum", "StreamingHarmonics", "StreamingSpinEstimate", "StreamingTacho",
+    "StreamingWelch", "TachoReference", "amplitude_spectrum", "band_rms", "body_distances",
+    "cascade_matrix", "critical_speed_from_peak", "cumulative_rms", "default_nperseg", "enbw_hz",
+    "estimate_spin_frequency", "first_detectable", "fit_harmonic_model", "force_orbit",
+    "harmonic_amplitudes", "interface_moment_from_axial", "kistler_channels", "kistler_loads",
+    "moment_consistency", "moment_from_axial", "rms", "seismic_accelerations",
+    "seismic_interface_loads", "spin_frequency_from_tacho", "tacho_pulse_times", "tacho_reference",
     "welch_psd",
 ]

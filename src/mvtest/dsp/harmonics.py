@@ -113,48 +113,121 @@ def estimate_spin_frequency(x, fs_hz: float, nominal_hz: float, *, search: float
     Gaussian there). For one sine the bias is far below 10⁻³ of a bin, well below the noise-limited
     (Cramér–Rao) spread of a real measurement.
     """
-    fs = check_fs(fs_hz)
-    arr = np.atleast_2d(as_signal(x))
-    nominal = _check_positive("nominal_hz", nominal_hz)
-    order = _check_positive("order", order)
-    if not 0.0 < float(search) < 1.0:
-        raise DspError(f"search must be a fraction in (0, 1), got {search!r}")
-    n = arr.shape[-1]
-    lo, hi = order * nominal * (1.0 - search), order * nominal * (1.0 + search)
-    if hi >= fs / 2.0:
-        raise DspError(
-            f"search band {lo:.4g}–{hi:.4g} Hz reaches the Nyquist frequency {fs / 2:.4g} Hz"
-        )
-    df = fs / n
-    if hi - lo < 4.0 * df:
-        raise DspError(
-            f"search band {lo:.4g}–{hi:.4g} Hz spans less than 4 bins of the record's "
-            f"resolution {df:.4g} Hz; record too short ({n / fs:.3g} s) for nominal "
-            f"{nominal:.4g} Hz"
-        )
-    oversample = 16
-    # evaluate 4 bins beyond each edge: a maximum out there means the band holds no line of
-    # its own, only the skirt of one outside (or a sidelobe of it)
-    ext = 4.0 * df
-    g_lo = max(lo - ext, 0.0)
-    m = int(math.ceil((hi + ext - g_lo) / df * oversample)) + 1
-    grid = g_lo + np.arange(m) * (df / oversample)
-    w = sps.get_window("hann", n, fftbins=False)
-    xw = (arr - arr.mean(axis=-1, keepdims=True)) * w
-    spec = sps.zoom_fft(xw, [g_lo, g_lo + m * df / oversample], m=m, fs=fs, axis=-1)
-    if not np.any(xw):
-        raise DspError("signal is identically constant: no spin line to measure")
-    power = np.sum(spec.real**2 + spec.imag**2, axis=0)
-    k = int(np.argmax(power))
-    if not lo <= grid[k] <= hi or k in (0, m - 1):
-        raise DspError(
-            f"no spectral peak within ±{search:.0%} of {order:g} × nominal {nominal:.4g} Hz "
-            f"({lo:.4g}–{hi:.4g} Hz): the spectrum is largest at {grid[k]:.4g} Hz, outside it"
-        )
-    y0, y1, y2 = np.log(power[k - 1 : k + 2] + power[k] * 1e-300)
-    denom = y0 - 2.0 * y1 + y2
-    delta = 0.5 * (y0 - y2) / denom if denom < 0 else 0.0
-    return float((grid[k] + delta * df / oversample) / order)
+    arr = as_signal(x)
+    est = StreamingSpinEstimate(fs_hz, arr.shape[-1], nominal_hz, search=search, order=order)
+    est.update(arr)
+    return est.result()
+
+
+class StreamingSpinEstimate:
+    """:func:`estimate_spin_frequency` over successive chunks, equal to it on the whole record.
+
+    The Hann window spans the whole record, so its length ``n_total`` must be known beforehand
+    (the store knows it). The zoom DTFT of each chunk is shifted by the chunk's absolute start
+    and summed; the record's mean is removed at the end through the window's own DTFT
+    (``Σ w (x − x̄) e^{−iωt} = Σ w x e^{−iωt} − x̄ Σ w e^{−iωt}``). Memory: one complex grid per
+    channel of ``16 × (search band) / (fs / n_total)`` points, independent of the chunking.
+
+    Parameters
+    ----------
+    fs_hz : float
+        Sample rate (Hz).
+    n_total : int
+        Number of samples of the whole record.
+    nominal_hz, search, order
+        As in :func:`estimate_spin_frequency`.
+    """
+
+    _OVERSAMPLE = 16
+
+    def __init__(self, fs_hz: float, n_total: int, nominal_hz: float, *, search: float = 0.1,
+                 order: float = 1.0) -> None:
+        fs = check_fs(fs_hz)
+        nominal = _check_positive("nominal_hz", nominal_hz)
+        order = _check_positive("order", order)
+        if not 0.0 < float(search) < 1.0:
+            raise DspError(f"search must be a fraction in (0, 1), got {search!r}")
+        if isinstance(n_total, bool) or int(n_total) != n_total or int(n_total) < 2:
+            raise DspError(f"n_total must be an integer >= 2, got {n_total!r}")
+        n = int(n_total)
+        lo, hi = order * nominal * (1.0 - search), order * nominal * (1.0 + search)
+        if hi >= fs / 2.0:
+            raise DspError(
+                f"search band {lo:.4g}–{hi:.4g} Hz reaches the Nyquist frequency {fs / 2:.4g} Hz"
+            )
+        df = fs / n
+        if hi - lo < 4.0 * df:
+            raise DspError(
+                f"search band {lo:.4g}–{hi:.4g} Hz spans less than 4 bins of the record's "
+                f"resolution {df:.4g} Hz; record too short ({n / fs:.3g} s) for nominal "
+                f"{nominal:.4g} Hz"
+            )
+        # evaluate 4 bins beyond each edge: a maximum out there means the band holds no line
+        # of its own, only the skirt (or a sidelobe) of one outside
+        self.fs_hz, self.n_total, self.nominal_hz = fs, n, nominal
+        self.search, self.order, self.lo, self.hi = float(search), order, lo, hi
+        self.step = df / self._OVERSAMPLE
+        self.g_lo = max(lo - 4.0 * df, 0.0)
+        self.m = int(math.ceil((hi + 4.0 * df - self.g_lo) / self.step)) + 1
+        self.grid = self.g_lo + np.arange(self.m) * self.step
+        self._sx: np.ndarray | None = None
+        self._sw = np.zeros(self.m, dtype=complex)
+        self._sum: np.ndarray | None = None
+        self._sum2: np.ndarray | None = None
+        self.n_samples = 0
+
+    def _dtft(self, y: np.ndarray, first: int) -> np.ndarray:
+        z = sps.zoom_fft(y, [self.g_lo, self.g_lo + self.m * self.step], m=self.m,
+                         fs=self.fs_hz, axis=-1)
+        return z * np.exp(-2j * np.pi * self.grid * (first / self.fs_hz))
+
+    def update(self, chunk) -> None:
+        """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
+        if np.size(chunk) == 0:
+            return
+        x = np.atleast_2d(as_signal(chunk, "chunk"))
+        if self._sx is None:
+            self._sx = np.zeros((x.shape[0], self.m), dtype=complex)
+            self._sum = np.zeros(x.shape[0])
+            self._sum2 = np.zeros(x.shape[0])
+        elif x.shape[0] != self._sx.shape[0]:
+            raise DspError(f"chunk has {x.shape[0]} channels, earlier chunks {self._sx.shape[0]}")
+        first, m = self.n_samples, x.shape[1]
+        if first + m > self.n_total:
+            raise DspError(
+                f"chunks add up to {first + m} samples, more than n_total={self.n_total}"
+            )
+        idx = first + np.arange(m)
+        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * idx / (self.n_total - 1))  # symmetric Hann
+        self._sx += self._dtft(x * w, first)
+        self._sw += self._dtft(w, first)
+        self._sum += x.sum(axis=1)
+        self._sum2 += np.sum(x * x, axis=1)
+        self.n_samples += m
+
+    def result(self) -> float:
+        """The spin frequency (Hz); all ``n_total`` samples must have been given."""
+        if self.n_samples != self.n_total:
+            raise DspError(
+                f"spin estimate has seen {self.n_samples} of n_total={self.n_total} samples"
+            )
+        mean = self._sum / self.n_total
+        var = self._sum2 / self.n_total - mean**2
+        if np.all(var <= 1e-24 * np.maximum(mean**2, 1e-300)):
+            raise DspError("signal is identically constant: no spin line to measure")
+        spec = self._sx - mean[:, None] * self._sw
+        power = np.sum(spec.real**2 + spec.imag**2, axis=0)
+        k = int(np.argmax(power))
+        if not self.lo <= self.grid[k] <= self.hi or k in (0, self.m - 1):
+            raise DspError(
+                f"no spectral peak within ±{self.search:.0%} of {self.order:g} × nominal "
+                f"{self.nominal_hz:.4g} Hz ({self.lo:.4g}–{self.hi:.4g} Hz): the spectrum is "
+                f"largest at {self.grid[k]:.4g} Hz, outside it"
+            )
+        y0, y1, y2 = np.log(power[k - 1 : k + 2] + power[k] * 1e-300)
+        denom = y0 - 2.0 * y1 + y2
+        delta = 0.5 * (y0 - y2) / denom if denom < 0 else 0.0
+        return float((self.grid[k] + delta * self.step) / self.order)
 
 
 def tacho_pulse_times(tacho, fs_hz: float, *, threshold: float | None = None,
@@ -195,19 +268,87 @@ def tacho_pulse_times(tacho, fs_hz: float, *, threshold: float | None = None,
         raise DspError("tacho channel is constant: no once-per-rev pulses")
     thr = 0.5 * (lo_v + hi_v) if threshold is None else float(threshold)
     rearm = thr - 0.2 * (hi_v - lo_v)
-    up = np.flatnonzero((x[:-1] < thr) & (x[1:] >= thr)) + 1
-    armed_idx = np.flatnonzero(x < rearm)
-    accepted: list[int] = []
-    last = -1
-    for i in up:
-        # accept when the signal dipped below the re-arm level since the last accepted pulse
-        j = np.searchsorted(armed_idx, last + 1)
-        if j < armed_idx.size and armed_idx[j] < i:
-            accepted.append(int(i))
-            last = int(i)
-    idx = np.asarray(accepted, dtype=int)
-    frac = (thr - x[idx - 1]) / (x[idx] - x[idx - 1])
-    return float(t0_s) + (idx - 1 + frac) / fs
+    det = StreamingTacho(fs, thr, rearm, t0_s=t0_s)  # x already turned rising-edge
+    det.update(x)
+    return det.pulse_times_s
+
+
+class StreamingTacho:
+    """Once-per-rev pulse detection over successive chunks (Schmitt trigger with hysteresis).
+
+    A pulse is the first crossing of ``threshold`` in the pulse direction after the signal has
+    been beyond ``rearm_level`` on the other side; its time is interpolated linearly between the
+    two samples around the crossing. The state carried across chunks is the last sample and
+    whether the trigger is armed, so results equal :func:`tacho_pulse_times` on the whole record
+    when given the same levels (the in-memory defaults come from the whole record's range, which
+    a stream does not know in advance: pass them, e.g. from a first pass or the rig's levels).
+
+    Parameters
+    ----------
+    fs_hz : float
+        Sample rate (Hz).
+    threshold : float
+        Crossing level (signal unit, e.g. V).
+    rearm_level : float
+        Level the signal must pass (below it for rising edges, above for falling) before the
+        next pulse counts.
+    edge : {"rising", "falling"}
+        Pulse direction.
+    t0_s : float
+        Time of the first sample (s).
+    """
+
+    def __init__(self, fs_hz: float, threshold: float, rearm_level: float, *,
+                 edge: str = "rising", t0_s: float = 0.0) -> None:
+        self.fs_hz = check_fs(fs_hz)
+        if edge not in ("rising", "falling"):
+            raise DspError(f"edge must be 'rising' or 'falling', got {edge!r}")
+        self._sign = 1.0 if edge == "rising" else -1.0
+        self._thr = self._sign * float(threshold)
+        self._rearm = self._sign * float(rearm_level)
+        if not self._rearm < self._thr:
+            raise DspError(
+                f"rearm_level {rearm_level!r} must lie on the far side of threshold "
+                f"{threshold!r} from the {edge} pulse (below it for rising edges)"
+            )
+        self.t0_s = float(t0_s)
+        self._prev: float | None = None
+        self._armed = False
+        self._times: list[float] = []
+        self.n_samples = 0
+
+    def update(self, chunk) -> None:
+        """Add the next chunk of the tacho channel, shape (m,)."""
+        if np.size(chunk) == 0:
+            return
+        y = as_signal(chunk, "tacho")
+        if y.ndim != 1:
+            raise DspError(f"tacho must be one channel (n,), got shape {y.shape}")
+        y = self._sign * y
+        # prepend the previous chunk's last sample so a crossing on the boundary is seen
+        x = y if self._prev is None else np.concatenate([[self._prev], y])
+        base = self.n_samples - (0 if self._prev is None else 1)  # record index of x[0]
+        up = np.flatnonzero((x[:-1] < self._thr) & (x[1:] >= self._thr)) + 1
+        below = np.flatnonzero(x < self._rearm)
+        last = -1
+        for i in up:
+            j = np.searchsorted(below, last + 1)
+            if self._armed or (j < below.size and below[j] < i):
+                frac = (self._thr - x[i - 1]) / (x[i] - x[i - 1])
+                self._times.append(self.t0_s + (base + i - 1 + frac) / self.fs_hz)
+                last, self._armed = int(i), False
+        self._armed = self._armed or bool(np.any(below > last))
+        self._prev = float(x[-1])
+        self.n_samples += y.size
+
+    @property
+    def pulse_times_s(self) -> np.ndarray:
+        """Pulse times found so far (s)."""
+        return np.asarray(self._times, dtype=float)
+
+    def result(self, *, max_jitter: float = 0.25) -> TachoReference:
+        """Spin frequency and phase origin from the pulses so far (see :func:`tacho_reference`)."""
+        return _reference_from_times(self.pulse_times_s, max_jitter)
 
 
 @dataclass(frozen=True)
@@ -246,6 +387,10 @@ def tacho_reference(tacho, fs_hz: float, *, threshold: float | None = None,
         (a larger one means missing or extra pulses).
     """
     times = tacho_pulse_times(tacho, fs_hz, threshold=threshold, edge=edge, t0_s=t0_s)
+    return _reference_from_times(times, max_jitter)
+
+
+def _reference_from_times(times: np.ndarray, max_jitter: float) -> TachoReference:
     if times.size < 2:
         raise DspError(
             f"tacho channel has {times.size} once-per-rev pulse(s); need at least 2 to measure "

@@ -254,21 +254,16 @@ def enbw_hz(window: Any, nperseg: int, fs_hz: float) -> float:
     return float(check_fs(fs_hz) * np.sum(w**2) / np.sum(w) ** 2)
 
 
-def _welch(x, fs_hz, unit, nperseg, window, overlap, detrend,
-           scaling) -> tuple[Spectrum, np.ndarray]:
+def _welch(x, fs_hz, unit, nperseg, window, overlap, detrend) -> Spectrum:
+    # one pass of the streaming accumulator: the same numbers as scipy.signal.welch (tested to
+    # 1e-10) in blocks of segments, so the temporary memory stays bounded for long records
     fs = check_fs(fs_hz)
     arr = as_signal(x)
-    n = arr.shape[-1]
-    nperseg, noverlap = _segment_params(n, fs, nperseg, overlap)
-    w = _window_array(window, nperseg)
-    dname, darg = _detrend_arg(detrend)
-    f, p = sps.welch(arr, fs=fs, window=w, nperseg=nperseg, noverlap=noverlap, detrend=darg,
-                     scaling=scaling, axis=-1)
-    nseg = (n - noverlap) // (nperseg - noverlap)
-    enbw = float(fs * np.sum(w**2) / np.sum(w) ** 2)
-    spec = Spectrum(f, p, "psd", density_unit(unit), _window_name(window), nperseg, noverlap, fs,
-                    enbw, unit, nseg, dname)
-    return spec, p
+    nperseg, _ = _segment_params(arr.shape[-1], fs, nperseg, overlap)
+    acc = StreamingWelch(fs, nperseg=nperseg, unit=unit, window=window, overlap=overlap,
+                         detrend=detrend)
+    acc.update(arr)
+    return acc.result()
 
 
 def welch_psd(x, fs_hz: float, *, unit: str = "N", nperseg: int | None = None,
@@ -302,10 +297,11 @@ def welch_psd(x, fs_hz: float, *, unit: str = "N", nperseg: int | None = None,
     Notes
     -----
     ``PSD_k = c_k · mean_seg |Σ_n w_n x_n e^{-2πikn/N}|² / (fs Σ w_n²)``, ``c_k = 2`` except at DC
-    and Nyquist (Welch 1967; identical to :func:`scipy.signal.welch`). ``Σ_k PSD_k · fs/N`` is the
+    and Nyquist (Welch 1967; equal to :func:`scipy.signal.welch` to rounding, computed in blocks of
+    segments so that temporary memory stays bounded). ``Σ_k PSD_k · fs/N`` is the
     window-weighted mean square of the detrended segments (Parseval).
     """
-    return _welch(x, fs_hz, unit, nperseg, window, overlap, detrend, "density")[0]
+    return _welch(x, fs_hz, unit, nperseg, window, overlap, detrend)
 
 
 def amplitude_spectrum(x, fs_hz: float, *, unit: str = "N", nperseg: int | None = None,
@@ -323,8 +319,7 @@ def amplitude_spectrum(x, fs_hz: float, *, unit: str = "N", nperseg: int | None 
         ``kind="amplitude"``, values in ``unit`` (peak): ``sqrt(2 · mean_seg |FFT(w·x)|²) / Σw``,
         DC and Nyquist not doubled (power averaging over segments).
     """
-    spec, _ = _welch(x, fs_hz, unit, nperseg, window, overlap, detrend, "density")
-    return spec.amplitude()
+    return _welch(x, fs_hz, unit, nperseg, window, overlap, detrend).amplitude()
 
 
 def _as_psd(spectrum: Spectrum) -> Spectrum:

@@ -1,0 +1,110 @@
+"""Throughput of the dsp kernels beside the bare numpy/scipy baseline on the same data.
+
+Run by hand (not by pytest)::
+
+    .venv/bin/python benchmarks/bench_dsp.py [--channels 4] [--seconds 1024] [--fs 2048]
+
+Prints samples/s (channels × samples per second of wall time, best of ``--repeat``) for
+``welch_psd``, ``StreamingWelch`` (chunks of ``--chunk`` samples), ``harmonic_amplitudes``
+(orders 0.5, 1, 2, 3 plus the noise floor) and ``StreamingHarmonics``, each with the ratio to its
+baseline: ``scipy.signal.welch`` on the whole array, and ``numpy.linalg.lstsq`` on the same
+cosine/sine design matrix. Also the peak traced memory of the streaming Welch for the record and
+for a record 4 × longer (it should not grow).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tracemalloc
+
+import numpy as np
+from scipy import signal as sps
+
+from mvtest.dsp import StreamingHarmonics, StreamingWelch, harmonic_amplitudes, welch_psd
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def lstsq_baseline(x: np.ndarray, fs: float, freqs: np.ndarray) -> np.ndarray:
+    t = np.arange(x.shape[-1]) / fs
+    arg = 2 * np.pi * np.outer(t, freqs)
+    a = np.hstack([np.ones((t.size, 1)), np.cos(arg), np.sin(arg)])
+    return np.linalg.lstsq(a, x.T, rcond=None)[0]
+
+
+def streaming_peak(x: np.ndarray, fs: float, nperseg: int, chunk: int, times: int) -> int:
+    acc = StreamingWelch(fs, nperseg=nperseg)
+    tracemalloc.start()
+    for _ in range(times):
+        for i in range(0, x.shape[1], chunk):
+            acc.update(x[:, i:i + chunk])
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--channels", type=int, default=4)
+    ap.add_argument("--seconds", type=float, default=1024.0)
+    ap.add_argument("--fs", type=float, default=2048.0)
+    ap.add_argument("--nperseg", type=int, default=2048)
+    ap.add_argument("--chunk", type=int, default=1 << 16)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+
+    fs, n = args.fs, int(args.seconds * args.fs)
+    rng = np.random.default_rng(0)
+    t = np.arange(n) / fs
+    spin = 40.0
+    x = rng.normal(0.0, 0.01, size=(args.channels, n)) + np.cos(2 * np.pi * spin * t)
+    total = x.size
+    orders = (0.5, 1.0, 2.0, 3.0)
+    print(f"record: {args.channels} channels × {n} samples ({args.seconds:g} s at {fs:g} Hz), "
+          f"nperseg {args.nperseg}, chunk {args.chunk}, best of {args.repeat}")
+
+    def stream_welch():
+        acc = StreamingWelch(fs, nperseg=args.nperseg)
+        for i in range(0, n, args.chunk):
+            acc.update(x[:, i:i + args.chunk])
+        return acc.result()
+
+    def stream_harm():
+        acc = StreamingHarmonics(fs, spin, orders, noise_nperseg=args.nperseg)
+        for i in range(0, n, args.chunk):
+            acc.update(x[:, i:i + args.chunk])
+        return acc.result()
+
+    base_welch = best(lambda: sps.welch(x, fs, nperseg=args.nperseg), args.repeat)
+    base_ls = best(lambda: lstsq_baseline(x, fs, np.array(orders) * spin), args.repeat)
+    rows = [
+        ("scipy.signal.welch (baseline)", base_welch, base_welch),
+        ("welch_psd", best(lambda: welch_psd(x, fs, nperseg=args.nperseg), args.repeat),
+         base_welch),
+        ("StreamingWelch", best(stream_welch, args.repeat), base_welch),
+        ("numpy lstsq (baseline)", base_ls, base_ls),
+        ("harmonic_amplitudes", best(lambda: harmonic_amplitudes(
+            x, fs, spin, orders, noise_nperseg=args.nperseg), args.repeat), base_ls),
+        ("StreamingHarmonics", best(stream_harm, args.repeat), base_ls),
+    ]
+    print(f"{'kernel':32s} {'seconds':>9s} {'Msamples/s':>11s} {'× baseline':>11s}")
+    for name, sec, base in rows:
+        print(f"{name:32s} {sec:9.3f} {total / sec / 1e6:11.2f} {sec / base:11.2f}")
+
+    p1 = streaming_peak(x, fs, args.nperseg, args.chunk, 1)
+    p4 = streaming_peak(x, fs, args.nperseg, args.chunk, 4)
+    print(f"StreamingWelch peak traced memory: {p1 / 1e6:.1f} MB for the record, "
+          f"{p4 / 1e6:.1f} MB for 4 × the record (input array itself not counted: "
+          f"{x.nbytes / 1e6:.0f} MB)")
+
+
+if __name__ == "__main__":
+    main()
