@@ -1,9 +1,149 @@
-"""`mvtest model` commands."""
+"""`mvtest model summary|campbell|response|fit`: the wheel model at the command line."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from mvtest.cli._common import echo_json, friendly
+
+model_app = typer.Typer(
+    name="model", help="The wheel model: frequencies, Campbell diagram, imbalance response, fit.",
+    no_args_is_help=True,
+)
+
+ConfigArg = Annotated[Path, typer.Argument(help="Wheel config (TOML, SI; see configs/).")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+Speeds = Annotated[str, typer.Option("--speeds", help="start:stop:step in rpm, stop inclusive.")]
+Grounded = Annotated[bool, typer.Option("--grounded", help="Only the grounded wheel (Eq. 14).")]
+Coupled = Annotated[bool, typer.Option("--coupled", help="Only the wheel on the seismic mass.")]
+OutDir = Annotated[Path, typer.Option("--out", help="Output directory (created if missing).")]
+
+
+def _systems(p: Any, grounded: bool, coupled: bool) -> list[str]:
+    from mvtest.errors import ConfigError
+
+    if grounded and coupled:
+        raise ConfigError("give --grounded or --coupled, not both (neither = every system)")
+    if coupled and p.seismic is None:
+        raise ConfigError(f"wheel {p.name}: --coupled needs a [seismic] table in the config")
+    if grounded:
+        return ["grounded"]
+    if coupled:
+        return ["coupled"]
+    return ["grounded"] + (["coupled"] if p.seismic is not None else [])
+
+
+@friendly
+def summary(config: ConfigArg,
+            json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
+            quiet: Quiet = False) -> None:
+    """Standstill natural frequencies (Table 1) and synchronous critical speeds (Table 2)."""
+    from mvtest.model import load_wheel_config, model_summary
+
+    result = model_summary(load_wheel_config(config))
+    if json_out:
+        echo_json(result)
+        return
+    if quiet:
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"wheel model: {result['parameters'].get('name', config.stem)}")
+    table.add_column("system")
+    table.add_column("lateral standstill (Hz)", justify="right")
+    table.add_column("axial (Hz)", justify="right")
+    table.add_column("critical speeds 1× (rpm)", justify="right")
+    for system in ("grounded", "coupled"):
+        if system in result:
+            r = result[system]
+            table.add_row(system, ", ".join(f"{f:.2f}" for f in r["standstill_hz"]["lateral"]),
+                          f"{r['standstill_hz']['axial']:.2f}",
+                          ", ".join(f"{s:.0f}" for s in r["critical_speeds_rpm"]) or "none")
+    Console().print(table)
+
+
+@friendly
+def campbell_cmd(config: ConfigArg, speeds: Speeds = "0:10000:50", grounded: Grounded = False,
+                 coupled: Coupled = False, out: OutDir = Path("model-out"),
+                 quiet: Quiet = False) -> None:
+    """Campbell diagram: tidy CSV (speed_rpm, mode, whirl, frequency_hz) and a PNG."""
+    from mvtest.model import load_wheel_config
+    from mvtest.report.model_plots import parse_speeds, write_campbell
+
+    p = load_wheel_config(config)
+    grid = parse_speeds(speeds)
+    for system in _systems(p, grounded, coupled):
+        res = write_campbell(p, grid, system, out)
+        if not quiet:
+            crit = ", ".join(f"{s:.0f}" for s in res.critical_speeds_rpm) or "none in range"
+            typer.echo(f"{system}: {res.n_speeds} speeds -> {res.csv}, {res.png} "
+                       f"(critical speeds: {crit} rpm)")
+
+
+@friendly
+def response(config: ConfigArg, speeds: Speeds = "0:10000:50", grounded: Grounded = False,
+             coupled: Coupled = False,
+             imbalance: Annotated[str, typer.Option(
+                 "--imbalance", help="static, dynamic or both.")] = "both",
+             out: OutDir = Path("model-out"), quiet: Quiet = False) -> None:
+    """1× imbalance load at the suspension interface: amplitude and phase, CSV and PNG."""
+    from mvtest.model import load_wheel_config
+    from mvtest.report.model_plots import parse_speeds, write_response
+
+    p = load_wheel_config(config)
+    grid = parse_speeds(speeds)
+    for system in _systems(p, grounded, coupled):
+        res = write_response(p, grid, system, imbalance, out)
+        if not quiet:
+            typer.echo(f"{system}: {res.n_speeds} speeds -> {res.csv}, {res.png}")
+
+
+@friendly
+def fit(config: ConfigArg,
+        measured: Annotated[Path, typer.Option("--measured", help="MEASURED.toml.")],
+        free: Annotated[str, typer.Option("--free", help="Comma list, e.g. kt,kr,d,kz.")],
+        out: Annotated[Path, typer.Option("--out", help="Where to write the fitted config.")],
+        system: Annotated[str | None, typer.Option(
+            "--system", help="Use only grounded or coupled data.")] = None,
+        json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
+        quiet: Quiet = False) -> None:
+    """Fit free parameters to measured standstill frequencies / critical speeds."""
+    from mvtest.model import fit_parameters, load_measured, load_wheel_config, wheel_config_toml
+
+    p = load_wheel_config(config)
+    names = tuple(s.strip() for s in free.split(",") if s.strip())
+    result = fit_parameters(p, load_measured(measured), free=names, system=system)
+    verdict = ("all free parameters identified" if not result.unidentifiable else
+               "NOT identifiable from these data: " + ", ".join(result.unidentifiable))
+    header = (f"fitted by `mvtest model fit {config} --measured {measured} --free {free}`\n"
+              f"rank {result.rank} of {len(names)}: {verdict}\n"
+              f"max |relative residual| {result.max_abs_relative_error:.2e}")
+    notes = {k: "fitted" for k in names}
+    out.write_text(wheel_config_toml(result.params, header=header, notes=notes), encoding="utf-8")
+    if json_out:
+        echo_json(result.to_dict() | {"out": str(out)})
+        return
+    if quiet:
+        return
+    typer.echo(f"{'item':<24}{'measured':>12}{'predicted':>12}{'error %':>10}")
+    for k, (m, pr, e) in result.residuals.items():
+        typer.echo(f"{k:<24}{m:>12.2f}{pr:>12.2f}{100 * e:>10.3f}")
+    for k in names:
+        typer.echo(f"{k} = {result.fitted[k]:.6g} (was {result.initial[k]:.6g})")
+    typer.echo(f"rank {result.rank} of {len(names)}: {verdict}")
+    typer.echo(f"wrote {out}")
+
+
+model_app.command("summary")(summary)
+model_app.command("campbell")(campbell_cmd)
+model_app.command("response")(response)
+model_app.command("fit")(fit)
 
 
 def register(app: typer.Typer) -> None:
     """Register this module's commands on the main app."""
+    app.add_typer(model_app, name="model")

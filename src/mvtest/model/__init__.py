@@ -29,6 +29,7 @@ from mvtest.model.params import (
     wheel_config_toml,
     wheel_params_from_dict,
 )
+from mvtest.model.summary import model_summary
 from mvtest.model.response import ImbalanceResponse, harmonic_response, imbalance_response
 
 __all__ = [
@@ -52,6 +53,7 @@ __all__ = [
     "grounded_matrices",
     "harmonic_response",
     "imbalance_response",
+    "model_summary",
     "load_wheel_config",
     "system_matrices",
     "wheel_config_toml",

@@ -1,0 +1,181 @@
+"""Model figures and their tables: the Campbell diagram (Fig. 4) and the imbalance response.
+
+Figures are :class:`matplotlib.figure.Figure` objects with an Agg canvas (no ``pyplot``, no
+global state). The ``write_*`` functions are what ``mvtest model campbell|response`` call: one
+library function per command, computing with :mod:`mvtest.model` and writing CSV + PNG.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from mvtest.errors import ConfigError, ReportError
+from mvtest.model import (
+    CampbellResult,
+    CriticalSpeed,
+    ImbalanceResponse,
+    WheelParams,
+    campbell,
+    critical_speeds,
+    imbalance_response,
+)
+
+__all__ = [
+    "ModelOutputs",
+    "campbell_figure",
+    "parse_speeds",
+    "response_figure",
+    "write_campbell",
+    "write_response",
+]
+
+_WHIRL_STYLE = {"forward": "-", "backward": "--", "axial": ":"}
+_COLORS = ("#0072B2", "#56B4E9", "#D55E00", "#E69F00", "#009E73")
+
+
+@dataclass(frozen=True)
+class ModelOutputs:
+    """Files written by a model command, and the numbers worth echoing."""
+
+    csv: Path
+    png: Path
+    system: str
+    n_speeds: int
+    critical_speeds_rpm: list[float]
+
+
+def parse_speeds(text: str) -> np.ndarray:
+    """``"start:stop:step"`` in rpm, stop inclusive (``"0:10000:50"`` → 201 speeds).
+
+    Raises
+    ------
+    ConfigError
+        Not three numbers, negative start, step ≤ 0 or stop < start.
+    """
+    parts = text.split(":")
+    try:
+        start, stop, step = (float(v) for v in parts)
+    except ValueError:
+        raise ConfigError(
+            f"--speeds {text!r}: expected start:stop:step in rpm, e.g. 0:10000:50"
+        ) from None
+    if start < 0 or step <= 0 or stop < start:
+        raise ConfigError(
+            f"--speeds {text!r}: need 0 <= start <= stop and step > 0 (rpm)"
+        )
+    n = int(np.floor((stop - start) / step + 1e-9)) + 1
+    speeds = start + step * np.arange(n)
+    if speeds[-1] < stop - 1e-9 * max(stop, 1.0):
+        speeds = np.append(speeds, stop)  # stop is inclusive even off the step
+    return speeds
+
+
+def _figure(w: float = 6.4, h: float = 4.4) -> Figure:
+    fig = Figure(figsize=(w, h), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def campbell_figure(c: CampbellResult, crit: list[CriticalSpeed] | None = None,
+                    title: str | None = None) -> Figure:
+    """Campbell diagram: named mode curves (style by whirl), the 1× line, critical speeds."""
+    fig = _figure()
+    ax = fig.add_subplot(1, 1, 1)
+    for j, name in enumerate(c.mode_names):
+        main = str(c.whirl[-1, j])
+        ax.plot(c.speeds_rpm, c.frequencies_hz[:, j], _WHIRL_STYLE.get(main, "-"),
+                color=_COLORS[j % len(_COLORS)], lw=1.4, label=f"{name} ({main})")
+    ax.plot(c.speeds_rpm, c.speeds_rpm / 60.0, "-", color="k", lw=0.9, label="1× spin")
+    for cs in crit or []:
+        ax.plot([cs.speed_rpm], [cs.frequency_hz], "o", color="#009E73", ms=6, zorder=5)
+        ax.annotate(f"{cs.speed_rpm:.0f} rpm", (cs.speed_rpm, cs.frequency_hz),
+                    textcoords="offset points", xytext=(6, -12), fontsize=8)
+    fmax = float(np.nanmax(c.frequencies_hz)) if c.frequencies_hz.size else 1.0
+    ax.set_ylim(0, min(fmax, 3.0 * float(np.nanmax(c.frequencies_hz[0]))) * 1.05)
+    ax.set_xlim(c.speeds_rpm[0], c.speeds_rpm[-1])
+    ax.set_xlabel("spin speed (rpm)")
+    ax.set_ylabel("frequency (Hz)")
+    ax.set_title(title or f"Campbell diagram, {c.system} wheel")
+    ax.grid(True, alpha=0.35)
+    ax.legend(fontsize=8, loc="upper left")
+    return fig
+
+
+def response_figure(r: ImbalanceResponse, title: str | None = None) -> Figure:
+    """Interface force and moment amplitude (log) and phase against speed."""
+    fig = _figure(6.4, 6.0)
+    ax_f, ax_m, ax_p = (fig.add_subplot(3, 1, k) for k in (1, 2, 3))
+    loads = {"Fx": r.interface_force[:, 0], "Fy": r.interface_force[:, 1],
+             "Fz": r.interface_force[:, 2], "Mx": r.interface_moment[:, 0],
+             "My": r.interface_moment[:, 1]}
+    for k, (name, a) in enumerate(loads.items()):
+        if not np.any(np.abs(a) > 0):
+            continue
+        ax = ax_f if name.startswith("F") else ax_m
+        ax.semilogy(r.speeds_rpm, np.abs(a), color=_COLORS[k], label=name)
+        ax_p.plot(r.speeds_rpm, np.degrees(np.angle(a)), color=_COLORS[k], lw=1.0, label=name)
+    ax_f.set_ylabel("force (N)")
+    ax_m.set_ylabel("moment (N m)")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel("spin speed (rpm)")
+    ax_p.set_ylim(-180, 180)
+    ax_f.set_title(title or f"1× imbalance load at the interface, {r.system} wheel, "
+                   f"{r.imbalance} imbalance")
+    for ax in (ax_f, ax_m, ax_p):
+        ax.grid(True, alpha=0.35)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def _prepare(out_dir: Path) -> Path:
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"{out_dir}: cannot create the output directory ({exc.strerror})") from None
+    return out_dir
+
+
+def write_campbell(p: WheelParams, speeds_rpm, system: str, out_dir: Path,
+                   orders=(1.0,)) -> ModelOutputs:
+    """Compute the Campbell diagram and write ``campbell_<system>.csv`` and ``.png``.
+
+    The CSV is tidy: ``speed_rpm, mode, whirl, frequency_hz`` (rpm, Hz).
+    """
+    c = campbell(p, speeds_rpm, system)
+    top = float(c.speeds_rpm[-1])
+    crit = critical_speeds(p, system, orders, max_speed_rpm=top) if top > 0 else []
+    out_dir = _prepare(out_dir)
+    csv = out_dir / f"campbell_{system}.csv"
+    png = out_dir / f"campbell_{system}.png"
+    c.to_frame().to_csv(csv, index=False, float_format="%.6g")
+    fig = campbell_figure(c, crit, title=f"Campbell diagram, {p.name or 'wheel'} ({system})")
+    fig.savefig(png, dpi=150)
+    return ModelOutputs(csv=csv, png=png, system=system, n_speeds=len(c.speeds_rpm),
+                        critical_speeds_rpm=[cs.speed_rpm for cs in crit if cs.order == 1.0])
+
+
+def write_response(p: WheelParams, speeds_rpm, system: str, imbalance: str,
+                   out_dir: Path) -> ModelOutputs:
+    """Compute the imbalance response and write ``response_<system>.csv`` and ``.png``.
+
+    The CSV is tidy: ``speed_rpm, quantity, amplitude, phase_deg``; quantities Fx, Fy, Fz (N),
+    Mx, My (N·m, about the interface point) and the DOF amplitudes (m, rad).
+    """
+    r = imbalance_response(p, speeds_rpm, system, imbalance)
+    out_dir = _prepare(out_dir)
+    csv = out_dir / f"response_{system}.csv"
+    png = out_dir / f"response_{system}.png"
+    r.to_frame().to_csv(csv, index=False, float_format="%.6g")
+    fig = response_figure(r, title=f"1× imbalance load, {p.name or 'wheel'} ({system}, "
+                          f"{imbalance})")
+    fig.savefig(png, dpi=150)
+    crit = critical_speeds(p, system, max_speed_rpm=max(float(r.speeds_rpm[-1]), 1.0))
+    return ModelOutputs(csv=csv, png=png, system=system, n_speeds=len(r.speeds_rpm),
+                        critical_speeds_rpm=[cs.speed_rpm for cs in crit])
