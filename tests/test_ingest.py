@@ -209,6 +209,9 @@ def test_cli_ingest_summary_json_and_ls(campaign: Path, tmp_path: Path):
     assert rows[1]["duration_s"] == 2.0 and rows[1]["n_channels"] == 4  # 4096 / 2048 Hz
     res = runner.invoke(app, ["ls", str(store)])
     assert res.exit_code == 0 and "run-02" in res.stdout and "flexible" in res.stdout
+    with Store.open(store, mode="a"):  # ls reads without the lock, even during an ingest
+        res = runner.invoke(app, ["ls", str(store), "--json"])
+    assert res.exit_code == 0 and len(json.loads(res.stdout)) == 3
 
 
 def test_cli_ls_shows_warnings_and_refuses_a_non_store(tmp_path: Path):

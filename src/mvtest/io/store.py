@@ -296,6 +296,7 @@ class Store:
         self.reduced_dir = root / _REDUCED
         self.mode = mode
         self._lock_fd = lock_fd
+        self._owner_pid = os.getpid()  # a forked child must never touch the parent's lock
 
     # -- opening ---------------------------------------------------------------------------
     @classmethod
@@ -347,7 +348,9 @@ class Store:
                         "mvtest_version": __version__,
                     },
                 )
-            (root / _RUNS).mkdir(exist_ok=True)
+            if not (root / _RUNS).is_dir():
+                (root / _RUNS).mkdir()
+                _fsync_dir(root)  # the new directory entry must survive a crash too
             store = cls(root, "a", fd)
             store._clean_stale_tmp()
         except BaseException:
@@ -436,7 +439,7 @@ class Store:
 
     def close(self) -> None:
         """Release the writer lock (if held). The store object must not write afterwards."""
-        if self._lock_fd is not None:
+        if self._lock_fd is not None and os.getpid() == self._owner_pid:
             # Empty the pid first so a later reader of .lock does not name a finished process.
             with contextlib.suppress(OSError):
                 os.ftruncate(self._lock_fd, 0)
