@@ -135,6 +135,29 @@ def test_changed_manifest_entry_fails_that_run_unless_replace(campaign: Path, tm
     assert list_runs(store)[2]["speed_rpm"] == 850.0
 
 
+def test_a_corrected_rig_updates_campaign_json_and_keeps_the_runs(campaign: Path, tmp_path: Path):
+    store = tmp_path / "store"
+    ingest_campaign(campaign, store)
+    before = runs_snapshot(store)
+    campaign.write_text(campaign.read_text().replace("d1_m = 0.10", "d1_m = 0.11"))
+    summary = ingest_campaign(campaign, store)
+    assert summary.skipped == ["run-00", "run-01", "run-02"] and summary.failed == []
+    assert runs_snapshot(store) == before
+    camp = Store.open(store).campaign()
+    assert camp["rig"]["seismic"]["d1_m"] == 0.11
+    assert camp["manifest_sha256"] == hashlib.sha256(campaign.read_bytes()).hexdigest()
+
+
+def test_a_moved_campaign_folder_is_still_unchanged(campaign: Path, tmp_path: Path):
+    store = tmp_path / "store"
+    ingest_campaign(campaign, store)
+    before = runs_snapshot(store)
+    moved = campaign.parent.rename(tmp_path / "moved")
+    summary = ingest_campaign(moved / "manifest.toml", store)
+    assert summary.skipped == ["run-00", "run-01", "run-02"]
+    assert runs_snapshot(store) == before
+
+
 def test_a_bad_manifest_writes_nothing_and_creates_no_store(tmp_path: Path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[campaign]\nname = "x"\nbogus = 1\n')

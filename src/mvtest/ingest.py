@@ -88,8 +88,7 @@ def _entry_hash(campaign: Any, spec: Any) -> str:
     return entry_sha256(
         {
             "meta": spec.meta,
-            "fs_hz": spec.fs_hz,
-            "path": str(spec.path),
+            "fs_hz": spec.fs_hz,  # the file is meta.source (relative): a moved campaign still skips
             "channels": dict(campaign.channels.get(spec.meta.system, {})),
             "min_resolution_hz": campaign.min_resolution_hz,
             "spin_tolerance": campaign.spin_tolerance,
