@@ -131,4 +131,5 @@ def test_speed_grid_stop_is_inclusive_off_step():
     from mvtest.report.model_plots import parse_speeds
 
     assert list(parse_speeds("0:100:30")) == [0.0, 30.0, 60.0, 90.0, 100.0]
-    assert list(parse_speeds("0:10000:50"))[-1] == 10000.0 and len(parse_speeds("0:10000:50")) == 201
+    grid = parse_speeds("0:10000:50")
+    assert grid[-1] == 10000.0 and len(grid) == 201

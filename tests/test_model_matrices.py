@@ -50,7 +50,7 @@ def test_grounded_matches_eq14_reordered():
 
 def test_coupled_k_matches_eq17_with_misprint_fixed():
     p = wheel(kt_x=3.0e4, kt_y=3.0e4, kr_x=100.0, kr_y=100.0)
-    kt, kr, kz, d, l = p.kt, p.kr, p.kz, p.d, p.seismic.l
+    kt, kr, kz, d, l = p.kt, p.kr, p.kz, p.d, p.seismic.l  # noqa: E741
     # Eq. 17's K_s as printed, with K_s(θc, θc) = kt l² + kr (NOTES item 6)
     Ks = np.array([
         [kt, 0, 0, 0, -d * kt, -kt, 0, 0, 0, -l * kt],
@@ -87,7 +87,7 @@ def test_coupled_stiffness_has_five_rigid_body_modes():
     """Free–free: K annihilates the 5 rigid motions of the whole system (conservation)."""
     p = wheel()
     K = coupled_matrices(p, 0.0).K
-    d, l = p.d, p.seismic.l
+    d, l = p.d, p.seismic.l  # noqa: E741
     h = d + l  # flywheel c.m. height above C
     rigid = np.array([
         [1, 0, 0, 0, 0, 1, 0, 0, 0, 0],   # x translation

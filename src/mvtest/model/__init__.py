@@ -5,6 +5,7 @@ Pure computation: no file output, no plotting. SI units inside; rpm only in name
 (x_c, y_c, z_c, θ_c, φ_c). Complex amplitudes A mean the signal Re(A·e^{iΩt}).
 """
 
+from mvtest.model.accel import RigidSeismicRig, accelerometer_prediction
 from mvtest.model.fit import FitResult, fit_parameters, load_measured, measured_from_dict
 from mvtest.model.matrices import (
     COUPLED_DOF,
@@ -29,11 +30,13 @@ from mvtest.model.params import (
     wheel_config_toml,
     wheel_params_from_dict,
 )
-from mvtest.model.summary import model_summary
 from mvtest.model.response import ImbalanceResponse, harmonic_response, imbalance_response
+from mvtest.model.summary import model_summary
 
 __all__ = [
     "MODE_NAMES",
+    "RigidSeismicRig",
+    "accelerometer_prediction",
     "CampbellResult",
     "CriticalSpeed",
     "FitResult",

@@ -306,14 +306,14 @@ def fit_parameters(p: WheelParams, measured: dict[str, dict[str, Any]],
     x0 = np.log(list(start.values()))
 
     def resid(x: np.ndarray) -> np.ndarray:
-        q = _set(p, dict(zip(free, np.exp(x))))
+        q = _set(p, dict(zip(free, np.exp(x), strict=True)))
         pr = predict(q, measured)
         return np.array([pr[k] for k in labels]) / tvec - 1.0
 
     sol = least_squares(resid, x0, method="lm" if len(labels) >= len(free) else "trf",
                         x_scale=1.0, diff_step=1e-6, xtol=1e-12, ftol=1e-12, gtol=1e-12,
                         max_nfev=400 * (len(free) + 1))
-    q = _set(p, dict(zip(free, np.exp(sol.x))))
+    q = _set(p, dict(zip(free, np.exp(sol.x), strict=True)))
     J = np.asarray(sol.jac)
     pred = predict(q, measured)
     s, vt = _svd(J)

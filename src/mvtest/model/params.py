@@ -85,7 +85,7 @@ class SeismicMass:
     Mc: float
     Icxx: float
     Icyy: float
-    l: float
+    l: float  # noqa: E741 - the paper's symbol
 
 
 @dataclass(frozen=True)

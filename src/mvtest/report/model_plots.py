@@ -138,7 +138,9 @@ def _prepare(out_dir: Path) -> Path:
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ReportError(f"{out_dir}: cannot create the output directory ({exc.strerror})") from None
+        raise ReportError(
+            f"{out_dir}: cannot create the output directory ({exc.strerror})"
+        ) from None
     return out_dir
 
 
