@@ -374,14 +374,24 @@ def test_results_round_trip_and_keys(tmp_path: Path):
         assert (s.reduced_dir / "results" / "campbell.h5").is_file()
 
 
+@pytest.mark.parametrize("key", ["runs/a b", "runs/.hidden", "x.h5/y", "ü/%41", "a/b/c.d"])
+def test_result_keys_may_hold_any_run_id(store: Store, key: str):
+    store.write_result(key, {"x": np.arange(3)}, {"k": key})
+    assert store.result_keys() == [key]
+    arrays, attrs = store.read_result(key)
+    assert attrs == {"k": key} and np.array_equal(arrays["x"], np.arange(3))
+    files = [p for p in (store.reduced_dir / "results").rglob("*") if p.is_file()]
+    assert len(files) == 1 and not any(part.startswith(".") for part in files[0].parts[-3:])
+
+
 def test_result_errors(store: Store):
     with pytest.raises(StoreError, match=r"has no result 'x'; run `mvtest reduce` first"):
         store.read_result("x")
     store.write_result("a", {}, {})
     with pytest.raises(StoreError, match=r"has no result 'x'; it has a"):
         store.read_result("x")
-    for bad in ("", "../up", "a//b", ".hidden"):
-        with pytest.raises(StoreError, match=r"bad result key"):
+    for bad in ("", "../up", "a//b", "./a", "a/"):
+        with pytest.raises(StoreError, match=r"bad result key .*non-empty names, none of them"):
             store.write_result(bad, {}, {})
     with pytest.raises(StoreError, match=r"result b: bad array name 'x/y'"):
         store.write_result("b", {"x/y": np.zeros(1)}, {})

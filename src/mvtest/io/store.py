@@ -75,7 +75,6 @@ _RUNS = "runs"
 _REDUCED = "reduced"
 _RESULTS = "results"
 _TMP_RE = re.compile(r"^\..*\.tmp-\d+$")
-_KEY_SEGMENT_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.=+@,-]*$")
 _CHANNEL_DTYPE = np.dtype(
     [
         ("name", h5py.string_dtype()),
@@ -244,12 +243,17 @@ def _channel_dict(c: ChannelInfo) -> dict[str, Any]:
     }
 
 
-def _run_filename(run_id: str) -> str:
-    """File name for a run id: percent-encoded so any id is a safe single path component."""
-    name = urllib.parse.quote(run_id, safe="-_.+=@,")
+def _safe_name(text: str) -> str:
+    """Percent-encode ``text`` into one safe path component (no '/', no leading '.')."""
+    name = urllib.parse.quote(text, safe="-_.+=@,")
     if name.startswith("."):
         name = "%2E" + name[1:]  # a leading dot would make it look like a temp/hidden file
-    return name + ".h5"
+    return name
+
+
+def _run_filename(run_id: str) -> str:
+    """File name for a run id: percent-encoded so any id is a safe single path component."""
+    return _safe_name(run_id) + ".h5"
 
 
 def _run_id_from_filename(name: str) -> str:
@@ -792,12 +796,14 @@ class Store:
     # -- reduced results --------------------------------------------------------------------
     def _result_path(self, key: str) -> Path:
         parts = key.split("/")
-        if not key or not all(_KEY_SEGMENT_RE.match(p) for p in parts):
+        if not key or any(p in ("", ".", "..") for p in parts):
             raise StoreError(
-                f"store {self.root}: bad result key {key!r} (use '/'-separated names of letters, "
-                "digits and _ . = + @ , -, not starting with '.' or '-')"
+                f"store {self.root}: bad result key {key!r} (use '/'-separated, non-empty names, "
+                "none of them '.' or '..')"
             )
-        return self.reduced_dir / _RESULTS / Path(*parts[:-1]) / f"{parts[-1]}.h5"
+        # Percent-encoded like run files, so that a key may hold any run id.
+        names = [_safe_name(p) for p in parts]
+        return self.reduced_dir / _RESULTS / Path(*names[:-1]) / f"{names[-1]}.h5"
 
     def write_result(
         self, key: str, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any]
@@ -810,7 +816,8 @@ class Store:
         Parameters
         ----------
         key : str
-            ``/``-separated name, e.g. ``spectra/flex-yz-3400-r1``.
+            ``/``-separated name, e.g. ``spectra/flex-yz-3400-r1``; any characters (each part
+            is percent-encoded into a file or directory name), no empty, ``.`` or ``..`` part.
         arrays : Mapping[str, numpy.ndarray]
             Name (no ``/``) → array (numeric or string).
         attrs : Mapping[str, Any]
@@ -873,9 +880,9 @@ class Store:
         keys = []
         for p in base.rglob("*.h5"):
             rel = p.relative_to(base)
-            if any(part.startswith(".") for part in rel.parts):
-                continue
-            key = rel.with_suffix("").as_posix()
+            if not p.is_file() or any(part.startswith(".") for part in rel.parts):
+                continue  # temp files (and directories that happen to end in .h5)
+            key = "/".join(urllib.parse.unquote(part) for part in rel.with_suffix("").parts)
             if key.startswith(prefix):
                 keys.append(key)
         return sorted(keys)
