@@ -200,17 +200,31 @@ def reduce_run(
 
 
 def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: str):
-    """Orders below Nyquist, the noise band and the noise segment length (same for both paths)."""
+    """Orders below Nyquist, the noise band and the noise segment length (same for both paths).
+
+    The default noise band is half the spin (it stays between neighbouring half-orders), and
+    the noise Welch segment gives >= 40 bins across it (dsp's own default), capped at the record.
+    On a slow or short run the lines' excluded main lobes (``NOISE_EXCLUDE_BINS`` each side) can
+    cover that whole band, so it is widened (×1.5 at a time) until every line keeps at least
+    10 noise bins. A band given in the settings is used as is.
+    """
     orders = tuple(o for o in s.orders if o * spin_hz < 0.45 * fs)
     if not orders:
         raise ReduceError(f"run {run_id}: spin {spin_hz:.4g} Hz is too close to Nyquist")
-    # Default band: half the spin (between neighbouring half-orders), but never narrower than
-    # 40 bins of the record's resolution, or slow runs would leave no noise bins once the lines
-    # (±3 bins each) are excluded.
-    band = max(spin_hz / 2.0, 40.0 * fs / n) if s.noise_band_hz is None else float(
-        s.noise_band_hz)
-    # >= 40 Welch bins across the noise band, at most the record (as dsp's default does).
-    noise_nperseg = int(min(n, 1 << max(3, math.ceil(math.log2(40.0 * fs / band)))))
+    excl = getattr(dsp_harm, "NOISE_EXCLUDE_BINS", 6)
+    freqs = np.array(orders) * spin_hz
+    band = spin_hz / 2.0 if s.noise_band_hz is None else float(s.noise_band_hz)
+    for _ in range(16):
+        noise_nperseg = int(min(n, 1 << max(3, math.ceil(math.log2(40.0 * fs / band)))))
+        if s.noise_band_hz is not None:
+            break
+        df = fs / noise_nperseg
+        f = np.arange(noise_nperseg // 2 + 1) * df
+        excluded = (f < 2.0 * df) | np.any(np.abs(f[:, None] - freqs) <= excl * df, axis=1)
+        free = [np.count_nonzero((np.abs(f - fl) <= band / 2.0) & ~excluded) for fl in freqs]
+        if min(free) >= 10 or band > fs / 4:
+            break
+        band *= 1.5
     return orders, band, noise_nperseg
 
 

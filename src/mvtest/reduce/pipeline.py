@@ -64,6 +64,9 @@ COLUMNS: dict[str, tuple[str, ...]] = {
 
 _STATE = "reduce-state.json"
 
+#: Seconds to wait for a Dask scheduler before giving up.
+DASK_CONNECT_TIMEOUT_S = 20.0
+
 #: progress(event, done, total, run_id): event is "cached", "reduced", "failed" or "tables".
 ProgressFn = Callable[[str, int, int, str], None]
 
@@ -186,7 +189,7 @@ def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping
             raise ReduceError(
                 "--scheduler needs dask.distributed (pip install 'mvtest[dask]')") from None
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
         except (OSError, TimeoutError) as exc:
             raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
         try:
@@ -257,6 +260,8 @@ def reduce_store(
         raise ReduceError(f"--jobs must be >= 1, got {jobs}")
     if chunk_samples is not None and chunk_samples < 1:
         raise ReduceError(f"--chunk-samples must be >= 1, got {chunk_samples}")
+    if model_config is not None:
+        _file_hash(model_config)  # fail before any run is read
     store = Store.open(store_path, mode="r")
     try:
         return _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_samples,
@@ -310,7 +315,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         "settings_hash": settings.full_hash(),
         "model": model_hash,
         "runs": {rid: fingerprints[rid] for rid in sorted(results)},
-        "out": str(out.absolute()),
+        "out": _out_label(out, store.root),
     }
     state_path = store.reduced_dir / _STATE
     outputs_exist = all((out / f"{n}.csv").is_file() for n in COLUMNS)
@@ -342,6 +347,15 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
 
 
 # ---------------------------------------------------------------------------------------------
+def _out_label(out: Path, root: Path) -> str:
+    """The CSV directory, relative to the store when inside it (a moved store stays a no-op)."""
+    out_abs = out.absolute()
+    try:
+        return "STORE/" + out_abs.relative_to(root.absolute()).as_posix()
+    except ValueError:
+        return str(out_abs)
+
+
 def _file_hash(path: str | os.PathLike[str]) -> str:
     try:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
