@@ -1,9 +1,58 @@
-"""`mvtest simulate` commands."""
+"""`mvtest simulate`: write a simulated campaign (raw files, manifest, truth) from the model."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from mvtest.cli._common import echo_json, friendly
+
+
+@friendly
+def simulate(
+    out_dir: Annotated[
+        Path,
+        typer.Argument(help="Campaign folder to write (new, empty, or a previous simulation)."),
+    ],
+    seed: Annotated[int, typer.Option("--seed", help="Random seed (same seed, same bytes).")] = 1,
+    preset: Annotated[
+        str,
+        typer.Option("--preset", help="small: the sample campaign (every run kind, < 10 MB); "
+                                      "full: 0-7000 rpm in 100 rpm steps (~350 runs)."),
+    ] = "small",
+    model: Annotated[
+        Path | None,
+        typer.Option("--model", help="Wheel model config of the flexible wheel "
+                                     "(default: the rig description's flexible_wheel)."),
+    ] = None,
+    rig: Annotated[
+        Path | None,
+        typer.Option("--rig", help="Rig description (default: configs/rig-paper.toml)."),
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Simulate a campaign into OUT_DIR: campaign.toml, runs.csv, raw/, truth.json."""
+    from mvtest.simulate import simulate_campaign
+
+    progress = None
+    if not quiet and not json_out and sys.stderr.isatty():
+        def progress(done: int, total: int, run_id: str) -> None:
+            typer.echo(f"\r{done}/{total} {run_id:<28}", err=True, nl=done == total)
+
+    s = simulate_campaign(out_dir, seed=seed, preset=preset, model_config=model,
+                          rig_config=rig, progress=progress)
+    if json_out:
+        echo_json({"out": str(s.out_dir), "manifest": str(s.manifest), "truth": str(s.truth),
+                   "n_runs": s.n_runs, "bytes": s.bytes_written, "kinds": s.kinds})
+    elif not quiet:
+        typer.echo(f"{s.n_runs} runs, {s.bytes_written / 1e6:.1f} MB -> {s.manifest} "
+                   f"(truth: {s.truth})")
 
 
 def register(app: typer.Typer) -> None:
     """Register this module's commands on the main app."""
+    app.command("simulate")(simulate)
