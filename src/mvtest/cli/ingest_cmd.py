@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -17,6 +19,25 @@ def _failure_line(run_id: str, message: str) -> str:
     if message.startswith((f"run {run_id} ", f"run {run_id}:")):
         return message
     return f"run {run_id}: {message}"
+
+
+@contextlib.contextmanager
+def _quiet_nptdms() -> Iterator[None]:
+    """Mute npTDMS's own console handler for the duration of a command.
+
+    The application owns logging: npTDMS prints its warnings about truncated files through a
+    handler of its own, while the TDMS reader collects the same records (they still propagate
+    to it) and raises one ReaderError. Only that handler is muted, not the loggers.
+    """
+    from nptdms.log import log_manager
+
+    handler = log_manager.console_handler
+    old = handler.level
+    handler.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        handler.setLevel(old)
 
 
 @friendly
@@ -46,14 +67,8 @@ def ingest(
     Exit code 0 if every run is ingested or unchanged, 1 if any run failed, 2 for a bad
     manifest or store, 3 if another mvtest process is writing the store.
     """
-    # The application owns logging: npTDMS prints its warnings about truncated files through
-    # a console handler of its own, while the TDMS reader collects the same records (they
-    # still propagate) and raises one ReaderError. Mute only that handler, not the loggers.
-    from nptdms.log import log_manager
-
     from mvtest.ingest import ingest_campaign
 
-    log_manager.console_handler.setLevel(logging.CRITICAL + 1)
     show_bar = not quiet and not json_out and sys.stderr.isatty()
     if show_bar:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
@@ -69,11 +84,12 @@ def ingest(
                 task.append(bar.add_task("", total=total))
             bar.update(task[0], completed=done, description=f"{run_id} {status}")
 
-        with bar:
+        with bar, _quiet_nptdms():
             summary = ingest_campaign(manifest, store, replace=replace, progress=progress,
                                       jobs=jobs)
     else:
-        summary = ingest_campaign(manifest, store, replace=replace, jobs=jobs)
+        with _quiet_nptdms():
+            summary = ingest_campaign(manifest, store, replace=replace, jobs=jobs)
 
     if json_out:
         echo_json(summary.to_dict())
