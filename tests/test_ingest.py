@@ -237,6 +237,17 @@ def test_cli_ingest_summary_json_and_ls(campaign: Path, tmp_path: Path):
     assert res.exit_code == 0 and len(json.loads(res.stdout)) == 3
 
 
+def test_ls_lists_runs_in_natural_order(tmp_path: Path):
+    from test_store import make_run
+
+    ids = ["yz-1000-r1", "yz-900-r2", "yz-900-r10", "noise", "yz-900-r1"]
+    with Store.create_or_open(tmp_path / "s") as s:
+        for rid in ids:
+            s.write_run(make_run(rid, n=10))
+    assert [r["run_id"] for r in list_runs(tmp_path / "s")] == [
+        "noise", "yz-900-r1", "yz-900-r2", "yz-900-r10", "yz-1000-r1"]
+
+
 def test_cli_ls_shows_warnings_and_refuses_a_non_store(tmp_path: Path):
     with Store.create_or_open(tmp_path / "s") as s:
         from test_store import make_run

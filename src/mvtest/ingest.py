@@ -15,6 +15,7 @@ import dataclasses
 import datetime as dt
 import multiprocessing as mp
 import os
+import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -315,8 +316,14 @@ def _ingest_parallel(
         drain(0)
 
 
+def _natural_key(text: str) -> list[tuple[int, int | str]]:
+    return [(0, int(p)) if p.isdigit() else (1, p) for p in re.split(r"(\d+)", text) if p]
+
+
 def list_runs(store_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """What ``mvtest ls`` shows: one dict per run of a store, sorted by run id.
+    """What ``mvtest ls`` shows: one dict per run of a store, in natural run-id order.
+
+    Natural order compares digit runs as numbers (``accel-900`` before ``accel-1000``).
 
     Opens the store read-only (no lock), so it works while an ingest is running.
 
@@ -335,7 +342,7 @@ def list_runs(store_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """
     with Store.open(store_path, mode="r") as store:
         out = []
-        for rid in store.run_ids():
+        for rid in sorted(store.run_ids(), key=_natural_key):
             info = store.run_info(rid)
             prov = info["provenance"]
             out.append(

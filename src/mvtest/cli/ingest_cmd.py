@@ -131,14 +131,15 @@ def ls(
         ("plane", "left"), ("config", "left"), ("fs Hz", "right"), ("duration s", "right"),
         ("ch", "right"), ("warnings", "right"),
     ):
-        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+        table.add_column(col, justify=justify, overflow="fold")  # type: ignore[arg-type]
     for r in runs:
         table.add_row(
             r["run_id"], r["kind"], r["system"], f"{r['speed_rpm']:g}", r["plane"],
             r["configuration"], f"{r['fs_hz']:g}", f"{r['duration_s']:.2f}",
             str(r["n_channels"]), str(len(r["warnings"])),
         )
-    console = Console(width=max(100, Console().width), soft_wrap=True)
+    # Piped output (grep, files) gets the full width: a listing must never elide a run id.
+    console = Console(width=None if sys.stdout.isatty() else 250)
     console.print(table)
     for r in runs:
         for w in r["warnings"]:
