@@ -106,7 +106,7 @@ def campaign_plan(preset: str, *, mdf_mass_kg: float, mdf_radius_m: float,
             _ladder(500, 7000, 500), _ladder(1000, 7000, 1000), _ladder(500, 7000, 500))
     else:
         flex_speeds = rigid_speeds = _ladder(100, 7000, 100)
-        kistler_speeds = _ladder(100, 7000, 100)
+        kistler_speeds = _ladder(500, 7000, 500)
     spin_s, long_s = 2.0, 4.0  # 0.5 Hz and 0.25 Hz resolution
     runs: list[RunPlan] = []
 
