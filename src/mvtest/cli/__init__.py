@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import typer
 
-from mvtest.cli import ingest_cmd, model_cmd, reduce_cmd, report_cmd, simulate_cmd
+from mvtest.cli import ingest_cmd, model_cmd, pipeline_cmd, reduce_cmd, report_cmd, simulate_cmd
 
 app = typer.Typer(
     name="mvtest",
@@ -19,7 +19,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for _module in (model_cmd, simulate_cmd, ingest_cmd, reduce_cmd, report_cmd):
+for _module in (model_cmd, simulate_cmd, ingest_cmd, reduce_cmd, report_cmd, pipeline_cmd):
     _module.register(app)
 
 

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
 import numpy as np
@@ -47,3 +48,21 @@ def _jsonable(obj: Any) -> Any:
 def echo_json(obj: Any) -> None:
     """Print ``obj`` as JSON on stdout (NaN/Inf become null; numpy types become Python)."""
     typer.echo(json.dumps(_jsonable(obj), indent=2, sort_keys=False))
+
+
+@contextlib.contextmanager
+def stage_progress(enabled: bool) -> Iterator[Callable[[str, str], None] | None]:
+    """A rich spinner line for multi-stage work; yields ``progress(stage, detail)`` or None."""
+    if not enabled:
+        yield None
+        return
+    from rich.progress import Progress, SpinnerColumn, TextColumn
+
+    bar = Progress(SpinnerColumn(), TextColumn("{task.description}"), transient=True)
+    with bar:
+        task = bar.add_task("", total=None)
+
+        def progress(stage: str, detail: str) -> None:
+            bar.update(task, description=f"{stage}: {detail}")
+
+        yield progress

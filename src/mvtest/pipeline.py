@@ -1,0 +1,119 @@
+"""The whole nightly job in one call: ingest → reduce → report.
+
+Each stage is the same library function its own command calls (:func:`mvtest.ingest.ingest_campaign`,
+:func:`mvtest.reduce.reduce_store`, :func:`mvtest.report.build_report`); this module only
+chains them and collects their summaries. A run that fails to ingest or reduce does not stop the
+others: the report is still made from what is good, and the summary says what failed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: ``progress(stage, detail)``: stage is "ingest", "reduce" or "report".
+StageProgress = Callable[[str, str], None]
+
+
+@dataclass
+class PipelineSummary:
+    """What :func:`run_pipeline` did, stage by stage.
+
+    Attributes
+    ----------
+    ingest, reduce, report : object
+        The stages' own summaries (``IngestSummary``, ``ReduceSummary``, ``ReportSummary``).
+    failed : list of (stage, run_id, message)
+        Every run that failed, in any stage.
+    """
+
+    ingest: Any
+    reduce: Any
+    report: Any
+    failed: list[tuple[str, str, str]] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """No run failed in any stage."""
+        return not self.failed
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``mvtest pipeline --json`` object: each stage's own JSON, and the failures."""
+        return {
+            "ingest": self.ingest.to_dict(),
+            "reduce": self.reduce.to_json(),
+            "report": self.report.to_dict(),
+            "failed": [{"stage": s, "run_id": r, "error": m} for s, r, m in self.failed],
+        }
+
+
+def run_pipeline(
+    manifest_path: str | os.PathLike[str],
+    store_path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    model_config: str | os.PathLike[str] | None = None,
+    replace: bool = False,
+    reduce_settings: Any = None,
+    jobs: int = 1,
+    compare_speed_rpm: float = 2400.0,
+    progress: StageProgress | None = None,
+) -> PipelineSummary:
+    """Ingest a campaign, reduce the store, and write the report.
+
+    Parameters
+    ----------
+    manifest_path : path-like
+        Campaign manifest (TOML, docs/manifest.md).
+    store_path : path-like
+        Store directory (created if missing; re-running skips what is already done).
+    out_dir : path-like
+        Report directory (``report.html``, ``figures.pdf``, one file per figure).
+    model_config : path-like, optional
+        Wheel config (TOML) for the model curves and the test-vs-model tables.
+    replace : bool
+        Passed to ingest: overwrite stored runs whose source changed.
+    reduce_settings : mvtest.reduce.ReduceSettings, optional
+        What reduce computes (its defaults otherwise).
+    jobs : int
+        Worker processes for ingest and reduce.
+    compare_speed_rpm : float
+        Speed of the flexible-vs-rigid comparison (Figs. 16–17), rpm.
+    progress : callable, optional
+        ``progress(stage, detail)``, called as the stages advance.
+
+    Returns
+    -------
+    PipelineSummary
+
+    Raises
+    ------
+    mvtest.errors.MvtestError
+        A bad manifest, store or model config (nothing is written for a bad manifest).
+    """
+    from mvtest.ingest import ingest_campaign
+    from mvtest.reduce import reduce_store
+    from mvtest.report import build_report
+
+    def say(stage: str, detail: str) -> None:
+        if progress is not None:
+            progress(stage, detail)
+
+    ingested = ingest_campaign(
+        manifest_path, store_path, replace=replace, jobs=jobs,
+        progress=lambda done, total, run_id, status: say("ingest", f"{done}/{total} {run_id}"),
+    )
+    reduced = reduce_store(
+        store_path, settings=reduce_settings, model_config=model_config, jobs=jobs,
+        progress=lambda event, done, total, run_id: say("reduce", f"{done}/{total} {run_id}"),
+    )
+    reported = build_report(
+        store_path, out_dir, model_config=model_config, compare_speed_rpm=compare_speed_rpm,
+        progress=lambda detail: say("report", detail),
+    )
+    failed = [("ingest", r, m) for r, m in ingested.failed]
+    failed += [("reduce", r, m) for r, m in reduced.failed]
+    return PipelineSummary(ingest=ingested, reduce=reduced, report=reported, failed=failed)
