@@ -530,3 +530,27 @@ def test_cli_error_is_one_line_and_exit_code_2(tmp_path):
     assert res.exit_code == 2
     assert res.stderr.strip().count("\n") == 0
     assert res.stderr.startswith("mvtest: error: ") and "folder is not empty" in res.stderr
+
+
+def test_1g_sweep_agrees_with_the_models_rigid_body_prediction(tmp_path):
+    # Fig. 7's comparison: the coupled model with the stiff suspension (simulator) against the
+    # independent rigid-body derivation of Eqs. 21-26 (mvtest.model.accelerometer_prediction)
+    from mvtest.model.accel import RigidSeismicRig, accelerometer_prediction
+
+    ids = ["accel-yz-500-r1", "accel-yz-1000-r1", "accel-yz-2000-r1"]
+    _, truth = _sim(tmp_path, "fig7", ids)
+    g = truth["rig"]["seismic"]
+    rig = RigidSeismicRig(Ms=g["Ms_kg"], Isxx=g["Isxx_kg_m2"], Isyy=g["Isyy_kg_m2"],
+                          Iszz=g["Iszz_kg_m2"], d1=g["d1_m"], d2=g["d2_m"], d3=g["d3_m"])
+    sweep = truth["acceleration_sweep"]
+    Iz = truth["models"]["seismic"]["rigid-accel"]["wheel"]["Iz"]
+    for rid, tol in zip(ids, (0.002, 0.005, 0.02), strict=True):
+        run = truth["runs"][rid]
+        pred = accelerometer_prediction(rig, sweep["added_mass_kg"], sweep["radius_m"],
+                                        sweep["height_above_system_cm_m"], [run["spin_rpm"]],
+                                        Iz)[0]
+        sim = np.array([complex(*run["harmonics"][0]["accelerations"][k])
+                        for k in ("a1", "a2", "a3", "a4")])
+        # the rigid suspension still flexes (its 134 Hz rocking mode): the deviation grows like
+        # (f/f_mode)², 0.1 % at 500 rpm to ~1.4 % at 2000 rpm — the paper's "< 2 %"
+        np.testing.assert_array_less(np.abs(sim - pred), tol * np.abs(pred))
