@@ -119,13 +119,16 @@ def test_no_model_captions_say_what_is_missing(report):
 def test_campbell_carries_model_curves_1x_line_and_test_points(model_figs):
     f = model_figs["fig04_campbell_coupled"]
     lines = _lines(f.figure.axes[0])
-    one_x = lines["1× spin speed"]
+    one_x = lines["1× spin"]
     np.testing.assert_allclose(one_x[:, 1], one_x[:, 0] / 60.0, rtol=RTOL)
-    fwd = lines["model w3 (forward whirl)"]
+    fwd = lines["w3 (forward)"]
     np.testing.assert_allclose(fwd[:, 1], fx.FakeModel.campbell_curves(fwd[:, 0])[:, 0],
                                rtol=RTOL)
-    assert "model w2 (backward whirl)" in lines and "model wz (axial whirl)" in lines
+    assert "w2 (backward)" in lines and "wz (axial)" in lines
     assert f.figure.axes[0].get_lines()[1].get_linestyle() == "--"  # backward dashed
+    # the model's forward 1× critical speed is marked where the 1× line meets the curve
+    crit = [v for k, v in lines.items() if k.startswith("_")]
+    assert any(np.allclose(c, [[3480.0, 58.0]]) for c in crit)
     pts = next(v for k, v in lines.items() if k.startswith("test spectral peaks (seismic"))
     # seismic peaks of the fixture: 6 spin (58 + s/1000 Hz) and 4 standstill
     expected = sorted([(s, 58.0 + s / 1000.0) for s in fx.SWEEP_RPM]
@@ -169,7 +172,7 @@ def test_accel_verification_missing_without_added_mass_runs(tmp_path):
 def test_noise_psd_against_spinning_runs_with_rms_in_legend(model_figs):
     f = model_figs["fig08_noise_psd"]
     lines = _lines(f.figure.axes[0])
-    noise = lines["background noise, rms 2.5 mN"]
+    noise = lines["background noise, rms 2.5 mN (0–1000 Hz)"]
     np.testing.assert_allclose(noise[:, 1], fx.NOISE_PSD, rtol=RTOL)
     rms = np.sqrt(fx.PSD_LEVEL["rigid"] * 1000.0) * 1e3
     assert f"100 rpm (rigid-yz-100), rms {rms:.3g} mN" in lines
@@ -291,7 +294,7 @@ def test_compare_spectra_and_cumulative_rms_closed_form(report):
         assert g["frequency_hz"].iloc[0] == 100.0 and g["frequency_hz"].iloc[-1] == 700.0
     label = next(k for k in _lines(f17.figure.axes[0]) if k.startswith("rigid"))
     total = np.sqrt(fx.PSD_LEVEL["rigid"] * 600.0) * 1e3
-    assert label == f"rigid: {total:.3g} mN rms in 100–700 Hz (reduce: {total:.3g} mN)"
+    assert label == f"rigid, 2400 rpm: {total:.3g} mN rms in 100–700 Hz (reduce: {total:.3g} mN)"
 
 
 def test_cumulative_band_rms_off_bin_edges_and_linear_psd():
@@ -306,8 +309,8 @@ def test_compare_missing_with_one_configuration(tmp_path):
     s = build_report(fx.make_store(tmp_path / "s", kinds="spin-flexible").store,
                      tmp_path / "out", formats="png")
     st = {f.id: f.status for f in s.figures}
-    assert st["fig16_compare_spectra"] == ("missing: needs spin runs with spectra near 2400 rpm "
-                                           "in two configurations; found 'flexible'")
+    assert st["fig16_compare_spectra"] == ("missing: needs spin runs with spectra (no added "
+                                           "mass) in two configurations; found 'flexible'")
     assert st["fig12_amplitude_flexible"] == "ok"
     assert st["fig14_cascade_force_flexible"] == "ok"
     for fid in ("fig07_accel_verification", "fig08_noise_psd", "fig09_min_detectable",
@@ -618,3 +621,61 @@ def test_figure_has_no_pyplot_state():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+# ---- with the real model (configs/paper-wheel.toml) ------------------------------------------
+
+PAPER_WHEEL = Path(__file__).parents[1] / "configs" / "paper-wheel.toml"
+
+
+@pytest.fixture(scope="module")
+def paper_model():
+    from mvtest.report.modelctx import ModelContext
+
+    return ModelContext.load(PAPER_WHEEL)
+
+
+def test_real_model_campbell_curves_are_the_models(reduced, paper_model):
+    import mvtest.model as m
+
+    f = {x.id: x for x in fig_campbell(reduced, paper_model, ReportOptions())}
+    fig = f["fig04_campbell_coupled"]
+    ref = m.campbell(paper_model.params, np.linspace(0.0, 5500.0, 241), system="coupled")
+    lines = _lines(fig.figure.axes[0])
+    for j, name in enumerate(ref.mode_names):
+        got = next(v for k, v in lines.items() if k.startswith(f"{name} ("))
+        np.testing.assert_allclose(got[:, 0], ref.speeds_rpm)
+        np.testing.assert_allclose(got[:, 1], ref.frequencies_hz[:, j], rtol=RTOL)
+    model_rows = fig.data[fig.data["source"] == "model"]
+    assert len(model_rows) == ref.frequencies_hz.size
+
+
+def test_real_model_tables_carry_the_models_numbers(reduced, paper_model):
+    import mvtest.model as m
+
+    t = {x.id: x for x in build_tables(reduced, paper_model)}
+    t1 = t["table1_standstill"].data.set_index(["system", "mode"])
+    for system in ("grounded", "coupled"):
+        ss = m.standstill_frequencies(paper_model.params, system)
+        lat = sorted(ss["lateral"])
+        assert t1.loc[(system, "axial"), "model_hz"] == ss["axial"]
+        assert t1.loc[(system, "lateral, upper pair (backward + forward)"), "model_hz"] == \
+            pytest.approx((lat[2] + lat[3]) / 2, rel=RTOL)
+    t2 = t["table2_critical_speeds"].data
+    ref = [c.speed_rpm for c in m.critical_speeds(paper_model.params, system="coupled")]
+    y = t2[(t2["system"] == "coupled") & (t2["axis"] == "y")].iloc[0]
+    assert y["model_rpm"] == min(ref, key=lambda v: abs(v - 3450.0))
+    # the shipped config reproduces Table 2's coupled 3480 rpm within 2 % (model's own test)
+    assert y["model_rpm"] == pytest.approx(3480.0, rel=0.02)
+
+
+def test_real_model_accelerometer_curves(reduced, paper_model):
+    import mvtest.model as m
+
+    f = fig_accel(reduced, paper_model, ReportOptions())[0]
+    rig = m.RigidSeismicRig(Ms=31.2, Isxx=0.92, Isyy=0.92, Iszz=1.1, d1=0.1, d2=0.06, d3=0.15)
+    lines = _lines(f.figure.axes[0])
+    a2 = lines["a2 model (rigid system)"]
+    ref = m.accelerometer_prediction(rig, 1e-3, 0.05, 0.06 + paper_model.params.d, a2[:, 0],
+                                     paper_model.params.Iz)
+    np.testing.assert_allclose(a2[:, 1], np.abs(ref[:, 1]), rtol=RTOL)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from types import SimpleNamespace
 from pathlib import Path
 
 import numpy as np
@@ -221,11 +222,16 @@ class _Camp:
     frequencies_hz: np.ndarray
     mode_names: list[str]
     whirl: np.ndarray
+    system: str = "coupled"
 
 
 @dataclass
 class _Crit:
     speed_rpm: float
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.speed_rpm / 60.0
 
 
 @dataclass
@@ -239,6 +245,7 @@ class FakeModel:
     path = Path("fake-wheel.toml")
     sha256 = "f" * 64
     has_seismic = True
+    params = SimpleNamespace(d=0.02, Iz=1e-3)  # shaft length d (m), rotor polar inertia
 
     def parameters(self):
         return {"Mw": 1.0}
@@ -253,7 +260,7 @@ class FakeModel:
     def campbell(self, speeds, system):
         f = self.campbell_curves(speeds)
         whirl = np.tile(np.array(["forward", "backward", "axial"]), (len(speeds), 1))
-        return _Camp(np.asarray(speeds, float), f, ["w3", "w2", "wz"], whirl)
+        return _Camp(np.asarray(speeds, float), f, ["w3", "w2", "wz"], whirl, system)
 
     def critical_speeds(self, system, max_speed_rpm=20000.0):
         return [_Crit(v) for v in MODEL_CRIT[system]]
@@ -277,8 +284,9 @@ class FakeModel:
                                 for q in ("a1", "a2", "a3", "a4")])
 
     def accelerometers(self, rig, me, radius, height, speeds):
-        if me != 1e-3 or radius != 0.05:
-            raise AssertionError(f"unexpected point mass {me} kg at {radius} m")
+        # the fixture's 1 g at 0.05 m; height = rig d2 (0.06 m) + shaft length d (0.02 m)
+        if me != 1e-3 or radius != 0.05 or abs(height - 0.08) > 1e-12:
+            raise AssertionError(f"unexpected point mass {me} kg at {radius} m, {height} m high")
         return self.accel_pred(speeds)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -21,7 +22,6 @@ from mvtest.report.modelctx import SYSTEM_OF_RIG, ModelContext, ModelUnavailable
 from mvtest.report.style import (
     ACCEL_COLORS,
     COLORS,
-    WHIRL_STYLE,
     legend,
     new_figure,
     style_axes,
@@ -90,6 +90,14 @@ class FigureResult:
     def ok(self) -> bool:
         """Whether the figure was produced."""
         return self.status == "ok"
+
+
+def is_rigid(configuration: str) -> bool:
+    """Whether a configuration label names the rigid suspension (``rigid``, ``rigid-accel`` ...).
+
+    The model config describes the soft suspension: its curves are drawn for the others only.
+    """
+    return str(configuration).lower().startswith("rigid")
 
 
 def _missing(fid: str, section: str, title: str, why: str) -> FigureResult:
@@ -171,28 +179,24 @@ def fig_campbell(r: ReducedResults, model: ModelContext | None,
             out.append(_missing(fid, "campbell", title,
                                 f"no {rig} test peaks in campbell_test.csv and {why_no_model}"))
             continue
-        fig = new_figure()
-        ax = fig.add_subplot()
         rows: list[pd.DataFrame] = []
         if camp is not None:
-            f_hz = np.asarray(camp.frequencies_hz, dtype=float)
-            whirl = np.asarray(camp.whirl)
-            names = list(camp.mode_names)
-            for j, name in enumerate(names):
-                # the whirl is named away from 0 rpm: at standstill the pairs coincide
-                w = str(whirl[-1, j]) if whirl.ndim == 2 else str(whirl[j])
-                ax.plot(camp.speeds_rpm, f_hz[:, j], WHIRL_STYLE.get(w, "-"),
-                        color=COLORS["model"] if w != "axial" else COLORS["model2"],
-                        lw=1.3, label=f"model {name} ({w} whirl)")
-                rows.append(pd.DataFrame({"source": "model", "mode": name, "whirl": w,
-                                          "speed_rpm": camp.speeds_rpm,
-                                          "frequency_hz": f_hz[:, j]}))
-        # the synchronous (1x) excitation line: f = speed/60
-        ax.plot(speeds, speeds / 60.0, "-", color=COLORS["onex"], lw=0.9,
-                label="1× spin speed")
+            fig = _model_campbell_figure(camp, model, system, title)
+            ax = fig.axes[0]
+            frame = camp.to_frame() if hasattr(camp, "to_frame") else _campbell_frame(camp)
+            rows.append(frame.assign(source="model")[["source", "mode", "whirl", "speed_rpm",
+                                                      "frequency_hz"]])
+        else:
+            fig = new_figure()
+            ax = fig.add_subplot()
+        if camp is None:  # model_plots draws the 1× line with the model curves
+            # the synchronous (1x) excitation line: f = speed/60
+            ax.plot(speeds, speeds / 60.0, "-", color=COLORS["onex"], lw=0.9,
+                    label="1× spin")
         if pts is not None:
-            ax.plot(pts["speed_rpm"].astype(float), pts["frequency_hz"].astype(float), "o",
-                    ms=4, mfc="none", color=COLORS["test"], ls="none",
+            # black crosses: distinct from every colour of the model curves
+            ax.plot(pts["speed_rpm"].astype(float), pts["frequency_hz"].astype(float), "x",
+                    ms=3.5, mew=0.8, color="#333333", ls="none",
                     label=f"test spectral peaks ({rig}, {len(pts)})")
             rows.append(pd.DataFrame({
                 "source": "test",
@@ -204,10 +208,11 @@ def fig_campbell(r: ReducedResults, model: ModelContext | None,
         ax.set_xlim(0.0, float(speeds[-1]))
         ax.set_ylim(0.0, fmax)
         style_axes(ax, "Spin speed (rpm)", "Frequency (Hz)", title)
-        legend(ax, loc="upper left")
+        legend(ax, loc="upper left", ncol=2)
         caption = ("Natural frequencies from the model config against spin speed "
-                   "(solid forward, dashed backward, dotted axial whirl), the 1× line, and the "
-                   "spectral peaks found in the test runs (campbell_test.csv).")
+                   "(solid forward, dashed backward, dotted axial whirl; dots: forward 1× "
+                   "critical speeds), the 1× line, and the spectral peaks found in the test "
+                   "runs (campbell_test.csv).")
         if camp is None:
             caption += f" Model curves missing: {why_no_model}."
         if pts is None:
@@ -215,6 +220,28 @@ def fig_campbell(r: ReducedResults, model: ModelContext | None,
         out.append(FigureResult(fid, "campbell", title, caption, "ok", fig,
                                 pd.concat(rows, ignore_index=True)))
     return out
+
+
+def _model_campbell_figure(camp: Any, model: ModelContext, system: str, title: str) -> Figure:
+    """The model engineer's Campbell figure (report.model_plots), test points go on top."""
+    from mvtest.report.model_plots import campbell_figure
+
+    try:
+        crit = model.critical_speeds(system, max_speed_rpm=float(camp.speeds_rpm[-1]))
+    except ModelUnavailable:
+        crit = []
+    fig = campbell_figure(camp, crit, title=title)
+    fig.axes[0].set_ylim(auto=True)
+    return fig
+
+
+def _campbell_frame(camp: Any) -> pd.DataFrame:
+    f = np.asarray(camp.frequencies_hz, dtype=float)
+    n, m = f.shape
+    return pd.DataFrame({"speed_rpm": np.repeat(camp.speeds_rpm, m),
+                         "mode": np.tile(np.asarray(camp.mode_names, dtype=object), n),
+                         "whirl": np.asarray(camp.whirl).reshape(-1),
+                         "frequency_hz": f.reshape(-1)})
 
 
 # --------------------------------------------------------------------------------------------
@@ -253,8 +280,11 @@ def fig_accel(r: ReducedResults, model: ModelContext | None,
         else:
             me = float(mass_runs["added_mass_kg"].astype(float).median())
             re_m = float(mass_runs["added_mass_radius_m"].astype(float).median())
-            height = float(mass_runs["added_mass_height_m"].astype(float).median()) \
-                if "added_mass_height_m" in mass_runs.columns else float(rig.get("d2_m", 0.0))
+            # the point mass sits on the flywheel mid-plane: d above the suspension interface,
+            # which Eq. 28 puts at accelerometer 2's level, d2 above the system c.m.
+            height = (float(mass_runs["added_mass_height_m"].astype(float).median())
+                      if "added_mass_height_m" in mass_runs.columns
+                      else float(rig.get("d2_m", 0.0)) + float(getattr(model.params, "d", 0.0)))
             try:
                 pred = np.abs(model.accelerometers(rig, me, re_m, height, speeds))
             except ModelUnavailable as exc:
@@ -272,14 +302,15 @@ def fig_accel(r: ReducedResults, model: ModelContext | None,
         if not t.empty:
             n = int(t["n_repeats"].max())
             ax.plot(t["speed_rpm"], t["amplitude"], "o", color=c, mfc="none", ms=4, ls="none",
-                    label=f"{q} test (mean of ≤{n} repeats)")
+                    label=f"{q} test (mean of {n} repeat{'s' if n > 1 else ''})")
             rows.append(t.assign(source="test")[["source", "quantity", "speed_rpm",
                                                    "amplitude", "n_repeats"]])
     style_axes(ax, "Spin speed (rpm)", "Fundamental acceleration amplitude (m/s²)", title)
     legend(ax, loc="upper left", ncol=2)
     caption = (f"Peak amplitude of the 1× harmonic of the four accelerometers, configuration "
                f"'{conf}', runs with an added point mass, mean over repeats; curves: the "
-               f"rigid-system prediction (Eqs. 21–26).")
+               f"rigid-system prediction (Eqs. 21–26, whole-system mass and inertia from the "
+               f"campaign's rig, rotor Iz and shaft length d from the model config).")
     if pred is None:
         caption += f" Model curves missing: {why}."
     return [FigureResult(fid, "verification", title, caption, "ok", fig,
@@ -300,7 +331,7 @@ def _noise_choice(r: ReducedResults) -> tuple[str, str, str] | None:
             cands.append((parts[1], parts[2], parts[3]))
     if not cands:
         return None
-    cands.sort(key=lambda c: (c[0] != "rigid", c[1] != "yz", c))
+    cands.sort(key=lambda c: (c[0] != "rigid", not is_rigid(c[0]), c[1] != "yz", c))
     return cands[0]
 
 
@@ -322,8 +353,12 @@ def fig_noise(r: ReducedResults, model: ModelContext | None,
     if noise_tab is not None:
         m = noise_tab[(noise_tab["configuration"] == conf) & (noise_tab["plane"] == plane)
                       & (noise_tab["quantity"] == q)]
-        if not m.empty:
-            rms_txt = f", rms {float(m['rms'].iloc[0]) * scale:.3g} {sunit}"
+        if not m.empty:  # several bands may be listed: the widest is the whole-band rms
+            m = m.assign(_w=m["band_hi_hz"].astype(float) - m["band_lo_hz"].astype(float))
+            m = m.sort_values("_w", ascending=False)
+            rms_txt = (f", rms {float(m['rms'].iloc[0]) * scale:.3g} {sunit} "
+                       f"({float(m['band_lo_hz'].iloc[0]):g}–{float(m['band_hi_hz'].iloc[0]):g}"
+                       f" Hz)")
     f = np.asarray(arrays["frequency_hz"], dtype=float)
     psd = np.asarray(arrays["psd"], dtype=float)
     ax.semilogy(f[1:], psd[1:], color=COLORS["noise"], lw=1.0,
@@ -332,11 +367,19 @@ def fig_noise(r: ReducedResults, model: ModelContext | None,
     runs = r.table("runs")
     drawn = []
     if runs is not None:
-        spin = runs[(runs["kind"] == "spin") & (runs["configuration"] == conf)
-                    & (runs["plane"] == plane)]
+        noise_sys = runs.loc[(runs["kind"] == "noise") & (runs["configuration"] == conf)
+                             & (runs["plane"] == plane), "system"]
+        spin = runs[(runs["kind"] == "spin") & (runs["plane"] == plane)
+                    & (runs["configuration"].astype(str).map(is_rigid) == is_rigid(conf))]
+        if not noise_sys.empty:
+            spin = spin[spin["system"] == noise_sys.iloc[0]]
         colors = (COLORS["test2"], COLORS["test"], COLORS["model"])
         for i, s in enumerate(opts.noise_speeds_rpm):
-            run = _nearest_run(spin, s, opts.speed_match_rpm)
+            # the noise's own configuration first, then a sibling (e.g. rigid-accel) at the
+            # speed asked for; the legend names the run
+            run = _nearest_run(spin[spin["configuration"] == conf], s, opts.speed_match_rpm)
+            if run is None:
+                run = _nearest_run(spin, s, opts.speed_match_rpm)
             if run is None or run["run_id"] in drawn:
                 continue
             res = r.result(f"spectra/{run['run_id']}")
@@ -346,6 +389,8 @@ def fig_noise(r: ReducedResults, model: ModelContext | None,
             fr = np.asarray(res[0]["frequency_hz"], dtype=float)
             pr = np.asarray(res[0][f"psd_{q}"], dtype=float)
             lab = f"{float(run['speed_rpm']):.0f} rpm ({run['run_id']})"
+            if "added_mass_kg" in run.index and float(run["added_mass_kg"]) > 0:
+                lab += f", +{float(run['added_mass_kg']) * 1e3:g} g"
             if "rms_N" in run.index and np.isfinite(float(run["rms_N"])):
                 lab += f", rms {float(run['rms_N']) * scale:.3g} {sunit}"
             ax.semilogy(fr[1:], pr[1:], color=colors[i % len(colors)], lw=0.9, label=lab)
@@ -375,7 +420,7 @@ def fig_min_detectable(r: ReducedResults, model: ModelContext | None,
     if md is None:
         return [_missing(fid, "min_detectable", title,
                          "min_detectable.csv is missing (no fine low-speed sweep reduced)")]
-    md = md.assign(_rank=[(c != "rigid", str(q)[:1] != "F", p != "yz") for c, q, p in
+    md = md.assign(_rank=[(not is_rigid(c), str(q)[:1] != "F", p != "yz") for c, q, p in
                           zip(md["configuration"], md["quantity"], md["plane"], strict=True)])
     row = md.sort_values("_rank").iloc[0]
     conf, plane, q = str(row["configuration"]), str(row["plane"]), str(row["quantity"])
@@ -465,9 +510,18 @@ def fig_force_tubes(r: ReducedResults, model: ModelContext | None,
         return [_missing("fig11_force_tube", "fundamental", title0,
                          "orbits.csv has no 1× force orbits")]
     out = []
-    for conf in _preferred(list(sel["configuration"].astype(str)), ("flexible", "rigid")):
-        s = sel[sel["configuration"].astype(str) == conf].sort_values("speed_rpm")
-        fid, title = f"fig11_force_tube_{conf}", f"Force tube, {conf} wheel assembly"
+    if "system" not in sel.columns:
+        sel = sel.assign(system="seismic")
+    groups = sel.groupby([sel["configuration"].astype(str), sel["system"].astype(str)])
+    pairs = sorted(groups.groups, key=lambda cs: (cs[1] != "seismic", is_rigid(cs[0]), cs))
+    for conf, system in pairs:
+        s = groups.get_group((conf, system)).sort_values("speed_rpm")
+        # the paper's tubes are on the seismic mass; a Kistler (grounded) tube gets a suffix
+        suffix = "" if system == "seismic" else f"_{SYSTEM_OF_RIG.get(system, system)}"
+        fid = f"fig11_force_tube_{conf}{suffix}"
+        title = (f"Force tube, {conf} wheel assembly"
+                 f"{'' if not suffix else ', ' + SYSTEM_OF_RIG.get(system, system)}")
+        color = COLORS["rigid" if is_rigid(conf) else "flexible"]
         fig = new_figure(6.4, 5.0)
         ax = fig.add_subplot(projection="3d")
         rows = []
@@ -475,12 +529,11 @@ def fig_force_tubes(r: ReducedResults, model: ModelContext | None,
             x, y = orbit_points(float(o["x_amplitude"]), float(o["x_phase_deg"]),
                                 float(o["y_amplitude"]), float(o["y_phase_deg"]))
             sp = float(o["speed_rpm"])
-            ax.plot(np.full_like(x, sp), x, y, color=COLORS[
-                "rigid" if conf == "rigid" else "flexible"], lw=0.7)
+            ax.plot(np.full_like(x, sp), x, y, color=color, lw=0.7)
             rows.append(pd.DataFrame({"speed_rpm": sp, "point": np.arange(x.size),
                                       "Fx": x, "Fy": y}))
-        ax.plot([], [], color=COLORS["rigid" if conf == "rigid" else "flexible"],
-                label=f"1× force orbit at each speed ({len(s)} speeds)")
+        ax.plot([], [], color=color,
+                label=f"1× force orbit at each speed ({len(s)} speeds, {system})")
         style_axes(ax, "Spin speed (rpm)", "Fx (N)", title)
         ax.set_zlabel("Fy (N)", fontsize=9)
         legend(ax, loc="upper left")
@@ -507,9 +560,12 @@ def fig_amplitude(r: ReducedResults, model: ModelContext | None,
     runs = r.table("runs")
     if runs is not None:
         spin_ids = set(runs.loc[runs["kind"] == "spin", "run_id"])
+    # seismic runs measure one plane each (xz: Fx, yz: Fy); a Kistler run gives Fx and Fy at
+    # once whatever its plane label, so the panel is chosen by the quantity
+    kist = h["system"] == "kistler"
     lat = h[(h["order"].astype(float) == 1.0)
-            & (((h["plane"] == "xz") & (h["quantity"] == "Fx"))
-               | ((h["plane"] == "yz") & (h["quantity"] == "Fy")))]
+            & (((h["quantity"] == "Fx") & ((h["plane"] == "xz") | kist))
+               | ((h["quantity"] == "Fy") & ((h["plane"] == "yz") | kist)))]
     if spin_ids is not None:
         lat = lat[lat["run_id"].isin(spin_ids)]
     if lat.empty:
@@ -518,7 +574,7 @@ def fig_amplitude(r: ReducedResults, model: ModelContext | None,
     cs = r.table("critical_speeds")
     out = []
     for conf in _preferred(list(lat["configuration"].astype(str)), ("flexible", "rigid")):
-        num = "13" if conf == "rigid" else "12"
+        num = "13" if is_rigid(conf) else "12"
         fid = f"fig{num}_amplitude_{conf}"
         title = f"Imbalance amplitude, {conf} wheel assembly"
         sc = lat[lat["configuration"].astype(str) == conf]
@@ -526,27 +582,30 @@ def fig_amplitude(r: ReducedResults, model: ModelContext | None,
         axes = fig.subplots(1, 2, sharey=True)
         rows = []
         why_model = "no model config given (--model)" if model is None else ""
-        if conf == "rigid" and model is not None:
+        if is_rigid(conf) and model is not None:
             why_model = "the model config describes the soft suspension, not the rigid one"
         for ax, plane, q, k in zip(axes, ("xz", "yz"), ("Fx", "Fy"), (0, 1), strict=True):
-            sp = sc[sc["plane"] == plane]
+            sp = sc[sc["quantity"] == q]
             style_axes(ax, "Spin speed (rpm)", f"1× amplitude of {q} (N)",
                        f"{'ab'[k]}) {plane} plane")
             if sp.empty:
                 ax.text(0.5, 0.5, f"no {plane} runs", transform=ax.transAxes, ha="center")
                 continue
-            for system in sorted(sp["system"].astype(str).unique()):
+            for system in _preferred(list(sp["system"].astype(str)), ("seismic", "kistler")):
                 t = _mean_by(sp[sp["system"] == system], ["speed_rpm"])
-                ax.plot(t["speed_rpm"], t["amplitude"], "o", ms=3.5, mfc="none", ls="none",
-                        color=COLORS["test"], label=f"test ({system}, mean over repeats)")
+                second = system != "seismic"
+                ax.plot(t["speed_rpm"], t["amplitude"], "s" if second else "o", ms=3.5,
+                        mfc="none", ls="none", color=COLORS["test2" if second else "test"],
+                        label=f"test ({system}, mean over repeats)")
                 rows.append(t.assign(source="test", plane=plane, quantity=q, system=system))
                 msys = SYSTEM_OF_RIG.get(system, "coupled")
-                if model is not None and conf != "rigid":
+                if model is not None and not is_rigid(conf):
                     grid = np.linspace(0.0, float(t["speed_rpm"].max()), 241)
                     try:
                         resp = model.response(grid, msys)
                         amp = np.abs(np.asarray(resp.interface_force)[:, k])
-                        ax.plot(grid, amp, "-", color=COLORS["model"], lw=1.2,
+                        ax.plot(grid, amp, "--" if second else "-", lw=1.2,
+                                color=COLORS["model2" if second else "model"],
                                 label=f"model imbalance response ({msys})")
                         rows.append(pd.DataFrame({"speed_rpm": grid, "amplitude": amp,
                                                   "n_repeats": 0, "source": "model",
@@ -560,7 +619,8 @@ def fig_amplitude(r: ReducedResults, model: ModelContext | None,
                 for _, row in c.iterrows():
                     v = float(row["critical_speed_rpm"])
                     if np.isfinite(v):
-                        ax.axvline(v, color=COLORS["critical"], ls="--", lw=1.0,
+                        ax.axvline(v, color=COLORS["critical"], lw=1.0,
+                                   ls=":" if row["system"] != "seismic" else "--",
                                    label=f"test critical speed {v:.0f} rpm ({row['system']})")
                         rows.append(pd.DataFrame({"speed_rpm": [v], "amplitude": [np.nan],
                                                   "n_repeats": [0], "source": ["critical"],
@@ -635,7 +695,7 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
             # waterfall
             fig = new_figure(6.4, 5.0)
             ax = fig.add_subplot(projection="3d")
-            color = COLORS["rigid" if conf == "rigid" else "flexible"]
+            color = COLORS["rigid" if is_rigid(conf) else "flexible"]
             for i in range(sp.size):
                 ax.plot(fr, np.full_like(fr, sp[i]), am[i], color=color, lw=0.6)
             ax.plot([], [], color=color, label=f"amplitude spectrum of {q} at each speed")
@@ -656,7 +716,7 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
             mesh = ax.pcolormesh(fr, sp, np.maximum(am, floor), shading="nearest",
                                  norm=LogNorm(vmin=floor, vmax=max(float(am.max()),
                                                                    floor * 10)),
-                                 cmap="viridis")
+                                 cmap="viridis", rasterized=True)  # vector files stay small
             cb = fig.colorbar(mesh, ax=ax)
             cb.set_label(f"Amplitude of {q} ({unit})", fontsize=9)
             lines = []
@@ -694,12 +754,19 @@ def _compare_runs(r: ReducedResults, opts: ReportOptions
     if runs is None:
         return [], "runs.csv is missing"
     spin = runs[runs["kind"] == "spin"]
+    if "added_mass_kg" in spin.columns:  # runs with a test mass belong to other experiments
+        spin = spin[~(spin["added_mass_kg"].astype(float) > 0)]
+    if (spin["system"] == "seismic").any():  # the paper compares on the seismic mass
+        spin = spin[spin["system"] == "seismic"]
     picked = []
-    for conf in _preferred(list(spin["configuration"].astype(str)), ("flexible", "rigid")):
+    confs = _preferred(list(spin["configuration"].astype(str)), ("flexible", "rigid"))
+    # one soft and one rigid configuration first, so "rigid-accel" does not crowd out "rigid"
+    confs = sorted(confs, key=lambda c: (c not in ("flexible", "rigid"), confs.index(c)))
+    for conf in confs:
         sc = spin[spin["configuration"].astype(str) == conf]
         for plane in ("yz", "xz"):
-            run = _nearest_run(sc[sc["plane"] == plane], opts.compare_speed_rpm,
-                               opts.speed_match_rpm)
+            # the nearest test speed, whatever the step: the legend states the speed used
+            run = _nearest_run(sc[sc["plane"] == plane], opts.compare_speed_rpm, np.inf)
             if run is None:
                 continue
             res = r.result(f"spectra/{run['run_id']}")
@@ -709,16 +776,16 @@ def _compare_runs(r: ReducedResults, opts: ReportOptions
                 break
     if len(picked) < 2:
         have = ", ".join(f"'{p[0]}'" for p in picked) or "none"
-        return picked, (f"needs spin runs with spectra near {opts.compare_speed_rpm:.0f} rpm in "
-                        f"two configurations; found {have}")
+        return picked, (f"needs spin runs with spectra (no added mass) in two configurations; "
+                        f"found {have}")
     return picked, ""
 
 
 def fig_compare(r: ReducedResults, model: ModelContext | None,
                 opts: ReportOptions) -> list[FigureResult]:
     """Figs. 16-17: spectra and cumulative rms of two configurations at one speed."""
-    t16 = f"Lateral force spectra at {opts.compare_speed_rpm:.0f} rpm"
-    t17 = (f"Cumulative rms {opts.band_hz[0]:.0f}–{opts.band_hz[1]:.0f} Hz at "
+    t16 = f"Lateral force spectra near {opts.compare_speed_rpm:.0f} rpm"
+    t17 = (f"Cumulative rms {opts.band_hz[0]:.0f}–{opts.band_hz[1]:.0f} Hz near "
            f"{opts.compare_speed_rpm:.0f} rpm")
     picked, why = _compare_runs(r, opts)
     if why:
@@ -741,11 +808,15 @@ def fig_compare(r: ReducedResults, model: ModelContext | None,
                                         "frequency_hz": fr, "amplitude": am}))
         f, c = cumulative_band_rms(fr, np.asarray(arr[f"psd_{q}"], dtype=float), lo, hi)
         total = float(c[-1]) if c.size else float("nan")
-        lab17 = f"{conf}: {total * 1e3:.3g} mN rms in {lo:.0f}–{hi:.0f} Hz"
+        top = float(f[-1]) if f.size else hi
+        lab17 = (f"{conf}, {float(run['speed_rpm']):.0f} rpm: {total * 1e3:.3g} mN rms in "
+                 f"{lo:.0f}–{top:.0f} Hz")
         if band is not None:
+            # reduce clips the band at Nyquist as the integral here does: compare the same band
+            top = float(f[-1]) if f.size else hi
             b = band[(band["run_id"] == run["run_id"]) & (band["quantity"] == q)
                      & (np.isclose(band["band_lo_hz"].astype(float), lo))
-                     & (np.isclose(band["band_hi_hz"].astype(float), hi))]
+                     & (np.isclose(band["band_hi_hz"].astype(float), top))]
             if not b.empty:
                 lab17 += f" (reduce: {float(b['rms'].iloc[0]) * 1e3:.3g} mN)"
         a17.plot(f, c * 1e3, color=color, lw=1.2, label=lab17)
@@ -755,7 +826,7 @@ def fig_compare(r: ReducedResults, model: ModelContext | None,
     legend(a16, loc="upper right")
     style_axes(a17, "Frequency (Hz)", "Cumulative rms of the lateral force (mN)", t17)
     legend(a17, loc="upper left")
-    a17.set_xlim(lo, hi)
+    a17.set_xlim(lo, min(hi, max(float(p[2]["frequency_hz"][-1]) for p in picked)))
     cap16 = ("Window-corrected amplitude spectra of the lateral interface force of the "
              "configurations at the comparison speed (nearest test speed).")
     cap17 = (f"Cumulative rms √(∫ PSD df) from {lo:.0f} Hz up to each frequency, integrated "

@@ -135,6 +135,8 @@ class ModelContext:
                               d3=float(rig["d3_m"]))
         except KeyError as exc:
             raise ModelUnavailable(f"the campaign's seismic rig lacks {exc.args[0]}") from None
+        except MvtestError as exc:
+            raise ModelUnavailable(f"the campaign's seismic rig: {exc}") from None
         speeds = np.asarray(speeds_rpm, dtype=float)
         key = ("accel", repr(rig_obj), me_kg, radius_m, height_m, speeds.tobytes())
         return np.asarray(self._call("accelerometer_prediction", key, rig_obj, me_kg, radius_m,

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from mvtest.report.data import ReducedResults
+from mvtest.report.figures import is_rigid
 from mvtest.report.modelctx import SYSTEM_OF_RIG, ModelContext, ModelUnavailable
 
 #: Relative distance within which a test standstill peak is attributed to a model mode.
@@ -135,7 +136,7 @@ def table_critical(r: ReducedResults, model: ModelContext | None) -> TableResult
     tid, title = "table2_critical_speeds", "Synchronous critical speeds, model against test"
     cs = r.table("critical_speeds")
     if cs is not None:
-        cs = cs[(cs["configuration"].astype(str) != "rigid")
+        cs = cs[~cs["configuration"].astype(str).map(is_rigid)
                 & cs["quantity"].isin(["Fx", "Fy"])]
         if cs.empty:
             cs = None
