@@ -129,6 +129,11 @@ def campaign_plan(preset: str, *, mdf_mass_kg: float, mdf_radius_m: float,
         add(run_id=rid, kind="standstill", system="seismic", configuration=cfg, plane=plane,
             speed_rpm=0.0, fmt="csv-notime", file=f"raw/{rid}.csv", form="block",
             duration_s=long_s)
+    # the paper compares the two wheels at 2400 rpm (Figs. 16-17): make sure that speed exists
+    if 2400 not in flex_speeds:
+        flex_speeds = sorted(flex_speeds + [2400])
+    if 2400 not in rigid_speeds:
+        rigid_speeds = sorted(rigid_speeds + [2400])
     for plane in ("yz", "xz"):
         for s in flex_speeds:
             add(run_id=f"flex-{plane}-{s}-r1", kind="spin", system="seismic",
