@@ -401,10 +401,11 @@ def synthesize_run(p: WheelParams, system: str, kind: str, plane: str, spin_hz: 
     bb_acc = np.zeros((f.size, 4), dtype=complex)
     bb_loads = np.zeros((f.size, 5), dtype=complex)
     if level > 0:
-        r = f / bb.corner_hz
-        shape = np.where(band, level * r / np.sqrt(1.0 + r**2), 0.0)
         if kind == "standstill":
-            shape = np.where(band, level, 0.0)  # ambient/tap: flat
+            shape = np.where(band, level, 0.0)  # ambient/tap excitation: flat
+        else:
+            r = f / bb.corner_hz
+            shape = np.where(band, level * r / np.sqrt(1.0 + r**2), 0.0)
         X = _colored(rng, shape, n, fs, 5)  # Fx, Fy, Fz, Mθ, Mφ sources
         X[2] *= bb.axial_fraction
         X[3:5] *= bb.moment_arm_m
@@ -413,9 +414,10 @@ def synthesize_run(p: WheelParams, system: str, kind: str, plane: str, spin_hz: 
         Fk = np.zeros((idx.size, ndof), dtype=complex)
         Fk[:, :5] = X[:, idx].T
         qk = harmonic_response(p, np.full(idx.size, omega), wk, Fk, system)
-        bb_loads[idx] = interface_loads(p, system, qk, wk)
         if seismic:
             bb_acc[idx] = accel_from_body(-(wk**2)[:, None] * qk[:, 5:10], plane, geom)
+        else:
+            bb_loads[idx] = interface_loads(p, system, qk, wk)
 
     channels: dict[str, np.ndarray] = {}
     nz = rig.noise
