@@ -180,6 +180,23 @@ def test_noise_psd_against_spinning_runs_with_rms_in_legend(model_figs):
     assert f.figure.axes[0].get_ylabel() == "PSD of Fy (N²/Hz)"
 
 
+def test_noise_figure_takes_a_sibling_rigid_configuration_at_the_speed(tmp_path):
+    from mvtest.io.store import Store
+
+    st = fx.make_store(tmp_path / "s").store
+    runs = pd.read_csv(st / "reduced" / "runs.csv")
+    runs.loc[runs["run_id"] == "rigid-yz-600", ["run_id", "configuration", "added_mass_kg"]] = \
+        ["acc-600", "rigid-accel", 1e-3]
+    runs.to_csv(st / "reduced" / "runs.csv", index=False)
+    psd = np.full(fx.FREQ.size, 3e-9)
+    Store.open(st).write_result("spectra/acc-600", {"frequency_hz": fx.FREQ, "psd_Fy": psd}, {})
+    f = fig_noise(load_reduced(st), None, ReportOptions())[0]
+    lines = _lines(f.figure.axes[0])
+    lab = next(k for k in lines if k.startswith("600 rpm (acc-600), +1 g"))
+    np.testing.assert_allclose(lines[lab][:, 1], 3e-9, rtol=RTOL)
+    assert any(k.startswith("100 rpm (rigid-yz-100)") for k in lines)
+
+
 def test_noise_missing_when_campaign_has_no_noise_runs(tmp_path):
     r = load_reduced(fx.make_store(tmp_path / "s", kinds="spin-flexible").store)
     f = fig_noise(r, None, ReportOptions())[0]

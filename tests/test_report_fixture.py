@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from types import SimpleNamespace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -157,6 +157,11 @@ def make_store(root: Path, *, kinds: str = "all") -> Fixture:
                        "speed_rpm": 0.0, "frequency_hz": f, "amplitude": 1e-4, "quantity": "Fy",
                        "model_mode": "", "model_whirl": "", "model_frequency_hz": np.nan,
                        "diff_hz": np.nan})
+        # a rigid-suspension peak: not the soft model's business, must stay out of Fig. 4/Table 1
+        ct.append({"run_id": "stand-rigid", "kind": "standstill", "configuration": "rigid",
+                   "plane": "yz", "system": "seismic", "speed_rpm": 0.0, "frequency_hz": 30.0,
+                   "amplitude": 1e-4, "quantity": "Fy", "model_mode": "", "model_whirl": "",
+                   "model_frequency_hz": np.nan, "diff_hz": np.nan})
     pd.DataFrame(ct).to_csv(red / "campbell_test.csv", index=False)
 
     band = [{"run_id": rid, "configuration": conf, "plane": "yz", "speed_rpm": 2400.0,

@@ -161,6 +161,8 @@ def fig_campbell(r: ReducedResults, model: ModelContext | None,
     """Fig. 4: model natural frequencies against speed with test peaks on top."""
     out: list[FigureResult] = []
     ct = r.table("campbell_test")
+    if ct is not None:  # the model is the soft suspension: rigid-suspension peaks stay out
+        ct = ct[~ct["configuration"].astype(str).map(is_rigid)]
     for rig, system in (("kistler", "grounded"), ("seismic", "coupled")):
         fid = f"fig04_campbell_{system}"
         title = f"Campbell diagram, {system} wheel assembly"
@@ -212,7 +214,7 @@ def fig_campbell(r: ReducedResults, model: ModelContext | None,
         caption = ("Natural frequencies from the model config against spin speed "
                    "(solid forward, dashed backward, dotted axial whirl; dots: forward 1× "
                    "critical speeds), the 1× line, and the spectral peaks found in the test "
-                   "runs (campbell_test.csv).")
+                   "runs of the soft-suspension configurations (campbell_test.csv).")
         if camp is None:
             caption += f" Model curves missing: {why_no_model}."
         if pts is None:

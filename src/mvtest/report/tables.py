@@ -72,7 +72,10 @@ def table_standstill(r: ReducedResults, model: ModelContext | None) -> TableResu
     """
     tid, title = "table1_standstill", "Standstill natural frequencies, model against test"
     ct = r.table("campbell_test")
-    pts = ct[ct["kind"] == "standstill"] if ct is not None else None
+    pts = None
+    if ct is not None:  # the model is the soft suspension: rigid-suspension peaks stay out
+        pts = ct[(ct["kind"] == "standstill") & ~ct["configuration"].astype(str).map(is_rigid)]
+        pts = pts if not pts.empty else None
     rows = []
     notes = []
     if model is not None:
@@ -118,7 +121,8 @@ def table_standstill(r: ReducedResults, model: ModelContext | None) -> TableResu
     if not rows:
         return _missing(tid, "campbell", title, "; ".join(notes) or "no model frequencies")
     if pts is None:
-        notes.append("no standstill test runs: test column empty")
+        notes.append("campbell_test.csv has no standstill peaks of a soft-suspension "
+                     "configuration: test column empty")
     cap = ("Model standstill frequencies (the forward/backward pairs coincide at 0 rpm) and the "
            "mean of the test standstill peaks attributed to each (nearest model frequency "
            f"within {STANDSTILL_MATCH_REL:.0%}); difference = test − model.")
