@@ -322,10 +322,21 @@ def test_cumulative_band_rms_off_bin_edges_and_linear_psd():
     np.testing.assert_allclose(c, np.sqrt(1e-6 * (ff**2 - 100.5**2)), rtol=1e-12)
 
 
-def test_compare_missing_with_one_configuration(tmp_path):
-    s = build_report(fx.make_store(tmp_path / "s", kinds="spin-flexible").store,
-                     tmp_path / "out", formats="png")
-    st = {f.id: f.status for f in s.figures}
+@pytest.fixture(scope="module")
+def partial(tmp_path_factory):
+    """A campaign of flexible yz spin runs only, reported once through the CLI (--json)."""
+    import json
+
+    root = tmp_path_factory.mktemp("partial")
+    st = fx.make_store(root / "s", kinds="spin-flexible").store
+    res = CliRunner().invoke(app, ["report", str(st), "--out", str(root / "o"),
+                                   "--formats", "png", "--json"])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout)
+
+
+def test_partial_campaign_reports_and_says_what_is_missing(partial):
+    st = {f["id"]: f["status"] for f in partial["figures"]}
     assert st["fig16_compare_spectra"] == ("missing: needs spin runs with spectra (no added "
                                            "mass) in two configurations; found 'flexible'")
     assert st["fig12_amplitude_flexible"] == "ok"
@@ -333,11 +344,12 @@ def test_compare_missing_with_one_configuration(tmp_path):
     for fid in ("fig07_accel_verification", "fig08_noise_psd", "fig09_min_detectable",
                 "fig11_force_tube"):
         assert st[fid].startswith("missing: "), fid
-    text = s.html.read_text()
+    text = Path(partial["html"]).read_text()
     assert "Lateral force background noise and spinning disturbances: not available — no " \
            "noise/" in text
     assert "Minimum detectable load: not available — min_detectable.csv is missing" in text
-    _check_html(s)
+    _check_html(Path(partial["html"]), [(f["id"], f["status"] == "ok") for f in partial["figures"]]
+                + [(t["id"], t["status"] == "ok") for t in partial["tables"]])
 
 
 # ---- tables ----------------------------------------------------------------------------------
@@ -421,24 +433,27 @@ class _Collect(html.parser.HTMLParser):
             self._in_h2 = False
 
 
-def _check_html(summary):
+def _check_html(path: Path, items: list[tuple[str, bool]]):
+    """The document parses, fetches nothing, embeds one PNG per produced figure, and has an
+    element for every figure and table (produced or 'not available')."""
     p = _Collect()
-    p.feed(summary.html.read_text(encoding="utf-8"))
+    p.feed(path.read_text(encoding="utf-8"))
     p.close()
     assert p.external == []  # nothing to fetch: self-contained
-    ok = [f.id for f in summary.figures if f.ok]
+    fig_ok = [i for i, ok in items if ok and i.startswith("fig")]
     fig_imgs = [i for i in p.imgs if i["src"].startswith("data:image/png;base64,")]
-    assert len(fig_imgs) == len(ok)
+    assert len(fig_imgs) == len(fig_ok)
     for img in fig_imgs:
         png = base64.b64decode(img["src"].split(",", 1)[1])
         assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    for item in [*summary.figures, *summary.tables]:
-        assert item.id in p.ids, item.id
+    for fid, _ in items:
+        assert fid in p.ids, fid
     return p
 
 
 def test_html_parses_embeds_every_figure_in_paper_order(report):
-    p = _check_html(report)
+    p = _check_html(report.html, [(f.id, f.ok) for f in report.figures]
+                    + [(t.id, t.ok) for t in report.tables])
     order = ["Provenance", "Natural frequencies", "Verification", "Background noise",
              "Minimum detectable", "Fundamental harmonic", "Soft-suspension", "Empirical",
              "Per-run quality"]
@@ -548,6 +563,22 @@ def test_error_out_is_a_file_and_unknown_thumbnail(store, tmp_path):
         build_report(store, tmp_path / "o", thumbnails=("fig99",))
 
 
+def test_error_out_dir_cannot_be_created(tmp_path):
+    st = fx.make_store(tmp_path / "s", kinds="spin-flexible").store
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ReportError, match=r"cannot create report directory .*afile/sub"):
+        build_report(st, tmp_path / "afile" / "sub", formats="png")
+
+
+def test_error_bad_model_config_is_the_models_config_error(store, tmp_path):
+    from mvtest.errors import ConfigError
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[wheel]\nMw = -1\n")
+    with pytest.raises(ConfigError, match=r"bad.toml"):
+        build_report(store, tmp_path / "o", model_config=bad)
+
+
 def test_error_thumbnail_of_a_missing_figure(tmp_path):
     from mvtest.report.build import write_thumbnails
     from mvtest.report.figures import FigureResult
@@ -601,14 +632,8 @@ def test_cli_passes_arguments_to_the_library(monkeypatch, tmp_path):
     assert seen["thumbnails"] == ("fig04_campbell_coupled", "fig17_cumulative_rms")
 
 
-def test_cli_json_shape_and_error_line(tmp_path):
-    st = fx.make_store(tmp_path / "s", kinds="spin-flexible").store
-    res = CliRunner().invoke(app, ["report", str(st), "--out", str(tmp_path / "o"),
-                                   "--formats", "png", "--json"])
-    assert res.exit_code == 0, res.output
-    import json
-
-    d = json.loads(res.stdout)
+def test_cli_json_shape_and_error_line(partial, tmp_path):
+    d = partial
     assert set(d) >= {"html", "pdf", "figures", "tables"}
     assert Path(d["html"]).is_file() and Path(d["pdf"]).is_file()
     f = {x["id"]: x for x in d["figures"]}

@@ -50,11 +50,9 @@ class ModelContext:
         path = Path(path)
         if not path.is_file():
             raise ReportError(f"model config {path} does not exist")
-        import mvtest.model as model
+        from mvtest.model import load_wheel_config
 
-        if not hasattr(model, "load_wheel_config"):
-            raise ReportError("mvtest.model has no load_wheel_config in this installation")
-        params = model.load_wheel_config(path)
+        params = load_wheel_config(path)
         return cls(path, hashlib.sha256(path.read_bytes()).hexdigest(), params)
 
     @property
