@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from mvtest.cli import app
@@ -721,3 +723,23 @@ def test_real_model_accelerometer_curves(reduced, paper_model):
     ref = m.accelerometer_prediction(rig, 1e-3, 0.05, 0.06 + paper_model.params.d, a2[:, 0],
                                      paper_model.params.Iz)
     np.testing.assert_allclose(a2[:, 1], np.abs(ref[:, 1]), rtol=RTOL)
+
+
+# ---- property: the cumulative rms is the running trapezoid integral --------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0.0, 1e3, allow_nan=False), min_size=3, max_size=60),
+       st.integers(0, 10), st.integers(0, 10))
+def test_cumulative_band_rms_is_monotone_and_squares_to_the_integral(psd, a, b):
+    f = np.arange(len(psd), dtype=float)
+    lo, hi = float(min(a, len(psd) - 2)), float(len(psd) - 1 - min(b, len(psd) - 2))
+    ff, c = cumulative_band_rms(f, np.array(psd), lo, hi)
+    if hi <= lo:
+        assert c.size == 0
+        return
+    assert np.all(np.diff(c) >= 0)  # a PSD is non-negative: the running rms never falls
+    sel = (f >= lo) & (f <= hi)
+    # edges on bins: c[-1]² is numpy's trapezoid over the band (relative 1e-12: summation order)
+    np.testing.assert_allclose(c[-1] ** 2, np.trapezoid(np.array(psd)[sel], f[sel]),
+                               rtol=1e-12, atol=1e-12)
