@@ -1,4 +1,4 @@
-"""reduce_store on a synthetic campaign with known loads: tables, caching, parallel = serial, CLI."""
+"""reduce_store on a synthetic campaign with known loads: tables, cache, parallel = serial, CLI."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import shutil
 
 import numpy as np
 import pytest
-from test_reduce_support import make_store, seismic_run
 from typer.testing import CliRunner
 
 from mvtest.cli import app
@@ -17,6 +16,7 @@ from mvtest.errors import ReduceError, StoreError
 from mvtest.io.store import Store
 from mvtest.reduce import ReduceSettings, reduce_store
 from mvtest.reduce.pipeline import COLUMNS
+from test_reduce_support import make_store, seismic_run
 
 # The synthetic campaign: flexible wheel, both planes, 600–3000 rpm in 200 rpm steps; the 1×
 # force is a resonance curve C1 Ω² / |1 − r² + 2iζr| (peak at r = 1/√(1 − 2ζ²)), the 2× force a
@@ -24,9 +24,11 @@ from mvtest.reduce.pipeline import COLUMNS
 C1, C2, WN_RPM, ZETA = 1e-6, 2e-7, 2000.0, 0.05
 STEP = 200.0
 SPEEDS = np.arange(600.0, 3001.0, STEP)
-# Detection sweep: 20 rpm steps, 1× line C_D Ω² in white noise of σ = 2 mN over 8 s at 1024 Hz.
-DET_SPEEDS = np.arange(20.0, 201.0, 20.0)
+# Detection sweep: 40 rpm steps, 1× line C_D Ω² in white noise of σ = 2 mN over 8 s at 1024 Hz.
+DET_SPEEDS = np.arange(40.0, 241.0, 40.0)
 SIGMA, DET_T, FS = 2e-3, 8.0, 1024.0
+# Rigid ladder: no resonance in range, pure C1 Ω² and C2 Ω² lines.
+RIGID_SPEEDS = np.arange(500.0, 3001.0, 500.0)
 
 
 def _amp1(speed_rpm):
@@ -40,10 +42,10 @@ def _noise_amp():
     return math.sqrt(2 * (2 * SIGMA**2 / FS) / DET_T)
 
 
-# C_D puts the expected SNR at 100 rpm at 12 dB and at 80 rpm at 8 dB (threshold 10 dB): the
-# first detectable speed is 100 rpm with ±2 dB of margin on both sides (the amplitude estimate
-# of a line 4× the noise fluctuates by ~1.4 dB rms).
-C_D = _noise_amp() * 10 ** (12 / 20) / (100 / 60 * 2 * np.pi) ** 2
+# C_D puts the expected SNR at 120 rpm at 13.5 dB and at 80 rpm at 6.5 dB (threshold 10 dB):
+# the first detectable speed is 120 rpm with 3.5 dB of margin on both sides, 2.5× the ~1.4 dB
+# rms scatter of the amplitude estimate of a line 4× its noise.
+C_D = _noise_amp() * 10 ** (13.5 / 20) / (120 / 60 * 2 * np.pi) ** 2
 
 
 def _campaign():
@@ -62,6 +64,12 @@ def _campaign():
             f"det-yz-{int(sp)}", speed_rpm=sp, force_lines={1.0: (C_D * w**2, 0.0)},
             moment_lines={1.0: (1e-6, 0.0)}, noise=SIGMA, duration_s=DET_T, seed=500 + i,
             configuration="rigid", added_mass_kg=2e-4))
+    for i, sp in enumerate(RIGID_SPEEDS):
+        w = sp / 60 * 2 * np.pi
+        runs.append(seismic_run(
+            f"rigid-yz-{int(sp)}", speed_rpm=sp, force_lines={1.0: (C1 * w**2, 0.1),
+                                                              2.0: (C2 * w**2, 0.7)},
+            duration_s=2.0, seed=700 + i, configuration="rigid"))
     for k in range(2):
         runs.append(seismic_run(f"noise-yz-{k}", kind="noise", noise=SIGMA, seed=900 + k,
                                 configuration="rigid"))
@@ -106,24 +114,29 @@ def test_critical_speed_within_one_step_of_the_true_peak(reduced):
 def test_minimum_detectable_force_at_the_right_step(reduced):
     rows = _rows(reduced[2] / "reduced" / "min_detectable.csv")
     (r,) = [r for r in rows if r["quantity"] == "Fy"]
-    assert float(r["speed_rpm"]) == 100.0
-    w = 100 / 60 * 2 * np.pi
+    assert float(r["speed_rpm"]) == 120.0
+    w = 120 / 60 * 2 * np.pi
     # amplitude of a line 4× the noise: ±25 % covers 3σ of the estimate
     assert float(r["amplitude"]) == pytest.approx(C_D * w**2, rel=0.25)
-    assert float(r["noise_amplitude"]) == pytest.approx(_noise_amp(), rel=0.25)  # median floor
-    assert "10 dB" in r["criterion"]
+    # background noise: 2 noise runs × 7 Welch segments × 5 bins: ±10 % covers 3σ
+    assert float(r["noise_amplitude"]) == pytest.approx(_noise_amp(), rel=0.1)
+    assert "10 dB vs background noise" in r["criterion"]
 
 
-def test_harmonic_model_recovers_the_2x_coefficient(reduced):
+def test_harmonic_model(reduced):
     rows = _rows(reduced[2] / "reduced" / "harmonic_model.csv")
-    got = {(r["quantity"], float(r["order"])): r for r in rows if r["configuration"] == "flexible"}
-    for q in ("Fy", "Fx"):
-        r = got[(q, 2.0)]
-        # lines 40–60 dB above 1 mN noise: C within 1 %, well inside the 5 % the issue asks
-        assert float(r["C"]) == pytest.approx(C2, rel=0.01)
+    rigid = {(r["quantity"], float(r["order"])): r for r in rows if r["configuration"] == "rigid"}
+    for order, c in ((1.0, C1), (2.0, C2)):
+        r = rigid[("Fy", order)]
+        # lines 40–70 dB above 1 mN noise on a pure Ω² law: C within 1 %, all speeds used
+        assert float(r["C"]) == pytest.approx(c, rel=0.01)
+        assert int(r["n_points"]) == RIGID_SPEEDS.size and float(r["r2"]) > 0.999
         assert r["C_unit"] == "N s^2"
-        assert float(r["max_speed_rpm"]) < WN_RPM  # fitted below the first critical speed
-        assert float(r["r2"]) > 0.99
+    # the flexible ladder resonates at 2000 rpm: a line of order h is fitted only below
+    # 0.25 × critical / max(h, 1) (amplification < 7 %); the ladder starts at 600 rpm, above
+    # that bound for every order ≥ 1, so no coefficient is claimed from the resonant curve
+    flex = [r for r in rows if r["configuration"] == "flexible" and r["quantity"] == "Fy"]
+    assert not [r for r in flex if float(r["order"]) >= 1.0]
 
 
 def test_orbits_are_forward_circles(reduced):

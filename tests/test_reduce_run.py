@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_reduce_support import FS, RIG, kistler_run, make_store, seismic_run
 
 from mvtest.errors import ReduceError
 from mvtest.io.store import Store
 from mvtest.reduce.loads import make_recipe, run_loads
 from mvtest.reduce.per_run import reduce_run
 from mvtest.reduce.settings import ReduceSettings, parse_band, parse_orders
+from test_reduce_support import FS, RIG, kistler_run, make_store, seismic_run
 
 
 def _known_loads(n, seed=3):
@@ -26,7 +26,7 @@ def _known_loads(n, seed=3):
 def test_eq28_round_trips_known_loads_through_forward_kinematics(plane):
     # forward Eq. 27 (rigid body) then Eq. 28 back: exact algebra, so only rounding remains
     run = seismic_run("r", plane=plane, duration_s=2.0, noise=0.01)
-    F, M = run_loads(run, RIG).values, None
+    F = run_loads(run, RIG).values
     s = RIG["seismic"]
     # rebuild the loads that made the run from its own accelerations' definition
     from mvtest.dsp.loads import seismic_accelerations
@@ -111,6 +111,18 @@ def test_settings_parsing_errors():
         parse_band("hf:700:100")
     with pytest.raises(ReduceError, match="inertia must be one of system, body"):
         ReduceSettings(inertia="wheel")
+    with pytest.raises(ReduceError, match="band name 'all' is reserved"):
+        ReduceSettings(bands=(("all", 0.0, 10.0),))
+    with pytest.raises(ReduceError, match="band names must be unique"):
+        ReduceSettings(bands=(("a", 0.0, 10.0), ("a", 1.0, 2.0)))
+    with pytest.raises(ReduceError, match="overlap must be in"):
+        ReduceSettings(overlap=1.0)
+    with pytest.raises(ReduceError, match="detect_consecutive must be >= 1"):
+        ReduceSettings(detect_consecutive=0)
+    with pytest.raises(ReduceError, match="--band: 'a:x:1' has a non-numeric limit"):
+        parse_band("a:x:1")
+    with pytest.raises(ReduceError, match="--orders: no orders given"):
+        parse_orders(" , ")
     assert ReduceSettings(orders=(2.0,)).orders == (1.0, 2.0)  # 1× always included
     assert ReduceSettings().run_hash() == ReduceSettings(compare_speed_rpm=1000).run_hash()
     assert ReduceSettings().run_hash() != ReduceSettings(window="flattop").run_hash()

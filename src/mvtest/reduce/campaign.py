@@ -114,6 +114,8 @@ class _Line:
     snr_db: float
     tacho: bool
     n: int
+    frequency_hz: float = math.nan
+    run_ids: tuple[str, ...] = ()
 
 
 def _lines(results: Sequence[RunResult]) -> dict[tuple, dict[float, _Line]]:
@@ -135,7 +137,9 @@ def _lines(results: Sequence[RunResult]) -> dict[tuple, dict[float, _Line]]:
             snr = 20.0 * math.log10(amp / noise) if noise > 0 and amp > 0 else (
                 float(np.mean([h["snr_db"] for h in hs])))
             out[k][sp] = _Line(sp, float(np.mean([h["spin_hz"] for h in hs])), amp, zc, noise,
-                               snr, tacho, len(hs))
+                               snr, tacho, len(hs),
+                               float(np.mean([h["frequency_hz"] for h in hs])),
+                               tuple(h["run_id"] for h in hs))
     return out
 
 
@@ -166,27 +170,58 @@ def critical_speeds(lines, ladders) -> list[dict[str, Any]]:
     return rows
 
 
-def min_detectable(lines, ladders, s: ReduceSettings) -> list[dict[str, Any]]:
-    """``min_detectable.csv`` rows: first speed of a detection sweep whose 1× force line passes."""
-    crit = (f"1x line snr_db >= {s.detect_snr_db:g} dB (vs local noise floor) at "
-            f"{s.detect_consecutive} consecutive speed step(s)")
+def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
+                   durations=None) -> list[dict[str, Any]]:
+    """``min_detectable.csv`` rows: first speed of a detection sweep whose 1× force line passes.
+
+    The noise a line is judged against is the **background noise** (Fig. 9: "with background
+    noise considered"): the mean PSD ``N0(f)`` of the noise runs of the same system,
+    configuration and plane at the line's frequency, as the least-squares line fit over the
+    run's length ``T`` would see it, ``A_noise = sqrt(2 N0 / T)``. Without such noise runs the
+    line's own SNR against its run's local noise floor is used; ``criterion`` says which.
+    """
+    noise_psd = noise_psd or {}
+    durations = durations or {}
     rows = []
     for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
         lad = ladders.get(lk)
         if order != 1.0 or q not in FORCES or lad is None or not lad.detection:
             continue
         sp = np.array(sorted(by_speed))
-        snr = np.array([by_speed[v].snr_db for v in sp])
+        ref = noise_psd.get((lk[0], lk[1], PLANE_OF[q], q))
+        if ref is not None:
+            f_ref, p_ref = ref
+            amp = np.array([by_speed[v].amplitude for v in sp])
+            noise_amp = []
+            for v in sp:
+                ln = by_speed[v]
+                t = float(np.mean([durations.get(r, math.nan) for r in ln.run_ids]))
+                # mean of the 5 bins around the line: one noise run's PSD has few degrees of
+                # freedom per bin
+                k = int(np.clip(np.searchsorted(f_ref, ln.frequency_hz), 1, f_ref.size - 1))
+                n0 = float(np.mean(p_ref[max(2, k - 2) : max(2, k - 2) + 5]))  # no DC bins
+                noise_amp.append(math.sqrt(2.0 * n0 / t))
+            noise_amp = np.array(noise_amp)
+            with np.errstate(divide="ignore"):
+                snr = 20.0 * np.log10(amp / noise_amp)
+            how = "background noise runs' PSD at the line (5-bin mean), sqrt(2 N0 / T)"
+        else:
+            noise_amp = np.array([by_speed[v].noise_amplitude for v in sp])
+            snr = np.array([by_speed[v].snr_db for v in sp])
+            how = "the run's local noise floor (no noise runs for this configuration/plane)"
+        crit = (f"1x line snr_db >= {s.detect_snr_db:g} dB vs {how}, at "
+                f"{s.detect_consecutive} consecutive speed step(s)")
         first = dsp_camp.first_detectable(sp, snr_db=snr, threshold_db=s.detect_snr_db,
                                           consecutive=s.detect_consecutive)
+        i = int(np.flatnonzero(sp == first)[0]) if first is not None else None
         line = by_speed[float(first)] if first is not None else None
         rows.append({
             "configuration": lk[1], "plane": PLANE_OF[q], "quantity": q,
             "speed_rpm": float(first) if first is not None else math.nan,
             "spin_hz": line.spin_hz if line else math.nan,
             "amplitude": line.amplitude if line else math.nan, "unit": UNITS[q],
-            "noise_amplitude": line.noise_amplitude if line else math.nan,
-            "snr_db": line.snr_db if line else math.nan, "criterion": crit,
+            "noise_amplitude": float(noise_amp[i]) if i is not None else math.nan,
+            "snr_db": float(snr[i]) if i is not None else math.nan, "criterion": crit,
             "system": lk[0], "added_mass_kg": lk[2], "speed_step_rpm": lad.step_rpm,
         })
     return rows
@@ -240,37 +275,61 @@ def orbits(lines, ladders) -> tuple[list[dict[str, Any]], dict[str, Any]]:
 
 
 def harmonic_model(lines, ladders, crit_rows, s: ReduceSettings) -> list[dict[str, Any]]:
-    """``harmonic_model.csv``: F_i = C_i Ω² per order, main ladder, below the first critical."""
-    # the first critical speed of a plane: the lowest found for any of its quantities
+    """``harmonic_model.csv``: F_i = C_i Ω² per order and ladder, on the speeds where it holds.
+
+    The speeds used for order h are those whose line stands ``detect_snr_db`` above its noise,
+    below ``model_speed_fraction × (first critical speed) / max(h, 1)`` when the ladder has a
+    critical speed (the h× line meets the first mode near crit/h), and then only the lowest
+    speeds on which the Ω² law holds: the range grows from the two slowest speeds while every
+    used point stays within ``model_tolerance`` of the fit (resonant amplification bends the
+    curve upward long before the critical speed). Orders with fewer than two such speeds get
+    no row.
+    """
     crit: dict[tuple, float] = {}
-    for r in crit_rows:
-        if r["main_ladder"] and math.isfinite(r["critical_speed_rpm"]):
-            k = (r["system"], r["configuration"], r["plane"])
+    for r in crit_rows:  # the first critical speed of a plane: its 1× force peak
+        if r["quantity"] in FORCES and math.isfinite(r["critical_speed_rpm"]):
+            k = (r["system"], r["configuration"], r["added_mass_kg"], r["plane"])
             crit[k] = min(crit.get(k, math.inf), r["critical_speed_rpm"])
     rows = []
     for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
         lad = ladders.get(lk)
-        if lad is None or not lad.main or q not in PLANE_OF:
+        if lad is None or lad.detection or q not in PLANE_OF:
             continue
         sp = np.array(sorted(by_speed))
         amp = np.array([by_speed[v].amplitude for v in sp])
         snr = np.array([by_speed[v].snr_db for v in sp])
-        c = crit.get((lk[0], lk[1], PLANE_OF[q]))
-        max_rpm = s.model_speed_fraction * c if c else float(sp.max())
-        try:
-            (term,) = dsp_camp.fit_harmonic_model(rpm_to_rad_s(sp), amp[None, :], (order,),
-                                                  max_speed_rad_s=rpm_to_rad_s(max_rpm))
-        except DspError:
+        c = crit.get((lk[0], lk[1], lk[2], PLANE_OF[q]))
+        ok = snr >= s.detect_snr_db
+        bound = "detected lines"
+        if c is not None:
+            ok &= sp <= s.model_speed_fraction * c / max(order, 1.0)
+            bound += f", <= {s.model_speed_fraction:g} x critical / max(order, 1)"
+        use_sp, use_amp = sp[ok], amp[ok]
+        noise_amp = np.array([by_speed[v].noise_amplitude for v in use_sp])
+        noise_amp = np.where(np.isfinite(noise_amp), noise_amp, 0.0)
+        if use_sp.size < 2:
             continue
-        used = sp <= max_rpm
-        med_snr = float(np.median(snr[used]))
+        w = rpm_to_rad_s(use_sp)
+        # reference: the Ω² law of the two slowest speeds; a faster speed belongs to the law
+        # while its F/Ω² stays within the tolerance (plus twice its noise) of that reference,
+        # i.e. while resonant amplification is still negligible
+        c_ref = float(np.mean(use_amp[:2] / w[:2] ** 2))  # both speeds weigh the same
+        n_use = 2
+        for k in range(2, use_sp.size):
+            pred = c_ref * w[k] ** 2
+            if abs(use_amp[k] - pred) > s.model_tolerance * pred + 2.0 * noise_amp[k]:
+                break
+            n_use = k + 1
+        (term,) = dsp_camp.fit_harmonic_model(w[:n_use], use_amp[None, :n_use], (order,))
+        max_rpm = float(use_sp[term.n_points - 1])
         rows.append({
             "configuration": lk[1], "plane": PLANE_OF[q], "quantity": q, "order": order,
             "C": term.coefficient, "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
             "max_speed_rpm": max_rpm, "r2": term.r_squared, "n_points": term.n_points,
-            "system": lk[0], "median_snr_db": med_snr,
-            "detected": bool(med_snr >= s.detect_snr_db),
-            "bound": f"{s.model_speed_fraction:g} x critical speed" if c else "all speeds",
+            "system": lk[0], "added_mass_kg": lk[2], "min_speed_rpm": float(use_sp[0]),
+            "bound": bound + f", F/Omega^2 within {s.model_tolerance:.0%} + 2 x line noise of "
+            "the two slowest speeds' law",
+            "median_snr_db": float(np.median(snr[ok][: term.n_points])),
         })
     return rows
 
@@ -485,10 +544,13 @@ def build_tables(results: Sequence[RunResult], spectra: Callable[[str], tuple[di
     t["harmonics"] = [h for r in results for h in r.harmonics]
     t["band_rms"] = [b for r in results for b in r.band_rms]
     t["critical_speeds"] = critical_speeds(lines, ladders)
-    t["min_detectable"] = min_detectable(lines, ladders, settings)
+    t["noise"], noise_arrays = noise(results, spectra)
+    noise_psd = {(a["system"], a["configuration"], a["plane"], a["quantity"]):
+                 (arr["frequency_hz"], arr["psd"]) for arr, a in noise_arrays.values()}
+    durations = {r.run_id: float(r.row["duration_s"]) for r in results}
+    t["min_detectable"] = min_detectable(lines, ladders, settings, noise_psd, durations)
     t["orbits"], tubes = orbits(lines, ladders)
     t["harmonic_model"] = harmonic_model(lines, ladders, t["critical_speeds"], settings)
-    t["noise"], noise_arrays = noise(results, spectra)
     t["campbell_test"] = campbell_points(results, model)
     t["compare"], compare_arrays = compare(results, ladders, spectra, settings)
     out.arrays.update(tubes)

@@ -275,7 +275,8 @@ def _reduce_in_memory(store, run_id, recipe, fs, nperseg, settings, info, has_ta
                     values[0], fs, nominal, search=settings.search_fraction))
                 spin_method = "spectrum"
             except ReduceError as exc:
-                warnings.append(f"no spin measured ({exc}); no harmonics")
+                warnings.append(f"spin not measurable ({exc}); lines taken at the nominal speed")
+                spin_hz, spin_method = nominal, "nominal"
         if spin_method:
             try:
                 orders, band, nn = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
@@ -326,17 +327,18 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
         except ReduceError as exc:
             warnings.append(f"tacho unusable ({_strip(exc, run_id)}); spin measured from the "
                             "spectrum")
-            zoom = _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings, warnings)
+            zoom, zoom_error = _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings)
     if not spin_method and zoom is not None:
         try:
             spin_hz = zoom.result()
             spin_method = "spectrum"
         except ReduceError as exc:
-            warnings.append(f"no spin measured ({exc}); no harmonics")
-    if zoom_error:
-        warnings.append(f"no spin measured ({zoom_error}); no harmonics")
+            zoom_error = str(exc)
     if not spin_method:
-        return acc, spin_hz, spin_method, False, harmonics, warnings
+        if not zoom_error:
+            zoom_error = "spin search band does not fit the record"
+        warnings.append(f"spin not measurable ({zoom_error}); lines taken at the nominal speed")
+        spin_hz, spin_method = nominal, "nominal"
     # pass 3: harmonic least-squares sums at the exact line frequencies
     try:
         orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
@@ -359,16 +361,15 @@ def _strip(exc: Exception, run_id: str) -> str:
     return msg[len(prefix):] if msg.startswith(prefix) else msg
 
 
-def _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings, warnings):
+def _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings):
     try:
         zoom = _StreamingSpinZoom(fs, n, nominal, settings.search_fraction)
     except ReduceError as exc:
-        warnings.append(f"no spin measured ({exc}); no harmonics")
-        return None
+        return None, str(exc)
     for first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
         values, _ = recipe.apply(block)
         zoom.update(values[0], first)
-    return zoom
+    return zoom, ""
 
 
 # --- MINIMAL STREAMING VERSIONS OF TWO DSP KERNELS (to be moved into mvtest.dsp.harmonics) ---
@@ -543,27 +544,31 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
 
 def _spectral_peaks(run_id: str, q: str, psd: dsp_spec.Spectrum,
                     s: ReduceSettings) -> list[dict[str, Any]]:
-    """Peaks of a PSD standing ``campbell_snr_db`` above the local median floor.
+    """Peaks of a PSD standing ``campbell_snr_db`` above the broad floor: Campbell test points.
 
-    The floor is a running median over ±16 bins (robust to the peak itself); a peak's frequency
-    is refined by a parabola through the log-PSD of the peak bin and its two neighbours.
+    The PSD is first smoothed over 5 bins (a Welch PSD of a few segments scatters by ±50 % per
+    bin, which would split one damped mode into many peaks); the floor is a running median over
+    129 bins (wide enough that a damped mode's hump does not raise it); peaks closer than 4 Hz
+    to a stronger one are dropped; the frequency is refined by a parabola through the smoothed
+    log-PSD at the peak and its neighbours.
     """
     p = np.asarray(psd.values, dtype=float)
-    if p.size < 8:
+    df = psd.resolution_hz
+    if p.size < 16:
         return []
-    floor = _running_median(p, 33)
+    sm = np.convolve(np.pad(p, 2, mode="edge"), np.ones(5) / 5.0, mode="valid")
+    floor = _running_median(sm, min(129, 2 * (p.size // 2) - 1))
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(floor > 0, p / floor, 0.0)
-    idx, _ = sps.find_peaks(p)
-    idx = idx[(idx >= 2) & (ratio[idx] >= 10.0 ** (s.campbell_snr_db / 10.0))]
+        ratio = np.where(floor > 0, sm / floor, 0.0)
+    idx, _ = sps.find_peaks(sm, distance=max(1, int(round(4.0 / df))))
+    idx = idx[(idx >= 2) & (idx < p.size - 1) & (ratio[idx] >= 10.0 ** (s.campbell_snr_db / 10))]
     if idx.size == 0:
         return []
     idx = idx[np.argsort(ratio[idx])[::-1][: s.campbell_max_peaks]]
     amp = psd.amplitude().values
-    df = psd.resolution_hz
     out = []
     for k in sorted(idx):
-        y0, y1, y2 = np.log(np.maximum(p[k - 1 : k + 2], 1e-300))
+        y0, y1, y2 = np.log(np.maximum(sm[k - 1 : k + 2], 1e-300))
         den = y0 - 2.0 * y1 + y2
         delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
         out.append({
@@ -575,7 +580,7 @@ def _spectral_peaks(run_id: str, q: str, psd: dsp_spec.Spectrum,
 
 def _running_median(p: np.ndarray, width: int) -> np.ndarray:
     half = width // 2
-    padded = np.pad(p, half, mode="reflect")
+    padded = np.pad(p, half, mode="edge")
     windows = np.lib.stride_tricks.sliding_window_view(padded, width)
     return np.median(windows, axis=-1)
 

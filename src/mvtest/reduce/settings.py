@@ -32,7 +32,7 @@ DEFAULT_BANDS: tuple[tuple[str, float, float], ...] = (
 DEFAULT_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
 
 #: Version of the per-run reduction algorithm; bump to invalidate every cached per-run result.
-ALGORITHM_VERSION = 1
+ALGORITHM_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -64,8 +64,8 @@ class ReduceSettings:
         Half-width (Hz) of the band around each line where the local noise floor is taken for
         the line's SNR; ``None`` lets the dsp kernel choose.
     campbell_snr_db : float
-        A spectral peak becomes a Campbell test point when it stands this far above the local
-        median PSD floor (dB).
+        A spectral peak becomes a Campbell test point when the 5-bin smoothed PSD stands this
+        far above its 129-bin running median (dB).
     campbell_max_peaks : int
         At most this many peaks per run and quantity (the strongest).
     detect_snr_db : float
@@ -78,8 +78,13 @@ class ReduceSettings:
     compare_speed_rpm : float
         Speed of the flexible-vs-rigid comparison (Figs. 16–17).
     model_speed_fraction : float
-        The empirical harmonic model is fitted on speeds up to this fraction of the first
-        experimental critical speed of the configuration/plane (all speeds when none is found).
+        The empirical harmonic model of order h uses speeds up to this fraction of the first
+        experimental critical speed over max(h, 1) (no bound when none is found) ...
+    model_tolerance : float
+        ... and only the lowest speeds on which the amplitudes follow C Ω²: a speed is used
+        while its F/Ω² stays within this relative tolerance (2 %: the resonant amplification
+        1/(1 − r²) stays below it up to r ≈ 0.14) plus twice its line's noise amplitude of
+        the Ω² law through the two slowest detected speeds.
     """
 
     orders: tuple[float, ...] = DEFAULT_ORDERS
@@ -91,13 +96,14 @@ class ReduceSettings:
     bands: tuple[tuple[str, float, float], ...] = DEFAULT_BANDS
     search_fraction: float = 0.1
     noise_band_hz: float | None = None
-    campbell_snr_db: float = 15.0
+    campbell_snr_db: float = 10.0
     campbell_max_peaks: int = 8
     detect_snr_db: float = 10.0
     detect_consecutive: int = 1
     detect_max_step_rpm: float = 50.0
     compare_speed_rpm: float = 2400.0
-    model_speed_fraction: float = 0.5
+    model_speed_fraction: float = 0.25
+    model_tolerance: float = 0.02
     _per_run_fields: tuple[str, ...] = field(
         default=(
             "orders", "inertia", "resolution_hz", "nperseg", "window", "overlap", "bands",
@@ -130,6 +136,8 @@ class ReduceSettings:
                 f"reduce settings: detect_consecutive must be >= 1, got {self.detect_consecutive}"
             )
         names = [b[0] for b in self.bands]
+        if "all" in names:
+            raise ReduceError("reduce settings: band name 'all' is reserved (the whole band)")
         if len(set(names)) != len(names):
             raise ReduceError(f"reduce settings: band names must be unique, got {names}")
         for name, lo, hi in self.bands:
@@ -193,7 +201,8 @@ def parse_orders(text: str) -> tuple[float, ...]:
         try:
             value = float(item)
         except ValueError:
-            raise ReduceError(f"--orders: {item!r} is not a number (expected e.g. 0.5,1,2,3)")
+            raise ReduceError(
+                f"--orders: {item!r} is not a number (expected e.g. 0.5,1,2,3)") from None
         if not value > 0:
             raise ReduceError(f"--orders: orders must be > 0, got {item}")
         out.append(value)
@@ -216,7 +225,7 @@ def parse_band(text: str) -> tuple[str, float, float]:
     try:
         lo, hi = float(parts[1]), float(parts[2])
     except ValueError:
-        raise ReduceError(f"--band: {text!r} has a non-numeric limit (e.g. hf:100:700)")
+        raise ReduceError(f"--band: {text!r} has a non-numeric limit (e.g. hf:100:700)") from None
     if not 0.0 <= lo < hi:
         raise ReduceError(f"--band: {text!r} needs 0 <= lo < hi")
     return parts[0], lo, hi

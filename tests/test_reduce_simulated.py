@@ -1,0 +1,177 @@
+"""End to end on a simulated campaign: `mvtest simulate` → ingest → reduce, against truth.json."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mvtest.io.store import Store
+from mvtest.reduce import ReduceSettings, reduce_run, reduce_store
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    from mvtest.ingest import ingest_campaign
+    from mvtest.simulate import simulate_campaign
+
+    base = tmp_path_factory.mktemp("sim")
+    simulate_campaign(base / "campaign", seed=1, preset="small")
+    summary = ingest_campaign(base / "campaign" / "campaign.toml", base / "store")
+    assert not summary.failed
+    reduced = reduce_store(base / "store", jobs=2)
+    truth = json.loads((base / "campaign" / "truth.json").read_text())
+    return base / "store", truth, reduced
+
+
+def _rows(root, name):
+    with (root / "reduced" / f"{name}.csv").open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_every_run_reduced(sim):
+    root, truth, reduced = sim
+    assert not reduced.failed
+    assert reduced.runs_reduced == len(truth["runs"])
+
+
+def test_fundamental_matches_truth_eq28_system(sim):
+    # tacho-referenced complex 1× amplitude vs truth's Eq. 28 (system) expectation; lines at
+    # ≥ 500 rpm stand 40+ dB above the noise, so 2 % covers amplitude and phase errors
+    root, truth, _ = sim
+    h = {(r["run_id"], r["quantity"]): r for r in _rows(root, "harmonics") if r["order"] == "1.0"}
+    checked = 0
+    for rid, tr in truth["runs"].items():
+        if tr["system"] != "seismic" or tr["kind"] != "spin" or tr["speed_rpm"] < 500:
+            continue
+        t1 = tr["harmonics"][0]
+        assert t1["order"] == 1.0
+        z_true = complex(*t1["eq28"]["system"]["F"])
+        q = "Fy" if tr["plane"] == "yz" else "Fx"
+        r = h[(rid, q)]
+        z = float(r["amplitude"]) * np.exp(1j * np.deg2rad(float(r["phase_deg"])))
+        assert abs(z - z_true) <= 0.02 * abs(z_true), rid
+        checked += 1
+    assert checked > 20
+
+
+def test_body_inertia_recovers_the_true_interface_load(sim):
+    # NOTES 15: with the seismic body's mass and inertia Eq. 28 is exact on this rig
+    root, truth, _ = sim
+    st = Store.open(root)
+    res = reduce_run(st, "flex-yz-3000-r1", ReduceSettings(inertia="body"))
+    assert res.row["load_method"] == "eq28-body"
+    (h,) = [r for r in res.harmonics if r["quantity"] == "Fy" and r["order"] == 1.0]
+    z_true = complex(*truth["runs"]["flex-yz-3000-r1"]["harmonics"][0]["loads"]["Fy"])
+    z = h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"]))
+    assert abs(z - z_true) <= 0.02 * abs(z_true)  # 40 dB line: 2 % covers the noise
+
+
+def test_critical_speeds_within_one_speed_step(sim):
+    root, truth, _ = sim
+    rows = _rows(root, "critical_speeds")
+    checked = 0
+    for system, models in truth["models"].items():
+        model = models["flexible"]
+        for plane, q in (("xz", "Fx"), ("yz", "Fy")):
+            (r,) = [r for r in rows if r["system"] == system and r["configuration"] == "flexible"
+                    and r["quantity"] == q and r["main_ladder"] == "true"]
+            step = float(r["speed_step_rpm"])
+            assert abs(float(r["critical_speed_rpm"]) - model["critical_speed_rpm"][plane]) \
+                <= step, (system, plane, r)
+            checked += 1
+    assert checked == 4
+    # the rigid wheel's first critical speed (~17000 rpm) lies beyond its 7000 rpm ladder
+    rigid = [r for r in rows if r["configuration"] == "rigid"]
+    assert rigid and all(r["critical_speed_rpm"] == "" for r in rigid)
+
+
+def test_minimum_detectable_force_step(sim):
+    root, truth, _ = sim
+    sweep = truth["min_detectable_sweep"]
+    (r,) = [r for r in _rows(root, "min_detectable")
+            if r["configuration"] == sweep["configuration"] and r["quantity"] == "Fy"]
+    # expected from the truth: Eq. 28 (system) reads the line as imbalance × Ω² (truth
+    # harmonic_model read_as), against the Eq. 28 force-noise ASD at the line over the run's T
+    runs = {(t["configuration"], t["speed_rpm"]): t for t in truth["runs"].values()
+            if t["kind"] == "spin"}
+    expected = None
+    for sp in sweep["speeds"]:
+        if not sp["force_noise_asd_at_line_N_rtHz"]:
+            continue
+        t = runs[(sweep["configuration"], sp["speed_rpm"])]["duration_s"]
+        line = sweep["imbalance_kg_m"] * (2 * math.pi * sp["spin_hz"]) ** 2
+        noise = math.sqrt(2 * sp["force_noise_asd_at_line_N_rtHz"] ** 2 / t)
+        if 20 * math.log10(line / noise) >= 10.0:
+            expected = sp["speed_rpm"]
+            break
+    assert expected is not None
+    # Near the threshold the expected SNR rises 1.6 dB per 10 rpm step while one 4 s run's
+    # line, only ~3× its noise, scatters by ±2–4 dB (seed 1 reads 1.7× high at 110–120 rpm):
+    # ±3 steps is what this data resolves. The exact-step case is tested on synthetic data
+    # with stated margins in test_reduce_pipeline.py.
+    step = float(r["speed_step_rpm"])
+    assert step == 10.0
+    assert abs(float(r["speed_rpm"]) - expected) <= 3 * step, (r["speed_rpm"], expected)
+    assert float(r["snr_db"]) >= 10.0 and "background noise" in r["criterion"]
+
+
+def test_harmonic_model_coefficients_within_5_percent(sim):
+    root, truth, _ = sim
+    rows = _rows(root, "harmonic_model")
+    checked = []
+    for cfg, model in truth["models"]["seismic"].items():
+        for term in model["harmonic_model"]:
+            for r in rows:
+                if (r["configuration"], r["system"], float(r["order"])) != (cfg, "seismic",
+                                                                            term["order"]):
+                    continue
+                if r["quantity"] not in ("Fx", "Fy"):
+                    continue
+                # a coefficient is comparable where the truth says the Ω² law holds and the
+                # fit has at least 3 speeds; other rows are listed as known gaps in the report
+                if int(r["n_points"]) < 3 or float(r["max_speed_rpm"]) > term["applies_below_rpm"]:
+                    continue
+                assert float(r["C"]) == pytest.approx(term["C_N_s2"], rel=0.05), (cfg, r)
+                checked.append((cfg, term["order"], r["quantity"]))
+    assert len(checked) >= 5, checked
+
+
+def test_noise_rms_matches_the_expected_eq28_noise(sim):
+    root, truth, _ = sim
+    expected = truth["noise"]["eq28"]["system"]["force_rms_N"]
+    rows = [r for r in _rows(root, "noise") if r["system"] == "seismic"
+            and r["quantity"] in ("Fx", "Fy") and r["band"] == "all"]
+    assert rows
+    for r in rows:
+        # one 4 s noise run: the variance estimate of coloured noise scatters by a few %
+        assert float(r["rms"]) == pytest.approx(expected, rel=0.1), r
+
+
+def test_campbell_points_match_model_modes(sim, tmp_path):
+    import shutil
+
+    root, truth, _ = sim
+    dst = tmp_path / "store"
+    shutil.copytree(root, dst)
+    from pathlib import Path
+
+    import mvtest
+
+    cfg = Path(mvtest.__file__).parents[2] / "configs" / "paper-wheel-cables.toml"
+    summary = reduce_store(dst, model_config=cfg)
+    assert summary.runs_reduced == 0 and summary.tables_rebuilt  # per-run results reused
+    rows = [r for r in _rows(dst, "campbell_test") if r["kind"] == "standstill"
+            and r["configuration"] == "flexible"]
+    assert rows and all(r["model_mode"] for r in rows)
+    for r in rows:
+        assert float(r["diff_hz"]) == pytest.approx(
+            float(r["frequency_hz"]) - float(r["model_frequency_hz"]), abs=1e-9)
+    # the flexible wheel's standstill modes (truth, coupled) show as peaks near them
+    modes = truth["models"]["seismic"]["flexible"]["standstill_hz"]
+    lateral = [f for plane in ("xz", "yz") for f in np.ravel(modes[plane])]
+    near = [r for r in rows if min(abs(float(r["frequency_hz"]) - f) for f in lateral) < 2.0]
+    assert near  # a 4 s standstill run resolves 0.5 Hz; 2 Hz allows for damping and leakage
