@@ -113,7 +113,8 @@ def test_svg_and_pdf_outputs_are_vector(tmp_path):
 def test_no_model_captions_say_what_is_missing(report):
     f = report.figure("fig04_campbell_coupled")
     assert "Model curves missing: no model config given" in f.caption
-    assert report.table("table1_standstill").status.startswith("missing: no model config")
+    assert report.table("table1_standstill").status == (
+        "missing: no model config given (--model) and campbell_test.csv has no model match")
 
 
 # ---- Fig. 4 ----------------------------------------------------------------------------------
@@ -339,6 +340,9 @@ def partial(tmp_path_factory):
 
 def test_partial_campaign_reports_and_says_what_is_missing(partial):
     st = {f["id"]: f["status"] for f in partial["figures"]}
+    assert {t["id"]: t["status"] for t in partial["tables"]}["table1_standstill"] == (
+        "missing: no model config given (--model) and campbell_test.csv has no standstill "
+        "peaks of a soft-suspension configuration")
     assert st["fig16_compare_spectra"] == ("missing: needs spin runs with spectra (no added "
                                            "mass) in two configurations; found 'flexible'")
     assert st["fig12_amplitude_flexible"] == "ok"

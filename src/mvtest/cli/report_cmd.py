@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from mvtest.cli._common import echo_json, friendly
+from mvtest.cli._common import echo_json, friendly, stage_progress
 
 
 def _split(ids: str | None) -> tuple[str, ...]:
@@ -45,11 +46,14 @@ def report(
     """Figures, tables and a self-contained HTML report from a reduced store."""
     from mvtest.report import build_report  # imported here: keeps `mvtest --help` light
 
-    summary = build_report(
-        store, out, model_config=model, compare_speed_rpm=compare_speed_rpm, formats=formats,
-        reduced_dir=reduced_dir, thumbnails=_split(thumbnails), thumbnails_dir=thumbnails_dir,
-        thumbnail_width_px=thumbnail_width,
-    )
+    show = not (quiet or as_json) and sys.stderr.isatty()
+    with stage_progress(show) as prog:
+        summary = build_report(
+            store, out, model_config=model, compare_speed_rpm=compare_speed_rpm,
+            formats=formats, reduced_dir=reduced_dir, thumbnails=_split(thumbnails),
+            thumbnails_dir=thumbnails_dir, thumbnail_width_px=thumbnail_width,
+            progress=(lambda detail: prog("report", detail)) if prog is not None else None,
+        )
     if as_json:
         echo_json(summary.to_dict())
         return

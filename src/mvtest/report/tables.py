@@ -116,7 +116,8 @@ def table_standstill(r: ReducedResults, model: ModelContext | None) -> TableResu
     else:
         why = "no model config given (--model) and campbell_test.csv has no model match"
         if pts is None:
-            why = "no model config given (--model) and no standstill runs"
+            why = ("no model config given (--model) and campbell_test.csv has no standstill "
+                   "peaks of a soft-suspension configuration")
         return _missing(tid, "campbell", title, why)
     if not rows:
         return _missing(tid, "campbell", title, "; ".join(notes) or "no model frequencies")
