@@ -409,6 +409,8 @@ def test_campaign_tables_are_passed_through(report):
     assert list(qa["warning"]) == ["spin peak 6% off nominal", "channel a2 clipped 3 samples"]
     assert report.table("table_harmonic_model").data.loc[0, "C"] == 1.8e-5
     assert report.table("table_min_detectable").data.loc[0, "speed_rpm"] == 140.0
+    cmp_ = report.table("table_compare_band_rms").data.set_index("configuration")
+    assert cmp_.loc["rigid", "rms"] == np.sqrt(fx.PSD_LEVEL["rigid"] * 600.0)
 
 
 # ---- the HTML document -----------------------------------------------------------------------

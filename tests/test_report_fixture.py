@@ -169,6 +169,11 @@ def make_store(root: Path, *, kinds: str = "all") -> Fixture:
              "rms": float(np.sqrt(PSD_LEVEL[conf] * 600.0)), "unit": "N"}
             for rid, conf in compare if rid.endswith("2400")]
     pd.DataFrame(band).to_csv(red / "band_rms.csv", index=False)
+    if full:
+        pd.DataFrame([{**{k: b[k] for k in ("configuration", "plane", "quantity", "run_id",
+                                             "speed_rpm", "band", "band_lo_hz", "band_hi_hz",
+                                             "rms", "unit")}, "system": "seismic"}
+                      for b in band]).to_csv(red / "compare.csv", index=False)
 
     if full:
         pd.DataFrame([{"configuration": "rigid", "plane": "yz", "system": "seismic",

@@ -32,6 +32,7 @@ TABLES: tuple[str, ...] = (
     "campbell_test",
     "orbits",
     "harmonic_model",
+    "compare",  # reduce's addition: band rms of the runs compared in Figs. 16-17
 )
 
 #: Columns each table must carry (the contract); extra columns are welcome.
@@ -51,6 +52,7 @@ REQUIRED_COLUMNS: dict[str, tuple[str, ...]] = {
     "orbits": ("configuration", "speed_rpm", "order", "quantity", "x_amplitude", "x_phase_deg",
                "y_amplitude", "y_phase_deg"),
     "harmonic_model": ("configuration", "plane", "quantity", "order", "C", "C_unit"),
+    "compare": ("configuration", "quantity", "run_id", "speed_rpm", "rms", "unit"),
 }
 
 

@@ -212,6 +212,15 @@ def table_min_detectable(r: ReducedResults, model: ModelContext | None) -> Table
                        "min_detectable.csv is missing (no fine low-speed sweep reduced)")
 
 
+def table_compare(r: ReducedResults, model: ModelContext | None) -> TableResult:
+    """Band rms of the runs compared at one speed (compare.csv), beside Figs. 16-17."""
+    return _copy_table(r, "compare", "table_compare_band_rms", "suspension",
+                       "Flexible against rigid: band rms at the comparison speed",
+                       "rms of the lateral loads of the runs nearest the comparison speed, per "
+                       "band, as reduce computed them (compare.csv).",
+                       "compare.csv is missing (reduce wrote no flexible-vs-rigid comparison)")
+
+
 def table_harmonic_model(r: ReducedResults, model: ModelContext | None) -> TableResult:
     """The empirical harmonic model F = C Ω² per order (harmonic_model.csv)."""
     return _copy_table(r, "harmonic_model", "table_harmonic_model", "harmonic_model",
@@ -247,7 +256,7 @@ def table_qa(r: ReducedResults, model: ModelContext | None) -> TableResult:
 
 
 BUILDERS = (table_standstill, table_critical, table_noise, table_min_detectable,
-            table_harmonic_model, table_qa)
+            table_compare, table_harmonic_model, table_qa)
 
 
 def build_tables(r: ReducedResults, model: ModelContext | None) -> list[TableResult]:
