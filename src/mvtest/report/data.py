@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -229,13 +229,6 @@ def results_hash(reduced: ReducedResults) -> str:
     return h.hexdigest()
 
 
-def as_str(value: Any) -> str:
-    """A CSV cell as text ('' for NaN/None)."""
-    if value is None or (isinstance(value, float) and not np.isfinite(value)):
-        return ""
-    return str(value)
-
-
 def lateral_quantity(plane: str, kind: str = "force") -> str:
     """The lateral load measured in ``plane``: yz -> Fy / Mx, xz -> Fx / My."""
     if plane == "yz":
@@ -244,10 +237,3 @@ def lateral_quantity(plane: str, kind: str = "force") -> str:
         return "Fx" if kind == "force" else "My"
     raise ReportError(f"unknown plane {plane!r} in the reduced tables (expected xz or yz)")
 
-
-def mapping_get(d: Mapping[str, Any], *names: str, default: Any = None) -> Any:
-    """The first of ``names`` present in ``d``."""
-    for n in names:
-        if n in d:
-            return d[n]
-    return default

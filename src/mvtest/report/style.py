@@ -25,8 +25,6 @@ COLORS: dict[str, str] = {
     "order": "#CC79A7",
     "onex": "#000000",
 }
-#: Line styles by whirl direction (Campbell diagrams).
-WHIRL_STYLE: dict[str, str] = {"forward": "-", "backward": "--", "axial": ":"}
 #: Colours for a1..a4 (Fig. 7).
 ACCEL_COLORS: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7")
 
