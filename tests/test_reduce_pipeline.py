@@ -302,3 +302,38 @@ def test_library_errors(reduced, tmp_path, monkeypatch):
         dst = tmp_path / "d"
         shutil.copytree(reduced[1], dst)
         reduce_store(dst, scheduler="tcp://127.0.0.1:9")
+
+
+def test_a_bad_run_fails_alone_and_all_bad_is_an_error(tmp_path):
+    from mvtest.io.run import ChannelInfo, Run, RunMeta
+
+    chans = tuple(ChannelInfo(f"a{i}", "acceleration", "m/s^2") for i in range(1, 4))
+    bad = Run(RunMeta("bad-1", "noise", "seismic", 0.0, "yz"), np.zeros((3, 2048)), FS, chans,
+              provenance={"source_sha256": "c"})
+    root = make_store(tmp_path / "st", [bad, seismic_run("good", duration_s=2.0)])
+    res = CliRunner().invoke(app, ["reduce", str(root)])
+    assert res.exit_code == 1
+    assert "run bad-1: seismic run lacks channel(s) a4" in res.stderr
+    assert "1 runs reduced, 0 unchanged, 1 failed" in res.stdout
+    only_bad = make_store(tmp_path / "st2", [bad])
+    with pytest.raises(ReduceError, match="no run could be reduced; first failure: run bad-1"):
+        reduce_store(only_bad)
+
+
+def test_model_without_seismic_mass_cannot_match_seismic_points(tmp_path):
+    from pathlib import Path
+
+    import mvtest
+    from mvtest.reduce.campaign import model_matcher
+
+    cfg = Path(mvtest.__file__).parents[2] / "configs" / "paper-wheel.toml"
+    text = cfg.read_text()
+    if "[seismic]" not in text:
+        pytest.fail("configs/paper-wheel.toml has no [seismic] table to remove")
+    grounded = tmp_path / "grounded.toml"
+    grounded.write_text(text.split("[seismic]")[0])
+    match = model_matcher(str(grounded))
+    names, _whirl, freq = match("grounded", [0.0, 1000.0])
+    assert len(names) == freq.shape[1] and freq.shape[0] == 2
+    with pytest.raises(ReduceError, match="no seismic mass, cannot match seismic-mass"):
+        match("coupled", [0.0])

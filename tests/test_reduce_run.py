@@ -185,3 +185,72 @@ def test_streaming_equals_in_memory(store, run_id, chunk):
         assert hb["amplitude"] == pytest.approx(ha["amplitude"], rel=1e-7, abs=1e-12)
         assert hb["phase_deg"] == pytest.approx(ha["phase_deg"], abs=1e-5)
     assert a.row["rms_N"] == pytest.approx(b.row["rms_N"], rel=1e-9)
+
+
+def test_more_recipe_and_settings_errors():
+    rig = {"seismic": {**RIG["seismic"], "d1_m": float("nan")}}
+    with pytest.raises(ReduceError, match=r"run r: rig.seismic.d1_m = nan is not finite"):
+        make_recipe("r", "seismic", "yz", ["a1", "a2", "a3", "a4"], rig)
+    with pytest.raises(ReduceError, match="run r: the store's campaign has no rig.seismic"):
+        make_recipe("r", "seismic", "yz", ["a1", "a2", "a3", "a4"], {})
+    with pytest.raises(ReduceError, match="run r: inertia must be system or body, got 'x'"):
+        make_recipe("r", "seismic", "yz", ["a1", "a2", "a3", "a4"], RIG, "x")
+    with pytest.raises(ReduceError, match="harmonic orders must be > 0"):
+        ReduceSettings(orders=(-1.0,))
+    with pytest.raises(ReduceError, match="resolution_hz must be > 0"):
+        ReduceSettings(resolution_hz=0.0)
+    with pytest.raises(ReduceError, match="nperseg must be >= 8"):
+        ReduceSettings(nperseg=4)
+    with pytest.raises(ReduceError, match="band hf must have 0 <= lo < hi"):
+        ReduceSettings(bands=(("hf", 700.0, 100.0),))
+
+
+def _one_run_store(tmp_path, run):
+    make_store(tmp_path / "st", [run])
+    return Store.open(tmp_path / "st")
+
+
+def test_too_short_and_too_fast_runs_name_the_run(tmp_path):
+    from mvtest.io.run import ChannelInfo, Run, RunMeta
+
+    chans = tuple(ChannelInfo(f"a{i}", "acceleration", "m/s^2") for i in range(1, 5))
+    short = Run(RunMeta("tiny", "noise", "seismic", 0.0, "yz"), np.zeros((4, 6)), FS, chans,
+                provenance={"source_sha256": "a"})
+    st = _one_run_store(tmp_path, short)
+    with pytest.raises(ReduceError, match="run tiny: only 6 samples, too short to reduce"):
+        reduce_run(st, "tiny", ReduceSettings())
+    fast = seismic_run("fast", speed_rpm=0.46 * FS * 60, tacho=False, duration_s=1.0)
+    st2 = Store.open(make_store(tmp_path / "st2", [fast]))
+    # not fatal: the run keeps its spectra, and says why it has no lines
+    res = reduce_run(st2, "fast", ReduceSettings(orders=(1.0,), search_fraction=0.01))
+    assert "no harmonics (run fast: spin" in res.row["warnings"]
+    assert "too close to Nyquist" in res.row["warnings"] and res.harmonics == []
+    from mvtest.reduce.per_run import _line_setup
+    with pytest.raises(ReduceError, match="run fast: spin 480 Hz is too close to Nyquist"):
+        _line_setup(FS, 1024, 480.0, ReduceSettings(orders=(1.0,)), "fast")
+
+
+@pytest.mark.parametrize("chunk", [None, 500])
+def test_unusable_tacho_falls_back_with_a_warning(tmp_path, chunk):
+    run = seismic_run("flat", speed_rpm=1200.0, duration_s=4.0)
+    data = np.array(run.data)
+    data[4] = 1.0  # constant tacho
+    from mvtest.io.run import Run
+
+    run = Run(run.meta, data, run.fs_hz, run.channels, provenance={"source_sha256": "b"})
+    st = _one_run_store(tmp_path, run)
+    res = reduce_run(st, "flat", ReduceSettings(), chunk_samples=chunk)
+    assert res.row["spin_method"] == "spectrum"
+    assert "tacho unusable" in res.row["warnings"] and "constant" in res.row["warnings"]
+    assert res.row["spin_hz"] == pytest.approx(20.0, rel=1e-4)  # line 50 dB above the noise
+
+
+@pytest.mark.parametrize("chunk", [None, 500])
+def test_run_shorter_than_two_revolutions_uses_the_nominal_speed(tmp_path, chunk):
+    run = seismic_run("slow", speed_rpm=10.0, duration_s=8.0)  # 1.3 revolutions
+    st = _one_run_store(tmp_path, run)
+    res = reduce_run(st, "slow", ReduceSettings(), chunk_samples=chunk)
+    assert res.row["spin_method"] == "nominal" and res.row["spin_hz"] == pytest.approx(10 / 60)
+    assert "lines taken at the nominal speed" in res.row["warnings"]
+    assert "pulse" in res.row["warnings"]  # says why the tacho could not be used
+    assert res.harmonics  # lines still fitted (at the nominal frequency)

@@ -369,6 +369,8 @@ def noise(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dic
                              "unit": UNITS[q], "band_lo_hz": bs[0]["band_lo_hz"],
                              "band_hi_hz": bs[0]["band_hi_hz"], "n_runs": len(bs), "band": name})
             key = f"noise/{key_segment(cfg)}/{key_segment(plane_of(q, plane))}/{q}"
+            if system != "seismic":  # keep the seismic rig's keys plain (docs/reduced.md)
+                key += f"@{key_segment(system)}"
             arrays[key] = ({"frequency_hz": f, "psd": psd},
                            {"configuration": cfg, "plane": plane_of(q, plane), "system": system,
                             "quantity": q, "unit": f"{UNITS[q]}^2/Hz", "n_runs": len(rs),
@@ -399,7 +401,7 @@ def cascades(results, ladders, spectra) -> dict[str, Any]:
     for r in results:
         if r.row["kind"] == "spin" and r.row["speed_rpm"] > 0:
             by_ladder[_ladder_key(r.row)].append(r)
-    for lk, rs in sorted(by_ladder.items(), key=str):
+    for lk, rs in sorted(by_ladder.items(), key=lambda kv: str(kv[0])):
         lad = ladders.get(lk)
         if lad is None or not lad.main:
             continue
@@ -468,6 +470,8 @@ def compare(results, ladders, spectra, s: ReduceSettings):
             inband = (f >= lo) & (f <= hi)
             cum = np.sqrt(np.cumsum(np.where(inband, p.values, 0.0)) * p.resolution_hz)
             key = f"compare/{key_segment(plane)}/{q}/{key_segment(cfg)}"
+            if system != "seismic":
+                key += f"@{key_segment(system)}"
             arrays[key] = ({"frequency_hz": f, "amplitude": np.asarray(p.amplitude().values),
                             "psd": np.asarray(p.values), "cumrms_band": cum},
                            {"configuration": cfg, "plane": plane, "system": system,

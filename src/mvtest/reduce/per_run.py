@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 from scipy import signal as sps
+from scipy.ndimage import median_filter
 
 from mvtest.dsp import harmonics as dsp_harm
 from mvtest.dsp import spectra as dsp_spec
@@ -146,6 +147,7 @@ def reduce_run(
     rig: Mapping[str, Any] | None = None,
     *,
     chunk_samples: int | None = None,
+    fingerprint: str | None = None,
 ) -> RunResult:
     """Reduce one stored run.
 
@@ -162,6 +164,8 @@ def reduce_run(
     chunk_samples : int, optional
         Read the run in blocks of this many samples (bounded memory: streaming Welch and
         streaming harmonic sums). ``None``: read the whole run at once.
+    fingerprint : str, optional
+        The run's store fingerprint when the caller has it already (saves a file open).
 
     Returns
     -------
@@ -173,7 +177,10 @@ def reduce_run(
         The run cannot be reduced (missing channels or rig keys, too short, no spin peak …);
         the message names the run.
     """
-    info = store.run_info(run_id)
+    in_memory = chunk_samples is None
+    run = store.read_run(run_id) if in_memory else None
+    info = _info_from_run(run, store, run_id, fingerprint) if run is not None else \
+        store.run_info(run_id)
     if rig is None:
         rig = store.campaign().get("rig", {})
     names = [c["name"] for c in info["channels"]]
@@ -187,8 +194,8 @@ def reduce_run(
     is_spin = info["kind"] == "spin" and float(info["speed_rpm"]) > 0
     try:
         if chunk_samples is None or chunk_samples >= n:
-            core = _reduce_in_memory(store, run_id, recipe, fs, nperseg, settings, info,
-                                     has_tacho, is_spin)
+            core = _reduce_in_memory(run or store.read_run(run_id), run_id, recipe, fs, nperseg,
+                                     settings, info, has_tacho, is_spin)
         else:
             core = _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info,
                                      has_tacho, is_spin, int(chunk_samples))
@@ -249,8 +256,21 @@ class _HarmonicRow:
     noise_amplitude: float
 
 
-def _reduce_in_memory(store, run_id, recipe, fs, nperseg, settings, info, has_tacho, is_spin):
-    run = store.read_run(run_id)
+def _info_from_run(run: Any, store: Any, run_id: str, fingerprint: str | None) -> dict:
+    """The run_info fields reduce needs, from an already loaded Run (one file open less)."""
+    m = run.meta
+    return {
+        "run_id": run_id, "kind": m.kind, "system": m.system, "speed_rpm": m.speed_rpm,
+        "plane": m.plane, "configuration": m.configuration, "added_mass_kg": m.added_mass_kg,
+        "added_mass_radius_m": m.added_mass_radius_m, "repeat": m.repeat,
+        "fs_hz": run.fs_hz, "n_samples": run.n_samples,
+        "channels": [{"name": c.name} for c in run.channels],
+        "warnings": list(run.warnings),
+        "fingerprint": fingerprint if fingerprint is not None else store.fingerprint(run_id),
+    }
+
+
+def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tacho, is_spin):
     block = np.vstack([run.channel(c) for c in recipe.channels])
     values, m_axial = recipe.apply(block)
     acc = _Accumulator(recipe, fs, nperseg, settings)
@@ -579,10 +599,7 @@ def _spectral_peaks(run_id: str, q: str, psd: dsp_spec.Spectrum,
 
 
 def _running_median(p: np.ndarray, width: int) -> np.ndarray:
-    half = width // 2
-    padded = np.pad(p, half, mode="edge")
-    windows = np.lib.stride_tricks.sliding_window_view(padded, width)
-    return np.median(windows, axis=-1)
+    return median_filter(p, size=width, mode="nearest")
 
 
 __all__ = ["RunResult", "reduce_run", "choose_nperseg", "MvtestError"]

@@ -140,12 +140,14 @@ def _num(v: str) -> Any:
 
 # ---------------------------------------------------------------------------------------------
 def _task(root: str, run_id: str, settings: ReduceSettings, rig: Mapping[str, Any],
-          chunk_samples: int | None) -> RunResult | tuple[str, str]:
+          chunk_samples: int | None, fingerprint: str | None = None,
+          ) -> RunResult | tuple[str, str]:
     """One run in a worker: a result, or ``(run_id, message)`` for a user-facing failure."""
     try:
         store = Store.open(root, mode="r")
         try:
-            return reduce_run(store, run_id, settings, rig, chunk_samples=chunk_samples)
+            return reduce_run(store, run_id, settings, rig, chunk_samples=chunk_samples,
+                              fingerprint=fingerprint)
         finally:
             store.close()
     except MvtestError as exc:
@@ -163,7 +165,11 @@ def _cached(store: Store, run_id: str, fingerprint: str, run_hash: str,
         return None
     if attrs.get("fingerprint") != fingerprint or attrs.get("settings_hash") != run_hash:
         return None
-    return RunResult.from_cache(run_id, fingerprint, attrs["tables"])
+    try:
+        tables = json.loads(attrs["tables_json"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return RunResult.from_cache(run_id, fingerprint, tables)
 
 
 def _save(store: Store, res: RunResult, run_hash: str) -> None:
@@ -171,14 +177,15 @@ def _save(store: Store, res: RunResult, run_hash: str) -> None:
     store.write_result(f"spectra/{res.run_id}", res.spectra,
                        {**res.spectra_attrs, "fingerprint": res.fingerprint,
                         "settings_hash": run_hash})
+    # the rows as one JSON string: thousands of small values would each be an attribute
     store.write_result(f"runs/{res.run_id}", {},
                        {"fingerprint": res.fingerprint, "settings_hash": run_hash,
-                        "tables": res.tables()})
+                        "tables_json": json.dumps(res.tables(), allow_nan=True)})
 
 
 def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping[str, Any],
              chunk_samples: int | None, jobs: int, scheduler: str | None,
-             ) -> Iterator[RunResult | tuple[str, str]]:
+             fps: Mapping[str, str]) -> Iterator[RunResult | tuple[str, str]]:
     if not todo:
         return
     if scheduler:
@@ -194,7 +201,8 @@ def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping
             raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
         try:
             futures = [client.submit(_task, str(root), rid, settings, dict(rig), chunk_samples,
-                                     key=f"mvtest-reduce-{rid}-{os.getpid()}", pure=False)
+                                     fps[rid], key=f"mvtest-reduce-{rid}-{os.getpid()}",
+                                     pure=False)
                        for rid in todo]
             for fut in dask_completed(futures):
                 yield fut.result()
@@ -203,10 +211,10 @@ def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping
         return
     if jobs <= 1 or len(todo) == 1:
         for rid in todo:
-            yield _task(str(root), rid, settings, rig, chunk_samples)
+            yield _task(str(root), rid, settings, rig, chunk_samples, fps[rid])
         return
     with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
-        futs = [pool.submit(_task, str(root), rid, settings, dict(rig), chunk_samples)
+        futs = [pool.submit(_task, str(root), rid, settings, dict(rig), chunk_samples, fps[rid])
                 for rid in todo]
         for fut in as_completed(futs):
             yield fut.result()
@@ -291,7 +299,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
             progress("cached", len(results), total, rid)
     failed: list[tuple[str, str]] = []
     reduced: list[str] = []
-    for res in _execute(store.root, todo, settings, rig, chunk_samples, jobs, scheduler):
+    for res in _execute(store.root, todo, settings, rig, chunk_samples, jobs, scheduler,
+                        fingerprints):
         if isinstance(res, tuple):
             failed.append(res)
             progress("failed", len(results) + len(failed), total, res[0])
@@ -323,7 +332,10 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         return ReduceSummary(0, len(results), failed, out, False, None, run_hash)
     model = model_matcher(str(model_config)) if model_config else None
 
-    spectra_cache: dict[str, tuple[dict, dict]] = {}
+    # spectra of the runs reduced just now are still in memory (small: nfreq × quantities)
+    spectra_cache: dict[str, tuple[dict, dict]] = {
+        rid: (results[rid].spectra, results[rid].spectra_attrs) for rid in reduced
+    }
 
     def spectra(rid: str) -> tuple[dict, dict]:
         if rid not in spectra_cache:
