@@ -29,13 +29,11 @@ from mvtest.dsp import campaign as dsp_camp
 from mvtest.dsp import spectra as dsp_spec
 from mvtest.dsp._common import DspError
 from mvtest.errors import ReduceError
-from mvtest.reduce.loads import UNITS
+from mvtest.reduce.loads import PLANE_OF, UNITS
 from mvtest.reduce.per_run import RunResult
 from mvtest.reduce.settings import ReduceSettings
 from mvtest.units import rpm_to_rad_s
 
-#: Lateral quantities and the plane each belongs to.
-PLANE_OF = {"Fx": "xz", "My": "xz", "Fy": "yz", "Mx": "yz"}
 FORCES = ("Fx", "Fy")
 CASCADE_QUANTITIES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
@@ -455,9 +453,14 @@ def compare(results, ladders, spectra, s: ReduceSettings):
     rows = []
     arrays: dict[str, Any] = {}
     band = next((b for b in s.bands if b[0] == "hf"), None)
-    for (system, cfg, plane), r in sorted(pick.items()):
+    for (system, cfg, run_plane), r in sorted(pick.items()):
         arr, attrs = spectra(r.run_id)
-        for q in (r.row["force_quantity"], r.row["moment_quantity"]):
+        # the run's lateral pair; a Kistler run (both planes at once) gives all four
+        qs = [r.row["force_quantity"], r.row["moment_quantity"]]
+        if system != "seismic":
+            qs = [q for q in ("Fx", "Fy", "Mx", "My") if f"psd_{q}" in arr]
+        for q in qs:
+            plane = plane_of(q, run_plane)
             p = _spectrum(arr, attrs, q, "psd")
             for b in r.band_rms:
                 if b["quantity"] == q:

@@ -34,6 +34,9 @@ UNITS = {
     "a1": "m/s^2", "a2": "m/s^2", "a3": "m/s^2", "a4": "m/s^2",
 }
 
+#: Lateral quantities and the plane each belongs to (Fz, Mz, accelerations: the run's plane).
+PLANE_OF = {"Fx": "xz", "My": "xz", "Fy": "yz", "Mx": "yz"}
+
 _SEISMIC_KEYS = ("Ms_kg", "Isxx_kg_m2", "d1_m", "d2_m", "d3_m")
 _BODY_KEYS = ("body_mass_kg", "body_Ixx_kg_m2", "body_cm_below_system_cm_m")
 _KISTLER_KEYS = ("a_m", "b_m", "az0_m")
@@ -50,7 +53,8 @@ class LoadRecipe:
     system : str
         ``seismic`` or ``kistler``.
     plane : str
-        ``xz`` or ``yz`` (seismic); the Kistler table gives both planes at once.
+        ``xz`` or ``yz`` (seismic); the Kistler table gives both planes at once (its runs' plane
+        may be ``""``).
     method : str
         ``eq28-system``, ``eq28-body`` or ``kistler-eq20``: written beside every number.
     quantities : tuple of str
@@ -198,7 +202,7 @@ def make_recipe(
         lead = ("Fx", "My") if plane == "xz" else ("Fy", "Mx")
         rest = tuple(q for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz") if q not in lead)
         return LoadRecipe(
-            run_id, system, plane or "yz", "kistler-eq20", lead + rest, KISTLER_CHANNELS,
+            run_id, system, plane, "kistler-eq20", lead + rest, KISTLER_CHANNELS,
             {"a": a, "b": b, "az0": az0},
         )
     raise ReduceError(f"run {run_id}: unknown measurement system {system!r} (seismic or kistler)")

@@ -24,7 +24,13 @@ from scipy.ndimage import median_filter
 from mvtest.dsp import harmonics as dsp_harm
 from mvtest.dsp import spectra as dsp_spec
 from mvtest.errors import MvtestError, ReduceError
-from mvtest.reduce.loads import TACHO, ConsistencyAccumulator, LoadRecipe, make_recipe
+from mvtest.reduce.loads import (
+    PLANE_OF,
+    TACHO,
+    ConsistencyAccumulator,
+    LoadRecipe,
+    make_recipe,
+)
 from mvtest.reduce.settings import ReduceSettings
 
 #: Quantities whose spectral peaks become Campbell test points (per run: force and moment).
@@ -495,7 +501,7 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
     nyq = first.fs_hz / 2.0
     bands = {name: (lo, min(hi, nyq)) for name, lo, hi in settings.bands if lo < nyq}
     meta_cols = {
-        "run_id": run_id, "configuration": info["configuration"], "plane": recipe.plane,
+        "run_id": run_id, "configuration": info["configuration"],
         "speed_rpm": float(info["speed_rpm"]),
     }
     for q, p in psds.items():
@@ -503,11 +509,13 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
         arrays[f"amplitude_{q}"] = np.asarray(p.amplitude().values)
         arrays[f"cumrms_{q}"] = np.asarray(dsp_spec.cumulative_rms(p).values)
         rms_by_q[q] = float(dsp_spec.rms(p))
-        band_rows.append({**meta_cols, "quantity": q, "band": "all", "band_lo_hz": 0.0,
+        band_rows.append({**meta_cols, "plane": PLANE_OF.get(q, recipe.plane),
+                          "quantity": q, "band": "all", "band_lo_hz": 0.0,
                           "band_hi_hz": nyq, "rms": rms_by_q[q], "unit": units[q]})
         for name, value in dsp_spec.band_rms(p, bands).items():
             lo, hi = bands[name]
-            band_rows.append({**meta_cols, "quantity": q, "band": name, "band_lo_hz": lo,
+            band_rows.append({**meta_cols, "plane": PLANE_OF.get(q, recipe.plane),
+                              "quantity": q, "band": name, "band_lo_hz": lo,
                               "band_hi_hz": hi, "rms": float(value), "unit": units[q]})
     spectra_attrs = {
         "kind": "psd", "window": first.window, "nperseg": first.nperseg,
@@ -524,7 +532,7 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
         for h in hs:
             harm_rows.append({
                 "run_id": run_id, "system": info["system"],
-                "configuration": info["configuration"], "plane": recipe.plane,
+                "configuration": info["configuration"], "plane": PLANE_OF.get(q, recipe.plane),
                 "speed_rpm": float(info["speed_rpm"]), "spin_hz": spin_hz,
                 "order": float(h.order), "frequency_hz": float(h.frequency_hz), "quantity": q,
                 "amplitude": float(h.amplitude), "unit": units[q],

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+import mvtest
 from mvtest.errors import MvtestError, ReduceError, StoreError
 from mvtest.io.store import Store
 from mvtest.reduce.campaign import CampaignTables, build_tables, model_matcher
@@ -63,6 +64,9 @@ COLUMNS: dict[str, tuple[str, ...]] = {
 }
 
 _STATE = "reduce-state.json"
+
+#: Version of the campaign-table code; bump to rebuild every store's tables once.
+TABLES_VERSION = 1
 
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT_S = 20.0
@@ -321,6 +325,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         )
     model_hash = _file_hash(model_config) if model_config else ""
     state = {
+        "mvtest_version": mvtest.__version__,
+        "tables_version": TABLES_VERSION,
         "settings_hash": settings.full_hash(),
         "model": model_hash,
         "runs": {rid: fingerprints[rid] for rid in sorted(results)},
