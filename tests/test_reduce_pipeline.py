@@ -337,3 +337,33 @@ def test_model_without_seismic_mass_cannot_match_seismic_points(tmp_path):
     assert len(names) == freq.shape[1] and freq.shape[0] == 2
     with pytest.raises(ReduceError, match="no seismic mass, cannot match seismic-mass"):
         match("coupled", [0.0])
+
+
+def test_campbell_peaks_are_labelled_and_tracked_across_speeds():
+    from mvtest.reduce.campaign import campbell_points
+    from mvtest.reduce.per_run import RunResult
+
+    results = []
+    for i, sp in enumerate(np.arange(1000.0, 2001.0, 250.0)):
+        spin = sp / 60
+        peaks = [  # a forward mode rising 2 Hz per step, a backward one falling, the 1× line
+            {"run_id": f"r{i}", "quantity": "Fy", "frequency_hz": 55.0 + 2 * i,
+             "amplitude": 1.0, "snr_db": 20.0},
+            {"run_id": f"r{i}", "quantity": "Fy", "frequency_hz": 45.0 - 2 * i,
+             "amplitude": 1.0, "snr_db": 15.0},
+            {"run_id": f"r{i}", "quantity": "Fy", "frequency_hz": spin * 1.001,
+             "amplitude": 3.0, "snr_db": 40.0},
+        ]
+        row = {"kind": "spin", "system": "seismic", "configuration": "flexible", "plane": "yz",
+               "speed_rpm": float(sp), "spin_hz": spin}
+        results.append(RunResult(f"r{i}", "", row, peaks=peaks))
+    rows = campbell_points(results)
+    lines = [r for r in rows if r["harmonic_order"] == 1.0]
+    assert len(lines) == 5 and {r["track"] for r in lines} == {"1x"}
+    modes = [r for r in rows if not math.isfinite(r["harmonic_order"])]
+    tracks = {}
+    for r in modes:
+        tracks.setdefault(r["track"], []).append(r["frequency_hz"])
+    assert sorted(len(v) for v in tracks.values()) == [5, 5]
+    assert sorted(np.sign(np.diff(v))[0] for v in tracks.values()) == [-1.0, 1.0]
+    assert all(r["model_mode"] == "" for r in rows)  # no model given

@@ -511,6 +511,7 @@ def campbell_points(results: Sequence[RunResult], model: Any = None) -> list[dic
                 "model_whirl": "", "model_frequency_hz": math.nan, "diff_hz": math.nan,
                 "harmonic_order": order, "snr_db": p["snr_db"], "unit": UNITS[p["quantity"]],
             })
+    _track(rows)
     if model is None or not rows:
         return rows
     by_system: dict[str, list[dict]] = defaultdict(list)
@@ -526,6 +527,49 @@ def campbell_points(results: Sequence[RunResult], model: Any = None) -> list[dic
                        model_frequency_hz=float(freq[i, j]),
                        diff_hz=float(row["frequency_hz"] - freq[i, j]))
     return rows
+
+
+def _track(rows: list[dict[str, Any]], rel_tol: float = 0.05, abs_tol_hz: float = 3.0) -> None:
+    """Give each peak that is not on a spin line a ``track`` id across speeds (in place).
+
+    Per (system, configuration, plane, quantity, run kind), peaks are visited by increasing
+    speed; a peak joins the track whose last peak was at the previous speed seen and lies within
+    ``max(abs_tol_hz, rel_tol × f)`` of it (the closest such track), else it starts a new one.
+    Lines at harmonic orders get ``track = "<order>x"``.
+    """
+    groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        if math.isfinite(r["harmonic_order"]):
+            r["track"] = f"{r['harmonic_order']:g}x"
+        else:
+            groups[(r["system"], r["configuration"], r["plane"], r["quantity"],
+                    r["kind"])].append(r)
+    for key, rs in groups.items():
+        tracks: list[dict[str, Any]] = []  # {"id", "f", "speed"}
+        speeds = sorted({r["speed_rpm"] for r in rs})
+        prev = None
+        for sp in speeds:
+            here = sorted((r for r in rs if r["speed_rpm"] == sp), key=lambda r: -r["snr_db"])
+            taken: set[int] = set()
+            for r in here:
+                f = r["frequency_hz"]
+                best, best_d = None, math.inf
+                for i, t in enumerate(tracks):
+                    d = abs(t["f"] - f)
+                    if (i not in taken and t["speed"] == prev
+                            and d <= max(abs_tol_hz, rel_tol * f) and d < best_d):
+                        best, best_d = i, d
+                if best is None:
+                    tracks.append({"id": f"{key[1] or 'none'}-{key[2] or 'none'}-{key[3]}-"
+                                         f"{key[4]}-{len(tracks) + 1}", "f": f, "speed": sp})
+                    best = len(tracks) - 1
+                tracks[best].update(f=f, speed=sp)
+                taken.add(best)
+                r["track"] = tracks[best]["id"]
+            for t in tracks:  # tracks not continued at this speed end here
+                if t["speed"] != sp:
+                    t["speed"] = None
+            prev = sp
 
 
 def build_tables(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dict]],
