@@ -367,3 +367,24 @@ def test_campbell_peaks_are_labelled_and_tracked_across_speeds():
     assert sorted(len(v) for v in tracks.values()) == [5, 5]
     assert sorted(np.sign(np.diff(v))[0] for v in tracks.values()) == [-1.0, 1.0]
     assert all(r["model_mode"] == "" for r in rows)  # no model given
+
+
+def test_cli_passes_execution_options_to_the_library(monkeypatch, tmp_path):
+    seen = {}
+
+    def fake(store, **kw):
+        seen.update(kw, store=store)
+        from mvtest.reduce.pipeline import ReduceSummary
+
+        return ReduceSummary(0, 0, [], tmp_path, False)
+
+    monkeypatch.setattr("mvtest.reduce.reduce_store", fake)
+    res = CliRunner().invoke(app, ["reduce", str(tmp_path), "--jobs", "3", "--chunk-samples",
+                                   "4096", "--scheduler", "tcp://h:8786", "--detect-snr-db", "6",
+                                   "--detect-consecutive", "2", "--compare-speed-rpm", "3000",
+                                   "--model", "m.toml", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert (seen["jobs"], seen["chunk_samples"], seen["scheduler"]) == (3, 4096, "tcp://h:8786")
+    s = seen["settings"]
+    assert (s.detect_snr_db, s.detect_consecutive, s.compare_speed_rpm) == (6.0, 2, 3000.0)
+    assert str(seen["model_config"]) == "m.toml"

@@ -254,3 +254,28 @@ def test_run_shorter_than_two_revolutions_uses_the_nominal_speed(tmp_path, chunk
     assert "lines taken at the nominal speed" in res.row["warnings"]
     assert "pulse" in res.row["warnings"]  # says why the tacho could not be used
     assert res.harmonics  # lines still fitted (at the nominal frequency)
+
+
+def _peak_bytes(store, run_id, chunk):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        reduce_run(store, run_id, ReduceSettings(), chunk_samples=chunk)
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_chunked_memory_does_not_grow_with_run_length(tmp_path):
+    runs = [seismic_run(f"long-{k}", speed_rpm=1200.0, duration_s=d, seed=k)
+            for k, d in ((1, 64.0), (4, 256.0))]
+    st = Store.open(make_store(tmp_path / "st", runs))
+    short = _peak_bytes(st, "long-1", 8192)
+    long_ = _peak_bytes(st, "long-4", 8192)
+    data_long = 5 * 256 * 1024 * 8  # 10 MB of samples in the long run
+    # same chunk, 4× the samples: the accumulators are the same size; 25 % allows for the
+    # few small per-revolution tacho times (one float per revolution) and allocator noise
+    assert long_ < 1.25 * short
+    assert long_ < 0.5 * data_long
+    assert _peak_bytes(st, "long-4", None) > data_long  # the in-memory path does hold it all
