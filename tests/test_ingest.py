@@ -6,6 +6,7 @@ The crash and concurrency tests run the real console script in subprocesses.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -381,3 +382,42 @@ def test_two_ingests_at_once_one_wins_the_other_is_told_and_exits_3(
         f"wait for it or remove {store}/.lock if no such process runs\n")
     assert first.returncode == 0, err
     _assert_same_as_reference(store, reference)
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"  # a zombie has ended; whoever adopted it may not have reaped it yet
+
+
+def test_killed_parallel_ingest_leaves_no_worker_behind(big_campaign, tmp_path: Path):
+    manifest, _ = big_campaign
+    store = tmp_path / "store"
+    proc = subprocess.Popen([MVTEST, "ingest", str(manifest), "--store", str(store), "--quiet",
+                             "--jobs", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers: list[int] = []
+    try:
+        _stop_after_runs_land(proc, store, 2)
+        workers = _children(proc.pid)
+        assert len(workers) == 2, f"expected 2 worker processes, found {workers}"
+        proc.kill()
+        proc.wait(timeout=30)
+        with Store.open(store, mode="a") as s:  # the lock went with the parent
+            assert len(s.run_ids()) >= 2
+        deadline = time.monotonic() + 10
+        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert not [w for w in workers if _alive(w)], "workers outlived the killed ingest"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in workers:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)

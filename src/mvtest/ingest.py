@@ -16,6 +16,9 @@ import datetime as dt
 import multiprocessing as mp
 import os
 import re
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -127,14 +130,40 @@ def _build(campaign: Any, job: _Job) -> Run | str:
 _WORKER_CAMPAIGN: Any = None
 
 
-def _init_worker(campaign: Any, lock_fd: int | None) -> None:
-    """Worker start-up (forked): drop our copy of the store's lock fd, keep the campaign.
+def _die_with_parent(parent_pid: int) -> None:
+    """Make this worker end when the ingest process ends, even by ``kill -9``.
+
+    A pool worker inherits both ends of its task queue, so it never sees end-of-file when the
+    parent dies and would linger forever. Linux: ask the kernel for SIGKILL on the parent's
+    death; elsewhere: a daemon thread that watches the parent pid.
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        if libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0) != 0:
+            raise OSError(ctypes.get_errno(), "prctl failed")
+    except (OSError, AttributeError):
+        def watch() -> None:
+            while os.getppid() == parent_pid:
+                time.sleep(0.5)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True).start()
+    if os.getppid() != parent_pid:  # the parent died before we asked
+        os._exit(1)
+
+
+def _init_worker(campaign: Any, lock_fd: int | None, parent_pid: int) -> None:
+    """Worker start-up (forked): die with the parent, drop the lock fd, keep the campaign.
 
     A forked worker shares the parent's open lock file; closing its descriptor (not unlocking,
     which would release the parent's lock too) makes sure only the parent holds the lock, so a
     killed ingest never leaves workers that keep the store locked.
     """
     global _WORKER_CAMPAIGN
+    _die_with_parent(parent_pid)
     if lock_fd is not None:
         with contextlib.suppress(OSError):
             os.close(lock_fd)
@@ -290,7 +319,7 @@ def _ingest_parallel(
     # fork: workers start without re-importing scipy & co and get the campaign without pickling.
     with cf.ProcessPoolExecutor(
         max_workers=jobs, mp_context=mp.get_context("fork"), initializer=_init_worker,
-        initargs=(campaign, store._lock_fd),
+        initargs=(campaign, store._lock_fd, os.getpid()),
     ) as pool:
         pending: dict[cf.Future[Any], str] = {}
 
