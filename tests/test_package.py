@@ -29,7 +29,9 @@ def test_dsp_and_model_import_nothing_of_mvtest_but_errors_and_units():
         for path in (SRC / layer).rglob("*.py"):
             bad = {
                 m for m in _imports(path)
-                if m.startswith("mvtest") and not m.startswith(f"mvtest.{layer}") and m not in allowed
+                if m.startswith("mvtest")
+                and not m.startswith(f"mvtest.{layer}")
+                and m not in allowed
             }
             assert not bad, f"{path.relative_to(SRC)} imports {bad}"
 

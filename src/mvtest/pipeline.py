@@ -1,9 +1,9 @@
 """The whole nightly job in one call: ingest → reduce → report.
 
-Each stage is the same library function its own command calls (:func:`mvtest.ingest.ingest_campaign`,
-:func:`mvtest.reduce.reduce_store`, :func:`mvtest.report.build_report`); this module only
-chains them and collects their summaries. A run that fails to ingest or reduce does not stop the
-others: the report is still made from what is good, and the summary says what failed.
+Each stage is the same library function its own command calls
+(:func:`mvtest.ingest.ingest_campaign`, :func:`mvtest.reduce.reduce_store`,
+:func:`mvtest.report.build_report`); this module only chains them and collects their
+summaries. A run that fails to ingest or reduce does not stop the others: the report is still made from what is good, and the summary says what failed.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 #: ``progress(stage, detail)``: stage is "ingest", "reduce" or "report".

@@ -33,4 +33,6 @@ def rpm_to_rad_s(speed_rpm):
 def rad_s_to_rpm(omega_rad_s):
     """Angular speed in rad/s to spin speed in rpm."""
     factor = 60.0 / (2.0 * math.pi)
-    return np.asarray(omega_rad_s, dtype=float) * factor if np.ndim(omega_rad_s) else omega_rad_s * factor
+    if np.ndim(omega_rad_s):
+        return np.asarray(omega_rad_s, dtype=float) * factor
+    return omega_rad_s * factor
