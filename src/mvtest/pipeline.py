@@ -3,7 +3,8 @@
 Each stage is the same library function its own command calls
 (:func:`mvtest.ingest.ingest_campaign`, :func:`mvtest.reduce.reduce_store`,
 :func:`mvtest.report.build_report`); this module only chains them and collects their
-summaries. A run that fails to ingest or reduce does not stop the others: the report is still made from what is good, and the summary says what failed.
+summaries. A run that fails to ingest or reduce does not stop the others: the report is
+still made from what is good, and the summary says what failed.
 """
 
 from __future__ import annotations
