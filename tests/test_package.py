@@ -23,8 +23,8 @@ def test_version_is_set():
     assert mvtest.__version__ != ""
 
 
-def test_dsp_and_model_import_nothing_of_mvtest_but_errors_and_units():
-    allowed = {"mvtest.errors", "mvtest.units"}
+def test_dsp_and_model_import_nothing_of_mvtest_but_errors_units_and_toml():
+    allowed = {"mvtest.errors", "mvtest.units", "mvtest.tomlfile"}
     for layer in ("dsp", "model"):
         for path in (SRC / layer).rglob("*.py"):
             bad = {

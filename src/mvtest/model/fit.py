@@ -19,7 +19,6 @@ isotropic wheel, compared with the pair means).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +29,7 @@ from scipy.optimize import least_squares
 from mvtest.errors import ConfigError
 from mvtest.model.modes import _crossings, standstill_frequencies
 from mvtest.model.params import WheelParams
+from mvtest.tomlfile import read_toml
 
 __all__ = ["FitResult", "fit_parameters", "load_measured", "measured_from_dict", "predict"]
 
@@ -180,12 +180,7 @@ def measured_from_dict(d: dict[str, Any], source: str = "<dict>") -> dict[str, d
 def load_measured(path: str | Path) -> dict[str, dict[str, Any]]:
     """Read a MEASURED.toml file (see :func:`measured_from_dict`)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: measured-data file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, "measured-data file")
     return measured_from_dict(data, source=str(path))
 
 

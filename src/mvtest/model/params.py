@@ -49,12 +49,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from mvtest.errors import ConfigError
+from mvtest.tomlfile import read_toml
 
 __all__ = [
     "SeismicMass",
@@ -360,12 +360,7 @@ def load_wheel_config(path: str | Path) -> WheelParams:
         message names the file.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: wheel config not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, "wheel config")
     p = wheel_params_from_dict(data, source=str(path))
     if not p.name:
         p = dataclasses.replace(p, name=path.stem)

@@ -11,12 +11,12 @@ throughout; units are in the key names where they are not SI base units (``_mV_p
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mvtest.errors import ConfigError
+from mvtest.tomlfile import read_toml
 
 __all__ = [
     "AccelerometerSpec",
@@ -377,12 +377,7 @@ def load_rig_config(path: str | Path) -> RigConfig:
         File missing or not TOML, or anything :func:`rig_config_from_dict` reports.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: rig description not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, "rig description")
     rig = rig_config_from_dict(data, source=str(path), base_dir=path.resolve().parent)
     object.__setattr__(rig, "path", path)
     return rig
