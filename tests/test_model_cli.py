@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import pathlib
 
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -133,3 +134,28 @@ def test_speed_grid_stop_is_inclusive_off_step():
     assert list(parse_speeds("0:100:30")) == [0.0, 30.0, 60.0, 90.0, 100.0]
     grid = parse_speeds("0:10000:50")
     assert grid[-1] == 10000.0 and len(grid) == 201
+
+
+def test_campbell_orders_give_crossings_of_each_engine_order(tmp_path):
+    res = runner.invoke(app, ["model", "campbell", PAPER, "--speeds", "0:12000:20",
+                              "--grounded", "--orders", "1,2", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    crit = pd.read_csv(tmp_path / "critical_speeds_grounded.csv")
+    assert set(crit["order"]) == {1.0, 2.0}
+    assert (crit["whirl"] == "forward").all()
+    curves = pd.read_csv(tmp_path / "campbell_grounded.csv")
+    for row in crit.itertuples():
+        # independent check on the tidy Campbell table: at the crossing speed the mode's
+        # frequency equals order × spin (20 rpm grid, linear interpolation: 0.5 %)
+        c = curves[curves["mode"] == row.mode].sort_values("speed_rpm")
+        f = float(np.interp(row.speed_rpm, c["speed_rpm"], c["frequency_hz"]))
+        assert f == pytest.approx(row.order * row.speed_rpm / 60.0, rel=5e-3)
+    # the 2x crossing of the synchronous critical mode comes at about half the speed
+    assert crit[crit.order == 2.0]["speed_rpm"].min() < crit[crit.order == 1.0]["speed_rpm"].min()
+
+
+def test_campbell_bad_orders_is_one_line(tmp_path):
+    res = runner.invoke(app, ["model", "campbell", PAPER, "--orders", "1,x", "--out",
+                              str(tmp_path)])
+    assert res.exit_code == 2
+    assert "--orders '1,x': give positive engine orders" in res.output

@@ -69,17 +69,25 @@ def summary(config: ConfigArg,
 @friendly
 def campbell_cmd(config: ConfigArg, speeds: Speeds = "0:10000:50", grounded: Grounded = False,
                  coupled: Coupled = False, out: OutDir = Path("model-out"),
+                 orders: Annotated[str, typer.Option(
+                     "--orders", help="Engine orders whose forward crossings are the critical "
+                                      "speeds, e.g. 1,2,0.5.")] = "1",
                  quiet: Quiet = False) -> None:
-    """Campbell diagram: tidy CSV (speed_rpm, mode, whirl, frequency_hz) and a PNG."""
+    """Campbell diagram: tidy CSV, critical speeds of the engine orders (CSV) and a PNG.
+
+    The Campbell CSV has columns speed_rpm, mode, whirl, frequency_hz.
+    """
     from mvtest.model import load_wheel_config
-    from mvtest.report.model_plots import parse_speeds, write_campbell
+    from mvtest.report.model_plots import parse_orders, parse_speeds, write_campbell
 
     p = load_wheel_config(config)
     grid = parse_speeds(speeds)
+    engine_orders = parse_orders(orders)
     for system in _systems(p, grounded, coupled):
-        res = write_campbell(p, grid, system, out)
+        res = write_campbell(p, grid, system, out, orders=engine_orders)
         if not quiet:
-            crit = ", ".join(f"{s:.0f}" for s in res.critical_speeds_rpm) or "none in range"
+            crit = ", ".join(f"{cs.order:g}×: {cs.speed_rpm:.0f}"
+                             for cs in res.critical_speeds) or "none in range"
             typer.echo(f"{system}: {res.n_speeds} speeds -> {res.csv}, {res.png} "
                        f"(critical speeds: {crit} rpm)")
 

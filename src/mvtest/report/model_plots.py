@@ -7,10 +7,11 @@ library function per command, computing with :mod:`mvtest.model` and writing CSV
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -28,6 +29,7 @@ from mvtest.model import (
 __all__ = [
     "ModelOutputs",
     "campbell_figure",
+    "parse_orders",
     "parse_speeds",
     "response_figure",
     "write_campbell",
@@ -47,6 +49,25 @@ class ModelOutputs:
     system: str
     n_speeds: int
     critical_speeds_rpm: list[float]
+    critical_speeds_csv: Path | None = None
+    critical_speeds: list[CriticalSpeed] = field(default_factory=list)
+
+
+def parse_orders(text: str) -> tuple[float, ...]:
+    """``"1,2,0.5"`` → ``(1.0, 2.0, 0.5)``: engine orders (multiples of the spin frequency).
+
+    Raises
+    ------
+    ConfigError
+        Not a comma-separated list of positive numbers.
+    """
+    try:
+        orders = tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        orders = ()
+    if not orders or not all(np.isfinite(o) and o > 0 for o in orders):
+        raise ConfigError(f"--orders {text!r}: give positive engine orders such as 1,2,0.5")
+    return orders
 
 
 def parse_speeds(text: str) -> np.ndarray:
@@ -91,6 +112,9 @@ def campbell_figure(c: CampbellResult, crit: list[CriticalSpeed] | None = None,
         ax.plot(c.speeds_rpm, c.frequencies_hz[:, j], _WHIRL_STYLE.get(main, "-"),
                 color=_COLORS[j % len(_COLORS)], lw=1.4, label=f"{name} ({main})")
     ax.plot(c.speeds_rpm, c.speeds_rpm / 60.0, "-", color="k", lw=0.9, label="1× spin")
+    for order in sorted({cs.order for cs in crit or []} - {1.0}):
+        ax.plot(c.speeds_rpm, order * c.speeds_rpm / 60.0, ":", color="k", lw=0.8,
+                label=f"{order:g}× spin")
     for cs in crit or []:
         ax.plot([cs.speed_rpm], [cs.frequency_hz], "o", color="#009E73", ms=6, zorder=5)
         ax.annotate(f"{cs.speed_rpm:.0f} rpm", (cs.speed_rpm, cs.frequency_hz),
@@ -148,7 +172,9 @@ def write_campbell(p: WheelParams, speeds_rpm, system: str, out_dir: Path,
                    orders=(1.0,)) -> ModelOutputs:
     """Compute the Campbell diagram and write ``campbell_<system>.csv`` and ``.png``.
 
-    The CSV is tidy: ``speed_rpm, mode, whirl, frequency_hz`` (rpm, Hz).
+    The CSV is tidy: ``speed_rpm, mode, whirl, frequency_hz`` (rpm, Hz). The forward-whirl
+    crossings of every requested engine order go to ``critical_speeds_<system>.csv``
+    (``order, mode, whirl, speed_rpm, frequency_hz``) and are marked on the plot.
     """
     c = campbell(p, speeds_rpm, system)
     top = float(c.speeds_rpm[-1])
@@ -157,10 +183,16 @@ def write_campbell(p: WheelParams, speeds_rpm, system: str, out_dir: Path,
     csv = out_dir / f"campbell_{system}.csv"
     png = out_dir / f"campbell_{system}.png"
     c.to_frame().to_csv(csv, index=False, float_format="%.6g")
+    crit_csv = out_dir / f"critical_speeds_{system}.csv"
+    pd.DataFrame(
+        [(cs.order, cs.mode, cs.whirl, cs.speed_rpm, cs.frequency_hz) for cs in crit],
+        columns=["order", "mode", "whirl", "speed_rpm", "frequency_hz"],
+    ).to_csv(crit_csv, index=False, float_format="%.6g")
     fig = campbell_figure(c, crit, title=f"Campbell diagram, {p.name or 'wheel'} ({system})")
     fig.savefig(png, dpi=150)
     return ModelOutputs(csv=csv, png=png, system=system, n_speeds=len(c.speeds_rpm),
-                        critical_speeds_rpm=[cs.speed_rpm for cs in crit if cs.order == 1.0])
+                        critical_speeds_rpm=[cs.speed_rpm for cs in crit if cs.order == 1.0],
+                        critical_speeds_csv=crit_csv, critical_speeds=list(crit))
 
 
 def write_response(p: WheelParams, speeds_rpm, system: str, imbalance: str,
