@@ -240,3 +240,50 @@ def test_cascade_errors():
         cascade_matrix([1.0, 2.0], [p, p.amplitude()])
     with pytest.raises(DspError, match="spectrum 0 has 2 channels; give one channel each"):
         cascade_matrix([1.0], [welch_psd(np.vstack([x, x]), fs, nperseg=512)])
+
+
+# --- line law over a sweep -----------------------------------------------------------------
+
+
+def test_fit_line_law_recovers_an_exact_imbalance_law():
+    from mvtest.dsp import fit_line_law
+
+    omega = np.linspace(5.0, 30.0, 12)
+    c = 3.7e-6 * np.exp(0.4j)
+    law = fit_line_law(omega, c * omega**2, np.full(12, 1e-4))
+    # noise-free data: the weighted normal equation is solved exactly (rounding only)
+    assert law.coefficient == pytest.approx(c, rel=1e-12)
+    assert law.chi2_per_dof == pytest.approx(0.0, abs=1e-20)
+    assert law.amplitude([10.0])[0] == pytest.approx(abs(c) * 100.0, rel=1e-12)
+
+
+def test_fit_line_law_is_unbiased_in_noise_coherent_and_by_power():
+    from mvtest.dsp import fit_line_law
+
+    rng = np.random.default_rng(7)
+    omega = np.linspace(5.0, 30.0, 20)
+    sig = np.full(20, 2e-4)
+    c = 1e-6
+    coh, pw, chi = [], [], []
+    for _ in range(400):
+        n = sig * (rng.standard_normal(20) + 1j * rng.standard_normal(20)) / np.sqrt(2)
+        z = c * omega**2 + n
+        law = fit_line_law(omega, z, sig)
+        coh.append(abs(law.coefficient))
+        chi.append(law.chi2_per_dof)
+        pw.append(abs(fit_line_law(omega, np.abs(z), sig, coherent=False).coefficient))
+    # 400 fits: the mean's standard error is < 0.3 % of C here; 1 % is ~3 standard errors
+    assert np.mean(coh) == pytest.approx(c, rel=0.01)
+    assert np.mean(pw) == pytest.approx(c, rel=0.01)
+    # chi²/dof of a right law and right noise levels averages 1 (E Σ|r|²/σ² = n − 1 after one
+    # complex coefficient); 400 fits of 19 dof: standard error 1.2 %, 5 % is 4 of them
+    assert np.mean(chi) == pytest.approx(1.0, rel=0.05)
+
+
+def test_fit_line_law_errors():
+    from mvtest.dsp import fit_line_law
+
+    with pytest.raises(DspError, match="must be equal 1-D shapes"):
+        fit_line_law([1.0, 2.0], [1.0], [1.0, 1.0])
+    with pytest.raises(DspError, match="1 usable point"):
+        fit_line_law([1.0, 2.0], [1.0, 2.0], [1.0, 0.0])

@@ -120,7 +120,7 @@ def test_minimum_detectable_force_at_the_right_step(reduced):
     assert float(r["amplitude"]) == pytest.approx(C_D * w**2, rel=0.25)
     # background noise: 2 noise runs × 7 Welch segments × 5 bins: ±10 % covers 3σ
     assert float(r["noise_amplitude"]) == pytest.approx(_noise_amp(), rel=0.1)
-    assert "10 dB vs background noise" in r["criterion"]
+    assert ">= 10 dB" in r["criterion"] and "background noise" in r["criterion"]
 
 
 def test_harmonic_model(reduced):

@@ -98,25 +98,31 @@ def test_minimum_detectable_force_step(sim):
     # harmonic_model read_as), against the Eq. 28 force-noise ASD at the line over the run's T
     runs = {(t["configuration"], t["speed_rpm"]): t for t in truth["runs"].values()
             if t["kind"] == "spin"}
-    expected = None
+    expected, snr_true = None, {}
     for sp in sweep["speeds"]:
         if not sp["force_noise_asd_at_line_N_rtHz"]:
             continue
         t = runs[(sweep["configuration"], sp["speed_rpm"])]["duration_s"]
         line = sweep["imbalance_kg_m"] * (2 * math.pi * sp["spin_hz"]) ** 2
         noise = math.sqrt(2 * sp["force_noise_asd_at_line_N_rtHz"] ** 2 / t)
-        if 20 * math.log10(line / noise) >= 10.0:
+        snr_true[sp["speed_rpm"]] = 20 * math.log10(line / noise)
+        if expected is None and snr_true[sp["speed_rpm"]] >= 10.0:
             expected = sp["speed_rpm"]
-            break
     assert expected is not None
-    # Near the threshold the expected SNR rises 1.6 dB per 10 rpm step while one 4 s run's
-    # line, only ~3× its noise, scatters by ±2–4 dB (seed 1 reads 1.7× high at 110–120 rpm):
-    # ±3 steps is what this data resolves. The exact-step case is tested on synthetic data
-    # with stated margins in test_reduce_pipeline.py.
     step = float(r["speed_step_rpm"])
     assert step == 10.0
-    assert abs(float(r["speed_rpm"]) - expected) <= 3 * step, (r["speed_rpm"], expected)
-    assert float(r["snr_db"]) >= 10.0 and "background noise" in r["criterion"]
+    assert r["method"] == "omega2-fit" and "background noise" in r["criterion"]
+    # Exact step, unless the truth's SNR at a neighbouring step lies within the estimate's
+    # scatter of the threshold: the pooled background noise (n_runs x 4 s, 5 bins of 0.5 Hz,
+    # ~2 n T B degrees of freedom) sets sigma = 4.34 sqrt(2 / dof) dB on 10 log10 N0.
+    dof = 2 * int(r["noise_runs"]) * 4.0 * 2.5
+    sigma_db = 10 / math.log(10) * math.sqrt(2 / dof)
+    margin = min(10.0 - snr_true[expected - step], snr_true[expected] - 10.0)
+    # seed 1: the truth's SNR is 9.7 dB at 130 rpm and 11.5 dB at 140 rpm (1.8 dB per step);
+    # 0.3 dB of margin against sigma = 0.9 dB (3 noise runs): either neighbour is as likely
+    tolerance = 0.0 if margin > 2 * sigma_db else step
+    assert abs(float(r["speed_rpm"]) - expected) <= tolerance, (r["speed_rpm"], expected, margin)
+    assert float(r["snr_db"]) >= 10.0
 
 
 def test_harmonic_model_coefficients_within_5_percent(sim):

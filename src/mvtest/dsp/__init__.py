@@ -12,11 +12,13 @@ from mvtest.dsp.campaign import (
     Cascade,
     ForceOrbit,
     HarmonicModelTerm,
+    LineLaw,
     PeakEstimate,
     cascade_matrix,
     critical_speed_from_peak,
     first_detectable,
     fit_harmonic_model,
+    fit_line_law,
     force_orbit,
 )
 from mvtest.dsp.harmonics import (
@@ -55,13 +57,13 @@ from mvtest.dsp.spectra import (
 )
 
 __all__ = [
-    "Cascade", "DspError", "ForceOrbit", "Harmonic", "HarmonicModelTerm", "PeakEstimate",
-    "SPECTRUM_KINDS", "Spectrum", "StreamingHarmonics", "StreamingSpinEstimate", "StreamingTacho",
-    "StreamingWelch", "TachoReference", "amplitude_spectrum", "band_rms", "body_distances",
-    "cascade_matrix", "critical_speed_from_peak", "cumulative_rms", "default_nperseg", "enbw_hz",
-    "estimate_spin_frequency", "first_detectable", "fit_harmonic_model", "force_orbit",
-    "harmonic_amplitudes", "interface_moment_from_axial", "kistler_channels", "kistler_loads",
-    "moment_consistency", "moment_from_axial", "rms", "seismic_accelerations",
-    "seismic_interface_loads", "spin_frequency_from_tacho", "tacho_pulse_times", "tacho_reference",
-    "welch_psd",
+    "Cascade", "DspError", "ForceOrbit", "Harmonic", "HarmonicModelTerm", "LineLaw",
+    "PeakEstimate", "SPECTRUM_KINDS", "Spectrum", "StreamingHarmonics", "StreamingSpinEstimate",
+    "StreamingTacho", "StreamingWelch", "TachoReference", "amplitude_spectrum", "band_rms",
+    "body_distances", "cascade_matrix", "critical_speed_from_peak", "cumulative_rms",
+    "default_nperseg", "enbw_hz", "estimate_spin_frequency", "first_detectable",
+    "fit_harmonic_model", "fit_line_law", "force_orbit", "harmonic_amplitudes",
+    "interface_moment_from_axial", "kistler_channels", "kistler_loads", "moment_consistency",
+    "moment_from_axial", "rms", "seismic_accelerations", "seismic_interface_loads",
+    "spin_frequency_from_tacho", "tacho_pulse_times", "tacho_reference", "welch_psd",
 ]

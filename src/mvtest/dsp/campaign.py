@@ -211,6 +211,84 @@ def first_detectable(speeds, amplitudes=None, noise_levels=None, *, snr_db=None,
     return None
 
 
+@dataclass(frozen=True)
+class LineLaw:
+    """A line's amplitude law ``z(Ω) = C Ω^p`` fitted over a sweep (see :func:`fit_line_law`).
+
+    Parameters
+    ----------
+    coefficient : complex
+        C (signal unit · s^p); complex when fitted coherently, else real ≥ 0.
+    exponent : float
+        p.
+    coherent : bool
+        Whether the complex amplitudes (shared phase origin) were fitted.
+    chi2_per_dof : float
+        ``Σ |z − C Ω^p|² / σ² / (n − 1)`` (coherent) — about 1 when the law holds and the
+        noise levels are right; NaN for the incoherent fit.
+    n_points : int
+        Points used.
+    """
+
+    coefficient: complex
+    exponent: float
+    coherent: bool
+    chi2_per_dof: float
+    n_points: int
+
+    def amplitude(self, omega_rad_s) -> np.ndarray:
+        """The law's amplitude ``|C| Ω^p`` at the given speeds (rad/s)."""
+        return abs(self.coefficient) * np.asarray(omega_rad_s, dtype=float) ** self.exponent
+
+
+def fit_line_law(omega_rad_s, amplitudes, noise_levels, *, exponent: float = 2.0,
+                 coherent: bool = True) -> LineLaw:
+    """Weighted least-squares fit of a line's law ``z = C Ω^p`` over a sweep.
+
+    Parameters
+    ----------
+    omega_rad_s : array_like
+        Spin speeds Ω (rad/s), shape (n,).
+    amplitudes : array_like
+        Line amplitudes, complex (phases from one origin, e.g. the tacho) for ``coherent``,
+        else magnitudes; shape (n,).
+    noise_levels : array_like
+        rms amplitude noise alone gives in each line's fit (``E|n|² = σ²``), shape (n,).
+    exponent : float
+        p (2 for an imbalance: F = m r Ω²).
+    coherent : bool
+        Fit the complex amplitudes: ``C = Σ w z Ω^p / Σ w Ω^{2p}``, ``w = 1/σ²`` — unbiased,
+        the noise averages out in amplitude. Otherwise fit the powers with the noise bias
+        removed, ``|C|² = Σ w (|z|² − σ²) Ω^{2p} / Σ w Ω^{4p}``, ``w = 1/σ⁴`` (clipped at 0).
+
+    Returns
+    -------
+    LineLaw
+    """
+    w = np.asarray(omega_rad_s, dtype=float)
+    z = np.asarray(amplitudes, dtype=complex if coherent else float)
+    sig = np.asarray(noise_levels, dtype=float)
+    if not (w.ndim == 1 and z.shape == w.shape == sig.shape):
+        raise DspError(
+            f"omega {w.shape}, amplitudes {z.shape} and noise_levels {sig.shape} must be equal "
+            "1-D shapes"
+        )
+    use = np.isfinite(w) & np.isfinite(z) & np.isfinite(sig) & (sig > 0) & (w > 0)
+    n = int(np.count_nonzero(use))
+    if n < 2:
+        raise DspError(f"{n} usable point(s) (finite, positive speed and noise): need 2")
+    x = w[use] ** float(exponent)
+    zz, s2 = z[use], sig[use] ** 2
+    if coherent:
+        c = complex(np.sum(zz * x / s2) / np.sum(x * x / s2))
+        chi2 = float(np.sum(np.abs(zz - c * x) ** 2 / s2) / (n - 1))
+    else:
+        p = np.abs(zz) ** 2 - s2
+        c2 = float(np.sum(p * x**2 / s2**2) / np.sum(x**4 / s2**2))
+        c, chi2 = complex(math.sqrt(max(c2, 0.0))), math.nan
+    return LineLaw(c if coherent else complex(abs(c)), float(exponent), bool(coherent), chi2, n)
+
+
 # ---------------------------------------------------------------------------------------------
 # empirical harmonic model (Masterson & Miller)
 

@@ -168,15 +168,37 @@ def critical_speeds(lines, ladders) -> list[dict[str, Any]]:
     return rows
 
 
+def _pooled_noise(noise_psd, system: str, plane: str, q: str):
+    """The background-noise PSD of one rig and plane: all its noise runs, power-averaged.
+
+    The Eq. 28 force noise is the accelerometers' noise through the rig's constants — the same
+    for every wheel configuration on the rig — so every noise run of the system and plane
+    (``n_runs``-weighted) estimates it; with one 4 s run the 5-bin estimate near 2 Hz scatters
+    by ±1.5 dB, with three by ±0.9 dB. Returns ``(frequency_hz, psd, n_runs, labels)`` or None.
+    """
+    parts = [(v, k[1]) for k, v in noise_psd.items() if (k[0], k[2], k[3]) == (system, plane, q)]
+    if not parts:
+        return None
+    f = parts[0][0][0]
+    weights = np.array([float(v[2]) for v, _ in parts])
+    psd = np.sum([wt * np.interp(f, v[0], v[1]) for wt, (v, _) in zip(weights, parts,
+                                                                       strict=True)], axis=0)
+    return f, psd / weights.sum(), int(weights.sum()), sorted(c for _, c in parts)
+
+
 def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
                    durations=None) -> list[dict[str, Any]]:
     """``min_detectable.csv`` rows: first speed of a detection sweep whose 1× force line passes.
 
     The noise a line is judged against is the **background noise** (Fig. 9: "with background
-    noise considered"): the mean PSD ``N0(f)`` of the noise runs of the same system,
-    configuration and plane at the line's frequency, as the least-squares line fit over the
-    run's length ``T`` would see it, ``A_noise = sqrt(2 N0 / T)``. Without such noise runs the
-    line's own SNR against its run's local noise floor is used; ``criterion`` says which.
+    noise considered"): the PSD ``N0(f)`` of the noise runs of the same system and plane
+    (pooled over configurations, :func:`_pooled_noise`) at the line's frequency (mean of 5
+    bins), as the least-squares line fit over the run's length ``T`` sees it,
+    ``σ = sqrt(2 N0 / T)``. The line is, with ``detect_method = "omega2-fit"``, the sweep's
+    1× law ``C Ω²`` fitted over all its steps (:func:`mvtest.dsp.campaign.fit_line_law`;
+    coherent when every step is tacho-referenced), so the SNR of a step is ``|C| Ω² / σ``;
+    with ``"per-step"`` each step's measured amplitude. Without noise runs the line's own
+    local-floor SNR is used (per step). ``criterion`` says which.
     """
     noise_psd = noise_psd or {}
     durations = durations or {}
@@ -186,33 +208,57 @@ def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
         if order != 1.0 or q not in FORCES or lad is None or not lad.detection:
             continue
         sp = np.array(sorted(by_speed))
-        ref = noise_psd.get((lk[0], lk[1], PLANE_OF[q], q))
+        ln = [by_speed[v] for v in sp]
+        amp = np.array([x.amplitude for x in ln])
+        ref = _pooled_noise(noise_psd, lk[0], PLANE_OF[q], q)
+        law_cols: dict[str, Any] = {"fitted_amplitude": math.nan, "law_chi2_per_dof": math.nan}
         if ref is not None:
-            f_ref, p_ref = ref
-            amp = np.array([by_speed[v].amplitude for v in sp])
+            f_ref, p_ref, n_noise, cfgs = ref
             noise_amp = []
-            for v in sp:
-                ln = by_speed[v]
-                t = float(np.mean([durations.get(r, math.nan) for r in ln.run_ids]))
-                # mean of the 5 bins around the line: one noise run's PSD has few degrees of
-                # freedom per bin
-                k = int(np.clip(np.searchsorted(f_ref, ln.frequency_hz), 1, f_ref.size - 1))
+            for x in ln:
+                t = float(np.mean([durations.get(r, math.nan) for r in x.run_ids]))
+                k = int(np.clip(np.searchsorted(f_ref, x.frequency_hz), 1, f_ref.size - 1))
                 n0 = float(np.mean(p_ref[max(2, k - 2) : max(2, k - 2) + 5]))  # no DC bins
-                noise_amp.append(math.sqrt(2.0 * n0 / t))
+                noise_amp.append(math.sqrt(2.0 * n0 / t) / math.sqrt(x.n if x.tacho else 1))
             noise_amp = np.array(noise_amp)
+            how = (f"background noise ({n_noise} noise run(s) of {lk[0]}/{PLANE_OF[q]}: "
+                   f"{', '.join(c or 'none' for c in cfgs)}) PSD at the line (5-bin mean), "
+                   "sqrt(2 N0 / T)")
             with np.errstate(divide="ignore"):
                 snr = 20.0 * np.log10(amp / noise_amp)
-            how = "background noise runs' PSD at the line (5-bin mean), sqrt(2 N0 / T)"
+            if s.detect_method == "omega2-fit":
+                omega = 2.0 * np.pi * np.array([x.spin_hz for x in ln])
+                # coherent over the tacho-referenced steps (a step slower than two revolutions
+                # has no tacho phase and is left out of the fit, not of the criterion)
+                tach = np.array([x.tacho for x in ln])
+                coherent = int(np.count_nonzero(tach)) >= 3
+                use = tach if coherent else np.ones(len(ln), dtype=bool)
+                z = np.array([x.complex_amplitude for x in ln]) if coherent else amp
+                try:
+                    law = dsp_camp.fit_line_law(omega[use], z[use], noise_amp[use],
+                                                coherent=coherent)
+                    fitted = law.amplitude(omega)
+                    with np.errstate(divide="ignore"):
+                        snr = 20.0 * np.log10(fitted / noise_amp)
+                    law_cols = {"fitted_amplitude": fitted, "law_chi2_per_dof": law.chi2_per_dof}
+                    how = (f"the sweep's 1x law |C| Omega^2 ({'coherent' if coherent else 'power'}"
+                           f" weighted fit over {law.n_points} steps) vs {how}")
+                except DspError as exc:
+                    how = f"measured line (no Omega^2 law: {exc}) vs {how}"
+            else:
+                how = f"measured line vs {how}"
         else:
-            noise_amp = np.array([by_speed[v].noise_amplitude for v in sp])
-            snr = np.array([by_speed[v].snr_db for v in sp])
-            how = "the run's local noise floor (no noise runs for this configuration/plane)"
-        crit = (f"1x line snr_db >= {s.detect_snr_db:g} dB vs {how}, at "
-                f"{s.detect_consecutive} consecutive speed step(s)")
+            noise_amp = np.array([x.noise_amplitude for x in ln])
+            snr = np.array([x.snr_db for x in ln])
+            how = "the run's local noise floor (no noise runs for this system/plane)"
+        snr = np.where(np.isfinite(snr), snr, -np.inf)
+        crit = (f"1x line snr_db >= {s.detect_snr_db:g} dB: {how}; at "
+                f"{s.detect_consecutive} consecutive speed step(s), the first reported")
         first = dsp_camp.first_detectable(sp, snr_db=snr, threshold_db=s.detect_snr_db,
                                           consecutive=s.detect_consecutive)
         i = int(np.flatnonzero(sp == first)[0]) if first is not None else None
-        line = by_speed[float(first)] if first is not None else None
+        line = ln[i] if i is not None else None
+        fa = law_cols["fitted_amplitude"]
         rows.append({
             "configuration": lk[1], "plane": PLANE_OF[q], "quantity": q,
             "speed_rpm": float(first) if first is not None else math.nan,
@@ -221,6 +267,10 @@ def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
             "noise_amplitude": float(noise_amp[i]) if i is not None else math.nan,
             "snr_db": float(snr[i]) if i is not None else math.nan, "criterion": crit,
             "system": lk[0], "added_mass_kg": lk[2], "speed_step_rpm": lad.step_rpm,
+            "fitted_amplitude": float(fa[i]) if i is not None and np.ndim(fa) else math.nan,
+            "law_chi2_per_dof": law_cols["law_chi2_per_dof"],
+            "noise_runs": ref[2] if ref is not None else 0,
+            "method": s.detect_method if ref is not None else "per-step",
         })
     return rows
 
@@ -597,7 +647,7 @@ def build_tables(results: Sequence[RunResult], spectra: Callable[[str], tuple[di
     t["critical_speeds"] = critical_speeds(lines, ladders)
     t["noise"], noise_arrays = noise(results, spectra)
     noise_psd = {(a["system"], a["configuration"], a["plane"], a["quantity"]):
-                 (arr["frequency_hz"], arr["psd"]) for arr, a in noise_arrays.values()}
+                 (arr["frequency_hz"], arr["psd"], a["n_runs"]) for arr, a in noise_arrays.values()}
     durations = {r.run_id: float(r.row["duration_s"]) for r in results}
     t["min_detectable"] = min_detectable(lines, ladders, settings, noise_psd, durations)
     t["orbits"], tubes = orbits(lines, ladders)

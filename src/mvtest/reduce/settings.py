@@ -22,6 +22,9 @@ from mvtest.errors import ReduceError
 #: seismic body alone (what the accelerometers really see when the wheel sits on a soft suspension).
 INERTIA_VARIANTS = ("system", "body")
 
+#: Minimum-detectable-force criteria (docs/reduced.md).
+DETECT_METHODS = ("omega2-fit", "per-step")
+
 #: Default named bands (Hz). "hf" is the paper's 100–700 Hz comparison band (Figs. 16–17).
 DEFAULT_BANDS: tuple[tuple[str, float, float], ...] = (
     ("lf", 0.0, 100.0),
@@ -72,6 +75,11 @@ class ReduceSettings:
         Minimum detectable force: the 1× line must stand this far (dB) above the local noise.
     detect_consecutive : int
         ... for this many consecutive speed steps (the first of them is reported).
+    detect_method : str
+        Which SNR the criterion reads (docs/reduced.md, "Minimum detectable force"):
+        ``"omega2-fit"`` (default) — the sweep's 1× line fitted as one law ``C Ω²`` (coherent
+        when tacho-referenced) against the pooled background noise, so no single step's noise
+        fluctuation decides; ``"per-step"`` — each step's own measured line.
     detect_max_step_rpm : float
         A spin sweep whose median speed step is at most this (rpm) is a detection sweep
         (the paper's 10 rpm sweep); coarser ladders are used for critical speeds.
@@ -100,6 +108,7 @@ class ReduceSettings:
     campbell_max_peaks: int = 8
     detect_snr_db: float = 10.0
     detect_consecutive: int = 1
+    detect_method: str = "omega2-fit"
     detect_max_step_rpm: float = 50.0
     compare_speed_rpm: float = 2400.0
     model_speed_fraction: float = 0.25
@@ -134,6 +143,11 @@ class ReduceSettings:
         if self.detect_consecutive < 1:
             raise ReduceError(
                 f"reduce settings: detect_consecutive must be >= 1, got {self.detect_consecutive}"
+            )
+        if self.detect_method not in DETECT_METHODS:
+            raise ReduceError(
+                f"reduce settings: detect_method must be one of {', '.join(DETECT_METHODS)}, "
+                f"got {self.detect_method!r}"
             )
         names = [b[0] for b in self.bands]
         if "all" in names:
