@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.fft import prev_fast_len
 
 from mvtest.dsp import (
     DspError,
@@ -18,6 +19,7 @@ from mvtest.dsp import (
     tacho_pulse_times,
     tacho_reference,
 )
+from mvtest.dsp.harmonics import spin_peak_coarse
 
 FS = 2048.0
 
@@ -181,6 +183,60 @@ def test_spin_frequency_estimate_in_noise_near_cramer_rao():
                    0.5 * np.cos(2 * np.pi * f0 * t) + rng.normal(0, sigma, n)])
     crb = np.sqrt(6 * sigma**2 / (1.0 * n * (2 * np.pi) ** 2 * (n / FS) ** 2))
     assert estimate_spin_frequency(x, FS, 24.0) == pytest.approx(f0, abs=5 * crb)
+
+
+# spin_peak_coarse: the cheap one-FFT check ingest uses (it needs ~1e-3 relative)
+
+@settings(max_examples=40, deadline=None)
+@given(fs=st.sampled_from([1000.0, 2048.0, 5000.0]), n=st.integers(1000, 20000),
+       where=st.floats(0.0, 1.0), off=st.floats(0.86, 1.14), p1=st.floats(-3.1, 3.1),
+       p2=st.floats(-3.1, 3.1))
+def test_coarse_spin_peak_off_bin_sines_exact_to_1e_3_bin(fs, n, where, off, p1, p2):
+    # noise-free line in two channels of opposite sign plus an offset, anywhere from 8 bins
+    # (the shortest band search=0.25 accepts) to 0.3 fs: the Hann ratio formula is exact for a
+    # long record; finite n and the negative-frequency image add < 1e-6 bin (measured), so
+    # 1e-3 bin still fails any wrong interpolation (off by up to 0.5 bin)
+    df = fs / prev_fast_len(n, real=True)  # the documented cut to an FFT-friendly length
+    f0 = 8.5 * df / 0.25 * 1.02 + where * (0.3 * fs - 8.5 * df / 0.25 * 1.02)
+    t = np.arange(n) / fs
+    x = np.vstack([np.cos(2 * np.pi * f0 * t + p1), -0.4 * np.cos(2 * np.pi * f0 * t + p2)]) + 0.3
+    assert spin_peak_coarse(x, fs, f0 * off, search=0.25) == pytest.approx(f0, abs=1e-3 * df)
+
+
+def test_coarse_spin_peak_in_noise_and_beside_the_fine_estimate():
+    # Cramér–Rao bound for one sine as in the fine estimator's test. The 3-point Hann
+    # interpolation spreads ~2.8× the bound (200 seeds, measured), so 12× is > 4 of its sigmas
+    # yet 1e-2 of a bin; it must also agree with the zoom-FFT estimate to that bound
+    rng = np.random.default_rng(4)
+    n, f0, sigma = 20480, 23.4567, 0.3
+    t = np.arange(n) / FS
+    x = np.vstack([np.cos(2 * np.pi * f0 * t + 1) + rng.normal(0, sigma, n),
+                   0.5 * np.cos(2 * np.pi * f0 * t) + rng.normal(0, sigma, n)])
+    crb = np.sqrt(6 * sigma**2 / (1.0 * n * (2 * np.pi) ** 2 * (n / FS) ** 2))
+    coarse = spin_peak_coarse(x, FS, 24.0)
+    assert coarse == pytest.approx(f0, abs=12 * crb)
+    assert coarse == pytest.approx(estimate_spin_frequency(x, FS, 24.0), abs=12 * crb)
+
+
+def test_coarse_spin_peak_errors():
+    # off-bin: an on-bin line has no Hann skirt at all, and the band would hold only rounding
+    t = np.arange(8192) / FS
+    x = np.cos(2 * np.pi * 30.1 * t)
+    with pytest.raises(DspError, match=r"no spectral peak within ±10% of nominal 20 Hz "
+                                       r"\(18–22 Hz\): the spectrum is largest at"):
+        spin_peak_coarse(x, FS, 20.0)
+    with pytest.raises(DspError, match="reaches the Nyquist frequency 1024 Hz"):
+        spin_peak_coarse(x, FS, 1000.0)
+    with pytest.raises(DspError, match=r"spans less than 4 bins .* record too short \(0\.0977 s"):
+        spin_peak_coarse(x[:200], FS, 5.0)
+    with pytest.raises(DspError, match="nominal_hz must be a positive number, got -3"):
+        spin_peak_coarse(x, FS, -3.0)
+    with pytest.raises(DspError, match=r"search must be a fraction in \(0, 1\), got 0"):
+        spin_peak_coarse(x, FS, 30.0, search=0.0)
+    with pytest.raises(DspError, match="identically constant"):
+        spin_peak_coarse(np.full((2, 8192), 0.7), FS, 30.0)
+    with pytest.raises(DspError, match="non-finite"):
+        spin_peak_coarse(np.where(t < 1, x, np.nan), FS, 30.0)
 
 
 def test_spin_frequency_from_tacho():

@@ -136,6 +136,34 @@ def test_changed_manifest_entry_fails_that_run_unless_replace(campaign: Path, tm
     assert list_runs(store)[2]["speed_rpm"] == 850.0
 
 
+def test_an_entry_change_that_builds_the_same_run_is_read_once_then_skipped(
+    campaign: Path, tmp_path: Path
+):
+    # min_resolution_hz is part of every run's entry hash, but 0.5 Hz (needs 2 s; the records
+    # are 4096 / 2048 Hz = 2 s) changes nothing stored: the runs are re-read once, found
+    # identical, and their new entry is remembered so that the next ingest does not read them.
+    store = tmp_path / "store"
+    ingest_campaign(campaign, store)
+    before = runs_snapshot(store)
+    campaign.write_text(campaign.read_text().replace(
+        'description = "generated for tests"', 'description = "generated for tests"\n'
+        "min_resolution_hz = 0.5"))
+    ids = ["run-00", "run-01", "run-02"]
+    for expect_reads in (ids, []):
+        events: list[tuple] = []
+        summary = ingest_campaign(campaign, store, progress=lambda *a, ev=events: ev.append(a))
+        assert summary.skipped == ids and summary.ingested == [] and summary.failed == []
+        assert [e[2] for e in events if e[3] == "reading"] == expect_reads
+        assert runs_snapshot(store) == before
+    # a real change of the entry afterwards is still caught
+    campaign.write_text(campaign.read_text().replace("speed_rpm = 840", "speed_rpm = 850"))
+    summary = ingest_campaign(campaign, store)
+    assert [r for r, _ in summary.failed] == ["run-02"] and summary.skipped == ids[:2]
+    # and a replaced run forgets its remembered entry
+    assert ingest_campaign(campaign, store, replace=True).ingested == ["run-02"]
+    assert sorted(Store.open(store).campaign()["equivalent_entry_sha256"]) == ids[:2]
+
+
 def test_a_corrected_rig_updates_campaign_json_and_keeps_the_runs(campaign: Path, tmp_path: Path):
     store = tmp_path / "store"
     ingest_campaign(campaign, store)

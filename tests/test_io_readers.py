@@ -53,6 +53,18 @@ def test_csv_round_trip_with_time_column_is_exact(tmp_path):
         np.testing.assert_array_equal(raw.channels[k], v)
 
 
+def test_csv_comment_lines_inside_the_table_are_skipped(tmp_path):
+    # the fast pass skips only the leading comments by count; a '#' line or trailing comment
+    # in the body must still read (second pass), and give the same numbers as a clean file
+    path = tmp_path / "run.csv"
+    path.write_text("# fs_hz = 100\r\n\r\ntime, a1\r\n0.0, 1.5\r\n# pause\r\n"
+                    "0.01, -2.25  # note\r\n0.02, nan\r\n")
+    raw = csv_reader.read(path)
+    assert raw.fs_hz == 100.0
+    np.testing.assert_array_equal(raw.time_s, [0.0, 0.01, 0.02])  # same decimal strings: exact
+    np.testing.assert_array_equal(raw.channels["a1"], [1.5, -2.25, np.nan])
+
+
 def test_csv_header_comments_give_rate_units_and_metadata(tmp_path):
     sig = _signals()
     path = tmp_path / "run.csv"

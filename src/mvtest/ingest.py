@@ -181,46 +181,54 @@ def _build_in_worker(run_id: str, provenance: dict[str, Any]) -> tuple[Any, ...]
             run.start_time)
 
 
+#: campaign.json key: run id -> hash of a manifest entry that differs from the one in the run's
+#: provenance yet was found, by rebuilding the run, to give exactly the stored run (e.g. a new
+#: ``spin_tolerance`` that changes no warning). Lets the next ingest skip it without parsing.
+EQUIVALENT_ENTRIES = "equivalent_entry_sha256"
+
+
 def _plan(
-    store: Store, campaign: Any, replace: bool
+    store: Store, campaign: Any, replace: bool, equivalent: dict[str, str]
 ) -> Iterator[tuple[str, str | None, _Job | None]]:
-    """Per run: ``(run_id, settled_status_or_message, job)``: skip/fail early or a job to read."""
+    """Per run: ``(run_id, settled_status_or_message, job)``: skip/fail early or a job to read.
+
+    ``equivalent`` is :data:`EQUIVALENT_ENTRIES` of campaign.json.
+    """
     for spec in campaign.runs:
         rid = spec.meta.run_id
         entry = _entry_hash(campaign, spec)
-        try:
-            src_sha = source_sha256(spec.path)
-        except MvtestError as exc:
-            yield rid, f"failed:{exc}", None
-            continue
-        except OSError as exc:
-            yield rid, (f"failed:run {rid} in {campaign.path.name}: cannot read {spec.path} "
-                        f"({exc.strerror})"), None
-            continue
-        if store.has_run(rid):
-            old = store.run_info(rid)["provenance"]
-            old_src = str(old.get("source_sha256", ""))
-            if old_src == src_sha and old.get("manifest_entry_sha256") == entry:
-                yield rid, "skipped", None
-                continue
-            if old_src != src_sha and not replace:
-                # Fail before parsing: the store would refuse this run anyway.
-                yield rid, (
-                    f"failed:run {rid} in {campaign.path.name}: source {spec.meta.source} changed "
-                    f"since it was ingested (stored sha256 {old_src[:12]}, now {src_sha[:12]}); "
-                    "use --replace to overwrite it"
-                ), None
-                continue
         provenance = {
             "source_path": str(spec.path),
-            "source_sha256": src_sha,
             "manifest_path": str(campaign.path),
             "manifest_sha256": campaign.sha256,
             "manifest_entry_sha256": entry,
             "mvtest_version": __version__,
             "ingested_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         }
-        yield rid, None, _Job(rid, spec, provenance)
+        if not store.has_run(rid):
+            # A new run: build_run hashes the source while it parses it (one pass of wall time).
+            yield rid, None, _Job(rid, spec, provenance)
+            continue
+        try:
+            src_sha = source_sha256(spec.path)
+        except MvtestError as exc:
+            yield rid, f"failed:run {rid} in {campaign.path.name}: {exc}", None
+            continue
+        old = store.run_info(rid)["provenance"]
+        old_src = str(old.get("source_sha256", ""))
+        same_entry = entry in (old.get("manifest_entry_sha256"), equivalent.get(rid))
+        if old_src == src_sha and same_entry:
+            yield rid, "skipped", None
+            continue
+        if old_src != src_sha and not replace:
+            # Fail before parsing: the store would refuse this run anyway.
+            yield rid, (
+                f"failed:run {rid} in {campaign.path.name}: source {spec.meta.source} changed "
+                f"since it was ingested (stored sha256 {old_src[:12]}, now {src_sha[:12]}); "
+                "use --replace to overwrite it"
+            ), None
+            continue
+        yield rid, None, _Job(rid, spec, {**provenance, "source_sha256": src_sha})
 
 
 def ingest_campaign(
@@ -268,6 +276,7 @@ def ingest_campaign(
     summary = IngestSummary(store=Path(store_path).absolute())
     total = len(campaign.runs)
     done = 0
+    equivalent: dict[str, str] = {}  # EQUIVALENT_ENTRIES, loaded from the store below
 
     def settle(rid: str, status: str) -> None:
         nonlocal done
@@ -286,14 +295,25 @@ def ingest_campaign(
             settle(rid, "failed:" + run)
             return
         try:
-            settle(rid, store.write_run(run, replace=replace))
+            status = store.write_run(run, replace=replace)
         except StoreError as exc:
             settle(rid, f"failed:{exc}")
+            return
+        # "skipped" here means the rebuilt run equals the stored one although the plan saw a
+        # changed entry: remember the new entry so the next ingest skips it without reading.
+        if status == "skipped":
+            equivalent[rid] = str(run.provenance["manifest_entry_sha256"])
+        else:
+            equivalent.pop(rid, None)
+        settle(rid, status)
 
     with Store.create_or_open(store_path) as store:
         _check_same_campaign(store, campaign)
+        known = set(store.run_ids())
+        equivalent.update((rid, str(h)) for rid, h in
+                          store.campaign().get(EQUIVALENT_ENTRIES, {}).items() if rid in known)
         if jobs == 1:
-            for rid, early, job in _plan(store, campaign, replace):
+            for rid, early, job in _plan(store, campaign, replace, equivalent):
                 if job is None:
                     settle(rid, early or "failed:")
                     continue
@@ -302,9 +322,11 @@ def ingest_campaign(
                 write(store, rid, _build(campaign, job))
         else:
             _ingest_parallel(store, campaign, replace, jobs, progress, settle, write, lambda: done,
-                             total)
+                             total, equivalent)
         if summary.ingested or summary.skipped:
             info = _campaign_info(campaign)
+            if equivalent:
+                info[EQUIVALENT_ENTRIES] = dict(sorted(equivalent.items()))
             if store.campaign() != info:
                 store.write_campaign(info)
     return summary
@@ -313,7 +335,7 @@ def ingest_campaign(
 def _ingest_parallel(
     store: Store, campaign: Any, replace: bool, jobs: int, progress: ProgressCallback | None,
     settle: Callable[[str, str], None], write: Callable[[Store, str, Run | str], None],
-    done: Callable[[], int], total: int,
+    done: Callable[[], int], total: int, equivalent: dict[str, str],
 ) -> None:
     """Read runs in ``jobs`` worker processes, at most ``jobs`` in flight; write them here."""
     # fork: workers start without re-importing scipy & co and get the campaign without pickling.
@@ -334,7 +356,7 @@ def _ingest_parallel(
                         provenance=parts[4], warnings=parts[5], start_time=parts[6])
                     write(store, rid, run)
 
-        for rid, early, job in _plan(store, campaign, replace):
+        for rid, early, job in _plan(store, campaign, replace, equivalent):
             if job is None:
                 settle(rid, early or "failed:")
                 continue

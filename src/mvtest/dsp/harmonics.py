@@ -17,6 +17,7 @@ bias (χ² with 2 × segments degrees of freedom); noise alone gives a fitted am
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -228,6 +229,106 @@ class StreamingSpinEstimate:
         denom = y0 - 2.0 * y1 + y2
         delta = 0.5 * (y0 - y2) / denom if denom < 0 else 0.0
         return float((self.grid[k] + delta * self.step) / self.order)
+
+
+@functools.lru_cache(maxsize=4)
+def _periodic_hann32(n: int) -> np.ndarray:
+    """Periodic (DFT-even) Hann window of length n, float32, cached: runs share lengths."""
+    w = (0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)).astype(np.float32)
+    w.flags.writeable = False
+    return w
+
+
+def spin_peak_coarse(x, fs_hz: float, nominal_hz: float, *, search: float = 0.1) -> float:
+    """Frequency of the strongest line within ``nominal × (1 ± search)``: one FFT, for checks.
+
+    A cheap stand-in for :func:`estimate_spin_frequency` where ~10⁻³ relative accuracy is
+    enough (ingest's "spin peak far from nominal" warning): one real FFT per channel in float32,
+    no zoom transform.
+
+    Parameters
+    ----------
+    x : array_like
+        Signal (n,) or channels (ch, n); channels' powers are summed, so a sensor at a node or
+        of opposite sign does not cancel the line.
+    fs_hz : float
+        Sample rate (Hz).
+    nominal_hz : float
+        Nominal spin frequency (Hz).
+    search : float
+        Half-width of the search band as a fraction of the nominal.
+
+    Returns
+    -------
+    float
+        Frequency of the peak (Hz).
+
+    Raises
+    ------
+    DspError
+        Bad arguments; the band reaches Nyquist or spans < 4 bins (record too short); the
+        signal is constant; or the largest value near the band lies outside it (no line in it).
+
+    Notes
+    -----
+    The record is cut to the longest FFT-friendly length ``N ≤ n`` (``scipy.fft.prev_fast_len``:
+    at most a few per cent of samples dropped), its mean removed and a periodic Hann window
+    applied. For one sine at ``(k + δ) fs / N`` (``|δ| ≤ ½``) the Hann spectrum's magnitudes obey
+    ``|X[k+1]| / |X[k]| = (1 + δ) / (2 − δ)`` (from the window's DTFT
+    ``sin(πu) / (πu (1 − u²))``), so with ``r`` the larger neighbour over the peak,
+    ``δ = ±(2r − 1) / (1 + r)`` exactly for a long record (no parabola bias). Summed channel
+    powers keep that ratio when all channels carry the same line.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(20_000) / 1000.0
+    >>> round(spin_peak_coarse(np.sin(2 * np.pi * 31.234 * t), 1000.0, 30.0), 3)
+    31.234
+    """
+    from scipy import fft as spfft
+
+    fs = check_fs(fs_hz)
+    nominal = _check_positive("nominal_hz", nominal_hz)
+    if not 0.0 < float(search) < 1.0:
+        raise DspError(f"search must be a fraction in (0, 1), got {search!r}")
+    arr = np.atleast_2d(as_signal(x))
+    lo, hi = nominal * (1.0 - search), nominal * (1.0 + search)
+    if hi >= fs / 2.0:
+        raise DspError(
+            f"search band {lo:.4g}–{hi:.4g} Hz reaches the Nyquist frequency {fs / 2:.4g} Hz"
+        )
+    n = spfft.prev_fast_len(arr.shape[-1], real=True) if arr.shape[-1] > 16 else arr.shape[-1]
+    df = fs / n
+    if hi - lo < 4.0 * df:
+        raise DspError(
+            f"search band {lo:.4g}–{hi:.4g} Hz spans less than 4 bins of the record's "
+            f"resolution {df:.4g} Hz; record too short ({n / fs:.3g} s) for nominal "
+            f"{nominal:.4g} Hz"
+        )
+    y = arr[:, :n]
+    if np.all(y.max(axis=1) == y.min(axis=1)):
+        raise DspError("signal is identically constant: no spin line to measure")
+    # float32 after removing the mean in float64: twice as fast, and its ~1e-7 rounding floor
+    # is far below any line worth a warning
+    y = (y - y.mean(axis=1, keepdims=True)).astype(np.float32)
+    y *= _periodic_hann32(n)
+    # bins 4 beyond each edge: a maximum out there means the band holds only a skirt
+    k0 = max(int(math.floor(lo / df)) - 4, 1)
+    k1 = min(int(math.ceil(hi / df)) + 4, n // 2 - 1)
+    spec = spfft.rfft(y, axis=-1)[:, k0 - 1 : k1 + 2].astype(np.complex128)
+    mag = np.sqrt(np.sum(spec.real**2 + spec.imag**2, axis=0))  # index j ↔ bin k0 - 1 + j
+    j = 1 + int(np.argmax(mag[1:-1]))
+    k = k0 - 1 + j
+    if not lo <= k * df <= hi or k in (k0, k1):
+        raise DspError(
+            f"no spectral peak within ±{search:.0%} of nominal {nominal:.4g} Hz "
+            f"({lo:.4g}–{hi:.4g} Hz): the spectrum is largest at {k * df:.4g} Hz, outside it"
+        )
+    left, right = mag[j - 1], mag[j + 1]
+    r = max(left, right) / mag[j]
+    delta = (2.0 * r - 1.0) / (1.0 + r)
+    return float((k + (delta if right >= left else -delta)) * df)
 
 
 def tacho_pulse_times(tacho, fs_hz: float, *, threshold: float | None = None,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import datetime as dt
 import hashlib
 from collections.abc import Mapping
@@ -47,7 +48,8 @@ def build_run(campaign: Campaign, spec: RunSpec, *, provenance: Mapping[str, Any
         One of ``campaign.runs``.
     provenance : Mapping
         Keys the caller adds (e.g. h5py versions). ``source_sha256`` and ``ingested_at`` are
-        used as given when present (the store may have hashed the file already), else computed.
+        used as given when present (the store may have hashed the file already), else computed
+        (the hash in a thread while the file is parsed).
 
     Returns
     -------
@@ -68,11 +70,18 @@ def build_run(campaign: Campaign, spec: RunSpec, *, provenance: Mapping[str, Any
     manifest = str(campaign.path.name)
     run_id = spec.meta.run_id
     specs = campaign.channels[spec.meta.system]
-    try:
-        fmt = detect_format(spec.path)
-        raw = READERS[fmt].read(spec.path)
-    except ReaderError as exc:
-        raise ReaderError(f"run {run_id} in {manifest}: {exc}") from None
+    # Hash while the reader parses: hashlib and the parsers' C loops release the GIL, so the
+    # hash costs little wall time on a second core. A pool per call starts no thread when the
+    # caller gave the hash, and is safe in forked ingest workers.
+    with cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-hash") as pool:
+        hashing = (None if "source_sha256" in provenance
+                   else pool.submit(source_sha256, spec.path))
+        try:
+            fmt = detect_format(spec.path)
+            raw = READERS[fmt].read(spec.path)
+            src_sha = None if hashing is None else hashing.result()
+        except ReaderError as exc:
+            raise ReaderError(f"run {run_id} in {manifest}: {exc}") from None
     fs_hz, warnings = check_recording(raw, specs, run_id=run_id, manifest=manifest,
                                       fs_expected_hz=spec.fs_hz)
     data, channels = calibrate(raw, specs, run_id=run_id, manifest=manifest)
@@ -92,8 +101,8 @@ def build_run(campaign: Campaign, spec: RunSpec, *, provenance: Mapping[str, Any
         "reader": fmt,
     }
     prov.update(provenance)
-    if "source_sha256" not in prov:
-        prov["source_sha256"] = source_sha256(spec.path)
+    if src_sha is not None:
+        prov["source_sha256"] = src_sha
     if "ingested_at" not in prov:
         prov["ingested_at"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     return Run(

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mvtest.dsp.harmonics import estimate_spin_frequency
+from mvtest.dsp.harmonics import spin_peak_coarse
 from mvtest.errors import ValidationError
 from mvtest.io.calibrate import find_source
 from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
@@ -225,8 +225,9 @@ def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: floa
     """Warn when the measured spin peak is further than ``tolerance`` from the nominal speed.
 
     Seismic runs use the lateral accelerometers a1 and a2, Kistler runs the lateral force sums
-    fx12 + fx34 and fy14 + fy23, through
-    :func:`mvtest.dsp.harmonics.estimate_spin_frequency` (their powers summed).
+    fx12 + fx34 and fy14 + fy23, through :func:`mvtest.dsp.harmonics.spin_peak_coarse` (their
+    powers summed): one FFT, ~10⁻⁵ relative on a clean line, where the warning needs ~10⁻³ —
+    reduce measures the speed precisely with ``estimate_spin_frequency``.
     """
     if meta.kind != "spin" or meta.speed_rpm <= 0:
         return []
@@ -250,8 +251,7 @@ def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: floa
     try:
         # One estimate from all the lateral signals: the estimator sums their powers, so a
         # sign convention or a node of one sensor does not matter.
-        measured = float(estimate_spin_frequency(np.vstack(signals), fs_hz, nominal,
-                                                 search=search))
+        measured = spin_peak_coarse(np.vstack(signals), fs_hz, nominal, search=search)
     except ValueError as exc:  # dsp's DspError: e.g. a record too short to resolve the band
         return [f"cannot check the spin speed: {exc}"]
     if not np.isfinite(measured):

@@ -8,7 +8,8 @@ Layout::
     0.0,0.012,...
 
 Without a time column and without ``# fs_hz``, the sample rate must come from the manifest.
-Parsing uses the pandas C engine (float64, exact round trip of ``repr``-written floats).
+Parsing uses the pandas C engine (float64, exact round trip of ``repr``-written floats); ``#``
+lines inside the table are allowed too (a slower second pass skips them).
 """
 
 from __future__ import annotations
@@ -73,6 +74,29 @@ def _parse_comments(lines: list[str], path: Path) -> tuple[float | None, dict[st
     return fs, units, meta
 
 
+def _parse(path: Path, sep: str, n_head: int) -> pd.DataFrame:
+    """The table under the header comments, float64.
+
+    The fast pass skips the ``n_head`` leading comment/blank lines by count: pandas'
+    ``comment="#"`` scans every character of the body and costs ~30 % of the parse. Only if
+    that fails (a ``#`` inside the body, say) is the file parsed again with it, so such files
+    read as before.
+    """
+    kwargs = {"sep": sep, "engine": "c", "dtype": np.float64, "skipinitialspace": True}
+    try:
+        return pd.read_csv(path, skiprows=n_head, **kwargs)
+    except (ValueError, pd.errors.ParserError):
+        pass
+    try:
+        return pd.read_csv(path, comment="#", **kwargs)
+    except ValueError as exc:
+        msg = str(exc).splitlines()[0]
+        raise ReaderError(f"{path}: non-numeric value: {msg}") from None
+    except pd.errors.ParserError as exc:
+        msg = str(exc).strip().splitlines()[0]
+        raise ReaderError(f"{path}: cannot parse: {msg}") from None
+
+
 def read(path: Path) -> RawRecording:
     """Read a CSV file.
 
@@ -124,21 +148,7 @@ def read(path: Path) -> RawRecording:
                 f"{path}: truncated: the last line has {filled} of {len(names)} fields "
                 "and no line end"
             )
-    try:
-        df = pd.read_csv(
-            path,
-            sep=sep,
-            engine="c",
-            dtype=np.float64,
-            skipinitialspace=True,
-            comment="#",
-        )
-    except ValueError as exc:
-        msg = str(exc).splitlines()[0]
-        raise ReaderError(f"{path}: non-numeric value: {msg}") from None
-    except pd.errors.ParserError as exc:
-        msg = str(exc).strip().splitlines()[0]
-        raise ReaderError(f"{path}: cannot parse: {msg}") from None
+    df = _parse(path, sep, len(comments))
     df.columns = [str(c).strip() for c in df.columns]
     if len(df) == 0:
         raise ReaderError(f"{path}: header but no data rows")
