@@ -145,3 +145,23 @@ def test_kistler_point_load_by_statics():
     ch = kistler_channels(0, 0, 0, 0, 0, 2.0, **K)
     assert ch["fx34"] == pytest.approx(-ch["fx12"]) and ch["fy14"] == pytest.approx(-ch["fy23"])
     assert kistler_loads(**ch, **K)["Mz"] == pytest.approx(2.0, rel=1e-14)
+
+
+def test_streaming_moment_consistency_chunked_equals_whole_and_closed_form():
+    from mvtest.dsp import StreamingMomentConsistency
+
+    rng = np.random.default_rng(3)
+    m28 = rng.standard_normal(1000)
+    ma = m28 + 0.1 * rng.standard_normal(1000)
+    whole = StreamingMomentConsistency()
+    whole.update(m28 + 5.0, ma - 2.0)  # offsets: removed with the means
+    chunked = StreamingMomentConsistency()
+    for s in range(0, 1000, 137):
+        chunked.update(m28[s : s + 137] + 5.0, ma[s : s + 137] - 2.0)
+    d, m = ma - m28, m28
+    ref = np.sqrt(np.var(d) / np.var(m))  # closed form with the means removed
+    assert whole.result() == pytest.approx(ref, rel=1e-12)  # exact sums: rounding only
+    assert chunked.result() == pytest.approx(ref, rel=1e-12)
+    assert np.isnan(StreamingMomentConsistency().result())
+    with pytest.raises(DspError, match="moment arrays differ in shape"):
+        chunked.update(np.zeros(3), np.zeros(4))

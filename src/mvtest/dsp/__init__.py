@@ -34,6 +34,7 @@ from mvtest.dsp.harmonics import (
     tacho_reference,
 )
 from mvtest.dsp.loads import (
+    StreamingMomentConsistency,
     body_distances,
     interface_moment_from_axial,
     kistler_channels,
@@ -58,7 +59,8 @@ from mvtest.dsp.spectra import (
 
 __all__ = [
     "Cascade", "DspError", "ForceOrbit", "Harmonic", "HarmonicModelTerm", "LineLaw",
-    "PeakEstimate", "SPECTRUM_KINDS", "Spectrum", "StreamingHarmonics", "StreamingSpinEstimate",
+    "PeakEstimate", "SPECTRUM_KINDS", "Spectrum", "StreamingHarmonics",
+    "StreamingMomentConsistency", "StreamingSpinEstimate",
     "StreamingTacho", "StreamingWelch", "TachoReference", "amplitude_spectrum", "band_rms",
     "body_distances", "cascade_matrix", "critical_speed_from_peak", "cumulative_rms",
     "default_nperseg", "enbw_hz", "estimate_spin_frequency", "first_detectable",

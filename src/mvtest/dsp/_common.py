@@ -18,6 +18,17 @@ class DspError(ReduceError, ValueError):
     """
 
 
+def check_positive(name: str, value: float) -> float:
+    """Return ``value`` as a float, or raise :class:`DspError` naming ``name`` if not > 0."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DspError(f"{name} must be a positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise DspError(f"{name} must be a positive number, got {value!r}")
+    return v
+
+
 def check_fs(fs_hz: float) -> float:
     """Return ``fs_hz`` as a float, or raise :class:`DspError` if it is not a positive number."""
     try:

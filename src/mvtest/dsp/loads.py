@@ -19,17 +19,9 @@ import math
 
 import numpy as np
 
-from mvtest.dsp._common import DspError
+from mvtest.dsp._common import DspError, check_positive
 
-
-def _pos(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DspError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise DspError(f"{name} must be a positive number, got {value!r}")
-    return v
+_pos = check_positive
 
 
 def _finite(name: str, value: float) -> float:
@@ -136,6 +128,39 @@ def moment_consistency(moment_axial, moment_eq28) -> float:
     if ref == 0.0:
         raise DspError("Eq. 28 moment is identically zero: relative difference undefined")
     return float(np.sqrt(np.mean(np.abs(ma - m28) ** 2)) / ref)
+
+
+class StreamingMomentConsistency:
+    """Relative rms difference ``rms(M_axial − M_28) / rms(M_28)`` accumulated over chunks.
+
+    Means are removed first (a DC offset of an accelerometer is not a disagreement of the two
+    equations about the dynamic moment) — unlike :func:`moment_consistency`, which compares
+    the raw arrays. The sums are exact, so chunking changes nothing but rounding.
+    """
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._s = np.zeros(5)  # Σm, Σa, Σm², Σa², Σma
+
+    def update(self, moment_eq28, moment_axial) -> None:
+        """Add a chunk of both moment estimates (N·m), equal shapes (m,)."""
+        m = np.asarray(moment_eq28, dtype=float)
+        a = np.asarray(moment_axial, dtype=float)
+        if m.shape != a.shape:
+            raise DspError(f"moment arrays differ in shape: {m.shape} vs {a.shape}")
+        self.n += m.size
+        self._s += [m.sum(), a.sum(), m @ m, a @ a, m @ a]
+
+    def result(self) -> float:
+        """The figure (dimensionless); NaN if nothing was accumulated or M_28 is constant."""
+        if self.n == 0:
+            return float("nan")
+        sm, sa, smm, saa, sma = self._s / self.n
+        var_m = smm - sm * sm
+        var_d = (saa - sa * sa) + var_m - 2.0 * (sma - sm * sa)
+        if not var_m > 0:
+            return float("nan")
+        return float(np.sqrt(max(var_d, 0.0) / var_m))
 
 
 def seismic_accelerations(F_i, M_i, Ms: float, Isxx: float, d1: float, d2: float, d3: float):

@@ -133,6 +133,16 @@ def _rig_float(section: Mapping[str, Any], key: str, run_id: str, system: str) -
     return value
 
 
+def _require_channels(run_id: str, system: str, needed: Sequence[str],
+                      names: Sequence[str]) -> None:
+    missing = [c for c in needed if c not in names]
+    if missing:
+        raise ReduceError(
+            f"run {run_id}: {system} run lacks channel(s) {', '.join(missing)} "
+            f"(it has {', '.join(names)})"
+        )
+
+
 def make_recipe(
     run_id: str,
     system: str,
@@ -161,12 +171,7 @@ def make_recipe(
     """
     names = tuple(channel_names)
     if system == "seismic":
-        missing = [c for c in SEISMIC_CHANNELS if c not in names]
-        if missing:
-            raise ReduceError(
-                f"run {run_id}: seismic run lacks channel(s) {', '.join(missing)} "
-                f"(it has {', '.join(names)})"
-            )
+        _require_channels(run_id, system, SEISMIC_CHANNELS, names)
         if plane not in ("xz", "yz"):
             raise ReduceError(
                 f"run {run_id}: seismic run needs plane xz or yz to name its loads, got {plane!r}"
@@ -188,12 +193,7 @@ def make_recipe(
             SEISMIC_CHANNELS, params,
         )
     if system == "kistler":
-        missing = [c for c in KISTLER_CHANNELS if c not in names]
-        if missing:
-            raise ReduceError(
-                f"run {run_id}: kistler run lacks channel(s) {', '.join(missing)} "
-                f"(it has {', '.join(names)})"
-            )
+        _require_channels(run_id, system, KISTLER_CHANNELS, names)
         sec = rig.get("kistler")
         if not sec:
             raise ReduceError(f"run {run_id}: the store's campaign has no rig.kistler section")
@@ -256,7 +256,7 @@ def run_loads(run: Any, rig: Mapping[str, Any], inertia: str = "system") -> RunL
     )
     block = np.vstack([run.channel(c) for c in recipe.channels])
     values, m_axial = recipe.apply(block)
-    acc = ConsistencyAccumulator()
+    acc = dsp_loads.StreamingMomentConsistency()
     if m_axial is not None:
         acc.update(values[1], m_axial)
     out = {}
@@ -265,34 +265,3 @@ def run_loads(run: Any, rig: Mapping[str, Any], inertia: str = "system") -> RunL
         v.flags.writeable = False
         out[q] = v
     return RunLoads(run.run_id, run.fs_hz, recipe.method, out, recipe.units(), acc.result())
-
-
-class ConsistencyAccumulator:
-    """Relative rms difference ``rms(M_axial − M_eq28) / rms(M_eq28)`` accumulated over chunks.
-
-    Means are removed first (a DC offset of an accelerometer is not a disagreement of the two
-    equations about the dynamic moment); the sums are exact, so chunking changes nothing but
-    rounding.
-    """
-
-    def __init__(self) -> None:
-        self.n = 0
-        self._s = np.zeros(5)  # Σm, Σa, Σm², Σa², Σma
-
-    def update(self, m28: np.ndarray, m_axial: np.ndarray) -> None:
-        """Add a chunk of both moment estimates (N·m)."""
-        m = np.asarray(m28, dtype=float)
-        a = np.asarray(m_axial, dtype=float)
-        self.n += m.size
-        self._s += [m.sum(), a.sum(), m @ m, a @ a, m @ a]
-
-    def result(self) -> float:
-        """The figure (dimensionless); NaN when nothing was accumulated or Eq. 28's moment is 0."""
-        if self.n == 0:
-            return float("nan")
-        sm, sa, smm, saa, sma = self._s / self.n
-        var_m = smm - sm * sm
-        var_d = (saa - sa * sa) + var_m - 2.0 * (sma - sm * sa)
-        if not var_m > 0:
-            return float("nan")
-        return float(np.sqrt(max(var_d, 0.0) / var_m))

@@ -22,12 +22,12 @@ from scipy import signal as sps
 from scipy.ndimage import median_filter
 
 from mvtest.dsp import harmonics as dsp_harm
+from mvtest.dsp import loads as dsp_loads
 from mvtest.dsp import spectra as dsp_spec
 from mvtest.errors import MvtestError, ReduceError
 from mvtest.reduce.loads import (
     PLANE_OF,
     TACHO,
-    ConsistencyAccumulator,
     LoadRecipe,
     make_recipe,
 )
@@ -119,7 +119,7 @@ class _Accumulator:
             )
             for u in self.groups
         }
-        self.consistency = ConsistencyAccumulator()
+        self.consistency = dsp_loads.StreamingMomentConsistency()
 
     def update(self, values: np.ndarray, m_axial: np.ndarray | None) -> None:
         for u, rows in self.groups.items():
@@ -289,9 +289,8 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
         if has_tacho:
             tacho = run.channel(TACHO)
             try:
-                times = dsp_harm.tacho_pulse_times(tacho, fs)
-                spin_hz = float(dsp_harm.spin_frequency_from_tacho(tacho, fs))
-                t_ref = float(times[0])
+                ref = dsp_harm.tacho_reference(tacho, fs)
+                spin_hz, t_ref = ref.spin_hz, float(ref.pulse_times_s[0])
                 spin_method = "tacho"
             except ReduceError as exc:
                 warnings.append(f"tacho unusable ({exc}); spin measured from the spectrum")
@@ -326,19 +325,16 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
     zoom = None
     zoom_error = ""
     if is_spin and not use_tacho:
-        try:
-            zoom = _StreamingSpinZoom(fs, n, nominal, settings.search_fraction)
-        except ReduceError as exc:
-            zoom_error = str(exc)
+        zoom, zoom_error = _spin_estimate(fs, n, nominal, settings)
     t_lo, t_hi = np.inf, -np.inf
     # pass 1: spectra, the tacho's range (for its threshold) or the spin zoom sums
-    for first, block in store.iter_chunks(run_id, chunk, channels):
+    for _first, block in store.iter_chunks(run_id, chunk, channels):
         values, m_axial = recipe.apply(block[: len(recipe.channels)])
         acc.update(values, m_axial)
         if use_tacho:
             t_lo, t_hi = min(t_lo, float(block[-1].min())), max(t_hi, float(block[-1].max()))
         elif zoom is not None:
-            zoom.update(values[0], first)
+            zoom.update(values[0])
     spin_hz, t_ref, spin_method = float("nan"), None, ""
     harmonics: dict[str, list[Any]] = {}
     warnings: list[str] = []
@@ -347,8 +343,8 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
     if use_tacho:
         # pass 2: tacho pulse times (one float per revolution)
         try:
-            times = _streaming_pulse_times(store, run_id, chunk, fs, t_lo, t_hi)
-            spin_hz, t_ref = _spin_from_pulse_times(times, run_id), float(times[0])
+            ref = _streaming_tacho(store, run_id, chunk, fs, t_lo, t_hi)
+            spin_hz, t_ref = ref.spin_hz, float(ref.pulse_times_s[0])
             spin_method = "tacho"
         except ReduceError as exc:
             warnings.append(f"tacho unusable ({_strip(exc, run_id)}); spin measured from the "
@@ -387,105 +383,34 @@ def _strip(exc: Exception, run_id: str) -> str:
     return msg[len(prefix):] if msg.startswith(prefix) else msg
 
 
-def _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings):
+def _spin_estimate(fs, n, nominal, settings):
+    """The dsp streaming spin estimate for a record of n samples, or (None, why not)."""
     try:
-        zoom = _StreamingSpinZoom(fs, n, nominal, settings.search_fraction)
+        return dsp_harm.StreamingSpinEstimate(fs, n, nominal,
+                                              search=settings.search_fraction), ""
     except ReduceError as exc:
         return None, str(exc)
-    for first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
+
+
+def _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings):
+    zoom, why = _spin_estimate(fs, n, nominal, settings)
+    if zoom is None:
+        return None, why
+    for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
         values, _ = recipe.apply(block)
-        zoom.update(values[0], first)
+        zoom.update(values[0])
     return zoom, ""
 
 
-# --- MINIMAL STREAMING VERSIONS OF TWO DSP KERNELS (to be moved into mvtest.dsp.harmonics) ---
-# dsp has tacho_pulse_times / spin_frequency_from_tacho / estimate_spin_frequency for whole
-# records only. The two helpers below are their chunked equivalents, written to give the same
-# numbers as the in-memory kernels (tested in tests/test_reduce.py: streaming == in-memory).
-def _streaming_pulse_times(store, run_id, chunk, fs, lo_v, hi_v) -> np.ndarray:
-    """Tacho pulse times over chunks: same threshold and hysteresis as tacho_pulse_times."""
+def _streaming_tacho(store, run_id, chunk, fs, lo_v, hi_v) -> dsp_harm.TachoReference:
+    """Tacho pulses over chunks with the in-memory kernel's levels (from pass 1's range)."""
     if not hi_v > lo_v:
         raise ReduceError(f"run {run_id}: tacho channel is constant: no once-per-rev pulses")
     thr = 0.5 * (lo_v + hi_v)
-    rearm = thr - 0.2 * (hi_v - lo_v)
-    armed = False  # the signal went below the re-arm level since the last accepted pulse
-    prev: float | None = None
-    times: list[float] = []
-    for first, block in store.iter_chunks(run_id, chunk, [TACHO]):
-        x = block[0] if prev is None else np.concatenate([[prev], block[0]])
-        base = first if prev is None else first - 1
-        up = np.flatnonzero((x[:-1] < thr) & (x[1:] >= thr)) + 1
-        below = np.flatnonzero(x < rearm)
-        last = -1
-        for i in up:
-            j = np.searchsorted(below, last + 1)
-            if armed or (j < below.size and below[j] < i):
-                frac = (thr - x[i - 1]) / (x[i] - x[i - 1])
-                times.append((base + i - 1 + frac) / fs)
-                last, armed = int(i), False
-        armed = armed or bool(np.any(below > last))
-        prev = float(x[-1])
-    return np.asarray(times)
-
-
-def _spin_from_pulse_times(times: np.ndarray, run_id: str) -> float:
-    """Spin frequency (Hz): inverse slope of a straight-line fit of pulse time vs count."""
-    if times.size < 2:
-        raise ReduceError(
-            f"run {run_id}: tacho channel has {times.size} once-per-rev pulse(s); need 2"
-        )
-    k = np.arange(times.size, dtype=float)
-    return float(1.0 / np.polyfit(k, times, 1)[0])
-
-
-class _StreamingSpinZoom:
-    """Chunked equivalent of ``estimate_spin_frequency`` (Hann-windowed zoom DTFT + parabola).
-
-    The Hann window spans the whole record (its length is known from the store), the DTFT on the
-    16×-oversampled grid is a sum over samples, so chunk sums add up; the mean is removed
-    through the window's own DTFT.
-    """
-
-    _OVERSAMPLE = 16
-
-    def __init__(self, fs: float, n: int, nominal_hz: float, search: float) -> None:
-        self.fs, self.n = fs, n
-        lo, hi = nominal_hz * (1.0 - search), nominal_hz * (1.0 + search)
-        df = fs / n
-        if hi >= fs / 2.0 or hi - lo < 4.0 * df:
-            raise ReduceError(
-                f"spin search band {lo:.4g}-{hi:.4g} Hz does not fit the record "
-                f"(resolution {df:.4g} Hz, Nyquist {fs / 2:.4g} Hz)"
-            )
-        self.m = int(math.ceil((hi - lo) / df * self._OVERSAMPLE)) + 1
-        self.lo, self.step = lo, df / self._OVERSAMPLE
-        self.grid = lo + np.arange(self.m) * self.step
-        self.sx = np.zeros(self.m, dtype=complex)  # Σ w x e^{-iωt}
-        self.sw = np.zeros(self.m, dtype=complex)  # Σ w e^{-iωt}
-        self.total = 0.0
-
-    def _dtft(self, y: np.ndarray, first: int) -> np.ndarray:
-        z = sps.zoom_fft(y, [self.lo, self.lo + self.m * self.step], m=self.m, fs=self.fs)
-        return z * np.exp(-2j * np.pi * self.grid * first / self.fs)
-
-    def update(self, x: np.ndarray, first: int) -> None:
-        idx = first + np.arange(x.size)
-        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * idx / (self.n - 1))  # symmetric Hann, length n
-        self.sx += self._dtft(w * x, first)
-        self.sw += self._dtft(w, first)
-        self.total += float(x.sum())
-
-    def result(self) -> float:
-        spec = self.sx - (self.total / self.n) * self.sw
-        power = spec.real**2 + spec.imag**2
-        k = int(np.argmax(power))
-        if k in (0, self.m - 1) or power[k] <= 0.0:
-            raise ReduceError(f"no spectral peak within the spin search band around "
-                              f"{self.grid[self.m // 2]:.4g} Hz")
-        y0, y1, y2 = np.log(power[k - 1 : k + 2] + power[k] * 1e-300)
-        den = y0 - 2.0 * y1 + y2
-        delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-        return float(self.grid[k] + delta * self.step)
+    det = dsp_harm.StreamingTacho(fs, thr, thr - 0.2 * (hi_v - lo_v))
+    for _first, block in store.iter_chunks(run_id, chunk, [TACHO]):
+        det.update(block[0])
+    return det.result()
 
 
 # ---------------------------------------------------------------------------------------------
