@@ -397,3 +397,20 @@ def test_result_errors(store: Store):
         store.write_result("b", {"x/y": np.zeros(1)}, {})
     assert store.result_keys() == ["a"]
     assert not list((store.reduced_dir / "results").glob(".*"))
+
+
+def test_write_result_durable_fsyncs_and_non_durable_is_atomic_only(store: Store, monkeypatch):
+    import mvtest.io.store as store_mod
+
+    calls: list[int] = []
+    real = store_mod.os.fsync
+    monkeypatch.setattr(store_mod.os, "fsync", lambda fd: (calls.append(fd), real(fd))[1])
+    store.write_result("d/durable", {"x": np.arange(4)}, {"k": 1})
+    assert len(calls) >= 2  # the file and its directory entry
+    calls.clear()
+    store.write_result("d/fast", {"x": np.arange(4)}, {"k": 2}, durable=False)
+    store.write_result("d/fast", {"x": np.arange(5)}, {"k": 3}, durable=False)  # replaced
+    assert calls == []
+    arrays, attrs = store.read_result("d/fast")
+    assert attrs == {"k": 3} and arrays["x"].tolist() == [0, 1, 2, 3, 4]
+    assert not list((store.reduced_dir / "results").rglob(".*"))  # no temp file left behind

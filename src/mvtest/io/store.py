@@ -806,7 +806,8 @@ class Store:
         return self.reduced_dir / _RESULTS / Path(*names[:-1]) / f"{names[-1]}.h5"
 
     def write_result(
-        self, key: str, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any]
+        self, key: str, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any], *,
+        durable: bool = True,
     ) -> None:
         """Write one reduced result atomically to ``reduced/results/<key>.h5``.
 
@@ -823,6 +824,11 @@ class Store:
         attrs : Mapping[str, Any]
             JSON-able values (str, numbers, bools, None, lists, dicts); read back as Python
             values by :meth:`read_result`.
+        durable : bool
+            fsync the file and its directory before returning (survives a power cut). False:
+            atomic only (temp file + ``os.replace``: a reader sees the old or the new file,
+            never a torn one), for results that can be recomputed — an fsync per file is most
+            of the cost of writing many small results.
         """
         final = self._result_path(key)
         final.parent.mkdir(parents=True, exist_ok=True)
@@ -839,7 +845,10 @@ class Store:
                     else:
                         f.create_dataset(name, data=a)
                 f.attrs["attrs_json"] = json.dumps(_canonical(dict(attrs)), default=_json_default)
-            _commit(tmp, final)
+            if durable:
+                _commit(tmp, final)
+            else:
+                os.replace(tmp, final)
         except BaseException:
             with contextlib.suppress(OSError):
                 tmp.unlink()

@@ -1,7 +1,7 @@
 """``reduce_store``: every run of a store reduced (cached, in parallel if asked), then the tables.
 
-Caching: each run's result is stored under ``runs/<run_id>`` (rows, attrs ``fingerprint`` and
-``settings_hash``) and ``spectra/<run_id>`` (arrays). A run whose store fingerprint and per-run
+Caching: each run's result is one file, ``spectra/<run_id>`` (arrays; attrs: the rows as
+``tables_json``, ``fingerprint``, ``settings_hash``), written atomically without fsync. A run whose store fingerprint and per-run
 settings hash match its cached result is not read again; a new or changed run is reduced alone.
 The campaign tables are rebuilt from the per-run results (no samples read) unless nothing at all
 changed since the last reduction (same runs, fingerprints, full settings hash and model), in
@@ -160,7 +160,7 @@ def _task(root: str, run_id: str, settings: ReduceSettings, rig: Mapping[str, An
 
 def _cached(store: Store, run_id: str, fingerprint: str, run_hash: str,
             have: set[str]) -> RunResult | None:
-    key = f"runs/{run_id}"
+    key = f"spectra/{run_id}"
     if key not in have:
         return None
     try:
@@ -177,14 +177,15 @@ def _cached(store: Store, run_id: str, fingerprint: str, run_hash: str,
 
 
 def _save(store: Store, res: RunResult, run_hash: str) -> None:
-    # spectra first, the small marker last: a crash in between leaves the run "not cached"
+    # One file per run, replaced atomically (a crash leaves the old result or the new one).
+    # Not fsync'd: a derived result lost to a power cut is simply reduced again, and two
+    # fsyncs per run were most of reduce's cost (benchmarks/bench_reduce.py). The rows go in
+    # as one JSON string: thousands of small values would each be an attribute.
     store.write_result(f"spectra/{res.run_id}", res.spectra,
                        {**res.spectra_attrs, "fingerprint": res.fingerprint,
-                        "settings_hash": run_hash})
-    # the rows as one JSON string: thousands of small values would each be an attribute
-    store.write_result(f"runs/{res.run_id}", {},
-                       {"fingerprint": res.fingerprint, "settings_hash": run_hash,
-                        "tables_json": json.dumps(res.tables(), allow_nan=True)})
+                        "settings_hash": run_hash,
+                        "tables_json": json.dumps(res.tables(), allow_nan=True)},
+                       durable=False)
 
 
 def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping[str, Any],
@@ -293,7 +294,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     results: dict[str, RunResult] = {}
     fingerprints = {rid: store.fingerprint(rid) for rid in run_ids}
     todo = []
-    have = set(store.result_keys("runs/"))
+    have = set(store.result_keys("spectra/"))
     for rid in run_ids:
         cached = _cached(store, rid, fingerprints[rid], run_hash, have)
         if cached is None:

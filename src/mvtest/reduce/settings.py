@@ -35,7 +35,8 @@ DEFAULT_BANDS: tuple[tuple[str, float, float], ...] = (
 DEFAULT_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
 
 #: Version of the per-run reduction algorithm; bump to invalidate every cached per-run result.
-ALGORITHM_VERSION = 3
+#: 4: the cache is one file per run (``spectra/<run_id>`` carries the rows).
+ALGORITHM_VERSION = 4
 
 
 @dataclass(frozen=True)
