@@ -9,7 +9,7 @@ directory and prints, in one run on the same files:
 
 * bare readers: ``pandas.read_csv`` (C engine) and ``nptdms.TdmsFile.read``, MB/s of source;
 * ``mvtest ingest`` (hash + read + calibrate + validate + HDF5 write), MB/s and the ratio to the
-  bare reader (the target is ≤ 1.5×);
+  bare reader (the target is ≤ 1.5×), and the cost of each stage per run;
 * for each candidate HDF5 codec: write and whole-run read throughput and the compression ratio.
 """
 
@@ -31,8 +31,11 @@ import mvtest.io.store as store_mod  # noqa: E402
 from _campaign_factory import FS_HZ, RIG, run_block, speed_of  # noqa: E402
 from mvtest.ingest import ingest_campaign  # noqa: E402
 from mvtest.io.build import build_run, source_sha256  # noqa: E402
+from mvtest.io.calibrate import calibrate  # noqa: E402
 from mvtest.io.manifest import load_manifest  # noqa: E402
+from mvtest.io.readers import read_raw  # noqa: E402
 from mvtest.io.store import Store  # noqa: E402
+from mvtest.io.validate import check_recording, clipping_warnings, spin_warnings  # noqa: E402
 
 
 def signals(n: int, speed_rpm: float, seed: int) -> np.ndarray:
@@ -82,6 +85,49 @@ def best_of(k: int, fn) -> float:
     return min(times)
 
 
+def stage_times(campaign, files: list[Path], store_dir: Path, repeat: int) -> dict[str, float]:
+    """Seconds for all runs, per stage of ingest, each timed alone (best of ``repeat``).
+
+    ``build_run`` hashes the source in a thread while it parses, so "build_run" is less than
+    "read" + "checks" + "spin" + "hash"; "store write" is ``Store.write_run`` of built runs.
+    """
+    specs = campaign.runs
+    raws = [read_raw(s.path) for s in specs]
+    sysmaps = [campaign.channels[s.meta.system] for s in specs]
+    checked = [calibrate(r, m, run_id="b", manifest="b")
+               for r, m in zip(raws, sysmaps, strict=True)]
+    fss = [check_recording(r, m, run_id="b", manifest="b", fs_expected_hz=s.fs_hz)[0]
+           for r, m, s in zip(raws, sysmaps, specs, strict=True)]
+
+    def checks():
+        for r, m, s in zip(raws, sysmaps, specs, strict=True):
+            check_recording(r, m, run_id="b", manifest="b", fs_expected_hz=s.fs_hz)
+            data, chans = calibrate(r, m, run_id="b", manifest="b")
+            clipping_warnings(data, chans)
+
+    def spin():
+        for (data, chans), fs, s in zip(checked, fss, specs, strict=True):
+            spin_warnings(data, chans, fs, s.meta, tolerance=campaign.spin_tolerance)
+
+    runs = [build_run(campaign, s, provenance={}) for s in specs]
+    counter = iter(range(1000))
+
+    def write():
+        with Store.create_or_open(store_dir / str(next(counter))) as st:
+            for r in runs:
+                st.write_run(r)
+
+    return {
+        "read": best_of(repeat, lambda: [read_raw(s.path) for s in specs]),
+        "hash": best_of(repeat, lambda: [source_sha256(f) for f in files]),
+        "checks+calibrate": best_of(repeat, checks),
+        "spin check": best_of(repeat, spin),
+        "build_run": best_of(repeat, lambda: [build_run(campaign, s, provenance={})
+                                              for s in specs]),
+        "store write": best_of(repeat, write),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=6)
@@ -107,17 +153,15 @@ def main() -> None:
                 ingest_campaign(m, root / f"store-{lab}-{next(cnt)}")
 
             t_ing = best_of(args.repeat, ingest)
-            campaign = load_manifest(manifest)
-            t_build = best_of(args.repeat, lambda c=campaign: [
-                build_run(c, spec, provenance={}) for spec in c.runs])
-            t_hash = best_of(args.repeat, lambda fs=files: [source_sha256(f) for f in fs])
             size = mb(files)
             print(f"{label:5s} bare reader {size / t_bare:8.1f} MB/s | ingest {size / t_ing:8.1f} "
                   f"MB/s | ingest / bare = {t_ing / t_bare:.2f}x")
-            print(f"      of which build_run (read+calibrate+validate) {t_build / t_ing:4.0%}, "
-                  f"source hash {t_hash / t_ing:4.0%}, store write + rest "
-                  f"{(t_ing - t_build - t_hash) / t_ing:4.0%}; "
-                  f"ingest / (bare + hash) = {t_ing / (t_bare + t_hash):.2f}x")
+            stages = stage_times(load_manifest(manifest), files, root / f"stages-{label}",
+                                 args.repeat)
+            per_run = 1e3 / len(files)
+            print("      per run, ms (x bare): " + ", ".join(
+                f"{k} {v * per_run:.1f} ({v / t_bare:.2f}x)" for k, v in stages.items())
+                  + f"; bare {t_bare * per_run:.1f}, ingest {t_ing * per_run:.1f}")
 
         # codec comparison on the calibrated runs of the CSV campaign
         with Store.open(root / "warm") as s:

@@ -73,15 +73,7 @@ def test_bad_case_gives_its_message_and_exit_code_and_leaves_the_store_alone(
     assert not [p for p in store.rglob("*") if ".tmp-" in p.name]
 
 
-#: Known: npTDMS prints truncation warnings through its own console handler; the TDMS reader
-#: collects the records but does not mute that handler (reported to the io engineer). Strict,
-#: so the fix turns this into a failure that asks for the marker's removal.
-PRINTS = {"truncated_tdms": pytest.mark.xfail(strict=True, reason="tdms_reader lets npTDMS print")}
-
-
-@pytest.mark.parametrize(
-    "case", [pytest.param(c, marks=PRINTS[c]) if c in PRINTS else c for c in sorted(CASES)]
-)
+@pytest.mark.parametrize("case", sorted(CASES))
 def test_the_library_prints_nothing_for_a_bad_case(case: str, tmp_path: Path, capfd):
     try:
         summary = ingest_campaign(BAD / case / "manifest.toml", tmp_path / "store")

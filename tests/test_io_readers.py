@@ -189,6 +189,43 @@ def test_tdms_truncated_file(tmp_path):
         tdms_reader.read(path)
 
 
+def test_tdms_truncation_is_captured_per_thread_and_never_printed(tmp_path, capfd,
+                                                                   monkeypatch):
+    # npTDMS reports truncation only by logging, through a console handler of its own. Each
+    # reading thread must get its own file's warning (the good file reads, the cut one fails,
+    # both at once, many times), nothing may reach that handler or stderr, and npTDMS's logging
+    # is left as it was: a warning logged outside a read still reaches the handler. (The
+    # handler writes to the sys.stderr of npTDMS's import, maybe an earlier test's closed
+    # capture: point it at a buffer we read.)
+    import concurrent.futures as cf
+    import io
+    import logging
+
+    from nptdms.log import log_manager
+
+    console = io.StringIO()
+    monkeypatch.setattr(log_manager.console_handler, "stream", console)
+    good, cut = tmp_path / "good.tdms", tmp_path / "cut.tdms"
+    _write_tdms(good, _signals())
+    _write_tdms(cut, _signals())
+    cut.write_bytes(cut.read_bytes()[:-3000])
+
+    def one(path):
+        try:
+            tdms_reader.read(path)
+            return "ok"
+        except ReaderError as exc:
+            return "truncated" if "truncated" in str(exc) else str(exc)
+
+    with cf.ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(one, [good, cut] * 20))
+    assert got == ["ok", "truncated"] * 20
+    assert console.getvalue() == ""
+    assert capfd.readouterr() == ("", "")
+    logging.getLogger("nptdms.reader").warning("outside any read")
+    assert console.getvalue() == "[nptdms.reader WARNING] outside any read\n"
+
+
 def test_tdms_garbage_and_mixed_rates(tmp_path):
     from nptdms import ChannelObject, TdmsWriter
 

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
-import logging
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -19,25 +16,6 @@ def _failure_line(run_id: str, message: str) -> str:
     if message.startswith((f"run {run_id} ", f"run {run_id}:")):
         return message
     return f"run {run_id}: {message}"
-
-
-@contextlib.contextmanager
-def _quiet_nptdms() -> Iterator[None]:
-    """Mute npTDMS's own console handler for the duration of a command.
-
-    The application owns logging: npTDMS prints its warnings about truncated files through a
-    handler of its own, while the TDMS reader collects the same records (they still propagate
-    to it) and raises one ReaderError. Only that handler is muted, not the loggers.
-    """
-    from nptdms.log import log_manager
-
-    handler = log_manager.console_handler
-    old = handler.level
-    handler.setLevel(logging.CRITICAL + 1)
-    try:
-        yield
-    finally:
-        handler.setLevel(old)
 
 
 @friendly
@@ -84,12 +62,11 @@ def ingest(
                 task.append(bar.add_task("", total=total))
             bar.update(task[0], completed=done, description=f"{run_id} {status}")
 
-        with bar, _quiet_nptdms():
+        with bar:
             summary = ingest_campaign(manifest, store, replace=replace, progress=progress,
                                       jobs=jobs)
     else:
-        with _quiet_nptdms():
-            summary = ingest_campaign(manifest, store, replace=replace, jobs=jobs)
+        summary = ingest_campaign(manifest, store, replace=replace, jobs=jobs)
 
     if json_out:
         echo_json(summary.to_dict())

@@ -9,7 +9,10 @@ read whole (``TdmsFile.read``): our runs fit in memory, and it is the fastest pa
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -27,15 +30,49 @@ def sniff(path: Path) -> bool:
     return head(path, 4) == b"TDSm"
 
 
-class _Collect(logging.Handler):
-    """Keeps npTDMS's warnings: it reports a truncated last segment only through logging."""
+class _Capture(logging.Filter):
+    """Takes npTDMS's log records away from threads that are inside :func:`read`.
+
+    npTDMS reports a truncated last segment only through logging, and each of its loggers has
+    its own console handler that prints to stderr. A library never prints, so while a thread
+    reads, this filter (installed on every npTDMS logger) keeps that thread's records for the
+    reader and drops them before any handler — the console one, or the application's through
+    propagation. Records from other threads pass untouched, so nothing global is switched off
+    or back on, and concurrent reads each see only their own warnings.
+    """
 
     def __init__(self) -> None:
-        super().__init__(logging.WARNING)
-        self.messages: list[str] = []
+        super().__init__()
+        self.active: dict[int, list[str]] = {}  # thread id -> messages (GIL-atomic dict ops)
 
-    def emit(self, record: logging.LogRecord) -> None:
-        self.messages.append(record.getMessage())
+    def filter(self, record: logging.LogRecord) -> bool:
+        messages = self.active.get(record.thread) if record.thread is not None else None
+        if messages is None:
+            return True
+        messages.append(record.getMessage())
+        return False
+
+
+_CAPTURE = _Capture()
+_INSTALL_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _nptdms_messages() -> Iterator[list[str]]:
+    """The messages npTDMS logs in this thread inside the block; none of them is printed."""
+    loggers = [lg for name, lg in logging.root.manager.loggerDict.items()
+               if isinstance(lg, logging.Logger) and (name + ".").startswith("nptdms.")]
+    with _INSTALL_LOCK:  # once per logger, never removed: no list changes while others log
+        for logger in loggers:
+            if _CAPTURE not in logger.filters:
+                logger.addFilter(_CAPTURE)
+    me = threading.get_ident()
+    messages: list[str] = []
+    _CAPTURE.active[me] = messages
+    try:
+        yield messages
+    finally:
+        del _CAPTURE.active[me]
 
 
 def read(path: Path) -> RawRecording:
@@ -52,19 +89,12 @@ def read(path: Path) -> RawRecording:
     path = Path(path)
     if path.stat().st_size == 0:
         raise ReaderError(f"{path}: file is empty (0 bytes)")
-    logger = logging.getLogger("nptdms")
-    handler = _Collect()
-    logger.addHandler(handler)
-    old_propagate = logger.propagate
-    logger.propagate = False  # the library must not print; we turn these into an error
-    try:
-        tdms = TdmsFile.read(path)
-    except Exception as exc:  # npTDMS raises ValueError/KeyError/struct.error on bad bytes
-        raise ReaderError(f"{path}: not a readable TDMS file: {exc}") from None
-    finally:
-        logger.removeHandler(handler)
-        logger.propagate = old_propagate
-    if any("less data than expected" in m or "not a multiple" in m for m in handler.messages):
+    with _nptdms_messages() as messages:
+        try:
+            tdms = TdmsFile.read(path)
+        except Exception as exc:  # npTDMS raises ValueError/KeyError/struct.error on bad bytes
+            raise ReaderError(f"{path}: not a readable TDMS file: {exc}") from None
+    if any("less data than expected" in m or "not a multiple" in m for m in messages):
         raise ReaderError(f"{path}: truncated: the last TDMS segment holds less data than its "
                           "header declares")
 
