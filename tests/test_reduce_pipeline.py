@@ -369,6 +369,42 @@ def test_campbell_peaks_are_labelled_and_tracked_across_speeds():
     assert all(r["model_mode"] == "" for r in rows)  # no model given
 
 
+def test_campbell_match_only_for_modelled_configurations_and_within_the_distance():
+    from mvtest.reduce.campaign import campbell_points
+    from mvtest.reduce.per_run import RunResult
+
+    def run(rid, cfg, f):
+        row = {"kind": "standstill", "system": "seismic", "configuration": cfg, "plane": "yz",
+               "speed_rpm": 0.0, "spin_hz": math.nan}
+        return RunResult(rid, "", row, peaks=[{"run_id": rid, "quantity": "Fy",
+                                               "frequency_hz": f, "amplitude": 1.0,
+                                               "snr_db": 20.0}])
+
+    def model(system, speeds):  # one mode at 50 Hz: a test model with a known answer
+        n = len(list(speeds))
+        return ["m1"], np.full((n, 1), "fw", dtype=object), np.full((n, 1), 50.0)
+
+    results = [run("a", "flexible", 55.0), run("b", "flexible", 61.0), run("c", "rigid", 51.0),
+               run("d", "other", 49.0)]
+    rows = {r["run_id"]: r for r in campbell_points(results, model)}
+    assert rows["a"]["model_mode"] == "m1" and rows["a"]["diff_hz"] == pytest.approx(5.0)
+    assert rows["b"]["model_mode"] == ""  # 22 % away: beyond the 20 % default
+    assert rows["c"]["model_mode"] == "" and rows["d"]["model_mode"] == ""  # not modelled
+    rows = {r["run_id"]: r for r in campbell_points(
+        results, model, ReduceSettings(model_configurations=("other",), campbell_match_rel=0.3))}
+    assert rows["d"]["model_mode"] == "m1" and rows["a"]["model_mode"] == ""
+
+    def model2(system, speeds):  # a lateral mode at 50 Hz and an axial one at 45 Hz
+        n = len(list(speeds))
+        return (["omega1", "omega_z"], np.full((n, 2), "fw", dtype=object),
+                np.tile([50.0, 45.0], (n, 1)))
+
+    axial = run("e", "flexible", 49.0)
+    axial.peaks[0]["quantity"] = "Fz"
+    rows = {r["run_id"]: r for r in campbell_points([run("f", "flexible", 46.0), axial], model2)}
+    assert rows["e"]["model_mode"] == "omega_z" and rows["f"]["model_mode"] == "omega1"
+
+
 def test_cli_passes_execution_options_to_the_library(monkeypatch, tmp_path):
     seen = {}
 
@@ -382,9 +418,13 @@ def test_cli_passes_execution_options_to_the_library(monkeypatch, tmp_path):
     res = CliRunner().invoke(app, ["reduce", str(tmp_path), "--jobs", "3", "--chunk-samples",
                                    "4096", "--scheduler", "tcp://h:8786", "--detect-snr-db", "6",
                                    "--detect-consecutive", "2", "--compare-speed-rpm", "3000",
-                                   "--model", "m.toml", "--quiet"])
+                                   "--model", "m.toml", "--detect-method", "per-step",
+                                   "--model-configuration", "flexible",
+                                   "--model-configuration", "flex-cables", "--quiet"])
     assert res.exit_code == 0, res.output
     assert (seen["jobs"], seen["chunk_samples"], seen["scheduler"]) == (3, 4096, "tcp://h:8786")
     s = seen["settings"]
     assert (s.detect_snr_db, s.detect_consecutive, s.compare_speed_rpm) == (6.0, 2, 3000.0)
     assert str(seen["model_config"]) == "m.toml"
+    assert s.detect_method == "per-step"
+    assert s.model_configurations == ("flexible", "flex-cables")

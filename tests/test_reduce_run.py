@@ -119,6 +119,10 @@ def test_settings_parsing_errors():
         ReduceSettings(overlap=1.0)
     with pytest.raises(ReduceError, match="detect_consecutive must be >= 1"):
         ReduceSettings(detect_consecutive=0)
+    with pytest.raises(ReduceError, match="detect_method must be one of omega2-fit, per-step"):
+        ReduceSettings(detect_method="best")
+    with pytest.raises(ReduceError, match="campbell_match_rel must be > 0"):
+        ReduceSettings(campbell_match_rel=0.0)
     with pytest.raises(ReduceError, match="--band: 'a:x:1' has a non-numeric limit"):
         parse_band("a:x:1")
     with pytest.raises(ReduceError, match="--orders: no orders given"):

@@ -12,14 +12,18 @@ from mvtest.cli._common import echo_json, friendly
 
 
 def _settings(orders: str | None, inertia: str, bands: list[str] | None, detect_snr_db: float,
-              detect_consecutive: int, compare_speed_rpm: float, resolution_hz: float) -> Any:
+              detect_consecutive: int, compare_speed_rpm: float, resolution_hz: float,
+              detect_method: str = "omega2-fit",
+              model_configurations: list[str] | None = None) -> Any:
     from mvtest.reduce.settings import DEFAULT_BANDS, ReduceSettings, parse_band, parse_orders
 
     kw: dict[str, Any] = {
         "inertia": inertia, "detect_snr_db": detect_snr_db,
         "detect_consecutive": detect_consecutive, "compare_speed_rpm": compare_speed_rpm,
-        "resolution_hz": resolution_hz,
+        "resolution_hz": resolution_hz, "detect_method": detect_method,
     }
+    if model_configurations:
+        kw["model_configurations"] = tuple(model_configurations)
     if orders:
         kw["orders"] = parse_orders(orders)
     if bands:
@@ -61,13 +65,26 @@ def reduce(
     detect_snr_db: Annotated[
         float,
         typer.Option("--detect-snr-db",
-                     help="Minimum detectable force: 1x line SNR threshold vs local noise (dB)."),
+                     help="Minimum detectable force: 1x line SNR threshold vs background "
+                          "noise (dB)."),
     ] = 10.0,
     detect_consecutive: Annotated[
         int,
         typer.Option("--detect-consecutive",
                      help="... that must hold at this many consecutive speed steps."),
     ] = 1,
+    detect_method: Annotated[
+        str,
+        typer.Option("--detect-method",
+                     help="Minimum detectable force SNR: omega2-fit (the sweep's C Omega^2 law) "
+                          "or per-step (each step's own line)."),
+    ] = "omega2-fit",
+    model_configuration: Annotated[
+        list[str] | None,
+        typer.Option("--model-configuration",
+                     help="Configuration the --model wheel describes (repeatable; default "
+                          "flexible): only its Campbell points are matched to model modes."),
+    ] = None,
     band: Annotated[
         list[str] | None,
         typer.Option("--band", help="Named band name:lo:hi in Hz (repeatable; defaults "
@@ -82,8 +99,9 @@ def reduce(
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")] = False,
 ) -> None:
-    """Reduce every run of STORE (cached: unchanged runs are not read again) and write the
-    campaign tables (docs/reduced.md).
+    """Reduce every run of STORE and write the campaign tables (docs/reduced.md).
+
+    Cached: unchanged runs are not read again.
 
     Exit code 0 if every run was reduced or unchanged, 1 if any run failed, 2 for a bad store
     or option.
@@ -91,7 +109,7 @@ def reduce(
     from mvtest.reduce import reduce_store
 
     settings = _settings(orders, inertia, band, detect_snr_db, detect_consecutive,
-                         compare_speed_rpm, resolution_hz)
+                         compare_speed_rpm, resolution_hz, detect_method, model_configuration)
     kwargs = dict(settings=settings, out_dir=out, model_config=model, jobs=jobs,
                   scheduler=scheduler, chunk_samples=chunk_samples)
     if not quiet and not json_out and sys.stderr.isatty():

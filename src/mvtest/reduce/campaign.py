@@ -533,15 +533,24 @@ def compare(results, ladders, spectra, s: ReduceSettings):
     return rows, arrays
 
 
-def campbell_points(results: Sequence[RunResult], model: Any = None) -> list[dict[str, Any]]:
-    """``campbell_test.csv``: spectral peaks of every run, matched to the nearest model mode.
+def campbell_points(results: Sequence[RunResult], model: Any = None,
+                    settings: ReduceSettings | None = None) -> list[dict[str, Any]]:
+    """``campbell_test.csv``: spectral peaks of every run (spin and standstill runs alike).
+
+    A peak is matched to the nearest model mode of its kind (axial for ``Fz``/``Mz``, lateral
+    otherwise) only when its run's configuration is one the model describes (``settings.model_configurations``) and the mode lies within
+    ``settings.campbell_match_rel`` of the peak's frequency (relative to the mode's);
+    otherwise its model columns stay empty.
 
     Parameters
     ----------
     model : callable, optional
         ``model(system, speeds_rpm) -> (mode_names, whirl (n, m), frequencies_hz (n, m))``;
         ``system`` is ``coupled`` for seismic runs and ``grounded`` for Kistler runs.
+    settings : ReduceSettings, optional
+        Default ``ReduceSettings()``.
     """
+    s = settings or ReduceSettings()
     rows = []
     for r in results:
         spin = r.row["spin_hz"]
@@ -566,13 +575,23 @@ def campbell_points(results: Sequence[RunResult], model: Any = None) -> list[dic
         return rows
     by_system: dict[str, list[dict]] = defaultdict(list)
     for row in rows:
-        by_system["coupled" if row["system"] == "seismic" else "grounded"].append(row)
+        if row["configuration"] in s.model_configurations:
+            by_system["coupled" if row["system"] == "seismic" else "grounded"].append(row)
     for system, rs in by_system.items():
         speeds = np.unique([row["speed_rpm"] for row in rs])
         names, whirl, freq = model(system, speeds)
+        # an axial load sees the axial mode, a lateral one the lateral (whirl) modes; the
+        # model names its axial mode ``omega_z`` (mvtest.model.modes.MODE_NAMES)
+        axial = np.array([str(nm).endswith("_z") for nm in names])
         for row in rs:
             i = int(np.searchsorted(speeds, row["speed_rpm"]))
-            j = int(np.nanargmin(np.abs(freq[i] - row["frequency_hz"])))
+            want = axial if row["quantity"] in ("Fz", "Mz") else ~axial
+            cand = np.where(want, np.abs(freq[i] - row["frequency_hz"]), np.nan)
+            if not want.any() or np.all(np.isnan(cand)):
+                continue
+            j = int(np.nanargmin(cand))
+            if not abs(row["frequency_hz"] - freq[i, j]) <= s.campbell_match_rel * freq[i, j]:
+                continue
             row.update(model_mode=names[j], model_whirl=str(whirl[i, j]),
                        model_frequency_hz=float(freq[i, j]),
                        diff_hz=float(row["frequency_hz"] - freq[i, j]))
@@ -652,7 +671,7 @@ def build_tables(results: Sequence[RunResult], spectra: Callable[[str], tuple[di
     t["min_detectable"] = min_detectable(lines, ladders, settings, noise_psd, durations)
     t["orbits"], tubes = orbits(lines, ladders)
     t["harmonic_model"] = harmonic_model(lines, ladders, t["critical_speeds"], settings)
-    t["campbell_test"] = campbell_points(results, model)
+    t["campbell_test"] = campbell_points(results, model, settings)
     t["compare"], compare_arrays = compare(results, ladders, spectra, settings)
     out.arrays.update(tubes)
     out.arrays.update(noise_arrays)

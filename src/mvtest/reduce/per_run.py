@@ -33,8 +33,10 @@ from mvtest.reduce.loads import (
 )
 from mvtest.reduce.settings import ReduceSettings
 
-#: Quantities whose spectral peaks become Campbell test points (per run: force and moment).
-_PEAK_QUANTITIES = 2
+#: Quantities whose spectral peaks become Campbell test points: the lateral loads and the axial
+#: force (a seismic run has its plane's force and moment; a Kistler run all five, so its
+#: standstill run shows both planes' modes and the axial one, Table 1).
+_PEAK_QUANTITIES = ("Fx", "Fy", "Fz", "Mx", "My")
 
 
 @dataclass
@@ -489,7 +491,7 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
         "n_samples": int(info["n_samples"]),
     }
     peaks = []
-    for q in recipe.quantities[:_PEAK_QUANTITIES]:
+    for q in (q for q in recipe.quantities if q in _PEAK_QUANTITIES):
         peaks.extend(_spectral_peaks(run_id, q, psds[q], settings))
     return RunResult(run_id, str(info.get("fingerprint", "")), row, harm_rows, band_rows, peaks,
                      arrays, spectra_attrs)

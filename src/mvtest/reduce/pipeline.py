@@ -1,8 +1,9 @@
 """``reduce_store``: every run of a store reduced (cached, in parallel if asked), then the tables.
 
 Caching: each run's result is one file, ``spectra/<run_id>`` (arrays; attrs: the rows as
-``tables_json``, ``fingerprint``, ``settings_hash``), written atomically without fsync. A run whose store fingerprint and per-run
-settings hash match its cached result is not read again; a new or changed run is reduced alone.
+``tables_json``, ``fingerprint``, ``settings_hash``), written atomically without fsync. A run
+whose store fingerprint and per-run settings hash match its cached result is not read again;
+a new or changed run is reduced alone.
 The campaign tables are rebuilt from the per-run results (no samples read) unless nothing at all
 changed since the last reduction (same runs, fingerprints, full settings hash and model), in
 which case nothing is written.

@@ -86,6 +86,12 @@ class ReduceSettings:
         (the paper's 10 rpm sweep); coarser ladders are used for critical speeds.
     compare_speed_rpm : float
         Speed of the flexible-vs-rigid comparison (Figs. 16–17).
+    model_configurations : tuple of str
+        Configurations the ``--model`` wheel describes: only their Campbell test points are
+        matched to its modes (a rigid suspension's peaks are not the flexible model's modes).
+    campbell_match_rel : float
+        A test peak is matched to the nearest model mode only within this fraction of the
+        mode's frequency (0.2, as the report's Table 1); else its model columns stay empty.
     model_speed_fraction : float
         The empirical harmonic model of order h uses speeds up to this fraction of the first
         experimental critical speed over max(h, 1) (no bound when none is found) ...
@@ -112,6 +118,8 @@ class ReduceSettings:
     detect_method: str = "omega2-fit"
     detect_max_step_rpm: float = 50.0
     compare_speed_rpm: float = 2400.0
+    model_configurations: tuple[str, ...] = ("flexible",)
+    campbell_match_rel: float = 0.2
     model_speed_fraction: float = 0.25
     model_tolerance: float = 0.02
     _per_run_fields: tuple[str, ...] = field(
@@ -149,6 +157,12 @@ class ReduceSettings:
             raise ReduceError(
                 f"reduce settings: detect_method must be one of {', '.join(DETECT_METHODS)}, "
                 f"got {self.detect_method!r}"
+            )
+        object.__setattr__(self, "model_configurations",
+                           tuple(str(c) for c in self.model_configurations))
+        if not self.campbell_match_rel > 0:
+            raise ReduceError(
+                f"reduce settings: campbell_match_rel must be > 0, got {self.campbell_match_rel}"
             )
         names = [b[0] for b in self.bands]
         if "all" in names:
