@@ -538,9 +538,9 @@ def campbell_points(results: Sequence[RunResult], model: Any = None,
     """``campbell_test.csv``: spectral peaks of every run (spin and standstill runs alike).
 
     A peak is matched to the nearest model mode of its kind (axial for ``Fz``/``Mz``, lateral
-    otherwise) only when its run's configuration is one the model describes (``settings.model_configurations``) and the mode lies within
-    ``settings.campbell_match_rel`` of the peak's frequency (relative to the mode's);
-    otherwise its model columns stay empty.
+    otherwise) only when its run's configuration is one the model describes
+    (``settings.model_configurations``) and the mode lies within ``settings.campbell_match_rel``
+    of the peak's frequency (relative to the mode's); otherwise its model columns stay empty.
 
     Parameters
     ----------
