@@ -93,6 +93,21 @@ def test_build_run_uses_a_given_source_hash(tmp_path):
     assert run.provenance["source_sha256"] == "abc" and run.provenance["ingested_at"] == "then"
 
 
+def test_build_run_names_the_run_when_the_source_hash_fails(tmp_path, monkeypatch):
+    # the hash runs in a thread beside the parse; its failure must still say which run
+    import mvtest.io.build as build
+
+    t, sig = _sines()
+    c, spec = _campaign(tmp_path, {"time": t, **sig})
+
+    def broken(path):
+        raise ReaderError(f"{path}: cannot read: Input/output error")
+
+    monkeypatch.setattr(build, "source_sha256", broken)
+    with pytest.raises(ReaderError, match=r"^run r1 in m\.toml: .*r1\.csv: cannot read: Input"):
+        build_run(c, spec, provenance={})
+
+
 def test_source_sha256_streams_blocks_larger_than_one_mib(tmp_path):
     p = tmp_path / "big.bin"
     p.write_bytes(np.random.default_rng(1).bytes((1 << 20) * 2 + 123))
