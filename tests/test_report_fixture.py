@@ -237,7 +237,10 @@ class _Camp:
 
 @dataclass
 class _Crit:
+    """Stand-in of mvtest.model.CriticalSpeed (synchronous: order 1)."""
+
     speed_rpm: float
+    order: float = 1.0
 
     @property
     def frequency_hz(self) -> float:
