@@ -1,4 +1,4 @@
-"""mvtest — microvibration test pipeline for spacecraft reaction and momentum wheels.
+r"""mvtest — microvibration test pipeline for spacecraft reaction and momentum wheels.
 
 Layers (imports point downward only)::
 

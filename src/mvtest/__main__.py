@@ -1,3 +1,5 @@
+"""``python -m mvtest``: the same as the ``mvtest`` command."""
+
 from mvtest.cli import main
 
 main()

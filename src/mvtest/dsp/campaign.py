@@ -1,6 +1,8 @@
-"""Campaign-level kernels: force orbits, critical speed, first detectable line, harmonic model,
-cascades. Inputs are arrays of per-run numbers; speed units are whatever the caller passes
-unless a name says otherwise (``omega_rad_s``)."""
+"""Campaign-level kernels: orbits, critical speed, detection, harmonic model, cascades.
+
+Inputs are arrays of per-run numbers; speed units are whatever the caller passes unless a
+name says otherwise (``omega_rad_s``).
+"""
 
 from __future__ import annotations
 

@@ -180,7 +180,7 @@ class Spectrum:
         return mask
 
     def psd(self) -> Spectrum:
-        """This spectrum as a PSD (unit²/Hz); exact inverse of the other kinds' scaling."""
+        """The same spectrum as a PSD (unit²/Hz); exact inverse of the other kinds' scaling."""
         v = self.values
         if self.kind == "psd":
             return self
@@ -195,11 +195,11 @@ class Spectrum:
         return self._replace(power / self.resolution_hz, "psd")
 
     def asd(self) -> Spectrum:
-        """This spectrum as an amplitude spectral density (unit/Hz^0.5)."""
+        """The same spectrum as an amplitude spectral density (unit/Hz^0.5)."""
         return self._replace(np.sqrt(self.psd().values), "asd")
 
     def amplitude(self) -> Spectrum:
-        """This spectrum as a window-corrected peak-amplitude spectrum (unit)."""
+        """The same spectrum as a window-corrected peak-amplitude spectrum (unit)."""
         if self.kind == "amplitude":
             return self
         power = self.psd().values * self.enbw_hz
@@ -362,7 +362,7 @@ def _check_band(name: str, band, nyq: float) -> tuple[float, float]:
 
 
 def band_rms(spectrum: Spectrum, bands):
-    """rms (signal unit) of a spectrum over one band or over named bands.
+    """Rms (signal unit) of a spectrum over one band or over named bands.
 
     Parameters
     ----------

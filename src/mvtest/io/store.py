@@ -137,7 +137,7 @@ def _tmp_name(final: Path) -> Path:
 
 
 def _commit(tmp: Path, final: Path) -> None:
-    """fsync ``tmp``, rename it over ``final`` and fsync the directory."""
+    """Fsync ``tmp``, rename it over ``final`` and fsync the directory."""
     _fsync_file(tmp)
     os.replace(tmp, final)
     _fsync_dir(final.parent)

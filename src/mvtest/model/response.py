@@ -56,8 +56,11 @@ class ImbalanceResponse:
     imbalance: str
 
     def to_frame(self):
-        """Tidy table: speed_rpm, quantity (Fx, Fy, Fz, Mx, My, then DOF names), amplitude
-        (N, N·m, m, rad), phase_deg (of Re(A·e^{iΩt}), spin angle 0 at t = 0)."""
+        """Tidy table of the response: one row per speed and quantity.
+
+        Columns speed_rpm, quantity (Fx, Fy, Fz, Mx, My, then DOF names), amplitude
+        (N, N·m, m, rad), phase_deg (of Re(A·e^{iΩt}), spin angle 0 at t = 0).
+        """
         import pandas as pd
 
         cols = {"Fx": self.interface_force[:, 0], "Fy": self.interface_force[:, 1],

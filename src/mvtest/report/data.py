@@ -62,11 +62,17 @@ class ResultSource(Protocol):
     root: Path
     reduced_dir: Path
 
-    def read_result(self, key: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]: ...
+    def read_result(self, key: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Arrays and attributes stored under ``key``."""
+        ...
 
-    def result_keys(self, prefix: str = "") -> list[str]: ...
+    def result_keys(self, prefix: str = "") -> list[str]:
+        """Result keys starting with ``prefix``."""
+        ...
 
-    def campaign(self) -> dict: ...
+    def campaign(self) -> dict:
+        """The store's campaign.json (rig, manifest, hashes)."""
+        ...
 
 
 def open_store(path: Path) -> ResultSource:

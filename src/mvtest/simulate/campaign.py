@@ -126,7 +126,8 @@ def _critical_speeds(p: WheelParams, system: str, max_rpm: float = 30000.0
 
     A 10 rpm grid, refined by a parabola through the peak and its neighbours; None when the
     amplitude only grows up to ``max_rpm`` (no resonance in reach). Cached: WheelParams is
-    frozen and hashable."""
+    frozen and hashable.
+    """
     step = 10.0
     speeds = np.arange(step, max_rpm + 1e-9, step)
     force = imbalance_response(p, speeds, system=system).interface_force
@@ -147,13 +148,16 @@ def _critical_speeds(p: WheelParams, system: str, max_rpm: float = 30000.0
 @functools.lru_cache(maxsize=64)
 def _transmissibility_limit(p: WheelParams, system: str, order: float, geom: ph.Geometry | None,
                             tol: float = 0.05, max_rpm: float = 7000.0) -> float:
-    """Highest speed (rpm, 10 rpm grid) up to which a forward-rotating flywheel force
+    """Highest speed up to which an order's flywheel force is read as ``C Ω²``.
+
+    Highest speed (rpm, 10 rpm grid) up to which a forward-rotating flywheel force
     ``C Ω²`` at ``order`` × spin is *read* as ``C Ω²`` within ``tol`` in both planes.
 
     The reading is what the pipeline measures: on the seismic rig, Eq. 28 with whole-system
     inertia applied to the noise-free accelerations (for a rigid body that is the external
     force itself; the force on the free–free seismic body alone is smaller); on the Kistler
-    table, the interface force. 0 when even the lowest speed is off by more than ``tol``."""
+    table, the interface force. 0 when even the lowest speed is off by more than ``tol``.
+    """
     speeds = np.arange(10.0, max_rpm + 1e-9, 10.0)
     om = rpm_to_rad_s(speeds)
     ndof = 10 if system == "coupled" else 5
@@ -179,7 +183,7 @@ def _transmissibility_limit(p: WheelParams, system: str, order: float, geom: ph.
 # ---- noise expectations --------------------------------------------------------------------
 
 def _eq28_gains(Ms: float, Ixx: float, d1: float, d2: float) -> tuple[float, float]:
-    """rms gains from independent, equal a1/a2 noise to Eq. 28's force and moment."""
+    """Rms gains from independent, equal a1/a2 noise to Eq. 28's force and moment."""
     s = d1 + d2
     gF = Ms * math.hypot(d2, d1) / s
     gM = math.hypot(Ms * d2**2 + Ixx, Ms * d2 * d1 - Ixx) / s
@@ -281,8 +285,11 @@ def _eq28(a1: complex, a2: complex, Ms: float, Ixx: float, d1: float, d2: float
 
 
 def _eq28_expected(acc: np.ndarray, plane: str, g: ph.Geometry) -> dict[str, tuple]:
-    """What Eq. 28 returns from noise-free accelerations, whole-system and seismic-body
-    inertia (NOTES item 15). yz: (Fy, Mx); xz: (Fx, −My)."""
+    """What Eq. 28 returns from noise-free accelerations.
+
+    Both variants: whole-system and seismic-body inertia (NOTES item 15).
+    yz: (Fy, Mx); xz: (Fx, −My).
+    """
     I_sys, I_body = (g.Isxx, g.body_Ixx) if plane == "yz" else (g.Isyy, g.body_Iyy)
     return {
         "system": _eq28(acc[0], acc[1], g.Ms, I_sys, g.d1, g.d2),

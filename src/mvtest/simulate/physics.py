@@ -301,9 +301,12 @@ class RunSignals:
 
 
 def _tacho(t: np.ndarray, omega: float, psi0: float, fs: float, high: float) -> np.ndarray:
-    """Once-per-rev pulse: linear edges 2 samples long centred on ψ = 0 (rise) and on the
-    end of the pulse, so the 50 % crossing of the rise is exactly at spin angle 0 and linear
-    interpolation between samples on the edge recovers it."""
+    """Once-per-rev tacho pulse whose rising edge crosses 50 % exactly at spin angle 0.
+
+    Linear edges 2 samples long centred on ψ = 0 (rise) and on the end of the pulse, so the
+    50 % crossing of the rise is exactly at spin angle 0 and linear interpolation between
+    samples on the edge recovers it.
+    """
     if omega <= 0:
         return np.zeros_like(t)
     rev = 2 * math.pi / omega

@@ -101,8 +101,11 @@ class BroadbandSpec:
 
 @dataclass(frozen=True)
 class HarmonicSpec:
-    """Motor/bearing harmonics of one configuration: a forward-rotating flywheel force
-    ``C_i Ω²`` at ``h_i × spin`` with phase ``phase_deg_i`` (tacho-referenced)."""
+    """Motor/bearing harmonics of one configuration.
+
+    Each is a forward-rotating flywheel force ``C_i Ω²`` at ``h_i × spin`` with phase
+    ``phase_deg_i`` (tacho-referenced).
+    """
 
     orders: tuple[float, ...]
     C_N_s2: tuple[float, ...]
