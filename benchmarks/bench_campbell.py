@@ -49,10 +49,12 @@ def main(n: int = 2000) -> None:
         t_model = best_of(lambda system=system: campbell(p, speeds, system))
         t_loop = best_of(lambda A=A: [np.linalg.eig(a) for a in A])
         t_batch = best_of(lambda A=A: np.linalg.eig(A))
-        print(f"{system:9s} {n} speeds: campbell {t_model * 1e3:7.1f} ms "
-              f"({t_model / n * 1e6:6.1f} us/speed, {n / t_model:8.0f} speeds/s) | "
-              f"numpy loop of eig {t_loop * 1e3:7.1f} ms | batched eig {t_batch * 1e3:7.1f} ms | "
-              f"campbell / loop = {t_model / t_loop:.2f}")
+        print(
+            f"{system:9s} {n} speeds: campbell {t_model * 1e3:7.1f} ms "
+            f"({t_model / n * 1e6:6.1f} us/speed, {n / t_model:8.0f} speeds/s) | "
+            f"numpy loop of eig {t_loop * 1e3:7.1f} ms | batched eig {t_batch * 1e3:7.1f} ms | "
+            f"campbell / loop = {t_model / t_loop:.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -45,7 +45,7 @@ def streaming_peak(x: np.ndarray, fs: float, nperseg: int, chunk: int, times: in
     tracemalloc.start()
     for _ in range(times):
         for i in range(0, x.shape[1], chunk):
-            acc.update(x[:, i:i + chunk])
+            acc.update(x[:, i : i + chunk])
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     return peak
@@ -68,31 +68,42 @@ def main() -> None:
     x = rng.normal(0.0, 0.01, size=(args.channels, n)) + np.cos(2 * np.pi * spin * t)
     total = x.size
     orders = (0.5, 1.0, 2.0, 3.0)
-    print(f"record: {args.channels} channels × {n} samples ({args.seconds:g} s at {fs:g} Hz), "
-          f"nperseg {args.nperseg}, chunk {args.chunk}, best of {args.repeat}")
+    print(
+        f"record: {args.channels} channels × {n} samples ({args.seconds:g} s at {fs:g} Hz), "
+        f"nperseg {args.nperseg}, chunk {args.chunk}, best of {args.repeat}"
+    )
 
     def stream_welch():
         acc = StreamingWelch(fs, nperseg=args.nperseg)
         for i in range(0, n, args.chunk):
-            acc.update(x[:, i:i + args.chunk])
+            acc.update(x[:, i : i + args.chunk])
         return acc.result()
 
     def stream_harm():
         acc = StreamingHarmonics(fs, spin, orders, noise_nperseg=args.nperseg)
         for i in range(0, n, args.chunk):
-            acc.update(x[:, i:i + args.chunk])
+            acc.update(x[:, i : i + args.chunk])
         return acc.result()
 
     base_welch = best(lambda: sps.welch(x, fs, nperseg=args.nperseg), args.repeat)
     base_ls = best(lambda: lstsq_baseline(x, fs, np.array(orders) * spin), args.repeat)
     rows = [
         ("scipy.signal.welch (baseline)", base_welch, base_welch),
-        ("welch_psd", best(lambda: welch_psd(x, fs, nperseg=args.nperseg), args.repeat),
-         base_welch),
+        (
+            "welch_psd",
+            best(lambda: welch_psd(x, fs, nperseg=args.nperseg), args.repeat),
+            base_welch,
+        ),
         ("StreamingWelch", best(stream_welch, args.repeat), base_welch),
         ("numpy lstsq (baseline)", base_ls, base_ls),
-        ("harmonic_amplitudes", best(lambda: harmonic_amplitudes(
-            x, fs, spin, orders, noise_nperseg=args.nperseg), args.repeat), base_ls),
+        (
+            "harmonic_amplitudes",
+            best(
+                lambda: harmonic_amplitudes(x, fs, spin, orders, noise_nperseg=args.nperseg),
+                args.repeat,
+            ),
+            base_ls,
+        ),
         ("StreamingHarmonics", best(stream_harm, args.repeat), base_ls),
     ]
     print(f"{'kernel':32s} {'seconds':>9s} {'Msamples/s':>11s} {'× baseline':>11s}")
@@ -101,9 +112,11 @@ def main() -> None:
 
     p1 = streaming_peak(x, fs, args.nperseg, args.chunk, 1)
     p4 = streaming_peak(x, fs, args.nperseg, args.chunk, 4)
-    print(f"StreamingWelch peak traced memory: {p1 / 1e6:.1f} MB for the record, "
-          f"{p4 / 1e6:.1f} MB for 4 × the record (input array itself not counted: "
-          f"{x.nbytes / 1e6:.0f} MB)")
+    print(
+        f"StreamingWelch peak traced memory: {p1 / 1e6:.1f} MB for the record, "
+        f"{p4 / 1e6:.1f} MB for 4 × the record (input array itself not counted: "
+        f"{x.nbytes / 1e6:.0f} MB)"
+    )
 
 
 if __name__ == "__main__":

@@ -43,8 +43,14 @@ def signals(n: int, speed_rpm: float, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     t = np.arange(n) / FS_HZ
     f = speed_rpm / 60.0
-    return np.vstack([0.02 * np.sin(2 * np.pi * f * t + k) + 0.004 * np.sin(2 * np.pi * 3 * f * t)
-                      + 0.002 * rng.standard_normal(n) for k in range(4)])
+    return np.vstack(
+        [
+            0.02 * np.sin(2 * np.pi * f * t + k)
+            + 0.004 * np.sin(2 * np.pi * 3 * f * t)
+            + 0.002 * rng.standard_normal(n)
+            for k in range(4)
+        ]
+    )
 
 
 def make(root: Path, runs: int, n: int) -> tuple[Path, Path, list[Path], list[Path]]:
@@ -59,10 +65,17 @@ def make(root: Path, runs: int, n: int) -> tuple[Path, Path, list[Path], list[Pa
         t = root / "tdms" / f"r{i}.tdms"
         t.parent.mkdir(parents=True, exist_ok=True)
         with TdmsWriter(t) as w:
-            w.write_segment([ChannelObject("seismic", f"a{k + 1}", x[k],
-                                           properties={"wf_increment": 1 / FS_HZ,
-                                                       "unit_string": "V"})
-                             for k in range(4)])
+            w.write_segment(
+                [
+                    ChannelObject(
+                        "seismic",
+                        f"a{k + 1}",
+                        x[k],
+                        properties={"wf_increment": 1 / FS_HZ, "unit_string": "V"},
+                    )
+                    for k in range(4)
+                ]
+            )
         tdmss.append(t)
         blocks_c.append(run_block(f"r{i}", f"csv/r{i}.csv", speed_of(i)))
         blocks_t.append(run_block(f"r{i}", f"tdms/r{i}.tdms", speed_of(i)))
@@ -94,10 +107,13 @@ def stage_times(campaign, files: list[Path], store_dir: Path, repeat: int) -> di
     specs = campaign.runs
     raws = [read_raw(s.path) for s in specs]
     sysmaps = [campaign.channels[s.meta.system] for s in specs]
-    checked = [calibrate(r, m, run_id="b", manifest="b")
-               for r, m in zip(raws, sysmaps, strict=True)]
-    fss = [check_recording(r, m, run_id="b", manifest="b", fs_expected_hz=s.fs_hz)[0]
-           for r, m, s in zip(raws, sysmaps, specs, strict=True)]
+    checked = [
+        calibrate(r, m, run_id="b", manifest="b") for r, m in zip(raws, sysmaps, strict=True)
+    ]
+    fss = [
+        check_recording(r, m, run_id="b", manifest="b", fs_expected_hz=s.fs_hz)[0]
+        for r, m, s in zip(raws, sysmaps, specs, strict=True)
+    ]
 
     def checks():
         for r, m, s in zip(raws, sysmaps, specs, strict=True):
@@ -122,8 +138,9 @@ def stage_times(campaign, files: list[Path], store_dir: Path, repeat: int) -> di
         "hash": best_of(repeat, lambda: [source_sha256(f) for f in files]),
         "checks+calibrate": best_of(repeat, checks),
         "spin check": best_of(repeat, spin),
-        "build_run": best_of(repeat, lambda: [build_run(campaign, s, provenance={})
-                                              for s in specs]),
+        "build_run": best_of(
+            repeat, lambda: [build_run(campaign, s, provenance={}) for s in specs]
+        ),
         "store write": best_of(repeat, write),
     }
 
@@ -137,8 +154,10 @@ def main() -> None:
     root = Path(tempfile.mkdtemp(prefix="mvtest-bench-"))
     try:
         csv_m, tdms_m, csvs, tdmss = make(root, args.runs, args.samples)
-        print(f"{args.runs} runs x 4 channels x {args.samples} samples; "
-              f"CSV {mb(csvs):.1f} MB, TDMS {mb(tdmss):.1f} MB")
+        print(
+            f"{args.runs} runs x 4 channels x {args.samples} samples; "
+            f"CSV {mb(csvs):.1f} MB, TDMS {mb(tdmss):.1f} MB"
+        )
         print(f"store codec: {store_mod.COMPRESSION}")
         # warm the imports and page cache once
         ingest_campaign(csv_m, root / "warm")
@@ -154,14 +173,19 @@ def main() -> None:
 
             t_ing = best_of(args.repeat, ingest)
             size = mb(files)
-            print(f"{label:5s} bare reader {size / t_bare:8.1f} MB/s | ingest {size / t_ing:8.1f} "
-                  f"MB/s | ingest / bare = {t_ing / t_bare:.2f}x")
-            stages = stage_times(load_manifest(manifest), files, root / f"stages-{label}",
-                                 args.repeat)
+            print(
+                f"{label:5s} bare reader {size / t_bare:8.1f} MB/s | ingest {size / t_ing:8.1f} "
+                f"MB/s | ingest / bare = {t_ing / t_bare:.2f}x"
+            )
+            stages = stage_times(
+                load_manifest(manifest), files, root / f"stages-{label}", args.repeat
+            )
             per_run = 1e3 / len(files)
-            print("      per run, ms (x bare): " + ", ".join(
-                f"{k} {v * per_run:.1f} ({v / t_bare:.2f}x)" for k, v in stages.items())
-                  + f"; bare {t_bare * per_run:.1f}, ingest {t_ing * per_run:.1f}")
+            print(
+                "      per run, ms (x bare): "
+                + ", ".join(f"{k} {v * per_run:.1f} ({v / t_bare:.2f}x)" for k, v in stages.items())
+                + f"; bare {t_bare * per_run:.1f}, ingest {t_ing * per_run:.1f}"
+            )
 
         # codec comparison on the calibrated runs of the CSV campaign
         with Store.open(root / "warm") as s:
@@ -180,8 +204,10 @@ def main() -> None:
                 t_r = best_of(args.repeat, lambda st=st: [st.read_run(r.run_id) for r in runs])
                 st.close()
                 disk = mb(list((d / "runs").iterdir()))
-                print(f"  {str(codec):16s} write {raw_mb / t_w:8.1f} MB/s  read {raw_mb / t_r:8.1f}"
-                      f" MB/s  ratio {raw_mb / disk:5.2f}")
+                print(
+                    f"  {str(codec):16s} write {raw_mb / t_w:8.1f} MB/s  read {raw_mb / t_r:8.1f}"
+                    f" MB/s  ratio {raw_mb / disk:5.2f}"
+                )
                 # raw numpy baseline for reading: a copy of the same bytes
             t_np = best_of(args.repeat, lambda: [np.array(r.data, copy=True) for r in runs])
             print(f"  numpy copy baseline {raw_mb / t_np:8.1f} MB/s")

@@ -61,8 +61,9 @@ def _baseline(store_path: Path, settings: ReduceSettings) -> tuple[float, int]:
         with h5py.File(path, "r") as f:
             data = f["data"][()]
         nper = choose_nperseg(info["fs_hz"], data.shape[1], settings)
-        sps.welch(data[rows], fs=info["fs_hz"], window="hann", nperseg=nper,
-                  noverlap=nper // 2, axis=-1)
+        sps.welch(
+            data[rows], fs=info["fs_hz"], window="hann", nperseg=nper, noverlap=nper // 2, axis=-1
+        )
         total += data.shape[1]
     return time.perf_counter() - t, total
 
@@ -90,22 +91,38 @@ def _long_run_store(work: Path, factor: int) -> Path:
     rng = np.random.default_rng(factor)
     t = np.arange(n) / fs
     spin = 50.0
-    rows = [0.01 * np.cos(2 * np.pi * spin * t + k) + 1e-4 * rng.normal(size=n)
-            for k in range(4)]
+    rows = [0.01 * np.cos(2 * np.pi * spin * t + k) + 1e-4 * rng.normal(size=n) for k in range(4)]
     frac = np.mod(spin * t + 0.5, 1.0) - 0.5
     rows.append(np.where(frac < 0.05, 5.0 * np.clip(frac / (4 * spin / fs) + 0.5, 0, 1), 0.0))
     chans = tuple(ChannelInfo(f"a{i}", "acceleration", "m/s^2") for i in range(1, 5)) + (
-        ChannelInfo("tacho", "tacho", "V"),)
+        ChannelInfo("tacho", "tacho", "V"),
+    )
     data = np.vstack(rows)
-    run = Run(RunMeta("long", "spin", "seismic", 3000.0, "yz", "flexible"), data, fs, chans,
-              provenance={"source_sha256": hashlib.sha256(data.tobytes()).hexdigest()})
+    run = Run(
+        RunMeta("long", "spin", "seismic", 3000.0, "yz", "flexible"),
+        data,
+        fs,
+        chans,
+        provenance={"source_sha256": hashlib.sha256(data.tobytes()).hexdigest()},
+    )
     root = work / f"long-{factor}"
     shutil.rmtree(root, ignore_errors=True)
     from mvtest.io.store import Store as S
 
     with S.create_or_open(root) as st:
-        st.write_campaign({"rig": {"seismic": {"Ms_kg": 31.2, "Isxx_kg_m2": 0.92, "d1_m": 0.1,
-                                               "d2_m": 0.06, "d3_m": 0.15}}})
+        st.write_campaign(
+            {
+                "rig": {
+                    "seismic": {
+                        "Ms_kg": 31.2,
+                        "Isxx_kg_m2": 0.92,
+                        "d1_m": 0.1,
+                        "d2_m": 0.06,
+                        "d3_m": 0.15,
+                    }
+                }
+            }
+        )
         st.write_run(run)
     return root
 
@@ -133,22 +150,29 @@ def main(argv: list[str] | None = None) -> int:
     _baseline(store, settings)  # warm the page cache for both
     t_base, samples = _baseline(store, settings)
     print(f"{n_runs} runs, {samples:,} samples per channel")
-    print(f"baseline h5py + scipy.signal.welch : {t_base:7.2f} s  {samples / t_base:12,.0f} "
-          "samples/s")
+    print(
+        f"baseline h5py + scipy.signal.welch : {t_base:7.2f} s  {samples / t_base:12,.0f} samples/s"
+    )
     st = Store.open(store)
     rig = st.campaign()["rig"]
     t = time.perf_counter()
     for rid in st.run_ids():
         reduce_run(st, rid, settings, rig)
     dt = time.perf_counter() - t
-    print(f"reduce_run only (read + loads + spectra + lines, no writes, no tables): {dt:7.2f} s "
-          f" ratio {dt / t_base:5.2f}x")
-    for label, kw in (("reduce, in memory      ", {}),
-                      ("reduce, chunked        ", {"chunk_samples": a.chunk_samples}),
-                      (f"reduce, --jobs {a.jobs}       ", {"jobs": a.jobs})):
+    print(
+        f"reduce_run only (read + loads + spectra + lines, no writes, no tables): {dt:7.2f} s "
+        f" ratio {dt / t_base:5.2f}x"
+    )
+    for label, kw in (
+        ("reduce, in memory      ", {}),
+        ("reduce, chunked        ", {"chunk_samples": a.chunk_samples}),
+        (f"reduce, --jobs {a.jobs}       ", {"jobs": a.jobs}),
+    ):
         dt = _timed_reduce(store, **kw)
-        print(f"{label}            : {dt:7.2f} s  {samples / dt:12,.0f} samples/s  "
-              f"ratio to baseline {dt / t_base:5.2f}x")
+        print(
+            f"{label}            : {dt:7.2f} s  {samples / dt:12,.0f} samples/s  "
+            f"ratio to baseline {dt / t_base:5.2f}x"
+        )
     t = time.perf_counter()
     reduce_store(store)
     print(f"reduce again (nothing changed)     : {time.perf_counter() - t:7.2f} s")
@@ -157,8 +181,10 @@ def main(argv: list[str] | None = None) -> int:
         root = _long_run_store(a.work, factor)
         mem_in = _peak_mb(root, None)
         mem_ch = _peak_mb(root, a.chunk_samples)
-        print(f"  ×{factor:<3d} in memory {mem_in:8.1f} MB   chunked ({a.chunk_samples}) "
-              f"{mem_ch:8.1f} MB")
+        print(
+            f"  ×{factor:<3d} in memory {mem_in:8.1f} MB   chunked ({a.chunk_samples}) "
+            f"{mem_ch:8.1f} MB"
+        )
         shutil.rmtree(root, ignore_errors=True)
     return 0
 

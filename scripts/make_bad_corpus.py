@@ -49,19 +49,34 @@ a4 = { source = "a4", quantity = "acceleration", axis = "z", sensitivity = 1000.
 """  # noqa: E501
 
 
-def run_block(file: str = "raw/run.csv", *, run_id: str = "bad-1", kind: str = "noise",
-              system: str = "seismic", plane: str = "yz", fs: str | None = "100",
-              extra: str = "") -> str:
-    lines = ["[[runs]]", f'id = "{run_id}"', f'file = "{file}"', f'kind = "{kind}"',
-             f'system = "{system}"', "speed_rpm = 0", f'plane = "{plane}"']
+def run_block(
+    file: str = "raw/run.csv",
+    *,
+    run_id: str = "bad-1",
+    kind: str = "noise",
+    system: str = "seismic",
+    plane: str = "yz",
+    fs: str | None = "100",
+    extra: str = "",
+) -> str:
+    lines = [
+        "[[runs]]",
+        f'id = "{run_id}"',
+        f'file = "{file}"',
+        f'kind = "{kind}"',
+        f'system = "{system}"',
+        "speed_rpm = 0",
+        f'plane = "{plane}"',
+    ]
     if fs is not None:
         lines.append(f"fs_hz = {fs}")
     return "\n".join(lines) + "\n" + extra
 
 
-def manifest(runs: str, *, rig: str = RIG_SEISMIC, channels: str = CHANNELS_SEISMIC,
-             campaign_extra: str = "") -> str:
-    return (f'[campaign]\nname = "bad-corpus"\n{campaign_extra}\n{rig}\n{channels}\n{runs}')
+def manifest(
+    runs: str, *, rig: str = RIG_SEISMIC, channels: str = CHANNELS_SEISMIC, campaign_extra: str = ""
+) -> str:
+    return f'[campaign]\nname = "bad-corpus"\n{campaign_extra}\n{rig}\n{channels}\n{runs}'
 
 
 def signals(n: int = N) -> dict[str, np.ndarray]:
@@ -70,8 +85,9 @@ def signals(n: int = N) -> dict[str, np.ndarray]:
     return {f"a{k}": 0.01 * np.sin(2 * np.pi * (5.0 + k) * t + k) for k in range(1, 5)}
 
 
-def csv_text(cols: dict[str, np.ndarray], *, time: np.ndarray | None = None,
-             header: str = "") -> str:
+def csv_text(
+    cols: dict[str, np.ndarray], *, time: np.ndarray | None = None, header: str = ""
+) -> str:
     names = (["time"] if time is not None else []) + list(cols)
     rows = [",".join(names)]
     arrays = ([time] if time is not None else []) + list(cols.values())
@@ -95,9 +111,13 @@ def tdms_bytes(channels: dict[str, np.ndarray]) -> bytes:
 
     buf = io.BytesIO()
     with TdmsWriter(buf) as w:
-        w.write_segment([GroupObject("acc")] + [
-            ChannelObject("acc", k, v, properties={"wf_increment": 1 / FS, "unit_string": "V"})
-            for k, v in channels.items()])
+        w.write_segment(
+            [GroupObject("acc")]
+            + [
+                ChannelObject("acc", k, v, properties={"wf_increment": 1 / FS, "unit_string": "V"})
+                for k, v in channels.items()
+            ]
+        )
     return buf.getvalue()
 
 
@@ -107,120 +127,263 @@ def cases() -> dict[str, dict]:
     out: dict[str, dict] = {}
 
     def add(name, cls, match, why, man, files=None):
-        out[name] = {"cls": cls, "match": match, "why": why,
-                     "files": {"manifest.toml": man, **(files or {"raw/run.csv": ok})}}
+        out[name] = {
+            "cls": cls,
+            "match": match,
+            "why": why,
+            "files": {"manifest.toml": man, **(files or {"raw/run.csv": ok})},
+        }
 
     # ---- manifest errors: the whole command fails before anything is written -------------
-    add("unknown_key", "ManifestError", "unknown key 'speed'",
+    add(
+        "unknown_key",
+        "ManifestError",
+        "unknown key 'speed'",
         "a [[runs]] key that is not in the contract (typo of speed_rpm)",
-        manifest(run_block(extra="speed = 3000\n")))
-    add("missing_key", "ManifestError", "missing key 'kind'",
-        "a run without a kind", manifest(run_block().replace('kind = "noise"\n', "")))
-    add("bad_kind", "ManifestError", "unknown kind 'spinning'",
-        "kind not spin/noise/standstill", manifest(run_block(kind="spinning")))
-    add("bad_system", "ManifestError", "unknown system 'seismik'",
-        "system not seismic/kistler", manifest(run_block(system="seismik")))
-    add("bad_plane", "ManifestError", "unknown plane 'xy'",
-        "plane not xz/yz", manifest(run_block(plane="xy")))
-    add("duplicate_run_id", "ManifestError", "duplicate run id 'bad-1'",
+        manifest(run_block(extra="speed = 3000\n")),
+    )
+    add(
+        "missing_key",
+        "ManifestError",
+        "missing key 'kind'",
+        "a run without a kind",
+        manifest(run_block().replace('kind = "noise"\n', "")),
+    )
+    add(
+        "bad_kind",
+        "ManifestError",
+        "unknown kind 'spinning'",
+        "kind not spin/noise/standstill",
+        manifest(run_block(kind="spinning")),
+    )
+    add(
+        "bad_system",
+        "ManifestError",
+        "unknown system 'seismik'",
+        "system not seismic/kistler",
+        manifest(run_block(system="seismik")),
+    )
+    add(
+        "bad_plane",
+        "ManifestError",
+        "unknown plane 'xy'",
+        "plane not xz/yz",
+        manifest(run_block(plane="xy")),
+    )
+    add(
+        "duplicate_run_id",
+        "ManifestError",
+        "duplicate run id 'bad-1'",
         "the same id in a [[runs]] block and in the run table",
         manifest(run_block() + '\n[[run_tables]]\nfile = "runs.csv"\n'),
-        {"raw/run.csv": ok, "runs.csv": "id,file,kind,system\nbad-1,raw/run.csv,noise,seismic\n"})
-    add("missing_file", "ManifestError", "file raw/missing.csv does not exist",
-        "a run whose file is not there", manifest(run_block("raw/missing.csv")))
-    add("pattern_no_match", "ManifestError", "matches no file",
+        {"raw/run.csv": ok, "runs.csv": "id,file,kind,system\nbad-1,raw/run.csv,noise,seismic\n"},
+    )
+    add(
+        "missing_file",
+        "ManifestError",
+        "file raw/missing.csv does not exist",
+        "a run whose file is not there",
+        manifest(run_block("raw/missing.csv")),
+    )
+    add(
+        "pattern_no_match",
+        "ManifestError",
+        "matches no file",
         "a filename pattern that matches nothing",
-        manifest('[[run_patterns]]\nglob = "raw/flex-{plane}-{speed_rpm}rpm.csv"\n'
-                 'kind = "spin"\nsystem = "seismic"\n'))
-    add("no_channel_map", "ManifestError", "has no channel map [channels.kistler]",
+        manifest(
+            '[[run_patterns]]\nglob = "raw/flex-{plane}-{speed_rpm}rpm.csv"\n'
+            'kind = "spin"\nsystem = "seismic"\n'
+        ),
+    )
+    add(
+        "no_channel_map",
+        "ManifestError",
+        "has no channel map [channels.kistler]",
         "a kistler run, a kistler rig, but no [channels.kistler]",
-        manifest(run_block(system="kistler"), rig=RIG_SEISMIC + "\n" + RIG_KISTLER))
-    add("no_rig_section", "ManifestError", "is used but there is no [rig.kistler]",
+        manifest(run_block(system="kistler"), rig=RIG_SEISMIC + "\n" + RIG_KISTLER),
+    )
+    add(
+        "no_rig_section",
+        "ManifestError",
+        "is used but there is no [rig.kistler]",
         "a kistler run with a channel map but no [rig.kistler]",
-        manifest(run_block(system="kistler"), channels=CHANNELS_SEISMIC + (
-            '\n[channels.kistler]\nfx12 = { source = "Fx12", quantity = "force", axis = "x", '
-            'amplifier_N_per_V = 50.0, raw_unit = "V" }\n')))
-    add("unknown_sensitivity_unit", "ManifestError",
+        manifest(
+            run_block(system="kistler"),
+            channels=CHANNELS_SEISMIC
+            + (
+                '\n[channels.kistler]\nfx12 = { source = "Fx12", quantity = "force", axis = "x", '
+                'amplifier_N_per_V = 50.0, raw_unit = "V" }\n'
+            ),
+        ),
+    )
+    add(
+        "unknown_sensitivity_unit",
+        "ManifestError",
         "channel seismic.a1: unknown sensitivity_unit 'mV/furlong'",
         "a sensitivity unit not in the list",
-        manifest(run_block(), channels=CHANNELS_SEISMIC.replace('"mV/g"', '"mV/furlong"', 1)))
+        manifest(run_block(), channels=CHANNELS_SEISMIC.replace('"mV/g"', '"mV/furlong"', 1)),
+    )
 
     # ---- reader errors: that run fails, the others go on ---------------------------------
-    add("unknown_format", "ReaderError", "unknown format '.xyz'",
-        "a file no reader recognises", manifest(run_block("raw/run.xyz")),
-        {"raw/run.xyz": b"\x00\x01\x02 proprietary DAQ dump \x00\xff"})
-    add("empty_file", "ReaderError", "file is empty (0 bytes)",
-        "a 0-byte CSV", manifest(run_block()), {"raw/run.csv": ""})
-    add("truncated_csv", "ReaderError", "truncated: the last line has 2 of 5 fields",
-        "a CSV cut mid-row (no final line end)", manifest(run_block()),
-        {"raw/run.csv": ok + "4.00,0.001"})
+    add(
+        "unknown_format",
+        "ReaderError",
+        "unknown format '.xyz'",
+        "a file no reader recognises",
+        manifest(run_block("raw/run.xyz")),
+        {"raw/run.xyz": b"\x00\x01\x02 proprietary DAQ dump \x00\xff"},
+    )
+    add(
+        "empty_file",
+        "ReaderError",
+        "file is empty (0 bytes)",
+        "a 0-byte CSV",
+        manifest(run_block()),
+        {"raw/run.csv": ""},
+    )
+    add(
+        "truncated_csv",
+        "ReaderError",
+        "truncated: the last line has 2 of 5 fields",
+        "a CSV cut mid-row (no final line end)",
+        manifest(run_block()),
+        {"raw/run.csv": ok + "4.00,0.001"},
+    )
     full = tdms_bytes(signals())
-    add("truncated_tdms", "ReaderError", "truncated: the last TDMS segment",
-        "a TDMS file cut in its data block", manifest(run_block("raw/run.tdms")),
-        {"raw/run.tdms": full[: len(full) - 1000]})
+    add(
+        "truncated_tdms",
+        "ReaderError",
+        "truncated: the last TDMS segment",
+        "a TDMS file cut in its data block",
+        manifest(run_block("raw/run.tdms")),
+        {"raw/run.tdms": full[: len(full) - 1000]},
+    )
 
     # ---- validation errors: that run fails ---------------------------------------------------
     sig = signals()
     t = np.arange(N) / FS
-    add("missing_channel", "ValidationError", "missing channel a4 (source 'a4')",
-        "the map's a4 is not in the file", manifest(run_block()),
-        {"raw/run.csv": csv_text({k: v for k, v in sig.items() if k != "a4"}, time=t)})
+    add(
+        "missing_channel",
+        "ValidationError",
+        "missing channel a4 (source 'a4')",
+        "the map's a4 is not in the file",
+        manifest(run_block()),
+        {"raw/run.csv": csv_text({k: v for k, v in sig.items() if k != "a4"}, time=t)},
+    )
     uneven = dict(sig)
     uneven["a3"] = uneven["a3"][:-10]
-    add("channel_length_mismatch", "ValidationError",
+    add(
+        "channel_length_mismatch",
+        "ValidationError",
         "channels differ in length (samples: a1 400, a2 400, a3 390, a4 400)",
-        "a TDMS file whose a3 is shorter", manifest(run_block("raw/run.tdms")),
-        {"raw/run.tdms": tdms_bytes(uneven)})
+        "a TDMS file whose a3 is shorter",
+        manifest(run_block("raw/run.tdms")),
+        {"raw/run.tdms": tdms_bytes(uneven)},
+    )
     t_back = t.copy()
     t_back[200] = t_back[198]
-    add("non_monotonic_time", "ValidationError", "time column is not increasing at sample 200",
-        "time goes backwards", manifest(run_block()),
-        {"raw/run.csv": csv_text(sig, time=t_back)})
-    add("non_uniform_time", "ValidationError", "time column is not uniform",
-        "a dropped sample (a 20 ms step among 10 ms steps)", manifest(run_block()),
-        {"raw/run.csv": csv_text({k: np.delete(v, 150) for k, v in sig.items()},
-                                 time=np.delete(t, 150))})
-    add("sample_rate_mismatch", "ValidationError",
+    add(
+        "non_monotonic_time",
+        "ValidationError",
+        "time column is not increasing at sample 200",
+        "time goes backwards",
+        manifest(run_block()),
+        {"raw/run.csv": csv_text(sig, time=t_back)},
+    )
+    add(
+        "non_uniform_time",
+        "ValidationError",
+        "time column is not uniform",
+        "a dropped sample (a 20 ms step among 10 ms steps)",
+        manifest(run_block()),
+        {
+            "raw/run.csv": csv_text(
+                {k: np.delete(v, 150) for k, v in sig.items()}, time=np.delete(t, 150)
+            )
+        },
+    )
+    add(
+        "sample_rate_mismatch",
+        "ValidationError",
         "sample rate 100 Hz differs from the manifest's fs_hz = 102.4",
         "the file is sampled at 100 Hz, the manifest says 102.4 Hz",
-        manifest(run_block(fs="102.4")))
+        manifest(run_block(fs="102.4")),
+    )
     nan = {k: v.copy() for k, v in sig.items()}
     nan["a2"][310:322] = np.nan
-    add("nan_samples", "ValidationError", "channel a2 has 12 NaN samples from 3.10 s",
-        "12 NaN samples in a2", manifest(run_block()), {"raw/run.csv": csv_text(nan, time=t)})
+    add(
+        "nan_samples",
+        "ValidationError",
+        "channel a2 has 12 NaN samples from 3.10 s",
+        "12 NaN samples in a2",
+        manifest(run_block()),
+        {"raw/run.csv": csv_text(nan, time=t)},
+    )
     inf = {k: v.copy() for k, v in sig.items()}
     inf["a1"][50] = np.inf
-    add("inf_samples", "ValidationError", "channel a1 has 1 infinite samples from 0.50 s",
-        "an infinite sample in a1", manifest(run_block()), {"raw/run.csv": csv_text(inf, time=t)})
-    add("unknown_file_unit", "ValidationError", "channel a1: unknown unit 'furlongs' in the file",
-        "the file declares a unit we do not know", manifest(run_block()),
-        {"raw/run.csv": default_csv(header="# unit a1 = furlongs\n")})
-    add("file_unit_mismatch", "ValidationError",
+    add(
+        "inf_samples",
+        "ValidationError",
+        "channel a1 has 1 infinite samples from 0.50 s",
+        "an infinite sample in a1",
+        manifest(run_block()),
+        {"raw/run.csv": csv_text(inf, time=t)},
+    )
+    add(
+        "unknown_file_unit",
+        "ValidationError",
+        "channel a1: unknown unit 'furlongs' in the file",
+        "the file declares a unit we do not know",
+        manifest(run_block()),
+        {"raw/run.csv": default_csv(header="# unit a1 = furlongs\n")},
+    )
+    add(
+        "file_unit_mismatch",
+        "ValidationError",
         "channel a2: the file says 'mV' but the manifest's raw_unit is 'V'",
-        "the file's unit disagrees with the manifest's raw_unit", manifest(run_block()),
-        {"raw/run.csv": default_csv(header="# unit a2 = mV\n")})
-    add("too_short", "ValidationError", "too short for min_resolution_hz = 0.1",
+        "the file's unit disagrees with the manifest's raw_unit",
+        manifest(run_block()),
+        {"raw/run.csv": default_csv(header="# unit a2 = mV\n")},
+    )
+    add(
+        "too_short",
+        "ValidationError",
+        "too short for min_resolution_hz = 0.1",
         "a 4 s run where 0.1 Hz resolution needs 10 s",
-        manifest(run_block(), campaign_extra="min_resolution_hz = 0.1\n"))
-    add("no_sample_rate", "ValidationError", "no sample rate",
+        manifest(run_block(), campaign_extra="min_resolution_hz = 0.1\n"),
+    )
+    add(
+        "no_sample_rate",
+        "ValidationError",
+        "no sample rate",
         "a CSV without a time column and no fs_hz in the manifest",
-        manifest(run_block(fs=None)), {"raw/run.csv": csv_text(sig)})
+        manifest(run_block(fs=None)),
+        {"raw/run.csv": csv_text(sig)},
+    )
     return out
 
 
 def write(root: Path) -> None:
     root.mkdir(parents=True, exist_ok=True)
     all_cases = cases()
-    toml = ["# Bad-input corpus: case -> expected error class and a plain substring of its",
-            "# message (not a regex: re.escape it for pytest.raises(match=...)).",
-            "# Generated by scripts/make_bad_corpus.py; do not edit by hand.", ""]
-    readme = ["# Bad-input corpus", "",
-              "One folder per failure, each a campaign with `manifest.toml` and one run (or a",
-              "manifest that fails before any run). Regenerate with",
-              "`python scripts/make_bad_corpus.py`; `cases.toml` is the machine-readable list.",
-              "`ManifestError` fails the whole command (exit 2, nothing written);",
-              "`ReaderError`/`ValidationError` fail that run only (exit 1 from `mvtest ingest`).",
-              "", "| case | error | message contains | what is wrong |", "|---|---|---|---|"]
+    toml = [
+        "# Bad-input corpus: case -> expected error class and a plain substring of its",
+        "# message (not a regex: re.escape it for pytest.raises(match=...)).",
+        "# Generated by scripts/make_bad_corpus.py; do not edit by hand.",
+        "",
+    ]
+    readme = [
+        "# Bad-input corpus",
+        "",
+        "One folder per failure, each a campaign with `manifest.toml` and one run (or a",
+        "manifest that fails before any run). Regenerate with",
+        "`python scripts/make_bad_corpus.py`; `cases.toml` is the machine-readable list.",
+        "`ManifestError` fails the whole command (exit 2, nothing written);",
+        "`ReaderError`/`ValidationError` fail that run only (exit 1 from `mvtest ingest`).",
+        "",
+        "| case | error | message contains | what is wrong |",
+        "|---|---|---|---|",
+    ]
     for name, case in all_cases.items():
         for rel, content in case["files"].items():
             p = root / name / rel

@@ -41,8 +41,7 @@ def write_csv(path: Path, *, n: int, speed_rpm: float, seed: int) -> None:
     rng = np.random.default_rng(seed)
     t = np.arange(n) / FS_HZ
     f = speed_rpm / 60.0
-    cols = [np.sin(2 * np.pi * f * t + k) * 0.02 + 0.002 * rng.standard_normal(n)
-            for k in range(4)]
+    cols = [np.sin(2 * np.pi * f * t + k) * 0.02 + 0.002 * rng.standard_normal(n) for k in range(4)]
     data = np.column_stack([t, *cols])
     path.parent.mkdir(parents=True, exist_ok=True)
     # repr-exact floats ("%.17g") so the stored samples can be compared with the file's.
@@ -60,7 +59,12 @@ def run_block(run_id: str, file: str, speed_rpm: float, repeat: int = 1) -> str:
 
 
 def make_campaign(
-    root: Path, n_runs: int = 4, *, n_samples: int = 4096, name: str = "gen", seed: int = 0,
+    root: Path,
+    n_runs: int = 4,
+    *,
+    n_samples: int = 4096,
+    name: str = "gen",
+    seed: int = 0,
     extra_blocks: str = "",
 ) -> Path:
     """Write ``root/raw/run-XX.csv`` and ``root/manifest.toml``; return the manifest path."""
@@ -73,6 +77,9 @@ def make_campaign(
     manifest = root / "manifest.toml"
     manifest.write_text(
         f'[campaign]\nname = "{name}"\ndescription = "generated for tests"\n\n'
-        + RIG + "\n" + "\n".join(blocks) + extra_blocks
+        + RIG
+        + "\n"
+        + "\n".join(blocks)
+        + extra_blocks
     )
     return manifest

@@ -21,8 +21,13 @@ from mvtest.dsp import (
 
 
 @settings(max_examples=60, deadline=None)
-@given(a=st.floats(0.1, 10.0), ratio=st.floats(0.0, 0.95), alpha=st.floats(-89.0, 89.0),
-       theta0=st.floats(-3.0, 3.0), sense=st.sampled_from([1, -1]))
+@given(
+    a=st.floats(0.1, 10.0),
+    ratio=st.floats(0.0, 0.95),
+    alpha=st.floats(-89.0, 89.0),
+    theta0=st.floats(-3.0, 3.0),
+    sense=st.sampled_from([1, -1]),
+)
 def test_force_orbit_of_a_parametric_ellipse(a, ratio, alpha, theta0, sense):
     # ellipse by hand: semi-axes a ≥ b, major axis at α from x, travelled with sense ±1 from an
     # arbitrary start θ0: F(θ) = R(α) [a cos(sθ + θ0), b sin(sθ + θ0)]
@@ -66,6 +71,7 @@ def test_force_orbit_special_cases():
 
 # --- critical speed ---------------------------------------------------------------------------
 
+
 def _resonance(speed, crit, zeta):
     """Imbalance response |r² / (1 − r² + 2iζr)|, r = speed / crit (rotating unbalance)."""
     r = speed / crit
@@ -77,13 +83,16 @@ def _true_peak(crit, zeta):
     return crit / np.sqrt(1 - 2 * zeta**2), 1 / (2 * zeta * np.sqrt(1 - zeta**2))
 
 
-@pytest.mark.parametrize("zeta, step, tol_speed, tol_amp", [
-    # sharp peak (half-power width 2ζ·3450 = 69 rpm < the 100 rpm step): within one step
-    (0.01, 100.0, 100.0, 0.6),
-    # smooth peak (half-power width 1380 rpm ≫ 50 rpm step): a parabola is nearly exact —
-    # the cubic term of the curve leaves ~1 % of a step and 1e-3 relative amplitude
-    (0.2, 50.0, 1.0, 2e-3),
-])
+@pytest.mark.parametrize(
+    "zeta, step, tol_speed, tol_amp",
+    [
+        # sharp peak (half-power width 2ζ·3450 = 69 rpm < the 100 rpm step): within one step
+        (0.01, 100.0, 100.0, 0.6),
+        # smooth peak (half-power width 1380 rpm ≫ 50 rpm step): a parabola is nearly exact —
+        # the cubic term of the curve leaves ~1 % of a step and 1e-3 relative amplitude
+        (0.2, 50.0, 1.0, 2e-3),
+    ],
+)
 def test_critical_speed_of_a_sampled_resonance(zeta, step, tol_speed, tol_amp):
     crit = 3450.0
     speeds = np.arange(2000.0, 5000.0 + step / 2, step) + 17.0  # peak off the grid
@@ -121,6 +130,7 @@ def test_critical_speed_errors():
 
 
 # --- first detectable -------------------------------------------------------------------------
+
 
 def test_first_detectable_by_levels_and_by_snr():
     speeds = np.arange(0, 200, 10.0)
@@ -164,6 +174,7 @@ def test_first_detectable_errors():
 
 # --- harmonic model ---------------------------------------------------------------------------
 
+
 def test_fit_harmonic_model_recovers_exact_coefficients_below_the_bound():
     # F = C Ω² exactly below the critical speed, a resonance hump above it: the bound must keep
     # the hump out, and the fit is then exact (r² = 1 to rounding)
@@ -197,8 +208,9 @@ def test_fit_harmonic_model_r2_with_noise():
 
 
 def test_fit_harmonic_model_errors():
-    with pytest.raises(DspError,
-                       match=r"1 speed\(s\) at or below the bound 15 rad/s: need at least 2"):
+    with pytest.raises(
+        DspError, match=r"1 speed\(s\) at or below the bound 15 rad/s: need at least 2"
+    ):
         fit_harmonic_model([10, 20, 30], [1, 2, 3], max_speed_rad_s=15)
     with pytest.raises(DspError, match=r"amplitudes must have shape \(orders=2, speeds=3\)"):
         fit_harmonic_model([10, 20, 30], [1, 2, 3], (1.0, 2.0))
@@ -208,13 +220,18 @@ def test_fit_harmonic_model_errors():
 
 # --- cascade ------------------------------------------------------------------------------------
 
+
 def test_cascade_on_common_and_differing_grids():
     fs = 1024.0
     rng = np.random.default_rng(0)
     t = np.arange(8192) / fs
     speeds = [1200.0, 600.0, 1800.0]
-    spectra = [welch_psd(np.cos(2 * np.pi * s / 60 * t) + 0.01 * rng.normal(size=t.size), fs,
-                         nperseg=1024).amplitude() for s in speeds]
+    spectra = [
+        welch_psd(
+            np.cos(2 * np.pi * s / 60 * t) + 0.01 * rng.normal(size=t.size), fs, nperseg=1024
+        ).amplitude()
+        for s in speeds
+    ]
     cas = cascade_matrix(speeds, spectra)
     assert cas.values.shape == (3, 513) and cas.kind == "amplitude" and cas.unit == "N"
     np.testing.assert_array_equal(cas.speed, [600.0, 1200.0, 1800.0])

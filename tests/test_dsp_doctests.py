@@ -12,8 +12,9 @@ import mvtest.dsp.loads
 import mvtest.dsp.spectra
 
 
-@pytest.mark.parametrize("module", [mvtest.dsp.spectra, mvtest.dsp.harmonics, mvtest.dsp.loads,
-                                    mvtest.dsp.campaign])
+@pytest.mark.parametrize(
+    "module", [mvtest.dsp.spectra, mvtest.dsp.harmonics, mvtest.dsp.loads, mvtest.dsp.campaign]
+)
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.failed == 0

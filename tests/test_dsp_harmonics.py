@@ -43,10 +43,18 @@ def _square_tacho(t, spin, t_first, width=0.002):
 
 # --- amplitudes and phases at exact frequencies -----------------------------------------------
 
+
 @settings(max_examples=30, deadline=None)
-@given(spin=st.floats(3.0, 60.0), a1=st.floats(0.01, 10.0), p1=st.floats(-3.1, 3.1),
-       a2=st.floats(0.01, 10.0), p2=st.floats(-3.1, 3.1), a05=st.floats(0.01, 10.0),
-       p05=st.floats(-3.1, 3.1), n=st.integers(4000, 12000))
+@given(
+    spin=st.floats(3.0, 60.0),
+    a1=st.floats(0.01, 10.0),
+    p1=st.floats(-3.1, 3.1),
+    a2=st.floats(0.01, 10.0),
+    p2=st.floats(-3.1, 3.1),
+    a05=st.floats(0.01, 10.0),
+    p05=st.floats(-3.1, 3.1),
+    n=st.integers(4000, 12000),
+)
 def test_off_bin_sines_recovered_to_a_tenth_of_a_percent(spin, a1, p1, a2, p2, a05, p05, n):
     # noise-free lines at arbitrary (off-bin) frequencies: the joint least-squares fit is exact
     # up to rounding, far inside the 0.1 % of the brief (phase checked to 0.06° = 1e-3 rad)
@@ -75,8 +83,9 @@ def test_phase_relative_to_tacho_pulse():
     # line = A cos(2π h f (t − t_p) + φ_rel): the tacho-referenced phase is φ_rel, for each order
     spin, tp = 23.7, 0.0123
     t = np.arange(20480) / FS
-    x = 2.0 * np.cos(2 * np.pi * spin * (t - tp) + 0.4) + 0.5 * np.cos(4 * np.pi * spin * (t - tp)
-                                                                       - 1.2)
+    x = 2.0 * np.cos(2 * np.pi * spin * (t - tp) + 0.4) + 0.5 * np.cos(
+        4 * np.pi * spin * (t - tp) - 1.2
+    )
     pulses = tacho_pulse_times(_tacho(t, spin, tp), FS)
     hs = harmonic_amplitudes(x, FS, spin, (1.0, 2.0), reference_time_s=pulses[0])
     # the crossing of a linear edge is interpolated exactly: reference to 1e-9 s, phase to 1e-5°
@@ -95,7 +104,8 @@ def test_tacho_reference_averages_step_edge_quantisation():
     assert ref.spin_hz == pytest.approx(spin, rel=1e-5)
     assert ref.pulse_times_s.size == int((t[-1] - tp) * spin) + 1
     assert tacho_reference(_tacho(t, spin, tp), FS, t0_s=10.0).reference_time_s == pytest.approx(
-        10.0 + tp, abs=1e-9)
+        10.0 + tp, abs=1e-9
+    )
 
 
 def test_multichannel_fields_are_arrays_per_channel():
@@ -137,23 +147,27 @@ def test_noise_floor_excludes_the_lines():
 
 # --- streaming ----------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("chunk", [1000, 4096, 17_777])
 def test_streaming_harmonics_equal_in_memory(chunk):
     rng = np.random.default_rng(9)
     n, spin = 60_000, 14.2
     t = np.arange(n) / FS + 3.0
-    x = np.vstack([_lines(t, spin, [(1, 1.0, 0.2), (3, 0.2, -1.0)]) + rng.normal(0, 0.1, n),
-                   rng.normal(0, 0.1, n)])
+    x = np.vstack(
+        [
+            _lines(t, spin, [(1, 1.0, 0.2), (3, 0.2, -1.0)]) + rng.normal(0, 0.1, n),
+            rng.normal(0, 0.1, n),
+        ]
+    )
     ref = harmonic_amplitudes(x, FS, spin, (1.0, 3.0), t0_s=3.0, noise_nperseg=8192)
     acc = StreamingHarmonics(FS, spin, (1.0, 3.0), t0_s=3.0, noise_nperseg=8192)
     for i in range(0, n, chunk):
-        acc.update(x[:, i:i + chunk])
+        acc.update(x[:, i : i + chunk])
     got = acc.result()
     # same sums in a different order: agreement to rounding (1e-9 relative)
     for g, r in zip(got, ref, strict=True):
         for field in ("amplitude", "phase_deg", "snr_db", "noise_psd", "noise_amplitude"):
-            np.testing.assert_allclose(getattr(g, field), getattr(r, field), rtol=1e-9,
-                                       atol=1e-9)
+            np.testing.assert_allclose(getattr(g, field), getattr(r, field), rtol=1e-9, atol=1e-9)
     # and both recover the absolute-time phase of the first channel's lines (noise 0.1 over
     # 60000 samples: amplitude error ~1e-3, phase ~1e-3 rad; 0.5° is > 5 sigma)
     assert got[0].phase_deg[0] == pytest.approx(np.rad2deg(0.2), abs=0.5)
@@ -161,6 +175,7 @@ def test_streaming_harmonics_equal_in_memory(chunk):
 
 
 # --- spin frequency -------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("f0", [10.0, 10.037, 47.123456])
 def test_spin_frequency_estimate_off_bin(f0):
@@ -179,18 +194,28 @@ def test_spin_frequency_estimate_in_noise_near_cramer_rao():
     rng = np.random.default_rng(4)
     n, f0, sigma = 20480, 23.4567, 0.3
     t = np.arange(n) / FS
-    x = np.vstack([np.cos(2 * np.pi * f0 * t + 1) + rng.normal(0, sigma, n),
-                   0.5 * np.cos(2 * np.pi * f0 * t) + rng.normal(0, sigma, n)])
+    x = np.vstack(
+        [
+            np.cos(2 * np.pi * f0 * t + 1) + rng.normal(0, sigma, n),
+            0.5 * np.cos(2 * np.pi * f0 * t) + rng.normal(0, sigma, n),
+        ]
+    )
     crb = np.sqrt(6 * sigma**2 / (1.0 * n * (2 * np.pi) ** 2 * (n / FS) ** 2))
     assert estimate_spin_frequency(x, FS, 24.0) == pytest.approx(f0, abs=5 * crb)
 
 
 # spin_peak_coarse: the cheap one-FFT check ingest uses (it needs ~1e-3 relative)
 
+
 @settings(max_examples=40, deadline=None)
-@given(fs=st.sampled_from([1000.0, 2048.0, 5000.0]), n=st.integers(1000, 20000),
-       where=st.floats(0.0, 1.0), off=st.floats(0.86, 1.14), p1=st.floats(-3.1, 3.1),
-       p2=st.floats(-3.1, 3.1))
+@given(
+    fs=st.sampled_from([1000.0, 2048.0, 5000.0]),
+    n=st.integers(1000, 20000),
+    where=st.floats(0.0, 1.0),
+    off=st.floats(0.86, 1.14),
+    p1=st.floats(-3.1, 3.1),
+    p2=st.floats(-3.1, 3.1),
+)
 def test_coarse_spin_peak_off_bin_sines_exact_to_1e_3_bin(fs, n, where, off, p1, p2):
     # noise-free line in two channels of opposite sign plus an offset, anywhere from 8 bins
     # (the shortest band search=0.25 accepts) to 0.3 fs: the Hann ratio formula is exact for a
@@ -210,8 +235,12 @@ def test_coarse_spin_peak_in_noise_and_beside_the_fine_estimate():
     rng = np.random.default_rng(4)
     n, f0, sigma = 20480, 23.4567, 0.3
     t = np.arange(n) / FS
-    x = np.vstack([np.cos(2 * np.pi * f0 * t + 1) + rng.normal(0, sigma, n),
-                   0.5 * np.cos(2 * np.pi * f0 * t) + rng.normal(0, sigma, n)])
+    x = np.vstack(
+        [
+            np.cos(2 * np.pi * f0 * t + 1) + rng.normal(0, sigma, n),
+            0.5 * np.cos(2 * np.pi * f0 * t) + rng.normal(0, sigma, n),
+        ]
+    )
     crb = np.sqrt(6 * sigma**2 / (1.0 * n * (2 * np.pi) ** 2 * (n / FS) ** 2))
     coarse = spin_peak_coarse(x, FS, 24.0)
     assert coarse == pytest.approx(f0, abs=12 * crb)
@@ -222,8 +251,11 @@ def test_coarse_spin_peak_errors():
     # off-bin: an on-bin line has no Hann skirt at all, and the band would hold only rounding
     t = np.arange(8192) / FS
     x = np.cos(2 * np.pi * 30.1 * t)
-    with pytest.raises(DspError, match=r"no spectral peak within ±10% of nominal 20 Hz "
-                                       r"\(18–22 Hz\): the spectrum is largest at"):
+    with pytest.raises(
+        DspError,
+        match=r"no spectral peak within ±10% of nominal 20 Hz "
+        r"\(18–22 Hz\): the spectrum is largest at",
+    ):
         spin_peak_coarse(x, FS, 20.0)
     with pytest.raises(DspError, match="reaches the Nyquist frequency 1024 Hz"):
         spin_peak_coarse(x, FS, 1000.0)
@@ -255,12 +287,16 @@ def test_streaming_spin_estimate_equals_in_memory(chunk):
     rng = np.random.default_rng(5)
     n, f0 = 30_000, 31.4159
     t = np.arange(n) / FS
-    x = np.vstack([np.cos(2 * np.pi * f0 * t) + rng.normal(0, 0.5, n) + 3.0,
-                   0.2 * np.sin(2 * np.pi * f0 * t) + rng.normal(0, 0.5, n)])
+    x = np.vstack(
+        [
+            np.cos(2 * np.pi * f0 * t) + rng.normal(0, 0.5, n) + 3.0,
+            0.2 * np.sin(2 * np.pi * f0 * t) + rng.normal(0, 0.5, n),
+        ]
+    )
     ref = estimate_spin_frequency(x, FS, 30.0)
     est = StreamingSpinEstimate(FS, n, 30.0)
     for i in range(0, n, chunk):
-        est.update(x[:, i:i + chunk])
+        est.update(x[:, i : i + chunk])
     assert est.result() == pytest.approx(ref, abs=1e-9 * FS / n)
     assert ref == pytest.approx(f0, abs=0.01 * FS / n)  # and it is right (CRB ~ 1e-4 bin here)
 
@@ -275,7 +311,7 @@ def test_streaming_tacho_equals_in_memory(chunk):
     lo, hi = tacho.min(), tacho.max()
     det = StreamingTacho(FS, 2.5, 2.5 - 0.2 * (hi - lo), t0_s=1.0)
     for i in range(0, t.size, chunk):
-        det.update(tacho[i:i + chunk])
+        det.update(tacho[i : i + chunk])
     np.testing.assert_allclose(det.pulse_times_s, ref, rtol=0, atol=1e-12)
     assert det.result().spin_hz == pytest.approx(spin, rel=1e-5)
     # a falling-edge stream of the inverted channel finds the same pulses
@@ -305,6 +341,7 @@ def test_streaming_spin_and_tacho_errors():
 
 # --- errors -----------------------------------------------------------------------------------
 
+
 def test_tacho_errors():
     t = np.arange(4096) / FS
     with pytest.raises(DspError, match=r"tacho channel has 1 once-per-rev pulse\(s\)"):
@@ -324,8 +361,9 @@ def test_tacho_errors():
 def test_spin_estimate_errors():
     t = np.arange(8192) / FS
     x = np.cos(2 * np.pi * 30.0 * t)
-    with pytest.raises(DspError,
-                       match=r"no spectral peak within ±10% of 1 × nominal 20 Hz \(18–22 Hz\)"):
+    with pytest.raises(
+        DspError, match=r"no spectral peak within ±10% of 1 × nominal 20 Hz \(18–22 Hz\)"
+    ):
         estimate_spin_frequency(x, FS, 20.0)
     with pytest.raises(DspError, match="reaches the Nyquist frequency"):
         estimate_spin_frequency(x, FS, 1000.0)

@@ -28,8 +28,9 @@ load = st.floats(-100.0, 100.0)
 
 
 @settings(max_examples=60, deadline=None)
-@given(F=load, M=load, Ms=st.floats(1.0, 100.0), Isxx=st.floats(0.05, 5.0), d1=geom, d2=geom,
-       d3=geom)
+@given(
+    F=load, M=load, Ms=st.floats(1.0, 100.0), Isxx=st.floats(0.05, 5.0), d1=geom, d2=geom, d3=geom
+)
 def test_eq28_inverts_the_rigid_body_kinematics(F, M, Ms, Isxx, d1, d2, d3):
     # forward Eq. 27 then Eq. 28 must return the load (rounding only: 1e-9 of the load scale)
     a1, a2, a3, a4 = seismic_accelerations(F, M, Ms, Isxx, d1, d2, d3)
@@ -62,7 +63,8 @@ def test_pure_translation_and_pure_rotation():
     assert F == pytest.approx(0.0, abs=1e-14)
     assert M == pytest.approx(RIG["Isxx"] * alpha, rel=1e-14)
     assert moment_from_axial(alpha * D3, -alpha * D3, RIG["Isxx"], D3) == pytest.approx(
-        RIG["Isxx"] * alpha, rel=1e-14)
+        RIG["Isxx"] * alpha, rel=1e-14
+    )
 
 
 def test_time_series_broadcast_and_consistency_figure():
@@ -122,8 +124,14 @@ def test_kistler_round_trip(Fx, Fy, Fz, Mx, My, Mz):
     ch = kistler_channels(Fx, Fy, Fz, Mx, My, Mz, **K)
     out = kistler_loads(**ch, **K)
     scale = 1.0 + max(abs(v) for v in (Fx, Fy, Fz, Mx, My, Mz))
-    for key, want in (("Fx", Fx), ("Fy", Fy), ("Fz", Fz), ("Mx_top", Mx), ("My_top", My),
-                      ("Mz", Mz)):
+    for key, want in (
+        ("Fx", Fx),
+        ("Fy", Fy),
+        ("Fz", Fz),
+        ("Mx_top", Mx),
+        ("My_top", My),
+        ("Mz", Mz),
+    ):
         assert out[key] == pytest.approx(want, abs=1e-12 * scale / min(K["a"], K["b"]))
 
 
@@ -134,7 +142,8 @@ def test_kistler_point_load_by_statics():
     P = 10.0
     out = kistler_loads(0, 0, 0, 0, P, 0, 0, 0, **K)
     assert (out["Fz"], out["Mx"], out["My"], out["Mz"]) == pytest.approx(
-        (P, K["b"] * P, -K["a"] * P, 0.0))
+        (P, K["b"] * P, -K["a"] * P, 0.0)
+    )
     Q = 4.0
     ch = kistler_channels(Q, 0, 0, 0, 0, 0, **K)  # Q at the top-surface centre
     assert ch["fz1"] + ch["fz2"] + ch["fz3"] + ch["fz4"] == pytest.approx(0.0, abs=1e-14)

@@ -34,6 +34,7 @@ def _t(n: int, fs: float = FS) -> np.ndarray:
 
 # --- Parseval ----------------------------------------------------------------------------------
 
+
 @settings(max_examples=40, deadline=None)
 @given(arrays(np.float64, st.integers(16, 600), elements=st.floats(-1e3, 1e3)))
 def test_parseval_exact_for_one_rectangular_segment(x):
@@ -44,16 +45,23 @@ def test_parseval_exact_for_one_rectangular_segment(x):
 
 
 @settings(max_examples=25, deadline=None)
-@given(arrays(np.float64, st.integers(256, 2000), elements=st.floats(-10, 10)),
-       st.sampled_from([64, 100, 128]), st.sampled_from(["hann", "hamming", "flattop"]))
+@given(
+    arrays(np.float64, st.integers(256, 2000), elements=st.floats(-10, 10)),
+    st.sampled_from([64, 100, 128]),
+    st.sampled_from(["hann", "hamming", "flattop"]),
+)
 def test_parseval_equals_time_domain_window_weighted_mean_square(x, nperseg, window):
     # independent reference: the mean over segments of Σ (w (x - mean))² / Σ w², by hand
     s = welch_psd(x, FS, nperseg=nperseg, window=window)
     w = sps.get_window(window, nperseg)
     step = nperseg - nperseg // 2
     starts = range(0, x.size - nperseg + 1, step)
-    ref = np.mean([np.sum((w * (x[i:i + nperseg] - x[i:i + nperseg].mean())) ** 2) / np.sum(w**2)
-                   for i in starts])
+    ref = np.mean(
+        [
+            np.sum((w * (x[i : i + nperseg] - x[i : i + nperseg].mean())) ** 2) / np.sum(w**2)
+            for i in starts
+        ]
+    )
     assert rms(s) ** 2 == pytest.approx(ref, rel=1e-9, abs=1e-12)
 
 
@@ -76,6 +84,7 @@ def test_parseval_sum_of_sines_within_one_percent():
 
 # --- scaling, units, object -------------------------------------------------------------------
 
+
 def test_psd_of_white_noise_is_two_sigma2_over_fs():
     # one-sided density of white noise is 2σ²/fs; averaged over ~1000 segments x 513 bins the
     # mean of the estimate has a spread ~ 0.1 %, so 1 % is safe
@@ -90,7 +99,13 @@ def test_spectrum_records_its_processing_and_units():
     s = welch_psd(x, FS, unit="N·m", nperseg=512, overlap=0.25)
     assert s.values.shape == (2, 257)
     assert (s.kind, s.unit, s.window, s.nperseg, s.noverlap, s.fs_hz) == (
-        "psd", "(N·m)^2/Hz", "hann", 512, 128, FS)
+        "psd",
+        "(N·m)^2/Hz",
+        "hann",
+        512,
+        128,
+        FS,
+    )
     assert s.resolution_hz == FS / 512
     assert s.n_segments == (5000 - 128) // 384
     # Hann ENBW is exactly 1.5 bins (Σw² / (Σw)² = 3/8 / (1/2)² / N for the periodic window)
@@ -114,14 +129,17 @@ def test_default_nperseg_gives_sub_hertz_bins_capped_at_record():
     assert welch_psd(np.ones(3000) + np.arange(3000) % 3, 1024.0).nperseg == 1024
 
 
-@pytest.mark.parametrize("window, f0, tol", [
-    # on a bin every window reads A exactly (rounding)
-    ("hann", 100.0, 1e-12),
-    ("flattop", 100.0, 1e-12),
-    # flat-top's worst-case scalloping (half a bin off) is 0.11 %: tolerance 0.12 %
-    ("flattop", 100.5, 1.2e-3),
-    ("flattop", 100.37, 1.2e-3),
-])
+@pytest.mark.parametrize(
+    "window, f0, tol",
+    [
+        # on a bin every window reads A exactly (rounding)
+        ("hann", 100.0, 1e-12),
+        ("flattop", 100.0, 1e-12),
+        # flat-top's worst-case scalloping (half a bin off) is 0.11 %: tolerance 0.12 %
+        ("flattop", 100.5, 1.2e-3),
+        ("flattop", 100.37, 1.2e-3),
+    ],
+)
 def test_amplitude_spectrum_peak_reads_sine_amplitude(window, f0, tol):
     x = 2.5 * np.cos(2 * np.pi * f0 * _t(16384) + 0.3)
     a = amplitude_spectrum(x, FS, nperseg=1024, window=window)
@@ -183,8 +201,11 @@ def test_adjacent_bands_add_in_quadrature(split, frac):
 
 
 @settings(max_examples=20, deadline=None)
-@given(arrays(np.float64, 512, elements=st.floats(-100, 100)),
-       arrays(np.float64, 512, elements=st.floats(-100, 100)), st.floats(-5, 5))
+@given(
+    arrays(np.float64, 512, elements=st.floats(-100, 100)),
+    arrays(np.float64, 512, elements=st.floats(-100, 100)),
+    st.floats(-5, 5),
+)
 def test_psd_is_quadratic_amplitude_linear(x, y, c):
     # linearity of the FFT: amplitude spectrum of c·x is |c| times that of x; PSD of x+y and x−y
     # sum to twice the PSDs of x and y (parallelogram law per bin)
@@ -192,29 +213,45 @@ def test_psd_is_quadratic_amplitude_linear(x, y, c):
     acx = amplitude_spectrum(c * x, FS, nperseg=128).values
     np.testing.assert_allclose(acx, abs(c) * ax, rtol=1e-9, atol=1e-9 * (1 + ax.max()))
     p = lambda v: welch_psd(v, FS, nperseg=128).values  # noqa: E731
-    np.testing.assert_allclose(p(x + y) + p(x - y), 2 * p(x) + 2 * p(y), rtol=1e-9,
-                               atol=1e-9 * (1 + p(x).max() + p(y).max()))
+    np.testing.assert_allclose(
+        p(x + y) + p(x - y),
+        2 * p(x) + 2 * p(y),
+        rtol=1e-9,
+        atol=1e-9 * (1 + p(x).max() + p(y).max()),
+    )
 
 
 # --- streaming ----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("nperseg, overlap, chunk, window, detrend", [
-    (512, 0.5, 777, "hann", "constant"),
-    (500, 0.25, 100, "flattop", "linear"),   # chunks shorter than a segment
-    (256, 0.0, 4096, "boxcar", "none"),
-    (1000, 0.75, 1, "hann", "constant"),     # sample-by-sample on a short record
-])
-def test_streaming_welch_equals_scipy_welch_on_the_whole_record(nperseg, overlap, chunk, window,
-                                                                detrend):
+
+@pytest.mark.parametrize(
+    "nperseg, overlap, chunk, window, detrend",
+    [
+        (512, 0.5, 777, "hann", "constant"),
+        (500, 0.25, 100, "flattop", "linear"),  # chunks shorter than a segment
+        (256, 0.0, 4096, "boxcar", "none"),
+        (1000, 0.75, 1, "hann", "constant"),  # sample-by-sample on a short record
+    ],
+)
+def test_streaming_welch_equals_scipy_welch_on_the_whole_record(
+    nperseg, overlap, chunk, window, detrend
+):
     n = 12_345 if chunk > 1 else 3_100
     x = np.random.default_rng(2).normal(size=(3, n)) + 5.0
-    acc = StreamingWelch(FS, nperseg=nperseg, overlap=overlap, window=window, detrend=detrend,
-                         unit="m/s^2")
+    acc = StreamingWelch(
+        FS, nperseg=nperseg, overlap=overlap, window=window, detrend=detrend, unit="m/s^2"
+    )
     for i in range(0, n, chunk):
-        acc.update(x[:, i:i + chunk])
+        acc.update(x[:, i : i + chunk])
     got = acc.result()
-    f, ref = sps.welch(x, FS, window=window, nperseg=nperseg, noverlap=int(nperseg * overlap),
-                       detrend=False if detrend == "none" else detrend)
+    f, ref = sps.welch(
+        x,
+        FS,
+        window=window,
+        nperseg=nperseg,
+        noverlap=int(nperseg * overlap),
+        detrend=False if detrend == "none" else detrend,
+    )
     np.testing.assert_array_equal(got.frequency_hz, f)
     # 1e-10 relative to the spectrum's peak: only summation order differs (bins that detrending
     # zeroes are ~1e-30 and would make a bin-wise relative test meaningless)
@@ -224,15 +261,22 @@ def test_streaming_welch_equals_scipy_welch_on_the_whole_record(nperseg, overlap
 
 
 @pytest.mark.parametrize("shape", [(5000,), (3, 7001)])
-@pytest.mark.parametrize("window, overlap, detrend", [("hann", 0.5, "constant"),
-                                                      (("kaiser", 8.0), 0.3, "linear"),
-                                                      ("flattop", 0.0, "none")])
+@pytest.mark.parametrize(
+    "window, overlap, detrend",
+    [("hann", 0.5, "constant"), (("kaiser", 8.0), 0.3, "linear"), ("flattop", 0.0, "none")],
+)
 def test_welch_psd_equals_scipy_welch(shape, window, overlap, detrend):
     # scipy.signal.welch is the independent implementation; 1e-10 of the peak (rounding only)
     x = np.random.default_rng(8).normal(size=shape) + 2.0
     s = welch_psd(x, FS, nperseg=600, window=window, overlap=overlap, detrend=detrend)
-    f, ref = sps.welch(x, FS, window=window, nperseg=600, noverlap=int(600 * overlap),
-                       detrend=False if detrend == "none" else detrend)
+    f, ref = sps.welch(
+        x,
+        FS,
+        window=window,
+        nperseg=600,
+        noverlap=int(600 * overlap),
+        detrend=False if detrend == "none" else detrend,
+    )
     np.testing.assert_array_equal(s.frequency_hz, f)
     np.testing.assert_allclose(s.values, ref, rtol=1e-10, atol=1e-10 * ref.max())
     assert s.window == (window if isinstance(window, str) else "(kaiser, 8.0)")
@@ -242,7 +286,7 @@ def test_streaming_welch_one_d_and_other_kinds():
     x = np.random.default_rng(4).normal(size=9000)
     acc = StreamingWelch(FS, nperseg=512)
     for i in range(0, 9000, 2000):
-        acc.update(x[i:i + 2000])
+        acc.update(x[i : i + 2000])
     ref = welch_psd(x, FS, nperseg=512)
     assert acc.result().values.shape == (257,)
     np.testing.assert_allclose(acc.result("amplitude").values, ref.amplitude().values, rtol=1e-9)
@@ -270,18 +314,22 @@ def test_streaming_welch_memory_does_not_grow_with_record_length():
 
 # --- errors ---------------------------------------------------------------------------------------
 
+
 def test_spectrum_rejects_an_unknown_kind():
     with pytest.raises(DspError, match="kind must be one of psd, asd, amplitude, rms; got 'power'"):
         Spectrum(np.arange(3.0), np.ones(3), "power", "N", "hann", 4, 2, 8.0, 3.0)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"nperseg": 5000}, "nperseg=5000 is longer than the record"),
-    ({"nperseg": 1}, "nperseg must be an integer >= 2"),
-    ({"overlap": 1.0}, r"overlap must be a fraction in \[0, 1\)"),
-    ({"window": "nosuchwindow"}, "unknown window 'nosuchwindow'"),
-    ({"detrend": "quadratic"}, "detrend must be 'constant', 'linear' or 'none'"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"nperseg": 5000}, "nperseg=5000 is longer than the record"),
+        ({"nperseg": 1}, "nperseg must be an integer >= 2"),
+        ({"overlap": 1.0}, r"overlap must be a fraction in \[0, 1\)"),
+        ({"window": "nosuchwindow"}, "unknown window 'nosuchwindow'"),
+        ({"detrend": "quadratic"}, "detrend must be 'constant', 'linear' or 'none'"),
+    ],
+)
 def test_welch_psd_rejects_bad_parameters(kwargs, match):
     with pytest.raises(DspError, match=match):
         welch_psd(np.zeros(1000), FS, **kwargs)
@@ -314,8 +362,9 @@ def test_spectrum_rejects_inconsistent_arrays():
     with pytest.raises(DspError, match="0 <= noverlap < nperseg"):
         Spectrum(np.arange(3.0), np.ones(3), "psd", "N^2/Hz", "hann", 4, 4, 8.0, 3.0)
     with pytest.raises(DspError, match="detrend must be one of"):
-        Spectrum(np.arange(3.0), np.ones(3), "psd", "N^2/Hz", "hann", 4, 2, 8.0, 3.0,
-                 detrend="cubic")
+        Spectrum(
+            np.arange(3.0), np.ones(3), "psd", "N^2/Hz", "hann", 4, 2, 8.0, 3.0, detrend="cubic"
+        )
 
 
 def test_band_rms_rejects_bad_bands():

@@ -60,13 +60,15 @@ def campaign(tmp_path: Path) -> Path:
 # -- the library ---------------------------------------------------------------------------------
 def test_ingest_stores_calibrated_runs_with_provenance(campaign: Path, tmp_path: Path):
     events = []
-    summary = ingest_campaign(campaign, tmp_path / "store",
-                              progress=lambda *a: events.append(a))
+    summary = ingest_campaign(campaign, tmp_path / "store", progress=lambda *a: events.append(a))
     assert summary.ingested == ["run-00", "run-01", "run-02"]
     assert summary.skipped == [] and summary.failed == [] and summary.ok
     assert summary.store == (tmp_path / "store").absolute()
     assert [e for e in events if e[3] != "reading"] == [
-        (1, 3, "run-00", "ingested"), (2, 3, "run-01", "ingested"), (3, 3, "run-02", "ingested")]
+        (1, 3, "run-00", "ingested"),
+        (2, 3, "run-01", "ingested"),
+        (3, 3, "run-02", "ingested"),
+    ]
     assert [e[2] for e in events if e[3] == "reading"] == ["run-00", "run-01", "run-02"]
     with Store.open(tmp_path / "store") as s:
         for rid in s.run_ids():
@@ -112,9 +114,11 @@ def test_changed_source_fails_that_run_unless_replace(campaign: Path, tmp_path: 
     assert summary.skipped == ["run-00", "run-02"] and summary.ingested == []
     ((rid, msg),) = summary.failed
     assert rid == "run-01"
-    assert msg == (f"run run-01 in manifest.toml: source raw/run-01.csv changed since it was "
-                   f"ingested (stored sha256 {old_sha[:12]}, now {new_sha[:12]}); use --replace "
-                   "to overwrite it")
+    assert msg == (
+        f"run run-01 in manifest.toml: source raw/run-01.csv changed since it was "
+        f"ingested (stored sha256 {old_sha[:12]}, now {new_sha[:12]}); use --replace "
+        "to overwrite it"
+    )
     assert runs_snapshot(store) == before
     summary = ingest_campaign(campaign, store, replace=True)
     assert summary.ingested == ["run-01"] and summary.failed == []
@@ -145,9 +149,12 @@ def test_an_entry_change_that_builds_the_same_run_is_read_once_then_skipped(
     store = tmp_path / "store"
     ingest_campaign(campaign, store)
     before = runs_snapshot(store)
-    campaign.write_text(campaign.read_text().replace(
-        'description = "generated for tests"', 'description = "generated for tests"\n'
-        "min_resolution_hz = 0.5"))
+    campaign.write_text(
+        campaign.read_text().replace(
+            'description = "generated for tests"',
+            'description = "generated for tests"\nmin_resolution_hz = 0.5',
+        )
+    )
     ids = ["run-00", "run-01", "run-02"]
     for expect_reads in (ids, []):
         events: list[tuple] = []
@@ -213,16 +220,22 @@ def test_a_bad_run_fails_alone_and_the_others_are_ingested(tmp_path: Path):
 
 def test_ingesting_into_a_locked_store_is_refused(campaign: Path, tmp_path: Path):
     with Store.create_or_open(tmp_path / "store"):
-        with pytest.raises(StoreLockedError, match=rf"is locked by another mvtest process "
-                                                   rf"\(pid {os.getpid()}\)"):
+        with pytest.raises(
+            StoreLockedError,
+            match=rf"is locked by another mvtest process "
+            rf"\(pid {os.getpid()}\)",
+        ):
             ingest_campaign(campaign, tmp_path / "store")
 
 
 def test_a_store_holds_one_campaign(campaign: Path, tmp_path: Path):
     ingest_campaign(campaign, tmp_path / "store")
     other = make_campaign(tmp_path / "other", 1, name="another")
-    with pytest.raises(StoreError, match=r"holds campaign 'gen' \(from .*manifest.toml\); "
-                                         r".*other/manifest.toml is campaign 'another'"):
+    with pytest.raises(
+        StoreError,
+        match=r"holds campaign 'gen' \(from .*manifest.toml\); "
+        r".*other/manifest.toml is campaign 'another'",
+    ):
         ingest_campaign(other, tmp_path / "store")
 
 
@@ -249,14 +262,29 @@ def test_cli_ingest_summary_json_and_ls(campaign: Path, tmp_path: Path):
     assert f"3 runs ingested, 0 skipped (unchanged), 0 failed; store {store}" in res.stdout
     res = runner.invoke(app, ["ingest", str(campaign), "--store", str(store), "--json"])
     assert res.exit_code == 0
-    assert json.loads(res.stdout) == {"ingested": 0, "skipped": 3, "failed": [],
-                                      "store": str(store)}
+    assert json.loads(res.stdout) == {
+        "ingested": 0,
+        "skipped": 3,
+        "failed": [],
+        "store": str(store),
+    }
     res = runner.invoke(app, ["ls", str(store), "--json"])
     assert res.exit_code == 0
     rows = json.loads(res.stdout)
     assert [r["run_id"] for r in rows] == ["run-00", "run-01", "run-02"]
-    assert set(rows[0]) == {"run_id", "kind", "system", "speed_rpm", "plane", "configuration",
-                            "fs_hz", "duration_s", "n_channels", "warnings", "source_sha256"}
+    assert set(rows[0]) == {
+        "run_id",
+        "kind",
+        "system",
+        "speed_rpm",
+        "plane",
+        "configuration",
+        "fs_hz",
+        "duration_s",
+        "n_channels",
+        "warnings",
+        "source_sha256",
+    }
     assert rows[1]["speed_rpm"] == 720.0 and rows[1]["fs_hz"] == 2048.0
     assert rows[1]["duration_s"] == 2.0 and rows[1]["n_channels"] == 4  # 4096 / 2048 Hz
     res = runner.invoke(app, ["ls", str(store)])
@@ -274,7 +302,12 @@ def test_ls_lists_runs_in_natural_order(tmp_path: Path):
         for rid in ids:
             s.write_run(make_run(rid, n=10))
     assert [r["run_id"] for r in list_runs(tmp_path / "s")] == [
-        "noise", "yz-900-r1", "yz-900-r2", "yz-900-r10", "yz-1000-r1"]
+        "noise",
+        "yz-900-r1",
+        "yz-900-r2",
+        "yz-900-r10",
+        "yz-1000-r1",
+    ]
 
 
 def test_cli_ls_shows_warnings_and_refuses_a_non_store(tmp_path: Path):
@@ -286,7 +319,8 @@ def test_cli_ls_shows_warnings_and_refuses_a_non_store(tmp_path: Path):
     assert res.exit_code == 0
     assert "warning: run w1: a1: clipped 0.6 % of samples" in res.stdout
     assert json.loads(runner.invoke(app, ["ls", str(tmp_path / "s"), "--json"]).stdout)[0][
-        "warnings"] == ["a1: clipped 0.6 % of samples"]
+        "warnings"
+    ] == ["a1: clipped 0.6 % of samples"]
     (tmp_path / "empty").mkdir()
     Store.create_or_open(tmp_path / "empty").close()
     assert "has no runs" in runner.invoke(app, ["ls", str(tmp_path / "empty")]).stdout
@@ -318,9 +352,11 @@ def test_cli_exit_codes_and_failure_lines(campaign: Path, tmp_path: Path):
     with Store.create_or_open(store):
         res = runner.invoke(app, ["ingest", str(campaign), "--store", str(store)])
     assert res.exit_code == 3
-    assert res.stderr == (f"mvtest: error: store {store} is locked by another mvtest process "
-                          f"(pid {os.getpid()}); wait for it or remove {store}/.lock if no such "
-                          "process runs\n")
+    assert res.stderr == (
+        f"mvtest: error: store {store} is locked by another mvtest process "
+        f"(pid {os.getpid()}); wait for it or remove {store}/.lock if no such "
+        "process runs\n"
+    )
 
 
 # -- crash and concurrency (real processes) ------------------------------------------------------
@@ -338,13 +374,20 @@ def big_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 def _n_runs(store: Path) -> int:
     runs = store / "runs"
-    return sum(1 for p in runs.iterdir() if p.suffix == ".h5" and not p.name.startswith(".")) \
-        if runs.is_dir() else 0
+    return (
+        sum(1 for p in runs.iterdir() if p.suffix == ".h5" and not p.name.startswith("."))
+        if runs.is_dir()
+        else 0
+    )
 
 
 def _start_ingest(manifest: Path, store: Path) -> subprocess.Popen[str]:
-    return subprocess.Popen([MVTEST, "ingest", str(manifest), "--store", str(store), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [MVTEST, "ingest", str(manifest), "--store", str(store), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _stop_after_runs_land(proc: subprocess.Popen[str], store: Path, n: int) -> int:
@@ -392,9 +435,7 @@ def test_kill_9_mid_campaign_loses_nothing_and_a_rerun_finishes(big_campaign, tm
     _assert_same_as_reference(store, reference)
 
 
-def test_two_ingests_at_once_one_wins_the_other_is_told_and_exits_3(
-    big_campaign, tmp_path: Path
-):
+def test_two_ingests_at_once_one_wins_the_other_is_told_and_exits_3(big_campaign, tmp_path: Path):
     manifest, reference = big_campaign
     store = tmp_path / "store"
     first = _start_ingest(manifest, store)
@@ -407,7 +448,8 @@ def test_two_ingests_at_once_one_wins_the_other_is_told_and_exits_3(
     assert second.exit_code == 3
     assert second.stderr == (
         f"mvtest: error: store {store} is locked by another mvtest process (pid {first.pid}); "
-        f"wait for it or remove {store}/.lock if no such process runs\n")
+        f"wait for it or remove {store}/.lock if no such process runs\n"
+    )
     assert first.returncode == 0, err
     _assert_same_as_reference(store, reference)
 
@@ -428,8 +470,11 @@ def _alive(pid: int) -> bool:
 def test_killed_parallel_ingest_leaves_no_worker_behind(big_campaign, tmp_path: Path):
     manifest, _ = big_campaign
     store = tmp_path / "store"
-    proc = subprocess.Popen([MVTEST, "ingest", str(manifest), "--store", str(store), "--quiet",
-                             "--jobs", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [MVTEST, "ingest", str(manifest), "--store", str(store), "--quiet", "--jobs", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     workers: list[int] = []
     try:
         _stop_after_runs_land(proc, store, 2)

@@ -59,8 +59,9 @@ def test_bad_case_gives_its_message_and_exit_code_and_leaves_the_store_alone(
             (store / p.relative_to(good_store)).write_bytes(p.read_bytes())
     before = store_snapshot(store)
     expected = CASES[case]
-    res = CliRunner().invoke(app, ["ingest", str(BAD / case / "manifest.toml"),
-                                   "--store", str(store)])
+    res = CliRunner().invoke(
+        app, ["ingest", str(BAD / case / "manifest.toml"), "--store", str(store)]
+    )
     assert res.exit_code == EXIT_CODES[expected["error"]], res.output
     assert expected["substring"] in res.stderr
     if expected["error"] == "ManifestError":

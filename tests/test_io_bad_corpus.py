@@ -45,8 +45,9 @@ def test_every_case_is_listed_and_documented():
 
 
 def test_committed_corpus_is_what_the_script_writes(tmp_path):
-    spec = importlib.util.spec_from_file_location("make_bad_corpus",
-                                                  REPO / "scripts" / "make_bad_corpus.py")
+    spec = importlib.util.spec_from_file_location(
+        "make_bad_corpus", REPO / "scripts" / "make_bad_corpus.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     mod.write(tmp_path)

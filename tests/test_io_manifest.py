@@ -67,7 +67,9 @@ def test_full_manifest(tmp_path):
         "id,file,kind,system,speed_rpm,plane,repeat,operator\n"
         "k-1,raw/k1.csv,spin,kistler,1200,xz,2,jz\n"
     )
-    body = RUN + """
+    body = (
+        RUN
+        + """
     [[run_tables]]
     file = "runs.csv"
 
@@ -83,8 +85,15 @@ def test_full_manifest(tmp_path):
     kind = "standstill"
     system = "seismic"
     """
-    files = ("raw/noise-1.csv", "raw/k1.csv", "raw/flex-yz-3400rpm-r1.csv",
-             "raw/flex-xz-600rpm-r2.csv", "raw/flex-yz-badname.csv", "raw/std/morning.csv")
+    )
+    files = (
+        "raw/noise-1.csv",
+        "raw/k1.csv",
+        "raw/flex-yz-3400rpm-r1.csv",
+        "raw/flex-xz-600rpm-r2.csv",
+        "raw/flex-yz-badname.csv",
+        "raw/std/morning.csv",
+    )
     path = _write(tmp_path, body, files)
     c = load_manifest(path)
     assert c.name == "t" and c.description == "test campaign"
@@ -93,8 +102,15 @@ def test_full_manifest(tmp_path):
     assert c.seismic.Ms_kg == 31.2 and c.seismic.body_mass_kg is None
     assert c.kistler.b_m == 0.12
     assert c.rig_dict() == {
-        "seismic": {"Ms_kg": 31.2, "Isxx_kg_m2": 0.92, "Isyy_kg_m2": 0.92,
-                    "Iszz_kg_m2": 1.10, "d1_m": 0.10, "d2_m": 0.06, "d3_m": 0.15},
+        "seismic": {
+            "Ms_kg": 31.2,
+            "Isxx_kg_m2": 0.92,
+            "Isyy_kg_m2": 0.92,
+            "Iszz_kg_m2": 1.10,
+            "d1_m": 0.10,
+            "d2_m": 0.06,
+            "d3_m": 0.15,
+        },
         "kistler": {"type": "9253B12", "a_m": 0.1, "b_m": 0.12, "az0_m": 0.05},
     }
     assert list(c.channels["seismic"]) == ["a1", "a2", "tacho"]
@@ -111,12 +127,21 @@ def test_full_manifest(tmp_path):
     assert by["noise-1"].fs_hz == 2048.0 and by["noise-1"].path == tmp_path / "raw/noise-1.csv"
     assert by["noise-1"].path.is_absolute()
     k = by["k-1"].meta
-    assert (k.kind, k.system, k.speed_rpm, k.plane, k.repeat) == ("spin", "kistler", 1200.0,
-                                                                   "xz", 2)
+    assert (k.kind, k.system, k.speed_rpm, k.plane, k.repeat) == (
+        "spin",
+        "kistler",
+        1200.0,
+        "xz",
+        2,
+    )
     assert dict(k.extra) == {"operator": "jz"}
     f = by["flex-yz-3400-r1"]
     assert (f.meta.speed_rpm, f.meta.plane, f.meta.repeat, f.meta.configuration) == (
-        3400.0, "yz", 1, "flexible")
+        3400.0,
+        "yz",
+        1,
+        "flexible",
+    )
     assert f.meta.source == "raw/flex-yz-3400rpm-r1.csv" and f.fs_hz is None
     assert dict(by["morning"].meta.extra) == {"label": "morning"}
     assert c.run("k-1") is by["k-1"]
@@ -125,8 +150,9 @@ def test_full_manifest(tmp_path):
 
 
 def test_seismic_body_keys_and_defaults(tmp_path):
-    head = HEAD.replace("d3_m = 0.15\n", "d3_m = 0.15\nbody_mass_kg = 30.0\n"
-                        "body_cm_below_system_cm_m = -0.01\n")
+    head = HEAD.replace(
+        "d3_m = 0.15\n", "d3_m = 0.15\nbody_mass_kg = 30.0\nbody_cm_below_system_cm_m = -0.01\n"
+    )
     c = load_manifest(_write(tmp_path, RUN, head=head))
     assert c.seismic.body_mass_kg == 30.0 and c.seismic.body_cm_below_system_cm_m == -0.01
     assert c.rig_dict()["seismic"]["body_mass_kg"] == 30.0
@@ -138,43 +164,70 @@ def test_seismic_body_keys_and_defaults(tmp_path):
 
 # Each case: (replacement in HEAD or body to apply, expected message regex).
 RUN_ERRORS = [
-    (RUN.replace('kind = "noise"', 'kind = "noise"\nspeed = 3'),
-     r"campaign\.toml: \[\[runs\]\] #1 \(run noise-1\): unknown key 'speed' "
-     r"\(did you mean 'speed_rpm'\?\)"),
+    (
+        RUN.replace('kind = "noise"', 'kind = "noise"\nspeed = 3'),
+        r"campaign\.toml: \[\[runs\]\] #1 \(run noise-1\): unknown key 'speed' "
+        r"\(did you mean 'speed_rpm'\?\)",
+    ),
     (RUN.replace('kind = "noise"\n', ""), r"\(run noise-1\): missing key 'kind'"),
-    (RUN.replace('"noise"', '"spinning"'),
-     r"\(run noise-1\): unknown kind 'spinning' \(did you mean 'spin'\?\) "
-     r"\(known: spin, noise, standstill\)"),
-    (RUN.replace('system = "seismic"', 'system = "seismik"'),
-     r"\(run noise-1\): unknown system 'seismik'"),
+    (
+        RUN.replace('"noise"', '"spinning"'),
+        r"\(run noise-1\): unknown kind 'spinning' \(did you mean 'spin'\?\) "
+        r"\(known: spin, noise, standstill\)",
+    ),
+    (
+        RUN.replace('system = "seismic"', 'system = "seismik"'),
+        r"\(run noise-1\): unknown system 'seismik'",
+    ),
     (RUN.replace('"yz"', '"xy"'), r"\(run noise-1\): unknown plane 'xy'"),
-    (RUN.replace('"raw/noise-1.csv"', '"raw/none.csv"'),
-     r"\(run noise-1\): file raw/none.csv does not exist"),
+    (
+        RUN.replace('"raw/noise-1.csv"', '"raw/none.csv"'),
+        r"\(run noise-1\): file raw/none.csv does not exist",
+    ),
     (RUN.replace('"noise"', '"spin"'), r"\(run noise-1\): a spin run needs speed_rpm > 0"),
     (RUN.replace("fs_hz = 2048", "fs_hz = -1"), r"\(run noise-1\): fs_hz must be > 0"),
     (RUN.replace("fs_hz = 2048", 'fs_hz = "fast"'), r"fs_hz must be a number, got 'fast'"),
     (RUN.replace("fs_hz = 2048", "repeat = 1.5"), r"repeat must be a whole number"),
     (RUN.replace('"noise-1"', '"a/b"'), r"bad run id 'a/b'"),
-    (RUN + RUN, r"\[\[runs\]\] #2 \(run noise-1\): duplicate run id 'noise-1' "
-                r"\(first declared in \[\[runs\]\] #1"),
-    (RUN.replace('"seismic"', '"kistler"').replace('plane = "yz"\n', ""),
-     None),  # kistler with a rig and a map: fine
+    (
+        RUN + RUN,
+        r"\[\[runs\]\] #2 \(run noise-1\): duplicate run id 'noise-1' "
+        r"\(first declared in \[\[runs\]\] #1",
+    ),
+    (
+        RUN.replace('"seismic"', '"kistler"').replace('plane = "yz"\n', ""),
+        None,
+    ),  # kistler with a rig and a map: fine
     ("", r"campaign\.toml: declares no runs"),
-    ("\n[[run_tables]]\nfile = \"missing.csv\"\n",
-     r"\[\[run_tables\]\] #1: run table missing\.csv does not exist"),
-    ("\n[[run_tables]]\nfile = \"runs.csv\"\nsep = \";\"\n",
-     r"\[\[run_tables\]\] #1: unknown key 'sep'"),
-    ("\n[[run_patterns]]\nglob = \"raw/x-{speed_rpm}.csv\"\nkind = \"spin\"\n"
-     "system = \"seismic\"\n",
-     r"\[\[run_patterns\]\] #1 \(glob 'raw/x-\{speed_rpm\}\.csv'\): matches no file"),
-    ("\n[[run_patterns]]\nglob = \"raw/{x}.csv\"\nid = \"r-{y}\"\nkind = \"noise\"\n"
-     "system = \"seismic\"\n", r"id template uses \{y\}, which the glob lacks"),
-    ("\n[[run_patterns]]\nglob = \"raw/{kind}.csv\"\nkind = \"noise\"\nsystem = \"seismic\"\n",
-     r"'kind' is both a glob field and a default"),
-    ("\n[[run_patterns]]\nglob = \"raw/{file}.csv\"\nkind = \"noise\"\nsystem = \"seismic\"\n",
-     r"\{file\} cannot be a glob field"),
-    ("\n[[run_patterns]]\nglob = \"raw/{speed_rpm}.csv\"\nkind = \"spin\"\n"
-     "system = \"seismic\"\n", r"file raw/noise-1\.csv.*speed_rpm must be a number, got 'noise-1'"),
+    (
+        '\n[[run_tables]]\nfile = "missing.csv"\n',
+        r"\[\[run_tables\]\] #1: run table missing\.csv does not exist",
+    ),
+    (
+        '\n[[run_tables]]\nfile = "runs.csv"\nsep = ";"\n',
+        r"\[\[run_tables\]\] #1: unknown key 'sep'",
+    ),
+    (
+        '\n[[run_patterns]]\nglob = "raw/x-{speed_rpm}.csv"\nkind = "spin"\nsystem = "seismic"\n',
+        r"\[\[run_patterns\]\] #1 \(glob 'raw/x-\{speed_rpm\}\.csv'\): matches no file",
+    ),
+    (
+        '\n[[run_patterns]]\nglob = "raw/{x}.csv"\nid = "r-{y}"\nkind = "noise"\n'
+        'system = "seismic"\n',
+        r"id template uses \{y\}, which the glob lacks",
+    ),
+    (
+        '\n[[run_patterns]]\nglob = "raw/{kind}.csv"\nkind = "noise"\nsystem = "seismic"\n',
+        r"'kind' is both a glob field and a default",
+    ),
+    (
+        '\n[[run_patterns]]\nglob = "raw/{file}.csv"\nkind = "noise"\nsystem = "seismic"\n',
+        r"\{file\} cannot be a glob field",
+    ),
+    (
+        '\n[[run_patterns]]\nglob = "raw/{speed_rpm}.csv"\nkind = "spin"\nsystem = "seismic"\n',
+        r"file raw/noise-1\.csv.*speed_rpm must be a number, got 'noise-1'",
+    ),
 ]
 
 
@@ -190,17 +243,24 @@ def test_run_errors(tmp_path, body, match):
 
 
 TABLE_ERRORS = [
-    ("id,file,kind\nr1,raw/noise-1.csv,noise\n",
-     r"run table runs\.csv: missing column 'system'"),
-    ("id,file,kind,system\nr1,raw/noise-1.csv,noise\n",
-     r"run table runs\.csv row 2: has 3 fields, the header has 4"),
-    ("id,file,kind,system\nr1,raw/noise-1.csv,nois,seismic\n",
-     r"run table runs\.csv row 2 \(run r1\): unknown kind 'nois'"),
-    ("id,file,kind,system\nnoise-1,raw/noise-1.csv,noise,seismic\n",
-     r"run table runs\.csv row 2 \(run noise-1\): duplicate run id 'noise-1' "
-     r"\(first declared in \[\[runs\]\] #1"),
-    ("id,file,kind,system\n,raw/noise-1.csv,noise,seismic\n",
-     r"run table runs\.csv row 2: missing key 'id'"),
+    ("id,file,kind\nr1,raw/noise-1.csv,noise\n", r"run table runs\.csv: missing column 'system'"),
+    (
+        "id,file,kind,system\nr1,raw/noise-1.csv,noise\n",
+        r"run table runs\.csv row 2: has 3 fields, the header has 4",
+    ),
+    (
+        "id,file,kind,system\nr1,raw/noise-1.csv,nois,seismic\n",
+        r"run table runs\.csv row 2 \(run r1\): unknown kind 'nois'",
+    ),
+    (
+        "id,file,kind,system\nnoise-1,raw/noise-1.csv,noise,seismic\n",
+        r"run table runs\.csv row 2 \(run noise-1\): duplicate run id 'noise-1' "
+        r"\(first declared in \[\[runs\]\] #1",
+    ),
+    (
+        "id,file,kind,system\n,raw/noise-1.csv,noise,seismic\n",
+        r"run table runs\.csv row 2: missing key 'id'",
+    ),
     ("", r"run table runs\.csv: is empty"),
 ]
 
@@ -214,8 +274,9 @@ def test_run_table_errors(tmp_path, table, match):
 
 
 def test_duplicate_id_between_pattern_and_block(tmp_path):
-    body = RUN + ('\n[[run_patterns]]\nglob = "raw/{label}.csv"\nkind = "noise"\n'
-                  'system = "seismic"\n')
+    body = RUN + (
+        '\n[[run_patterns]]\nglob = "raw/{label}.csv"\nkind = "noise"\nsystem = "seismic"\n'
+    )
     with pytest.raises(ManifestError, match=r"file raw/noise-1\.csv: duplicate run id 'noise-1'"):
         load_manifest(_write(tmp_path, body))
 
@@ -233,38 +294,66 @@ HEAD_ERRORS = [
     ("[channels.kistler]", "[channels.kistlr]", r"\[channels\]: unknown system 'kistlr'"),
     ("a2 = {", "a5 = {", r"\[channels\.seismic\]: unknown sensor 'a5'"),
     ('source = "a2"', 'source = "A1"', r"source 'A1' is used by more than one sensor"),
-    ('"mV/g", raw_unit = "V", sign', '"mV/furlong", raw_unit = "V", sign',
-     r"channel seismic\.a2: unknown sensitivity_unit 'mV/furlong'"),
-    ('raw_unit = "V", sign', 'raw_unit = "kV", sign',
-     r"channel seismic\.a2: unknown raw_unit 'kV'"),
-    ('raw_unit = "V", sign', 'raw_unit = "pC", sign',
-     r"channel seismic\.a2: raw_unit 'pC' does not match the numerator of sensitivity_unit"),
-    ('quantity = "acceleration", axis = "y", sensitivity = 1000.0, sensitivity_unit = "mV/g", '
-     'raw_unit = "V", sign',
-     'quantity = "force", axis = "y", sensitivity = 1000.0, sensitivity_unit = "mV/g", '
-     'raw_unit = "V", sign', r"channel seismic\.a2: sensitivity_unit 'mV/g' gives acceleration"),
+    (
+        '"mV/g", raw_unit = "V", sign',
+        '"mV/furlong", raw_unit = "V", sign',
+        r"channel seismic\.a2: unknown sensitivity_unit 'mV/furlong'",
+    ),
+    (
+        'raw_unit = "V", sign',
+        'raw_unit = "kV", sign',
+        r"channel seismic\.a2: unknown raw_unit 'kV'",
+    ),
+    (
+        'raw_unit = "V", sign',
+        'raw_unit = "pC", sign',
+        r"channel seismic\.a2: raw_unit 'pC' does not match the numerator of sensitivity_unit",
+    ),
+    (
+        'quantity = "acceleration", axis = "y", sensitivity = 1000.0, sensitivity_unit = "mV/g", '
+        'raw_unit = "V", sign',
+        'quantity = "force", axis = "y", sensitivity = 1000.0, sensitivity_unit = "mV/g", '
+        'raw_unit = "V", sign',
+        r"channel seismic\.a2: sensitivity_unit 'mV/g' gives acceleration",
+    ),
     ("sign = -1", "sign = 2", r"channel seismic\.a2: sign must be 1 or -1, got 2"),
     ("sign = -1", "gain = 2", r"channel seismic\.a2: unknown key 'gain'"),
-    ('axis = "y", sensitivity = 1000.0, sensitivity_unit = "mV/g", raw_unit = "V", sign',
-     'axis = "w", sensitivity = 1000.0, sensitivity_unit = "mV/g", raw_unit = "V", sign',
-     r"channel seismic\.a2: axis must be x, y or z"),
+    (
+        'axis = "y", sensitivity = 1000.0, sensitivity_unit = "mV/g", raw_unit = "V", sign',
+        'axis = "w", sensitivity = 1000.0, sensitivity_unit = "mV/g", raw_unit = "V", sign',
+        r"channel seismic\.a2: axis must be x, y or z",
+    ),
     ("sign = -1", 'optional = "yes"', r"optional must be true or false"),
-    ("sensitivity = 1000.0, sensitivity_unit = \"mV/g\", raw_unit = \"V\", sign",
-     "sensitivity_unit = \"mV/g\", raw_unit = \"V\", sign",
-     r"channel seismic\.a2: missing key 'sensitivity'"),
-    ("sensitivity = 1000.0, sensitivity_unit = \"mV/g\", raw_unit = \"V\", sign",
-     "sensitivity = 0.0, sensitivity_unit = \"mV/g\", raw_unit = \"V\", sign",
-     r"channel seismic\.a2: sensitivity must not be 0"),
-    ("amplifier_N_per_V = 50.0,", "amplifier_N_per_V = 50.0, sensitivity = 1.0,",
-     r"channel kistler\.fx12: give either amplifier_N_per_V or sensitivity"),
-    ('quantity = "force", axis = "x", amplifier', 'quantity = "acceleration", axis = "x", '
-     'amplifier', r"amplifier_N_per_V needs quantity 'force'"),
-    ('quantity = "tacho", sensitivity = 1.0, sensitivity_unit = "V/V"',
-     'quantity = "speed", sensitivity = 1.0, sensitivity_unit = "V/V"',
-     r"channel seismic\.tacho: unknown quantity 'speed'"),
-    ('quantity = "tacho", sensitivity = 1.0, sensitivity_unit = "V/V"',
-     'quantity = "tacho", sensitivity = 1.0, sensitivity_unit = "V/V", x = 1',
-     r"channel seismic\.tacho: unknown key 'x'"),
+    (
+        'sensitivity = 1000.0, sensitivity_unit = "mV/g", raw_unit = "V", sign',
+        'sensitivity_unit = "mV/g", raw_unit = "V", sign',
+        r"channel seismic\.a2: missing key 'sensitivity'",
+    ),
+    (
+        'sensitivity = 1000.0, sensitivity_unit = "mV/g", raw_unit = "V", sign',
+        'sensitivity = 0.0, sensitivity_unit = "mV/g", raw_unit = "V", sign',
+        r"channel seismic\.a2: sensitivity must not be 0",
+    ),
+    (
+        "amplifier_N_per_V = 50.0,",
+        "amplifier_N_per_V = 50.0, sensitivity = 1.0,",
+        r"channel kistler\.fx12: give either amplifier_N_per_V or sensitivity",
+    ),
+    (
+        'quantity = "force", axis = "x", amplifier',
+        'quantity = "acceleration", axis = "x", amplifier',
+        r"amplifier_N_per_V needs quantity 'force'",
+    ),
+    (
+        'quantity = "tacho", sensitivity = 1.0, sensitivity_unit = "V/V"',
+        'quantity = "speed", sensitivity = 1.0, sensitivity_unit = "V/V"',
+        r"channel seismic\.tacho: unknown quantity 'speed'",
+    ),
+    (
+        'quantity = "tacho", sensitivity = 1.0, sensitivity_unit = "V/V"',
+        'quantity = "tacho", sensitivity = 1.0, sensitivity_unit = "V/V", x = 1',
+        r"channel seismic\.tacho: unknown key 'x'",
+    ),
 ]
 
 
@@ -279,13 +368,19 @@ def test_head_errors(tmp_path, old, new, match):
 def test_system_without_channel_map_or_rig(tmp_path):
     no_map = HEAD[: HEAD.index("[channels.kistler]")]
     body = RUN.replace('"seismic"', '"kistler"')
-    with pytest.raises(ManifestError, match=r"\(run noise-1\): system 'kistler' has no channel "
-                                            r"map \[channels\.kistler\]"):
+    with pytest.raises(
+        ManifestError,
+        match=r"\(run noise-1\): system 'kistler' has no channel "
+        r"map \[channels\.kistler\]",
+    ):
         load_manifest(_write(tmp_path, body, head=no_map))
     start, end = HEAD.index("[rig.kistler]"), HEAD.index("[channels.seismic]")
     no_rig = HEAD[:start] + HEAD[end:]
-    with pytest.raises(ManifestError, match=r"\(run noise-1\): system 'kistler' is used but "
-                                            r"there is no \[rig\.kistler\]"):
+    with pytest.raises(
+        ManifestError,
+        match=r"\(run noise-1\): system 'kistler' is used but "
+        r"there is no \[rig\.kistler\]",
+    ):
         load_manifest(_write(tmp_path, body, head=no_rig))
 
 

@@ -57,8 +57,10 @@ def test_csv_comment_lines_inside_the_table_are_skipped(tmp_path):
     # the fast pass skips only the leading comments by count; a '#' line or trailing comment
     # in the body must still read (second pass), and give the same numbers as a clean file
     path = tmp_path / "run.csv"
-    path.write_text("# fs_hz = 100\r\n\r\ntime, a1\r\n0.0, 1.5\r\n# pause\r\n"
-                    "0.01, -2.25  # note\r\n0.02, nan\r\n")
+    path.write_text(
+        "# fs_hz = 100\r\n\r\ntime, a1\r\n0.0, 1.5\r\n# pause\r\n"
+        "0.01, -2.25  # note\r\n0.02, nan\r\n"
+    )
     raw = csv_reader.read(path)
     assert raw.fs_hz == 100.0
     np.testing.assert_array_equal(raw.time_s, [0.0, 0.01, 0.02])  # same decimal strings: exact
@@ -138,8 +140,9 @@ def _write_tdms(path, sig, *, float32=False, increment=1 / FS, extra_group=False
         objs.append(ChannelObject("Accel", name, data, properties=props))
     if extra_group:
         objs.append(GroupObject("Other"))
-        objs.append(ChannelObject("Other", "a1", np.zeros(N),
-                                  properties={"wf_increment": increment}))
+        objs.append(
+            ChannelObject("Other", "a1", np.zeros(N), properties={"wf_increment": increment})
+        )
     with TdmsWriter(path) as w:
         w.write_segment(objs)
 
@@ -189,8 +192,7 @@ def test_tdms_truncated_file(tmp_path):
         tdms_reader.read(path)
 
 
-def test_tdms_truncation_is_captured_per_thread_and_never_printed(tmp_path, capfd,
-                                                                   monkeypatch):
+def test_tdms_truncation_is_captured_per_thread_and_never_printed(tmp_path, capfd, monkeypatch):
     # npTDMS reports truncation only by logging, through a console handler of its own. Each
     # reading thread must get its own file's warning (the good file reads, the cut one fails,
     # both at once, many times), nothing may reach that handler or stderr, and npTDMS's logging
@@ -235,10 +237,12 @@ def test_tdms_garbage_and_mixed_rates(tmp_path):
         tdms_reader.read(bad)
     mixed = tmp_path / "mixed.tdms"
     with TdmsWriter(mixed) as w:
-        w.write_segment([
-            ChannelObject("g", "a", np.zeros(8), properties={"wf_increment": 0.001}),
-            ChannelObject("g", "b", np.zeros(8), properties={"wf_increment": 0.002}),
-        ])
+        w.write_segment(
+            [
+                ChannelObject("g", "a", np.zeros(8), properties={"wf_increment": 0.001}),
+                ChannelObject("g", "b", np.zeros(8), properties={"wf_increment": 0.002}),
+            ]
+        )
     with pytest.raises(ReaderError, match="different sample rates"):
         tdms_reader.read(mixed)
     empty = tmp_path / "empty.tdms"
@@ -250,9 +254,17 @@ def test_tdms_garbage_and_mixed_rates(tmp_path):
 
 # ---- UFF ------------------------------------------------------------------------------------
 
-_UFF_COMMON = dict(func_type=1, ref_node=0, ref_dir=0, abscissa_spacing=1,
-                   abscissa_spec_data_type=17, ordinate_spec_data_type=12,
-                   orddenom_spec_data_type=13, z_axis_spec_data_type=0, ver_num=0)
+_UFF_COMMON = dict(
+    func_type=1,
+    ref_node=0,
+    ref_dir=0,
+    abscissa_spacing=1,
+    abscissa_spec_data_type=17,
+    ordinate_spec_data_type=12,
+    orddenom_spec_data_type=13,
+    z_axis_spec_data_type=0,
+    ver_num=0,
+)
 
 
 def _write_uff(path, sig, *, binary, single=False):
@@ -260,9 +272,19 @@ def _write_uff(path, sig, *, binary, single=False):
 
     t = np.arange(N) / FS
     sets = [
-        pyuff.prepare_58(binary=binary, id1=name, id2="run 7", rsp_node=i, rsp_dir=2,
-                         data=x, x=t, ord_data_type=2 if single else 4,
-                         ordinate_axis_units_lab="V", abscissa_axis_units_lab="s", **_UFF_COMMON)
+        pyuff.prepare_58(
+            binary=binary,
+            id1=name,
+            id2="run 7",
+            rsp_node=i,
+            rsp_dir=2,
+            data=x,
+            x=t,
+            ord_data_type=2 if single else 4,
+            ordinate_axis_units_lab="V",
+            abscissa_axis_units_lab="s",
+            **_UFF_COMMON,
+        )
         for i, (name, x) in enumerate(sig.items(), start=1)
     ]
     pyuff.UFF(str(path)).write_sets(sets, mode="add", force_double=not single)
@@ -321,10 +343,20 @@ def test_uff_errors(tmp_path):
     import pyuff
 
     nodes = tmp_path / "nodes.uff"
-    pyuff.UFF(str(nodes)).write_sets([pyuff.prepare_15(node_nums=[1, 2], def_cs=[0, 0],
-                                                       disp_cs=[0, 0], color=[1, 1],
-                                                       x=[0.0, 1.0], y=[0.0, 0.0],
-                                                       z=[0.0, 0.0])], mode="add")
+    pyuff.UFF(str(nodes)).write_sets(
+        [
+            pyuff.prepare_15(
+                node_nums=[1, 2],
+                def_cs=[0, 0],
+                disp_cs=[0, 0],
+                color=[1, 1],
+                x=[0.0, 1.0],
+                y=[0.0, 0.0],
+                z=[0.0, 0.0],
+            )
+        ],
+        mode="add",
+    )
     with pytest.raises(ReaderError, match="no type-58 datasets"):
         uff_reader.read(nodes)
     cut = tmp_path / "cut.uff"
@@ -353,8 +385,9 @@ def test_mat_struct_with_time_vector_and_units(tmp_path):
     sig = _signals()
     t = np.arange(N) / FS
     path = tmp_path / "run.mat"
-    scipy.io.savemat(path, {"run": {**sig, "time": t, "units": {"a1": "mV"},
-                                    "matrix": np.zeros((3, 3))}})
+    scipy.io.savemat(
+        path, {"run": {**sig, "time": t, "units": {"a1": "mV"}, "matrix": np.zeros((3, 3))}}
+    )
     raw = mat_reader.read(path)
     assert raw.fs_hz is None
     np.testing.assert_array_equal(raw.time_s, t)
@@ -414,7 +447,11 @@ def test_sniffing_picks_the_reader_when_the_extension_is_unknown(tmp_path):
     p_uff = tmp_path / "run.58"
     _write_uff(p_uff, sig, binary=0)
     assert [detect_format(p) for p in (p_mat, p_tdms, p_csv, p_uff)] == [
-        "mat", "tdms", "csv", "uff"]
+        "mat",
+        "tdms",
+        "csv",
+        "uff",
+    ]
     # A TDMS file with a .csv extension: the content wins over the name.
     wrong = tmp_path / "really_tdms.csv"
     wrong.write_bytes(p_tdms.read_bytes())
@@ -423,8 +460,12 @@ def test_sniffing_picks_the_reader_when_the_extension_is_unknown(tmp_path):
 
 def test_sniffers_reject_each_other(tmp_path):
     sig = _signals()
-    files = {"mat": tmp_path / "a.mat", "tdms": tmp_path / "a.tdms", "uff": tmp_path / "a.uff",
-             "csv": tmp_path / "a.csv"}
+    files = {
+        "mat": tmp_path / "a.mat",
+        "tdms": tmp_path / "a.tdms",
+        "uff": tmp_path / "a.uff",
+        "csv": tmp_path / "a.csv",
+    }
     scipy.io.savemat(files["mat"], {**sig, "fs": FS})
     _write_tdms(files["tdms"], sig)
     _write_uff(files["uff"], sig, binary=1)
@@ -438,8 +479,11 @@ def test_sniffers_reject_each_other(tmp_path):
 def test_unknown_format_lists_known_and_suggests_closest(tmp_path):
     path = tmp_path / "run.tdmx"
     path.write_bytes(b"\x00\x01binary junk")
-    with pytest.raises(ReaderError, match=r"unknown format '\.tdmx' \(known formats: csv, tdms, "
-                                          r"uff, mat; closest: 'tdms'\)"):
+    with pytest.raises(
+        ReaderError,
+        match=r"unknown format '\.tdmx' \(known formats: csv, tdms, "
+        r"uff, mat; closest: 'tdms'\)",
+    ):
         read_raw(path)
     with pytest.raises(ReaderError, match=r"unknown format 'matlab'.*closest: 'mat'"):
         read_raw(path, fmt="matlab")

@@ -52,15 +52,17 @@ speed_rpm = {speed_rpm}
 """  # noqa: E501
 
 
-def _campaign(tmp_path, cols: dict, *, speed_rpm=1800, run_extra="fs_hz = 1024",
-              campaign_extra="", header=""):
+def _campaign(
+    tmp_path, cols: dict, *, speed_rpm=1800, run_extra="fs_hz = 1024", campaign_extra="", header=""
+):
     path = tmp_path / "r1.csv"
     with path.open("w") as fh:
         fh.write(header)
         pd.DataFrame(cols).to_csv(fh, index=False)
     m = tmp_path / "m.toml"
-    m.write_text(MANIFEST.format(speed_rpm=speed_rpm, run_extra=run_extra,
-                                 campaign_extra=campaign_extra))
+    m.write_text(
+        MANIFEST.format(speed_rpm=speed_rpm, run_extra=run_extra, campaign_extra=campaign_extra)
+    )
     c = load_manifest(m)
     return c, c.runs[0]
 
@@ -140,9 +142,12 @@ def test_warnings_extra_channel_clipping_and_spin(tmp_path):
 def test_min_resolution_error(tmp_path):
     t, sig = _sines(n=1024)  # 1.0 s
     c, spec = _campaign(tmp_path, {"time": t, **sig}, campaign_extra="min_resolution_hz = 0.5")
-    with pytest.raises(ValidationError, match=r"run r1 in m\.toml \(r1\.csv\): record is 1 s "
-                                              r"long, too short for min_resolution_hz = 0\.5 "
-                                              r"\(needs at least 2 s\)"):
+    with pytest.raises(
+        ValidationError,
+        match=r"run r1 in m\.toml \(r1\.csv\): record is 1 s "
+        r"long, too short for min_resolution_hz = 0\.5 "
+        r"\(needs at least 2 s\)",
+    ):
         build_run(c, spec, provenance={})
     c2, spec2 = _campaign(tmp_path, {"time": t, **sig}, campaign_extra="min_resolution_hz = 1")
     assert build_run(c2, spec2, provenance={}).duration_s == 1.0  # exactly enough passes
@@ -152,14 +157,28 @@ RAW_ERRORS = [
     # (columns edit, run_extra, header, expected message)
     ("nan", "fs_hz = 1024", "", r"channel a2 has 12 NaN samples from 3\.10 s"),
     ("inf", "fs_hz = 1024", "", r"channel a1 has 1 infinite samples from 0\.50 s"),
-    ("rate", "fs_hz = 1000", "",
-     r"sample rate 1024 Hz differs from the manifest's fs_hz = 1000 by 2\.4 %"),
-    ("notime", "", "", r"no sample rate: the file has no time column or rate, and the "
-                       r"manifest gives no fs_hz"),
+    (
+        "rate",
+        "fs_hz = 1000",
+        "",
+        r"sample rate 1024 Hz differs from the manifest's fs_hz = 1000 by 2\.4 %",
+    ),
+    (
+        "notime",
+        "",
+        "",
+        r"no sample rate: the file has no time column or rate, and the "
+        r"manifest gives no fs_hz",
+    ),
     ("nonmono", "", "", r"time column is not increasing at sample 100"),
     ("gap", "", "", r"time column is not uniform: step 0\.00195312 s"),
-    ("declared", "", "# fs_hz = 2000\n", r"the file declares 2000 Hz but its time column "
-                                         r"gives 1024 Hz"),
+    (
+        "declared",
+        "",
+        "# fs_hz = 2000\n",
+        r"the file declares 2000 Hz but its time column "
+        r"gives 1024 Hz",
+    ),
     ("missing", "fs_hz = 1024", "", r"missing channel a2 \(source 'a2'\); the file has a1"),
     ("unit", "fs_hz = 1024", "# unit a1 = furlongs\n", r"channel a1: unknown unit 'furlongs'"),
 ]
@@ -171,7 +190,7 @@ def test_validation_errors(tmp_path, edit, run_extra, header, match):
     t, sig = _sines(n)
     cols: dict = {"time": t, **sig}
     if edit == "nan":
-        sig["a2"][int(3.1 * FS):int(3.1 * FS) + 12] = np.nan
+        sig["a2"][int(3.1 * FS) : int(3.1 * FS) + 12] = np.nan
     elif edit == "inf":
         sig["a1"][512] = np.inf
     elif edit == "notime":
@@ -189,17 +208,25 @@ def test_validation_errors(tmp_path, edit, run_extra, header, match):
 
 def test_length_mismatch_and_too_few_samples():
     specs = {"a1": _spec("a1"), "a2": _spec("a2")}
-    raw = RawRecording(path=Path("x.mat"), channels={"a1": np.zeros(10), "a2": np.zeros(9)},
-                       fs_hz=10.0)
-    with pytest.raises(ValidationError, match=r"run r in m\.toml \(x\.mat\): channels differ in "
-                                              r"length \(samples: a1 10, a2 9\)"):
+    raw = RawRecording(
+        path=Path("x.mat"), channels={"a1": np.zeros(10), "a2": np.zeros(9)}, fs_hz=10.0
+    )
+    with pytest.raises(
+        ValidationError,
+        match=r"run r in m\.toml \(x\.mat\): channels differ in "
+        r"length \(samples: a1 10, a2 9\)",
+    ):
         check_recording(raw, specs, run_id="r", manifest="m.toml", fs_expected_hz=None)
-    raw = RawRecording(path=Path("x.mat"), channels={"a1": np.zeros(1), "a2": np.zeros(1)},
-                       fs_hz=10.0)
+    raw = RawRecording(
+        path=Path("x.mat"), channels={"a1": np.zeros(1), "a2": np.zeros(1)}, fs_hz=10.0
+    )
     with pytest.raises(ValidationError, match=r"only 1 sample\(s\) per channel"):
         check_recording(raw, specs, run_id="r", manifest="m.toml", fs_expected_hz=None)
-    raw = RawRecording(path=Path("x.csv"), channels={"a1": np.zeros(3), "a2": np.zeros(3)},
-                       time_s=np.array([0.0, np.nan, 1.0]))
+    raw = RawRecording(
+        path=Path("x.csv"),
+        channels={"a1": np.zeros(3), "a2": np.zeros(3)},
+        time_s=np.array([0.0, np.nan, 1.0]),
+    )
     with pytest.raises(ValidationError, match=r"time column has a non-finite value at sample 1"):
         check_recording(raw, specs, run_id="r", manifest="m.toml", fs_expected_hz=None)
 
@@ -207,15 +234,24 @@ def test_length_mismatch_and_too_few_samples():
 def _spec(name):
     from mvtest.io.manifest import ChannelSpec
 
-    return ChannelSpec(name=name, source=name, quantity="acceleration", axis="y",
-                       sensitivity=1.0, sensitivity_unit="V/g", raw_unit="V")
+    return ChannelSpec(
+        name=name,
+        source=name,
+        quantity="acceleration",
+        axis="y",
+        sensitivity=1.0,
+        sensitivity_unit="V/g",
+        raw_unit="V",
+    )
 
 
 def test_rate_within_tolerance_is_accepted():
-    raw = RawRecording(path=Path("x.tdms"), channels={"a1": np.zeros(8), "a2": np.zeros(8)},
-                       fs_hz=1000.9)
-    fs, _ = check_recording(raw, {"a1": _spec("a1"), "a2": _spec("a2")}, run_id="r",
-                            manifest="m", fs_expected_hz=1000.0)
+    raw = RawRecording(
+        path=Path("x.tdms"), channels={"a1": np.zeros(8), "a2": np.zeros(8)}, fs_hz=1000.9
+    )
+    fs, _ = check_recording(
+        raw, {"a1": _spec("a1"), "a2": _spec("a2")}, run_id="r", manifest="m", fs_expected_hz=1000.0
+    )
     assert fs == 1000.9  # 0.09 % off: inside the 0.1 % tolerance, the file's rate is kept
 
 
@@ -253,12 +289,18 @@ def test_spin_warnings_kistler_and_edge_cases():
     (msg,) = spin_warnings(data, chans, fs, meta, tolerance=0.02)
     assert "spin peak at 1260 rpm" in msg and "5.0 % from the nominal 1200 rpm" in msg
     assert spin_warnings(data, chans, fs, meta, tolerance=0.06) == []
-    assert spin_warnings(data, chans, fs, RunMeta(run_id="n", kind="noise", system="kistler"),
-                         tolerance=0.02) == []
+    assert (
+        spin_warnings(
+            data, chans, fs, RunMeta(run_id="n", kind="noise", system="kistler"), tolerance=0.02
+        )
+        == []
+    )
     fast = RunMeta(run_id="f", kind="spin", system="kistler", speed_rpm=29_000.0)
     assert "Nyquist" in spin_warnings(data, chans, fs, fast, tolerance=0.05)[0]
     short = RunMeta(run_id="s", kind="spin", system="kistler", speed_rpm=60.0)
-    assert "cannot check the spin speed" in spin_warnings(data[:, :200], chans, fs, short,
-                                                          tolerance=0.05)[0]
+    assert (
+        "cannot check the spin speed"
+        in spin_warnings(data[:, :200], chans, fs, short, tolerance=0.05)[0]
+    )
     no_lateral = [ChannelInfo(name=n, quantity="force", unit="N") for n in ("fz1", "fz2")]
     assert spin_warnings(data, no_lateral, fs, meta, tolerance=0.02) == []

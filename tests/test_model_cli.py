@@ -32,16 +32,37 @@ def test_summary_json_has_exactly_the_contract_shape():
         assert len(s["critical_speeds_rpm"]) == 1
     p = load_wheel_config(PAPER)
     assert d["grounded"]["standstill_hz"]["lateral"] == pytest.approx(
-        standstill_frequencies(p, "grounded")["lateral"], rel=1e-12)
+        standstill_frequencies(p, "grounded")["lateral"], rel=1e-12
+    )
     params = d["parameters"]
-    for key in ("Mw", "Ir", "Iz", "d", "kt", "kr", "kz", "ct", "cr", "cz", "Mc", "Icxx", "Icyy",
-                "l", "ms", "rs", "md", "rd", "h"):
+    for key in (
+        "Mw",
+        "Ir",
+        "Iz",
+        "d",
+        "kt",
+        "kr",
+        "kz",
+        "ct",
+        "cr",
+        "cz",
+        "Mc",
+        "Icxx",
+        "Icyy",
+        "l",
+        "ms",
+        "rs",
+        "md",
+        "rd",
+        "h",
+    ):
         assert isinstance(params[key], float), key
 
 
 def test_summary_anisotropic_and_without_seismic(tmp_path):
-    res = runner.invoke(app, ["model", "summary", str(CONFIGS / "paper-wheel-cables.toml"),
-                              "--json"])
+    res = runner.invoke(
+        app, ["model", "summary", str(CONFIGS / "paper-wheel-cables.toml"), "--json"]
+    )
     params = json.loads(res.stdout)["parameters"]
     assert params["kt_x"] > params["kt_y"] and "kt" not in params
     text = (CONFIGS / "paper-wheel.toml").read_text().split("[seismic]")[0]
@@ -55,8 +76,10 @@ def test_summary_anisotropic_and_without_seismic(tmp_path):
 
 
 def test_campbell_writes_tidy_csv_and_png(tmp_path):
-    res = runner.invoke(app, ["model", "campbell", PAPER, "--speeds", "0:4000:500", "--coupled",
-                              "--out", str(tmp_path)])
+    res = runner.invoke(
+        app,
+        ["model", "campbell", PAPER, "--speeds", "0:4000:500", "--coupled", "--out", str(tmp_path)],
+    )
     assert res.exit_code == 0, res.output
     df = pd.read_csv(tmp_path / "campbell_coupled.csv")
     assert list(df.columns) == ["speed_rpm", "mode", "whirl", "frequency_hz"]
@@ -67,8 +90,22 @@ def test_campbell_writes_tidy_csv_and_png(tmp_path):
 
 
 def test_response_and_quiet(tmp_path):
-    res = runner.invoke(app, ["model", "response", PAPER, "--speeds", "100:5000:100", "--grounded",
-                              "--imbalance", "static", "--out", str(tmp_path), "--quiet"])
+    res = runner.invoke(
+        app,
+        [
+            "model",
+            "response",
+            PAPER,
+            "--speeds",
+            "100:5000:100",
+            "--grounded",
+            "--imbalance",
+            "static",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert res.stdout == ""
     df = pd.read_csv(tmp_path / "response_grounded.csv")
@@ -79,17 +116,46 @@ def test_response_and_quiet(tmp_path):
 
 def test_fit_command(tmp_path):
     meas = tmp_path / "measured.toml"
-    meas.write_text("[grounded]\nstandstill_lateral_hz = [28, 53]\nstandstill_axial_hz = 46\n"
-                    "critical_speeds_rpm = [3120]\n")
+    meas.write_text(
+        "[grounded]\nstandstill_lateral_hz = [28, 53]\nstandstill_axial_hz = 46\n"
+        "critical_speeds_rpm = [3120]\n"
+    )
     out = tmp_path / "new.toml"
-    res = runner.invoke(app, ["model", "fit", PAPER, "--measured", str(meas), "--free",
-                              "kt,kr,d,kz", "--out", str(out), "--json"])
+    res = runner.invoke(
+        app,
+        [
+            "model",
+            "fit",
+            PAPER,
+            "--measured",
+            str(meas),
+            "--free",
+            "kt,kr,d,kz",
+            "--out",
+            str(out),
+            "--json",
+        ],
+    )
     assert res.exit_code == 0, res.output
     d = json.loads(res.stdout)
     assert d["rank"] == 4 and d["identifiable"] is True and d["max_abs_relative_error"] < 0.01
     assert load_wheel_config(out).kt == pytest.approx(d["fitted"]["kt"], rel=1e-12)
-    txt = runner.invoke(app, ["model", "fit", PAPER, "--measured", str(meas), "--free",
-                              "kt,Mc", "--out", str(out), "--system", "grounded"])
+    txt = runner.invoke(
+        app,
+        [
+            "model",
+            "fit",
+            PAPER,
+            "--measured",
+            str(meas),
+            "--free",
+            "kt,Mc",
+            "--out",
+            str(out),
+            "--system",
+            "grounded",
+        ],
+    )
     assert "NOT identifiable from these data: Mc" in txt.stdout
 
 
@@ -100,8 +166,10 @@ def test_fit_command(tmp_path):
         (["campbell", PAPER, "--speeds", "0:10", "--out", "x"], "expected start:stop:step"),
         (["campbell", PAPER, "--speeds", "10:0:5", "--out", "x"], "need 0 <= start <= stop"),
         (["campbell", PAPER, "--grounded", "--coupled", "--out", "x"], "not both"),
-        (["response", PAPER, "--imbalance", "wobble", "--speeds", "0:100:50", "--out", "x"],
-         "imbalance must be one of"),
+        (
+            ["response", PAPER, "--imbalance", "wobble", "--speeds", "0:100:50", "--out", "x"],
+            "imbalance must be one of",
+        ),
     ],
 )
 def test_errors_are_one_line_with_exit_code_2(tmp_path, args, match):
@@ -115,16 +183,16 @@ def test_errors_are_one_line_with_exit_code_2(tmp_path, args, match):
 def test_coupled_flag_needs_a_seismic_mass(tmp_path):
     bare = tmp_path / "bare.toml"
     bare.write_text((CONFIGS / "paper-wheel.toml").read_text().split("[seismic]")[0])
-    res = runner.invoke(app, ["model", "campbell", str(bare), "--coupled", "--out",
-                              str(tmp_path)])
+    res = runner.invoke(app, ["model", "campbell", str(bare), "--coupled", "--out", str(tmp_path)])
     assert res.exit_code == 2 and "--coupled needs a [seismic] table" in res.stderr
 
 
 def test_unwritable_output_directory_is_a_report_error(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    res = runner.invoke(app, ["model", "campbell", PAPER, "--speeds", "0:100:50", "--out",
-                              str(blocker / "sub")])
+    res = runner.invoke(
+        app, ["model", "campbell", PAPER, "--speeds", "0:100:50", "--out", str(blocker / "sub")]
+    )
     assert res.exit_code == 2 and "cannot create the output directory" in res.stderr
 
 
@@ -137,8 +205,21 @@ def test_speed_grid_stop_is_inclusive_off_step():
 
 
 def test_campbell_orders_give_crossings_of_each_engine_order(tmp_path):
-    res = runner.invoke(app, ["model", "campbell", PAPER, "--speeds", "0:12000:20",
-                              "--grounded", "--orders", "1,2", "--out", str(tmp_path)])
+    res = runner.invoke(
+        app,
+        [
+            "model",
+            "campbell",
+            PAPER,
+            "--speeds",
+            "0:12000:20",
+            "--grounded",
+            "--orders",
+            "1,2",
+            "--out",
+            str(tmp_path),
+        ],
+    )
     assert res.exit_code == 0, res.output
     crit = pd.read_csv(tmp_path / "critical_speeds_grounded.csv")
     assert set(crit["order"]) == {1.0, 2.0}
@@ -155,7 +236,8 @@ def test_campbell_orders_give_crossings_of_each_engine_order(tmp_path):
 
 
 def test_campbell_bad_orders_is_one_line(tmp_path):
-    res = runner.invoke(app, ["model", "campbell", PAPER, "--orders", "1,x", "--out",
-                              str(tmp_path)])
+    res = runner.invoke(
+        app, ["model", "campbell", PAPER, "--orders", "1,x", "--out", str(tmp_path)]
+    )
     assert res.exit_code == 2
     assert "--orders '1,x': give positive engine orders" in res.output

@@ -18,17 +18,25 @@ from mvtest.model import (
 
 
 def truth() -> WheelParams:
-    return WheelParams(Mw=1.0, Ir=1.6e-3, Iz=3.2e-3, d=0.006, kt_x=1.05e5, kt_y=1.05e5,
-                       kr_x=48.0, kr_y=48.0, kz=8.0e4,
-                       seismic=SeismicMass(Mc=20.0, Icxx=0.1, Icyy=0.1, l=0.12))
+    return WheelParams(
+        Mw=1.0,
+        Ir=1.6e-3,
+        Iz=3.2e-3,
+        d=0.006,
+        kt_x=1.05e5,
+        kt_y=1.05e5,
+        kr_x=48.0,
+        kr_y=48.0,
+        kz=8.0e4,
+        seismic=SeismicMass(Mc=20.0, Icxx=0.1, Icyy=0.1, l=0.12),
+    )
 
 
 def measured_of(p: WheelParams, systems=("grounded", "coupled")) -> dict:
     out = {}
     for s in systems:
         st = standstill_frequencies(p, s)
-        out[s] = {"standstill_hz": st,
-                  "critical_speeds_rpm": [critical_speeds(p, s)[0].speed_rpm]}
+        out[s] = {"standstill_hz": st, "critical_speeds_rpm": [critical_speeds(p, s)[0].speed_rpm]}
     return out
 
 
@@ -68,8 +76,10 @@ def test_fit_flags_a_parameter_combination():
 
 def test_measured_file_and_errors(tmp_path):
     path = tmp_path / "measured.toml"
-    path.write_text("[grounded]\nstandstill_lateral_hz = [28, 53]\nstandstill_axial_hz = 46\n"
-                    "critical_speeds_rpm = [3120]\n")
+    path.write_text(
+        "[grounded]\nstandstill_lateral_hz = [28, 53]\nstandstill_axial_hz = 46\n"
+        "critical_speeds_rpm = [3120]\n"
+    )
     m = load_measured(path)
     assert m["grounded"] == {"lateral": [28.0, 53.0], "axial": [46.0], "critical": [3120.0]}
     bad = [

@@ -17,9 +17,23 @@ from mvtest.model import (
 
 
 def wheel(**kw) -> WheelParams:
-    base = dict(Mw=0.9, Ir=2.1e-3, Iz=4.0e-3, d=0.021, kt_x=3.1e4, kt_y=2.9e4, kr_x=110.0,
-                kr_y=95.0, kz=7.5e4, ct_x=3.0, ct_y=2.5, cr_x=0.02, cr_y=0.015, cz=4.0,
-                seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045))
+    base = dict(
+        Mw=0.9,
+        Ir=2.1e-3,
+        Iz=4.0e-3,
+        d=0.021,
+        kt_x=3.1e4,
+        kt_y=2.9e4,
+        kr_x=110.0,
+        kr_y=95.0,
+        kz=7.5e4,
+        ct_x=3.0,
+        ct_y=2.5,
+        cr_x=0.02,
+        cr_y=0.015,
+        cz=4.0,
+        seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045),
+    )
     base.update(kw)
     return WheelParams(**base)
 
@@ -32,12 +46,15 @@ def test_grounded_matches_eq14_reordered():
     assert m.dof_names == GROUNDED_DOF
     d = p.d
     # Eq. 14 written out in its own DOF order (x, φ, y, θ, z), per-axis values
-    K14 = np.array([
-        [p.kt_x, -p.kt_x * d, 0, 0, 0],
-        [-p.kt_x * d, p.kr_x + p.kt_x * d**2, 0, 0, 0],
-        [0, 0, p.kt_y, p.kt_y * d, 0],
-        [0, 0, p.kt_y * d, p.kr_y + p.kt_y * d**2, 0],
-        [0, 0, 0, 0, p.kz]])
+    K14 = np.array(
+        [
+            [p.kt_x, -p.kt_x * d, 0, 0, 0],
+            [-p.kt_x * d, p.kr_x + p.kt_x * d**2, 0, 0, 0],
+            [0, 0, p.kt_y, p.kt_y * d, 0],
+            [0, 0, p.kt_y * d, p.kr_y + p.kt_y * d**2, 0],
+            [0, 0, 0, 0, p.kz],
+        ]
+    )
     G14 = np.zeros((5, 5))
     G14[1, 3], G14[3, 1] = -om * p.Iz, om * p.Iz
     M14 = np.diag([p.Mw, p.Ir, p.Mw, p.Ir, p.Mw])
@@ -52,17 +69,20 @@ def test_coupled_k_matches_eq17_with_misprint_fixed():
     p = wheel(kt_x=3.0e4, kt_y=3.0e4, kr_x=100.0, kr_y=100.0)
     kt, kr, kz, d, l = p.kt, p.kr, p.kz, p.d, p.seismic.l  # noqa: E741
     # Eq. 17's K_s as printed, with K_s(θc, θc) = kt l² + kr (NOTES item 6)
-    Ks = np.array([
-        [kt, 0, 0, 0, -d * kt, -kt, 0, 0, 0, -l * kt],
-        [0, kt, 0, d * kt, 0, 0, -kt, 0, l * kt, 0],
-        [0, 0, kz, 0, 0, 0, 0, -kz, 0, 0],
-        [0, d * kt, 0, d**2 * kt + kr, 0, 0, -d * kt, 0, l * d * kt - kr, 0],
-        [-d * kt, 0, 0, 0, d**2 * kt + kr, d * kt, 0, 0, 0, d * l * kt - kr],
-        [-kt, 0, 0, 0, d * kt, kt, 0, 0, 0, l * kt],
-        [0, -kt, 0, -d * kt, 0, 0, kt, 0, -l * kt, 0],
-        [0, 0, -kz, 0, 0, 0, 0, kz, 0, 0],
-        [0, l * kt, 0, l * d * kt - kr, 0, 0, -l * kt, 0, l**2 * kt + kr, 0],
-        [-l * kt, 0, 0, 0, l * d * kt - kr, l * kt, 0, 0, 0, l**2 * kt + kr]])
+    Ks = np.array(
+        [
+            [kt, 0, 0, 0, -d * kt, -kt, 0, 0, 0, -l * kt],
+            [0, kt, 0, d * kt, 0, 0, -kt, 0, l * kt, 0],
+            [0, 0, kz, 0, 0, 0, 0, -kz, 0, 0],
+            [0, d * kt, 0, d**2 * kt + kr, 0, 0, -d * kt, 0, l * d * kt - kr, 0],
+            [-d * kt, 0, 0, 0, d**2 * kt + kr, d * kt, 0, 0, 0, d * l * kt - kr],
+            [-kt, 0, 0, 0, d * kt, kt, 0, 0, 0, l * kt],
+            [0, -kt, 0, -d * kt, 0, 0, kt, 0, -l * kt, 0],
+            [0, 0, -kz, 0, 0, 0, 0, kz, 0, 0],
+            [0, l * kt, 0, l * d * kt - kr, 0, 0, -l * kt, 0, l**2 * kt + kr, 0],
+            [-l * kt, 0, 0, 0, l * d * kt - kr, l * kt, 0, 0, 0, l**2 * kt + kr],
+        ]
+    )
     m = coupled_matrices(p, 0.0)
     assert m.dof_names == COUPLED_DOF
     np.testing.assert_allclose(m.K, Ks, rtol=1e-14, atol=1e-12)
@@ -89,13 +109,16 @@ def test_coupled_stiffness_has_five_rigid_body_modes():
     K = coupled_matrices(p, 0.0).K
     d, l = p.d, p.seismic.l  # noqa: E741
     h = d + l  # flywheel c.m. height above C
-    rigid = np.array([
-        [1, 0, 0, 0, 0, 1, 0, 0, 0, 0],   # x translation
-        [0, 1, 0, 0, 0, 0, 1, 0, 0, 0],   # y
-        [0, 0, 1, 0, 0, 0, 0, 1, 0, 0],   # z
-        [0, -h, 0, 1, 0, 0, 0, 0, 1, 0],  # rotation θ about C: wheel moves -hθ in y
-        [h, 0, 0, 0, 1, 0, 0, 0, 0, 1],   # rotation φ about C: wheel moves +hφ in x
-    ], dtype=float)
+    rigid = np.array(
+        [
+            [1, 0, 0, 0, 0, 1, 0, 0, 0, 0],  # x translation
+            [0, 1, 0, 0, 0, 0, 1, 0, 0, 0],  # y
+            [0, 0, 1, 0, 0, 0, 0, 1, 0, 0],  # z
+            [0, -h, 0, 1, 0, 0, 0, 0, 1, 0],  # rotation θ about C: wheel moves -hθ in y
+            [h, 0, 0, 0, 1, 0, 0, 0, 0, 1],  # rotation φ about C: wheel moves +hφ in x
+        ],
+        dtype=float,
+    )
     np.testing.assert_allclose(K @ rigid.T, 0.0, atol=1e-9 * np.abs(K).max())
     assert np.linalg.matrix_rank(K, tol=1e-9 * np.abs(K).max()) == 5
 

@@ -19,8 +19,18 @@ TWO_PI = 2.0 * np.pi
 
 
 def wheel(**kw) -> WheelParams:
-    base = dict(Mw=1.0, Ir=1.6e-3, Iz=3.2e-3, d=0.005, kt_x=1.1e5, kt_y=1.1e5, kr_x=50.0,
-                kr_y=50.0, kz=8.3e4, seismic=SeismicMass(Mc=19.0, Icxx=0.12, Icyy=0.12, l=0.15))
+    base = dict(
+        Mw=1.0,
+        Ir=1.6e-3,
+        Iz=3.2e-3,
+        d=0.005,
+        kt_x=1.1e5,
+        kt_y=1.1e5,
+        kr_x=50.0,
+        kr_y=50.0,
+        kz=8.3e4,
+        seismic=SeismicMass(Mc=19.0, Icxx=0.12, Icyy=0.12, l=0.15),
+    )
     base.update(kw)
     return WheelParams(**base)
 
@@ -28,8 +38,13 @@ def wheel(**kw) -> WheelParams:
 def eq18_roots_hz(p: WheelParams, omega: float) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 18 (grounded, isotropic, undamped): (forward, backward) frequencies, Hz, ascending."""
     kt, kr, Mw, Ir, Iz, d = p.kt, p.kr, p.Mw, p.Ir, p.Iz, p.d
-    coeffs = [1.0, -omega * Iz / Ir, -(kt / Mw + (kr + kt * d**2) / Ir),
-              omega * kt * Iz / (Mw * Ir), kt * kr / (Mw * Ir)]
+    coeffs = [
+        1.0,
+        -omega * Iz / Ir,
+        -(kt / Mw + (kr + kt * d**2) / Ir),
+        omega * kt * Iz / (Mw * Ir),
+        kt * kr / (Mw * Ir),
+    ]
     r = np.roots(coeffs).real
     return np.sort(r[r > 0]) / TWO_PI, np.sort(-r[r < 0]) / TWO_PI
 
@@ -60,13 +75,20 @@ def two_dof_hz(kt, kr, Mw, Ir, d):
 def test_standstill_closed_forms_with_anisotropy():
     p = wheel(kt_x=1.2e5, kt_y=1.0e5, kr_x=55.0, kr_y=45.0, d=0.01)
     st = standstill_frequencies(p, "grounded")
-    expected = np.sort(np.concatenate([two_dof_hz(p.kt_x, p.kr_x, p.Mw, p.Ir, p.d),
-                                       two_dof_hz(p.kt_y, p.kr_y, p.Mw, p.Ir, p.d)]))
+    expected = np.sort(
+        np.concatenate(
+            [
+                two_dof_hz(p.kt_x, p.kr_x, p.Mw, p.Ir, p.d),
+                two_dof_hz(p.kt_y, p.kr_y, p.Mw, p.Ir, p.d),
+            ]
+        )
+    )
     np.testing.assert_allclose(st["lateral"], expected, rtol=1e-10)  # eig vs quadratic formula
     assert st["axial"] == pytest.approx(np.sqrt(p.kz / p.Mw) / TWO_PI, rel=1e-12)
     co = standstill_frequencies(p, "coupled")  # NOTES item 7: two masses on the axial spring
     assert co["axial"] == pytest.approx(
-        np.sqrt(p.kz * (1 / p.Mw + 1 / p.seismic.Mc)) / TWO_PI, rel=1e-10)
+        np.sqrt(p.kz * (1 / p.Mw + 1 / p.seismic.Mc)) / TWO_PI, rel=1e-10
+    )
 
 
 @pytest.mark.parametrize("system", ["grounded", "coupled"])

@@ -75,8 +75,11 @@ def test_toml_round_trip(tmp_path):
 
 def test_with_sets_both_axes_and_validates():
     p = wheel_params_from_dict(
-        {"flywheel": {"Mw": 1.0, "Ir": 2e-3, "Iz": 4e-3, "d": 0.02},
-         "suspension": {"kt": 1e4, "kr": 50.0, "kz": 2e4, "ct": 0, "cr": 0, "cz": 0}})
+        {
+            "flywheel": {"Mw": 1.0, "Ir": 2e-3, "Iz": 4e-3, "d": 0.02},
+            "suspension": {"kt": 1e4, "kr": 50.0, "kz": 2e4, "ct": 0, "cr": 0, "cz": 0},
+        }
+    )
     q = p.with_(kt=2e4)
     assert (q.kt_x, q.kt_y) == (2e4, 2e4)
     assert q.seismic is None
@@ -96,8 +99,11 @@ def test_with_sets_both_axes_and_validates():
         ("ct = 1.0", "ct = -1.0", r"wheel\.toml: ct_x must be >= 0"),
         ("rs = 0.05", "rs = -0.05", r"wheel\.toml: rs must be >= 0"),
         ("d = 0.02\n", "", r"wheel\.toml: missing key\(s\) d"),
-        ("kr = 100.0", "kr_x = 100.0",
-         r"wheel\.toml: missing key kr in \[suspension\] \(only kr_x"),
+        (
+            "kr = 100.0",
+            "kr_x = 100.0",
+            r"wheel\.toml: missing key kr in \[suspension\] \(only kr_x",
+        ),
         ("l = 0.05", "", r"wheel\.toml: \[seismic\] is missing key\(s\) l"),
         ("Mw = 1.0", 'Mw = "heavy"', r"wheel\.toml: Mw must be a number, got 'heavy'"),
         ("Iz = 4.0e-3", "Iz = 5.0e-3", r"wheel\.toml: Iz=0\.005 exceeds 2\*Ir"),
@@ -129,14 +135,32 @@ def test_unreadable_files(tmp_path):
 
 
 def test_non_finite_value_is_rejected():
-    d = {"flywheel": {"Mw": float("nan"), "Ir": 2e-3, "Iz": 4e-3, "d": 0.02},
-         "suspension": {"kt": 1e4, "kr": 50.0, "kz": 2e4, "ct": 0, "cr": 0, "cz": 0}}
+    d = {
+        "flywheel": {"Mw": float("nan"), "Ir": 2e-3, "Iz": 4e-3, "d": 0.02},
+        "suspension": {"kt": 1e4, "kr": 50.0, "kz": 2e4, "ct": 0, "cr": 0, "cz": 0},
+    }
     with pytest.raises(ConfigError, match=r"cfg: Mw must be finite"):
         wheel_params_from_dict(d, source="cfg")
 
 
 def test_derived_unbalances():
-    p = WheelParams(Mw=1, Ir=2e-3, Iz=4e-3, d=0.02, kt_x=1, kt_y=1, kr_x=1, kr_y=1, kz=1,
-                    ms=1e-4, rs=0.05, me=2e-4, re=0.04, md=1e-5, rd=0.05, h=0.01)
+    p = WheelParams(
+        Mw=1,
+        Ir=2e-3,
+        Iz=4e-3,
+        d=0.02,
+        kt_x=1,
+        kt_y=1,
+        kr_x=1,
+        kr_y=1,
+        kz=1,
+        ms=1e-4,
+        rs=0.05,
+        me=2e-4,
+        re=0.04,
+        md=1e-5,
+        rd=0.05,
+        h=0.01,
+    )
     assert p.static_unbalance == pytest.approx(1e-4 * 0.05 + 2e-4 * 0.04, rel=1e-12)
     assert p.dynamic_unbalance == pytest.approx(2 * 1e-5 * 0.05 * 0.01, rel=1e-12)

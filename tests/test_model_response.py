@@ -11,10 +11,30 @@ from mvtest.units import rpm_to_rad_s
 
 
 def wheel(**kw) -> WheelParams:
-    base = dict(Mw=0.9, Ir=2.1e-3, Iz=4.0e-3, d=0.021, kt_x=3.1e4, kt_y=2.9e4, kr_x=110.0,
-                kr_y=95.0, kz=7.5e4, ct_x=3.0, ct_y=2.5, cr_x=0.02, cr_y=0.015, cz=4.0,
-                ms=1.0e-4, rs=0.05, md=2.0e-5, rd=0.05, h=0.012, me=5e-5, re=0.04,
-                seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045))
+    base = dict(
+        Mw=0.9,
+        Ir=2.1e-3,
+        Iz=4.0e-3,
+        d=0.021,
+        kt_x=3.1e4,
+        kt_y=2.9e4,
+        kr_x=110.0,
+        kr_y=95.0,
+        kz=7.5e4,
+        ct_x=3.0,
+        ct_y=2.5,
+        cr_x=0.02,
+        cr_y=0.015,
+        cz=4.0,
+        ms=1.0e-4,
+        rs=0.05,
+        md=2.0e-5,
+        rd=0.05,
+        h=0.012,
+        me=5e-5,
+        re=0.04,
+        seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045),
+    )
     base.update(kw)
     return WheelParams(**base)
 
@@ -62,11 +82,17 @@ def test_grounded_flywheel_obeys_newton_euler(imb):
     # rotation about the flywheel c.m.: Ir θ̈ + Iz Ω φ̇ = M_imb − (M_int + moment of F_int about
     # c.m.); the interface point is d below the c.m., so its force F gives (d·Fy, −d·Fx).
     np.testing.assert_allclose(
-        -p.Ir * om**2 * th + 1j * p.Iz * om**2 * ph, ud * om**2 - (mx + p.d * fy), rtol=1e-9,
-        atol=1e-12)
+        -p.Ir * om**2 * th + 1j * p.Iz * om**2 * ph,
+        ud * om**2 - (mx + p.d * fy),
+        rtol=1e-9,
+        atol=1e-12,
+    )
     np.testing.assert_allclose(
-        -p.Ir * om**2 * ph - 1j * p.Iz * om**2 * th, -1j * ud * om**2 - (my - p.d * fx),
-        rtol=1e-9, atol=1e-12)
+        -p.Ir * om**2 * ph - 1j * p.Iz * om**2 * th,
+        -1j * ud * om**2 - (my - p.d * fx),
+        rtol=1e-9,
+        atol=1e-12,
+    )
 
 
 def test_coupled_seismic_mass_obeys_newton_euler():
@@ -85,8 +111,7 @@ def test_coupled_seismic_mass_obeys_newton_euler():
     np.testing.assert_allclose(-s.Icyy * om**2 * phc, s.l * fx + my, rtol=1e-9)
     # total momentum: the imbalance force is shared by the two bodies' inertia
     us = p.static_unbalance
-    np.testing.assert_allclose(
-        -om**2 * (p.Mw * r.dof[:, 1] + s.Mc * yc), us * om**2, rtol=1e-9)
+    np.testing.assert_allclose(-(om**2) * (p.Mw * r.dof[:, 1] + s.Mc * yc), us * om**2, rtol=1e-9)
 
 
 def test_dynamic_imbalance_gives_no_force_on_a_point_suspension_without_offset():
@@ -95,9 +120,11 @@ def test_dynamic_imbalance_gives_no_force_on_a_point_suspension_without_offset()
     r = imbalance_response(p, [30.0], "grounded", "dynamic")
     om = rpm_to_rad_s(30.0)
     # quasi-static: the interface moment equals the imbalance couple (within (Ω/ω)² ~ 1e-4)
-    np.testing.assert_allclose(r.interface_moment[0], [p.dynamic_unbalance * om**2,
-                                                       -1j * p.dynamic_unbalance * om**2],
-                               rtol=1e-3)
+    np.testing.assert_allclose(
+        r.interface_moment[0],
+        [p.dynamic_unbalance * om**2, -1j * p.dynamic_unbalance * om**2],
+        rtol=1e-3,
+    )
     assert np.abs(r.interface_force[0]).max() < 1e-6 * p.dynamic_unbalance * om**2
 
 

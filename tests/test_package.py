@@ -28,7 +28,8 @@ def test_dsp_and_model_import_nothing_of_mvtest_but_errors_units_and_toml():
     for layer in ("dsp", "model"):
         for path in (SRC / layer).rglob("*.py"):
             bad = {
-                m for m in _imports(path)
+                m
+                for m in _imports(path)
                 if m.startswith("mvtest")
                 and not m.startswith(f"mvtest.{layer}")
                 and m not in allowed

@@ -41,7 +41,15 @@ def test_readme_manifest_example_is_a_valid_manifest(tmp_path):
     assert (flex.meta.speed_rpm, flex.meta.plane, flex.meta.repeat) == (3400.0, "yz", 1)
     assert campaign.seismic.d2_m == 0.142 and campaign.kistler.az0_m == 0.05
     assert set(campaign.channels["kistler"]) == {
-        "fx12", "fx34", "fy14", "fy23", "fz1", "fz2", "fz3", "fz4"}
+        "fx12",
+        "fx34",
+        "fy14",
+        "fy23",
+        "fz1",
+        "fz2",
+        "fz3",
+        "fz4",
+    }
 
 
 def test_readme_wheel_config_example_loads(tmp_path):

@@ -53,26 +53,52 @@ def _campaign():
     for plane, dphi in (("yz", np.pi / 2), ("xz", 0.0)):
         for i, sp in enumerate(SPEEDS):
             w = sp / 60 * 2 * np.pi
-            runs.append(seismic_run(
-                f"flex-{plane}-{int(sp)}", plane=plane, speed_rpm=sp, spin_hz=sp / 60 * 1.002,
-                force_lines={1.0: (_amp1(sp), 0.4 - dphi), 2.0: (C2 * w**2, 1.0 - 2 * dphi)},
-                moment_lines={1.0: (0.05 * _amp1(sp), 0.2 - dphi)}, duration_s=4.0,
-                seed=100 * i + (1 if plane == "yz" else 2), configuration="flexible"))
+            runs.append(
+                seismic_run(
+                    f"flex-{plane}-{int(sp)}",
+                    plane=plane,
+                    speed_rpm=sp,
+                    spin_hz=sp / 60 * 1.002,
+                    force_lines={1.0: (_amp1(sp), 0.4 - dphi), 2.0: (C2 * w**2, 1.0 - 2 * dphi)},
+                    moment_lines={1.0: (0.05 * _amp1(sp), 0.2 - dphi)},
+                    duration_s=4.0,
+                    seed=100 * i + (1 if plane == "yz" else 2),
+                    configuration="flexible",
+                )
+            )
     for i, sp in enumerate(DET_SPEEDS):
         w = sp / 60 * 2 * np.pi
-        runs.append(seismic_run(
-            f"det-yz-{int(sp)}", speed_rpm=sp, force_lines={1.0: (C_D * w**2, 0.0)},
-            moment_lines={1.0: (1e-6, 0.0)}, noise=SIGMA, duration_s=DET_T, seed=500 + i,
-            configuration="rigid", added_mass_kg=2e-4))
+        runs.append(
+            seismic_run(
+                f"det-yz-{int(sp)}",
+                speed_rpm=sp,
+                force_lines={1.0: (C_D * w**2, 0.0)},
+                moment_lines={1.0: (1e-6, 0.0)},
+                noise=SIGMA,
+                duration_s=DET_T,
+                seed=500 + i,
+                configuration="rigid",
+                added_mass_kg=2e-4,
+            )
+        )
     for i, sp in enumerate(RIGID_SPEEDS):
         w = sp / 60 * 2 * np.pi
-        runs.append(seismic_run(
-            f"rigid-yz-{int(sp)}", speed_rpm=sp, force_lines={1.0: (C1 * w**2, 0.1),
-                                                              2.0: (C2 * w**2, 0.7)},
-            duration_s=2.0, seed=700 + i, configuration="rigid"))
+        runs.append(
+            seismic_run(
+                f"rigid-yz-{int(sp)}",
+                speed_rpm=sp,
+                force_lines={1.0: (C1 * w**2, 0.1), 2.0: (C2 * w**2, 0.7)},
+                duration_s=2.0,
+                seed=700 + i,
+                configuration="rigid",
+            )
+        )
     for k in range(2):
-        runs.append(seismic_run(f"noise-yz-{k}", kind="noise", noise=SIGMA, seed=900 + k,
-                                configuration="rigid"))
+        runs.append(
+            seismic_run(
+                f"noise-yz-{k}", kind="noise", noise=SIGMA, seed=900 + k, configuration="rigid"
+            )
+        )
     return runs
 
 
@@ -185,13 +211,17 @@ def test_reduce_again_is_a_no_op_and_a_changed_run_is_reduced_alone(reduced, tmp
     assert (again.runs_reduced, again.tables_rebuilt) == (0, False)
     assert again.runs_unchanged == first.runs_reduced
     assert {p: p.stat().st_mtime_ns for p in (root / "reduced").rglob("*") if p.is_file()} == mtimes
-    assert [r["critical_speed_rpm"] for r in again.to_json()["critical_speeds"]] == \
-        pytest.approx([r["critical_speed_rpm"] for r in first.to_json()["critical_speeds"]],
-                      nan_ok=True, rel=1e-15)  # read back from the CSV: repr() round-trips
+    assert [r["critical_speed_rpm"] for r in again.to_json()["critical_speeds"]] == pytest.approx(
+        [r["critical_speed_rpm"] for r in first.to_json()["critical_speeds"]],
+        nan_ok=True,
+        rel=1e-15,
+    )  # read back from the CSV: repr() round-trips
     # change one run's data
     with Store.open(root, mode="a") as st:
-        st.write_run(seismic_run("flex-yz-1200", speed_rpm=1200.0, seed=77,
-                                 configuration="flexible"), replace=True)
+        st.write_run(
+            seismic_run("flex-yz-1200", speed_rpm=1200.0, seed=77, configuration="flexible"),
+            replace=True,
+        )
     third = reduce_store(root)
     assert third.reduced_ids == ["flex-yz-1200"] and third.tables_rebuilt
     # a campaign-level setting rebuilds the tables from the cache, reading no run
@@ -220,8 +250,7 @@ def test_process_pool_and_streaming_equal_the_serial_run(reduced, tmp_path):
     assert len(a) == len(b)
     for ra, rb in zip(a, b, strict=True):
         # chunked sums only reorder float additions
-        assert float(rb["amplitude"]) == pytest.approx(float(ra["amplitude"]), rel=1e-7,
-                                                       abs=1e-12)
+        assert float(rb["amplitude"]) == pytest.approx(float(ra["amplitude"]), rel=1e-7, abs=1e-12)
 
 
 @pytest.mark.slow
@@ -231,8 +260,9 @@ def test_dask_two_worker_cluster_equals_the_serial_run(reduced, tmp_path):
     _b, pristine, root, _s = reduced
     dst = tmp_path / "dask"
     shutil.copytree(pristine, dst)
-    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                      dashboard_address=None) as cluster:
+    with LocalCluster(
+        n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+    ) as cluster:
         summary = reduce_store(dst, scheduler=cluster.scheduler_address)
     assert summary.runs_reduced == len(Store.open(dst).run_ids())
     assert _all_csv(dst) == _all_csv(root)
@@ -245,13 +275,28 @@ def test_cli_json_shape(reduced, tmp_path):
     res = CliRunner().invoke(app, ["reduce", str(dst), "--json", "--out", str(tmp_path / "o")])
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
-    assert set(out) >= {"runs_reduced", "runs_unchanged", "critical_speeds", "min_detectable",
-                        "noise_rms", "out"}
+    assert set(out) >= {
+        "runs_reduced",
+        "runs_unchanged",
+        "critical_speeds",
+        "min_detectable",
+        "noise_rms",
+        "out",
+    }
     assert out["out"] == str(tmp_path / "o") and (tmp_path / "o" / "runs.csv").is_file()
-    assert set(out["critical_speeds"][0]) == {"configuration", "plane", "quantity",
-                                              "critical_speed_rpm"}
-    assert set(out["min_detectable"][0]) == {"configuration", "plane", "quantity", "speed_rpm",
-                                             "amplitude"}
+    assert set(out["critical_speeds"][0]) == {
+        "configuration",
+        "plane",
+        "quantity",
+        "critical_speed_rpm",
+    }
+    assert set(out["min_detectable"][0]) == {
+        "configuration",
+        "plane",
+        "quantity",
+        "speed_rpm",
+        "amplitude",
+    }
     assert set(out["noise_rms"][0]) == {"configuration", "plane", "quantity", "rms", "unit"}
     assert out["runs_reduced"] == 0 and out["runs_unchanged"] == len(Store.open(dst).run_ids())
     again = CliRunner().invoke(app, ["reduce", str(dst), "--out", str(tmp_path / "o")])
@@ -259,11 +304,29 @@ def test_cli_json_shape(reduced, tmp_path):
 
 
 def test_cli_options_reach_the_library(tmp_path):
-    root = make_store(tmp_path / "st", [seismic_run("yz-1200", duration_s=2.0),
-                                        seismic_run("noise-1", kind="noise", duration_s=2.0)])
-    res = CliRunner().invoke(app, ["reduce", str(root), "--orders", "1,2", "--band",
-                                   "mid:50:150", "--band", "hf:100:400", "--inertia", "body",
-                                   "--quiet"])
+    root = make_store(
+        tmp_path / "st",
+        [
+            seismic_run("yz-1200", duration_s=2.0),
+            seismic_run("noise-1", kind="noise", duration_s=2.0),
+        ],
+    )
+    res = CliRunner().invoke(
+        app,
+        [
+            "reduce",
+            str(root),
+            "--orders",
+            "1,2",
+            "--band",
+            "mid:50:150",
+            "--band",
+            "hf:100:400",
+            "--inertia",
+            "body",
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert res.stdout == ""  # --quiet
     bands = {(r["band"], r["band_hi_hz"]) for r in _rows(root / "reduced" / "band_rms.csv")}
@@ -308,8 +371,13 @@ def test_a_bad_run_fails_alone_and_all_bad_is_an_error(tmp_path):
     from mvtest.io.run import ChannelInfo, Run, RunMeta
 
     chans = tuple(ChannelInfo(f"a{i}", "acceleration", "m/s^2") for i in range(1, 4))
-    bad = Run(RunMeta("bad-1", "noise", "seismic", 0.0, "yz"), np.zeros((3, 2048)), FS, chans,
-              provenance={"source_sha256": "c"})
+    bad = Run(
+        RunMeta("bad-1", "noise", "seismic", 0.0, "yz"),
+        np.zeros((3, 2048)),
+        FS,
+        chans,
+        provenance={"source_sha256": "c"},
+    )
     root = make_store(tmp_path / "st", [bad, seismic_run("good", duration_s=2.0)])
     res = CliRunner().invoke(app, ["reduce", str(root)])
     assert res.exit_code == 1
@@ -347,15 +415,36 @@ def test_campbell_peaks_are_labelled_and_tracked_across_speeds():
     for i, sp in enumerate(np.arange(1000.0, 2001.0, 250.0)):
         spin = sp / 60
         peaks = [  # a forward mode rising 2 Hz per step, a backward one falling, the 1× line
-            {"run_id": f"r{i}", "quantity": "Fy", "frequency_hz": 55.0 + 2 * i,
-             "amplitude": 1.0, "snr_db": 20.0},
-            {"run_id": f"r{i}", "quantity": "Fy", "frequency_hz": 45.0 - 2 * i,
-             "amplitude": 1.0, "snr_db": 15.0},
-            {"run_id": f"r{i}", "quantity": "Fy", "frequency_hz": spin * 1.001,
-             "amplitude": 3.0, "snr_db": 40.0},
+            {
+                "run_id": f"r{i}",
+                "quantity": "Fy",
+                "frequency_hz": 55.0 + 2 * i,
+                "amplitude": 1.0,
+                "snr_db": 20.0,
+            },
+            {
+                "run_id": f"r{i}",
+                "quantity": "Fy",
+                "frequency_hz": 45.0 - 2 * i,
+                "amplitude": 1.0,
+                "snr_db": 15.0,
+            },
+            {
+                "run_id": f"r{i}",
+                "quantity": "Fy",
+                "frequency_hz": spin * 1.001,
+                "amplitude": 3.0,
+                "snr_db": 40.0,
+            },
         ]
-        row = {"kind": "spin", "system": "seismic", "configuration": "flexible", "plane": "yz",
-               "speed_rpm": float(sp), "spin_hz": spin}
+        row = {
+            "kind": "spin",
+            "system": "seismic",
+            "configuration": "flexible",
+            "plane": "yz",
+            "speed_rpm": float(sp),
+            "spin_hz": spin,
+        }
         results.append(RunResult(f"r{i}", "", row, peaks=peaks))
     rows = campbell_points(results)
     lines = [r for r in rows if r["harmonic_order"] == 1.0]
@@ -374,30 +463,58 @@ def test_campbell_match_only_for_modelled_configurations_and_within_the_distance
     from mvtest.reduce.per_run import RunResult
 
     def run(rid, cfg, f):
-        row = {"kind": "standstill", "system": "seismic", "configuration": cfg, "plane": "yz",
-               "speed_rpm": 0.0, "spin_hz": math.nan}
-        return RunResult(rid, "", row, peaks=[{"run_id": rid, "quantity": "Fy",
-                                               "frequency_hz": f, "amplitude": 1.0,
-                                               "snr_db": 20.0}])
+        row = {
+            "kind": "standstill",
+            "system": "seismic",
+            "configuration": cfg,
+            "plane": "yz",
+            "speed_rpm": 0.0,
+            "spin_hz": math.nan,
+        }
+        return RunResult(
+            rid,
+            "",
+            row,
+            peaks=[
+                {
+                    "run_id": rid,
+                    "quantity": "Fy",
+                    "frequency_hz": f,
+                    "amplitude": 1.0,
+                    "snr_db": 20.0,
+                }
+            ],
+        )
 
     def model(system, speeds):  # one mode at 50 Hz: a test model with a known answer
         n = len(list(speeds))
         return ["m1"], np.full((n, 1), "fw", dtype=object), np.full((n, 1), 50.0)
 
-    results = [run("a", "flexible", 55.0), run("b", "flexible", 61.0), run("c", "rigid", 51.0),
-               run("d", "other", 49.0)]
+    results = [
+        run("a", "flexible", 55.0),
+        run("b", "flexible", 61.0),
+        run("c", "rigid", 51.0),
+        run("d", "other", 49.0),
+    ]
     rows = {r["run_id"]: r for r in campbell_points(results, model)}
     assert rows["a"]["model_mode"] == "m1" and rows["a"]["diff_hz"] == pytest.approx(5.0)
     assert rows["b"]["model_mode"] == ""  # 22 % away: beyond the 20 % default
     assert rows["c"]["model_mode"] == "" and rows["d"]["model_mode"] == ""  # not modelled
-    rows = {r["run_id"]: r for r in campbell_points(
-        results, model, ReduceSettings(model_configurations=("other",), campbell_match_rel=0.3))}
+    rows = {
+        r["run_id"]: r
+        for r in campbell_points(
+            results, model, ReduceSettings(model_configurations=("other",), campbell_match_rel=0.3)
+        )
+    }
     assert rows["d"]["model_mode"] == "m1" and rows["a"]["model_mode"] == ""
 
     def model2(system, speeds):  # a lateral mode at 50 Hz and an axial one at 45 Hz
         n = len(list(speeds))
-        return (["omega1", "omega_z"], np.full((n, 2), "fw", dtype=object),
-                np.tile([50.0, 45.0], (n, 1)))
+        return (
+            ["omega1", "omega_z"],
+            np.full((n, 2), "fw", dtype=object),
+            np.tile([50.0, 45.0], (n, 1)),
+        )
 
     axial = run("e", "flexible", 49.0)
     axial.peaks[0]["quantity"] = "Fz"
@@ -415,12 +532,34 @@ def test_cli_passes_execution_options_to_the_library(monkeypatch, tmp_path):
         return ReduceSummary(0, 0, [], tmp_path, False)
 
     monkeypatch.setattr("mvtest.reduce.reduce_store", fake)
-    res = CliRunner().invoke(app, ["reduce", str(tmp_path), "--jobs", "3", "--chunk-samples",
-                                   "4096", "--scheduler", "tcp://h:8786", "--detect-snr-db", "6",
-                                   "--detect-consecutive", "2", "--compare-speed-rpm", "3000",
-                                   "--model", "m.toml", "--detect-method", "per-step",
-                                   "--model-configuration", "flexible",
-                                   "--model-configuration", "flex-cables", "--quiet"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "reduce",
+            str(tmp_path),
+            "--jobs",
+            "3",
+            "--chunk-samples",
+            "4096",
+            "--scheduler",
+            "tcp://h:8786",
+            "--detect-snr-db",
+            "6",
+            "--detect-consecutive",
+            "2",
+            "--compare-speed-rpm",
+            "3000",
+            "--model",
+            "m.toml",
+            "--detect-method",
+            "per-step",
+            "--model-configuration",
+            "flexible",
+            "--model-configuration",
+            "flex-cables",
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert (seen["jobs"], seen["chunk_samples"], seen["scheduler"]) == (3, 4096, "tcp://h:8786")
     s = seen["settings"]

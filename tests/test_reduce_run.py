@@ -30,10 +30,12 @@ def test_eq28_round_trips_known_loads_through_forward_kinematics(plane):
     s = RIG["seismic"]
     # rebuild the loads that made the run from its own accelerations' definition
     from mvtest.dsp.loads import seismic_accelerations
+
     Fq, Mq = ("Fy", "Mx") if plane == "yz" else ("Fx", "My")
     m_rig = F[Mq] if plane == "yz" else -F[Mq]
-    a = seismic_accelerations(F[Fq], m_rig, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"],
-                              s["d3_m"])
+    a = seismic_accelerations(
+        F[Fq], m_rig, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"], s["d3_m"]
+    )
     for i, name in enumerate(("a1", "a2", "a3", "a4")):
         np.testing.assert_allclose(a[i], run.channel(name), rtol=1e-10, atol=1e-14)
 
@@ -44,6 +46,7 @@ def test_eq28_recovers_the_loads_that_made_the_accelerations():
     s = RIG["seismic"]
     from mvtest.dsp.loads import seismic_accelerations
     from mvtest.io.run import ChannelInfo, Run, RunMeta
+
     a = seismic_accelerations(F, -M, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"], s["d3_m"])
     chans = tuple(ChannelInfo(f"a{i}", "acceleration", "m/s^2") for i in range(1, 5))
     run = Run(RunMeta("xz-run", "spin", "seismic", 786.0, "xz"), np.vstack(a), FS, chans)
@@ -94,8 +97,13 @@ def test_missing_channel_and_rig_key_errors_name_the_run():
     with pytest.raises(ReduceError, match="kistler run lacks channel"):
         make_recipe("r", "kistler", "", ["fx12"], RIG)
     with pytest.raises(ReduceError, match="has no rig.kistler section"):
-        make_recipe("r", "kistler", "", list(("fx12", "fx34", "fy14", "fy23", "fz1", "fz2",
-                                              "fz3", "fz4")), {"seismic": RIG["seismic"]})
+        make_recipe(
+            "r",
+            "kistler",
+            "",
+            list(("fx12", "fx34", "fy14", "fy23", "fz1", "fz2", "fz3", "fz4")),
+            {"seismic": RIG["seismic"]},
+        )
 
 
 def test_settings_parsing_errors():
@@ -218,8 +226,13 @@ def test_too_short_and_too_fast_runs_name_the_run(tmp_path):
     from mvtest.io.run import ChannelInfo, Run, RunMeta
 
     chans = tuple(ChannelInfo(f"a{i}", "acceleration", "m/s^2") for i in range(1, 5))
-    short = Run(RunMeta("tiny", "noise", "seismic", 0.0, "yz"), np.zeros((4, 6)), FS, chans,
-                provenance={"source_sha256": "a"})
+    short = Run(
+        RunMeta("tiny", "noise", "seismic", 0.0, "yz"),
+        np.zeros((4, 6)),
+        FS,
+        chans,
+        provenance={"source_sha256": "a"},
+    )
     st = _one_run_store(tmp_path, short)
     with pytest.raises(ReduceError, match="run tiny: only 6 samples, too short to reduce"):
         reduce_run(st, "tiny", ReduceSettings())
@@ -230,6 +243,7 @@ def test_too_short_and_too_fast_runs_name_the_run(tmp_path):
     assert "no harmonics (run fast: spin" in res.row["warnings"]
     assert "too close to Nyquist" in res.row["warnings"] and res.harmonics == []
     from mvtest.reduce.per_run import _line_setup
+
     with pytest.raises(ReduceError, match="run fast: spin 480 Hz is too close to Nyquist"):
         _line_setup(FS, 1024, 480.0, ReduceSettings(orders=(1.0,)), "fast")
 
@@ -272,8 +286,10 @@ def _peak_bytes(store, run_id, chunk):
 
 
 def test_chunked_memory_does_not_grow_with_run_length(tmp_path):
-    runs = [seismic_run(f"long-{k}", speed_rpm=1200.0, duration_s=d, seed=k)
-            for k, d in ((1, 64.0), (4, 256.0))]
+    runs = [
+        seismic_run(f"long-{k}", speed_rpm=1200.0, duration_s=d, seed=k)
+        for k, d in ((1, 64.0), (4, 256.0))
+    ]
     st = Store.open(make_store(tmp_path / "st", runs))
     short = _peak_bytes(st, "long-1", 8192)
     long_ = _peak_bytes(st, "long-4", 8192)

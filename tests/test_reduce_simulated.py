@@ -77,11 +77,18 @@ def test_critical_speeds_within_one_speed_step(sim):
     for system, models in truth["models"].items():
         model = models["flexible"]
         for plane, q in (("xz", "Fx"), ("yz", "Fy")):
-            (r,) = [r for r in rows if r["system"] == system and r["configuration"] == "flexible"
-                    and r["quantity"] == q and r["main_ladder"] == "true"]
+            (r,) = [
+                r
+                for r in rows
+                if r["system"] == system
+                and r["configuration"] == "flexible"
+                and r["quantity"] == q
+                and r["main_ladder"] == "true"
+            ]
             step = float(r["speed_step_rpm"])
-            assert abs(float(r["critical_speed_rpm"]) - model["critical_speed_rpm"][plane]) \
-                <= step, (system, plane, r)
+            assert (
+                abs(float(r["critical_speed_rpm"]) - model["critical_speed_rpm"][plane]) <= step
+            ), (system, plane, r)
             checked += 1
     assert checked == 4
     # the rigid wheel's first critical speed (~17000 rpm) lies beyond its 7000 rpm ladder
@@ -92,12 +99,18 @@ def test_critical_speeds_within_one_speed_step(sim):
 def test_minimum_detectable_force_step(sim):
     root, truth, _ = sim
     sweep = truth["min_detectable_sweep"]
-    (r,) = [r for r in _rows(root, "min_detectable")
-            if r["configuration"] == sweep["configuration"] and r["quantity"] == "Fy"]
+    (r,) = [
+        r
+        for r in _rows(root, "min_detectable")
+        if r["configuration"] == sweep["configuration"] and r["quantity"] == "Fy"
+    ]
     # expected from the truth: Eq. 28 (system) reads the line as imbalance × Ω² (truth
     # harmonic_model read_as), against the Eq. 28 force-noise ASD at the line over the run's T
-    runs = {(t["configuration"], t["speed_rpm"]): t for t in truth["runs"].values()
-            if t["kind"] == "spin"}
+    runs = {
+        (t["configuration"], t["speed_rpm"]): t
+        for t in truth["runs"].values()
+        if t["kind"] == "spin"
+    }
     expected, snr_true = None, {}
     for sp in sweep["speeds"]:
         if not sp["force_noise_asd_at_line_N_rtHz"]:
@@ -132,8 +145,11 @@ def test_harmonic_model_coefficients_within_5_percent(sim):
     for cfg, model in truth["models"]["seismic"].items():
         for term in model["harmonic_model"]:
             for r in rows:
-                if (r["configuration"], r["system"], float(r["order"])) != (cfg, "seismic",
-                                                                            term["order"]):
+                if (r["configuration"], r["system"], float(r["order"])) != (
+                    cfg,
+                    "seismic",
+                    term["order"],
+                ):
                     continue
                 if r["quantity"] not in ("Fx", "Fy"):
                     continue
@@ -149,8 +165,11 @@ def test_harmonic_model_coefficients_within_5_percent(sim):
 def test_noise_rms_matches_the_expected_eq28_noise(sim):
     root, truth, _ = sim
     expected = truth["noise"]["eq28"]["system"]["force_rms_N"]
-    rows = [r for r in _rows(root, "noise") if r["system"] == "seismic"
-            and r["quantity"] in ("Fx", "Fy") and r["band"] == "all"]
+    rows = [
+        r
+        for r in _rows(root, "noise")
+        if r["system"] == "seismic" and r["quantity"] in ("Fx", "Fy") and r["band"] == "all"
+    ]
     assert rows
     for r in rows:
         # one 4 s noise run: the variance estimate of coloured noise scatters by a few %
@@ -170,12 +189,16 @@ def test_campbell_points_match_model_modes(sim, tmp_path):
     cfg = Path(mvtest.__file__).parents[2] / "configs" / "paper-wheel-cables.toml"
     summary = reduce_store(dst, model_config=cfg)
     assert summary.runs_reduced == 0 and summary.tables_rebuilt  # per-run results reused
-    rows = [r for r in _rows(dst, "campbell_test") if r["kind"] == "standstill"
-            and r["configuration"] == "flexible"]
+    rows = [
+        r
+        for r in _rows(dst, "campbell_test")
+        if r["kind"] == "standstill" and r["configuration"] == "flexible"
+    ]
     assert rows and all(r["model_mode"] for r in rows)
     for r in rows:
         assert float(r["diff_hz"]) == pytest.approx(
-            float(r["frequency_hz"]) - float(r["model_frequency_hz"]), abs=1e-9)
+            float(r["frequency_hz"]) - float(r["model_frequency_hz"]), abs=1e-9
+        )
     # the flexible wheel's standstill modes (truth, coupled) show as peaks near them
     modes = truth["models"]["seismic"]["flexible"]["standstill_hz"]
     lateral = [f for plane in ("xz", "yz") for f in np.ravel(modes[plane])]

@@ -19,9 +19,16 @@ from mvtest.io.store import Store
 
 RIG = {
     "seismic": {
-        "Ms_kg": 31.2, "Isxx_kg_m2": 0.92, "Isyy_kg_m2": 0.92, "Iszz_kg_m2": 1.10,
-        "d1_m": 0.10, "d2_m": 0.06, "d3_m": 0.15,
-        "body_mass_kg": 30.0, "body_Ixx_kg_m2": 0.80, "body_Iyy_kg_m2": 0.80,
+        "Ms_kg": 31.2,
+        "Isxx_kg_m2": 0.92,
+        "Isyy_kg_m2": 0.92,
+        "Iszz_kg_m2": 1.10,
+        "d1_m": 0.10,
+        "d2_m": 0.06,
+        "d3_m": 0.15,
+        "body_mass_kg": 30.0,
+        "body_Ixx_kg_m2": 0.80,
+        "body_Iyy_kg_m2": 0.80,
         "body_cm_below_system_cm_m": 0.01,
     },
     "kistler": {"type": "9253B12", "a_m": 0.1, "b_m": 0.1, "az0_m": 0.05},
@@ -52,10 +59,25 @@ def lines(t: np.ndarray, spin_hz: float, spec: dict[float, tuple[float, float]])
     return out
 
 
-def seismic_run(run_id: str, *, plane: str = "yz", speed_rpm: float = 1200.0,
-                spin_hz: float | None = None, kind: str = "spin", configuration: str = "flex",
-                force_lines=None, moment_lines=None, noise=1e-3, duration_s=8.0, seed=0,
-                tacho=True, added_mass_kg=0.0, repeat=1, fs=FS, rig=RIG) -> Run:
+def seismic_run(
+    run_id: str,
+    *,
+    plane: str = "yz",
+    speed_rpm: float = 1200.0,
+    spin_hz: float | None = None,
+    kind: str = "spin",
+    configuration: str = "flex",
+    force_lines=None,
+    moment_lines=None,
+    noise=1e-3,
+    duration_s=8.0,
+    seed=0,
+    tacho=True,
+    added_mass_kg=0.0,
+    repeat=1,
+    fs=FS,
+    rig=RIG,
+) -> Run:
     """A seismic run whose interface force/moment (of its plane) are known lines + noise."""
     n = int(duration_s * fs)
     t = np.arange(n) / fs
@@ -73,26 +95,47 @@ def seismic_run(run_id: str, *, plane: str = "yz", speed_rpm: float = 1200.0,
     # xz run: Eq. 28 on the rig gives (Fx, −My); we specify Fx and My, so feed −My.
     m_rig = M if plane == "yz" else -M
     a1, a2, a3, a4 = dsp_loads.seismic_accelerations(
-        F, m_rig, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"], s["d3_m"])
+        F, m_rig, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"], s["d3_m"]
+    )
     rows = [a1, a2, a3, a4]
-    chans = [ChannelInfo(f"a{i}", "acceleration", "m/s^2", "y" if i < 3 else "z")
-             for i in range(1, 5)]
+    chans = [
+        ChannelInfo(f"a{i}", "acceleration", "m/s^2", "y" if i < 3 else "z") for i in range(1, 5)
+    ]
     if tacho:
         rows.append(tacho_signal(spin, n, fs) if kind == "spin" else np.zeros(n))
         chans.append(ChannelInfo("tacho", "tacho", "V"))
-    meta = RunMeta(run_id, kind, "seismic", speed_rpm if kind == "spin" else 0.0, plane,
-                   configuration, added_mass_kg, 0.05 if added_mass_kg else 0.0, repeat)
+    meta = RunMeta(
+        run_id,
+        kind,
+        "seismic",
+        speed_rpm if kind == "spin" else 0.0,
+        plane,
+        configuration,
+        added_mass_kg,
+        0.05 if added_mass_kg else 0.0,
+        repeat,
+    )
     data = np.vstack(rows)
     sha = hashlib.sha256(data.tobytes()).hexdigest()
     return Run(meta, data, fs, tuple(chans), provenance={"source_sha256": sha})
 
 
-def kistler_run(run_id: str, loads: dict[str, np.ndarray], *, speed_rpm=1200.0, kind="spin",
-                fs=FS, rig=RIG) -> Run:
+def kistler_run(
+    run_id: str, loads: dict[str, np.ndarray], *, speed_rpm=1200.0, kind="spin", fs=FS, rig=RIG
+) -> Run:
     """A Kistler run from known Fx..Mz (top-surface moments) time series."""
     k = rig["kistler"]
-    ch = dsp_loads.kistler_channels(loads["Fx"], loads["Fy"], loads["Fz"], loads["Mx"],
-                                    loads["My"], loads["Mz"], k["a_m"], k["b_m"], k["az0_m"])
+    ch = dsp_loads.kistler_channels(
+        loads["Fx"],
+        loads["Fy"],
+        loads["Fz"],
+        loads["Mx"],
+        loads["My"],
+        loads["Mz"],
+        k["a_m"],
+        k["b_m"],
+        k["az0_m"],
+    )
     names = ("fx12", "fx34", "fy14", "fy23", "fz1", "fz2", "fz3", "fz4")
     data = np.vstack([np.asarray(ch[c], dtype=float) for c in names])
     chans = tuple(ChannelInfo(c, "force", "N", c[1]) for c in names)

@@ -61,9 +61,13 @@ def model_figs(reduced):
 @pytest.fixture(scope="module")
 def report(store, tmp_path_factory):
     """The whole report once (no model), PNG files only: rendering dominates the test time."""
-    return build_report(store, tmp_path_factory.mktemp("out") / "report", formats="png",
-                        thumbnails=("fig12_amplitude_flexible", "fig17_cumulative_rms"),
-                        thumbnail_width_px=320)
+    return build_report(
+        store,
+        tmp_path_factory.mktemp("out") / "report",
+        formats="png",
+        thumbnails=("fig12_amplitude_flexible", "fig17_cumulative_rms"),
+        thumbnail_width_px=320,
+    )
 
 
 def _lines(ax):
@@ -73,14 +77,25 @@ def _lines(ax):
 # ---- every figure, produced ------------------------------------------------------------------
 
 EXPECTED_IDS = {
-    "fig04_campbell_grounded", "fig04_campbell_coupled", "fig07_accel_verification",
-    "fig08_noise_psd", "fig09_min_detectable", "fig11_force_tube_flexible",
-    "fig11_force_tube_rigid", "fig12_amplitude_flexible", "fig13_amplitude_rigid",
-    "fig14_cascade_force_flexible", "fig14_cascade_force_map_flexible",
-    "fig15_cascade_moment_flexible", "fig15_cascade_moment_map_flexible",
-    "fig14_cascade_force_rigid", "fig14_cascade_force_map_rigid",
-    "fig15_cascade_moment_rigid", "fig15_cascade_moment_map_rigid",
-    "fig16_compare_spectra", "fig17_cumulative_rms",
+    "fig04_campbell_grounded",
+    "fig04_campbell_coupled",
+    "fig07_accel_verification",
+    "fig08_noise_psd",
+    "fig09_min_detectable",
+    "fig11_force_tube_flexible",
+    "fig11_force_tube_rigid",
+    "fig12_amplitude_flexible",
+    "fig13_amplitude_rigid",
+    "fig14_cascade_force_flexible",
+    "fig14_cascade_force_map_flexible",
+    "fig15_cascade_moment_flexible",
+    "fig15_cascade_moment_map_flexible",
+    "fig14_cascade_force_rigid",
+    "fig14_cascade_force_map_rigid",
+    "fig15_cascade_moment_rigid",
+    "fig15_cascade_moment_map_rigid",
+    "fig16_compare_spectra",
+    "fig17_cumulative_rms",
 }
 
 
@@ -94,8 +109,9 @@ def test_every_figure_is_produced_with_its_files(report):
         assert Path(f.files[0]).stat().st_size > 0
     assert report.pdf.read_bytes()[:5] == b"%PDF-"
     # one page per figure: PdfPages writes one /Type /Page object per savefig
-    assert report.pdf.read_bytes().count(b"/Type /Page\n") + \
-        report.pdf.read_bytes().count(b"/Type /Page ") >= len(EXPECTED_IDS)
+    assert report.pdf.read_bytes().count(b"/Type /Page\n") + report.pdf.read_bytes().count(
+        b"/Type /Page "
+    ) >= len(EXPECTED_IDS)
 
 
 def test_svg_and_pdf_outputs_are_vector(tmp_path):
@@ -114,10 +130,12 @@ def test_no_model_captions_say_what_is_missing(report):
     f = report.figure("fig04_campbell_coupled")
     assert "Model curves missing: no model config given" in f.caption
     assert report.table("table1_standstill").status == (
-        "missing: no model config given (--model) and campbell_test.csv has no model match")
+        "missing: no model config given (--model) and campbell_test.csv has no model match"
+    )
 
 
 # ---- Fig. 4 ----------------------------------------------------------------------------------
+
 
 def test_campbell_carries_model_curves_1x_line_and_test_points(model_figs):
     f = model_figs["fig04_campbell_coupled"]
@@ -125,8 +143,7 @@ def test_campbell_carries_model_curves_1x_line_and_test_points(model_figs):
     one_x = lines["1× spin"]
     np.testing.assert_allclose(one_x[:, 1], one_x[:, 0] / 60.0, rtol=RTOL)
     fwd = lines["w3 (forward)"]
-    np.testing.assert_allclose(fwd[:, 1], fx.FakeModel.campbell_curves(fwd[:, 0])[:, 0],
-                               rtol=RTOL)
+    np.testing.assert_allclose(fwd[:, 1], fx.FakeModel.campbell_curves(fwd[:, 0])[:, 0], rtol=RTOL)
     assert "w2 (backward)" in lines and "wz (axial)" in lines
     assert f.figure.axes[0].get_lines()[1].get_linestyle() == "--"  # backward dashed
     # the model's forward 1× critical speed is marked where the 1× line meets the curve
@@ -134,8 +151,10 @@ def test_campbell_carries_model_curves_1x_line_and_test_points(model_figs):
     assert any(np.allclose(c, [[3480.0, 58.0]]) for c in crit)
     pts = next(v for k, v in lines.items() if k.startswith("test spectral peaks (seismic"))
     # seismic peaks of the fixture: 6 spin (58 + s/1000 Hz) and 4 standstill
-    expected = sorted([(s, 58.0 + s / 1000.0) for s in fx.SWEEP_RPM]
-                      + [(0.0, v) for v in (27.0, 29.0, 57.0, 46.0)])
+    expected = sorted(
+        [(s, 58.0 + s / 1000.0) for s in fx.SWEEP_RPM]
+        + [(0.0, v) for v in (27.0, 29.0, 57.0, 46.0)]
+    )
     np.testing.assert_allclose(sorted(map(tuple, pts)), expected, rtol=RTOL)
     assert f.figure.axes[0].get_xlabel() == "Spin speed (rpm)"
     assert f.figure.axes[0].get_ylabel() == "Frequency (Hz)"
@@ -149,28 +168,33 @@ def test_campbell_without_seismic_model_marks_coupled_model_missing(reduced):
 
 # ---- Fig. 7 ----------------------------------------------------------------------------------
 
+
 def test_accel_verification_test_means_and_model_curves(model_figs):
     f = model_figs["fig07_accel_verification"]
     lines = _lines(f.figure.axes[0])
     for k, q in enumerate(("a1", "a2", "a3", "a4")):
         test = next(v for lab, v in lines.items() if lab.startswith(f"{q} test"))
         # repeats at 0.8 and 1.2 of the law: their mean is the law
-        np.testing.assert_allclose(test[:, 1], [fx.accel_amplitude(q, s) for s in test[:, 0]],
-                                   rtol=RTOL)
+        np.testing.assert_allclose(
+            test[:, 1], [fx.accel_amplitude(q, s) for s in test[:, 0]], rtol=RTOL
+        )
         np.testing.assert_allclose(test[:, 0], fx.ACCEL_RPM)
         model = lines[f"{q} model (rigid system)"]
-        np.testing.assert_allclose(model[:, 1], np.abs(fx.FakeModel.accel_pred(model[:, 0]))[:, k],
-                                   rtol=RTOL)
+        np.testing.assert_allclose(
+            model[:, 1], np.abs(fx.FakeModel.accel_pred(model[:, 0]))[:, k], rtol=RTOL
+        )
 
 
 def test_accel_verification_missing_without_added_mass_runs(tmp_path):
     r = load_reduced(fx.make_store(tmp_path / "s", kinds="spin-flexible").store)
     f = fig_accel(r, None, ReportOptions())[0]
-    assert f.status == ("missing: harmonics.csv has no 1× a1..a4 amplitudes of runs with an "
-                        "added mass")
+    assert f.status == (
+        "missing: harmonics.csv has no 1× a1..a4 amplitudes of runs with an added mass"
+    )
 
 
 # ---- Fig. 8 ----------------------------------------------------------------------------------
+
 
 def test_noise_psd_against_spinning_runs_with_rms_in_legend(model_figs):
     f = model_figs["fig08_noise_psd"]
@@ -188,8 +212,11 @@ def test_noise_figure_takes_a_sibling_rigid_configuration_at_the_speed(tmp_path)
 
     st = fx.make_store(tmp_path / "s").store
     runs = pd.read_csv(st / "reduced" / "runs.csv")
-    runs.loc[runs["run_id"] == "rigid-yz-600", ["run_id", "configuration", "added_mass_kg"]] = \
-        ["acc-600", "rigid-accel", 1e-3]
+    runs.loc[runs["run_id"] == "rigid-yz-600", ["run_id", "configuration", "added_mass_kg"]] = [
+        "acc-600",
+        "rigid-accel",
+        1e-3,
+    ]
     runs.to_csv(st / "reduced" / "runs.csv", index=False)
     psd = np.full(fx.FREQ.size, 3e-9)
     Store.open(st).write_result("spectra/acc-600", {"frequency_hz": fx.FREQ, "psd_Fy": psd}, {})
@@ -208,6 +235,7 @@ def test_noise_missing_when_campaign_has_no_noise_runs(tmp_path):
 
 # ---- Fig. 9 ----------------------------------------------------------------------------------
 
+
 def test_min_detectable_marks_the_detected_peak(model_figs):
     ax = model_figs["fig09_min_detectable"].figure.axes[0]
     lines = _lines(ax)
@@ -218,6 +246,7 @@ def test_min_detectable_marks_the_detected_peak(model_figs):
 
 
 # ---- Fig. 11 ---------------------------------------------------------------------------------
+
 
 def test_force_tube_orbits_are_the_closed_form_ellipses(report):
     f = report.figure("fig11_force_tube_flexible")
@@ -231,8 +260,9 @@ def test_force_tube_orbits_are_the_closed_form_ellipses(report):
     ln = f.figure.axes[0].get_lines()[0]
     xs, ys, zs = ln.get_data_3d()
     np.testing.assert_allclose(xs, fx.ORBIT_RPM[0])
-    np.testing.assert_allclose(np.hypot(ys, zs), fx.sweep_amplitude("flexible", "yz",
-                                                                     fx.ORBIT_RPM[0]), rtol=RTOL)
+    np.testing.assert_allclose(
+        np.hypot(ys, zs), fx.sweep_amplitude("flexible", "yz", fx.ORBIT_RPM[0]), rtol=RTOL
+    )
 
 
 def test_orbit_points_closed_form():
@@ -243,6 +273,7 @@ def test_orbit_points_closed_form():
 
 # ---- Figs. 12-13 -----------------------------------------------------------------------------
 
+
 def test_amplitude_vs_speed_test_model_and_critical_speeds(model_figs):
     f = model_figs["fig12_amplitude_flexible"]
     for ax, plane, k in zip(f.figure.axes, ("xz", "yz"), (0, 1), strict=True):
@@ -250,30 +281,29 @@ def test_amplitude_vs_speed_test_model_and_critical_speeds(model_figs):
         test = lines["test (seismic, mean over repeats)"]
         np.testing.assert_allclose(test[:, 0], fx.SWEEP_RPM)
         np.testing.assert_allclose(
-            test[:, 1], [fx.sweep_amplitude("flexible", plane, s) for s in fx.SWEEP_RPM],
-            rtol=RTOL)
+            test[:, 1], [fx.sweep_amplitude("flexible", plane, s) for s in fx.SWEEP_RPM], rtol=RTOL
+        )
         model = lines["model imbalance response (coupled)"]
-        np.testing.assert_allclose(model[:, 1],
-                                   np.abs(fx.FakeModel.response_force(model[:, 0])[:, k]),
-                                   rtol=RTOL)
+        np.testing.assert_allclose(
+            model[:, 1], np.abs(fx.FakeModel.response_force(model[:, 0])[:, k]), rtol=RTOL
+        )
         crit = fx.CRIT[("flexible", plane)]
         vline = lines[f"test critical speed {crit:.0f} rpm (seismic)"]
         np.testing.assert_allclose(vline[:, 0], crit)
     assert f.figure.axes[0].get_ylabel() == "1× amplitude of Fx (N)"
     rigid = model_figs["fig13_amplitude_rigid"]
-    assert "Model curve not drawn: the model config describes the soft suspension" in \
-        rigid.caption
+    assert "Model curve not drawn: the model config describes the soft suspension" in rigid.caption
 
 
 def test_amplitude_missing_without_harmonics(tmp_path):
     r = load_reduced(fx.make_store(tmp_path / "s", kinds="spin-flexible").store)
     (r.reduced_dir / "harmonics.csv").unlink()
     r = load_reduced(r.store_path)
-    assert fig_amplitude(r, None, ReportOptions())[0].status == \
-        "missing: harmonics.csv is missing"
+    assert fig_amplitude(r, None, ReportOptions())[0].status == "missing: harmonics.csv is missing"
 
 
 # ---- Figs. 14-15 -----------------------------------------------------------------------------
+
 
 def test_cascade_map_and_waterfall_carry_the_cascade(report):
     f = report.figure("fig14_cascade_force_map_rigid")
@@ -283,21 +313,25 @@ def test_cascade_map_and_waterfall_carry_the_cascade(report):
     got = cas.pivot(index="speed_rpm", columns="frequency_hz", values="amplitude")
     np.testing.assert_allclose(got.to_numpy(), expected, rtol=RTOL)
     lines = df[df["kind"] == "order_line"]
-    np.testing.assert_allclose(lines["frequency_hz"], lines["order"] * lines["speed_rpm"] / 60,
-                               rtol=RTOL)
+    np.testing.assert_allclose(
+        lines["frequency_hz"], lines["order"] * lines["speed_rpm"] / 60, rtol=RTOL
+    )
     assert sorted(lines["order"].unique()) == [1.0, 2.0]  # the orders in harmonics.csv
     mesh = f.figure.axes[0].collections[0]
-    np.testing.assert_allclose(np.asarray(mesh.get_array()).reshape(expected.shape), expected,
-                               rtol=RTOL)
+    np.testing.assert_allclose(
+        np.asarray(mesh.get_array()).reshape(expected.shape), expected, rtol=RTOL
+    )
     w = report.figure("fig15_cascade_moment_flexible").figure.axes[0]
     xs, ys, zs = w.get_lines()[2].get_data_3d()  # third speed's spectrum
     np.testing.assert_allclose(ys, fx.SWEEP_RPM[2])
-    np.testing.assert_allclose(zs, fx.cascade_amplitude(np.array(fx.SWEEP_RPM), fx.FREQ,
-                                                        "flexible", "Mx")[2], rtol=RTOL)
+    np.testing.assert_allclose(
+        zs, fx.cascade_amplitude(np.array(fx.SWEEP_RPM), fx.FREQ, "flexible", "Mx")[2], rtol=RTOL
+    )
     assert w.get_zlabel() == "Amplitude of Mx (N·m)"
 
 
 # ---- Figs. 16-17 -----------------------------------------------------------------------------
+
 
 def test_compare_spectra_and_cumulative_rms_closed_form(report):
     f16 = report.figure("fig16_compare_spectra")
@@ -308,9 +342,12 @@ def test_compare_spectra_and_cumulative_rms_closed_form(report):
     df = pd.read_csv(Path(f17.files[0]).with_suffix(".csv"))
     for conf, g in df.groupby("configuration"):
         # a flat PSD c: cumulative rms from 100 Hz is sqrt(c (f - 100))
-        np.testing.assert_allclose(g["cumulative_rms"],
-                                   np.sqrt(fx.PSD_LEVEL[conf] * (g["frequency_hz"] - 100.0)),
-                                   rtol=RTOL, atol=1e-15)
+        np.testing.assert_allclose(
+            g["cumulative_rms"],
+            np.sqrt(fx.PSD_LEVEL[conf] * (g["frequency_hz"] - 100.0)),
+            rtol=RTOL,
+            atol=1e-15,
+        )
         assert g["frequency_hz"].iloc[0] == 100.0 and g["frequency_hz"].iloc[-1] == 700.0
     label = next(k for k in _lines(f17.figure.axes[0]) if k.startswith("rigid"))
     total = np.sqrt(fx.PSD_LEVEL["rigid"] * 600.0) * 1e3
@@ -332,8 +369,9 @@ def partial(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("partial")
     st = fx.make_store(root / "s", kinds="spin-flexible").store
-    res = CliRunner().invoke(app, ["report", str(st), "--out", str(root / "o"),
-                                   "--formats", "png", "--json"])
+    res = CliRunner().invoke(
+        app, ["report", str(st), "--out", str(root / "o"), "--formats", "png", "--json"]
+    )
     assert res.exit_code == 0, res.output
     return json.loads(res.stdout)
 
@@ -342,23 +380,36 @@ def test_partial_campaign_reports_and_says_what_is_missing(partial):
     st = {f["id"]: f["status"] for f in partial["figures"]}
     assert {t["id"]: t["status"] for t in partial["tables"]}["table1_standstill"] == (
         "missing: no model config given (--model) and campbell_test.csv has no standstill "
-        "peaks of a soft-suspension configuration")
-    assert st["fig16_compare_spectra"] == ("missing: needs spin runs with spectra (no added "
-                                           "mass) in two configurations; found 'flexible'")
+        "peaks of a soft-suspension configuration"
+    )
+    assert st["fig16_compare_spectra"] == (
+        "missing: needs spin runs with spectra (no added "
+        "mass) in two configurations; found 'flexible'"
+    )
     assert st["fig12_amplitude_flexible"] == "ok"
     assert st["fig14_cascade_force_flexible"] == "ok"
-    for fid in ("fig07_accel_verification", "fig08_noise_psd", "fig09_min_detectable",
-                "fig11_force_tube"):
+    for fid in (
+        "fig07_accel_verification",
+        "fig08_noise_psd",
+        "fig09_min_detectable",
+        "fig11_force_tube",
+    ):
         assert st[fid].startswith("missing: "), fid
     text = Path(partial["html"]).read_text()
-    assert "Lateral force background noise and spinning disturbances: not available — no " \
-           "noise/" in text
+    assert (
+        "Lateral force background noise and spinning disturbances: not available — no "
+        "noise/" in text
+    )
     assert "Minimum detectable load: not available — min_detectable.csv is missing" in text
-    _check_html(Path(partial["html"]), [(f["id"], f["status"] == "ok") for f in partial["figures"]]
-                + [(t["id"], t["status"] == "ok") for t in partial["tables"]])
+    _check_html(
+        Path(partial["html"]),
+        [(f["id"], f["status"] == "ok") for f in partial["figures"]]
+        + [(t["id"], t["status"] == "ok") for t in partial["tables"]],
+    )
 
 
 # ---- tables ----------------------------------------------------------------------------------
+
 
 def test_table1_model_against_test_with_differences(reduced):
     t = {x.id: x for x in build_tables(reduced, fx.FakeModel())}["table1_standstill"]
@@ -415,6 +466,7 @@ def test_campaign_tables_are_passed_through(report):
 
 # ---- the HTML document -----------------------------------------------------------------------
 
+
 class _Collect(html.parser.HTMLParser):
     def __init__(self):
         super().__init__()
@@ -460,17 +512,29 @@ def _check_html(path: Path, items: list[tuple[str, bool]]):
 
 
 def test_html_parses_embeds_every_figure_in_paper_order(report):
-    p = _check_html(report.html, [(f.id, f.ok) for f in report.figures]
-                    + [(t.id, t.ok) for t in report.tables])
-    order = ["Provenance", "Natural frequencies", "Verification", "Background noise",
-             "Minimum detectable", "Fundamental harmonic", "Soft-suspension", "Empirical",
-             "Per-run quality"]
-    assert [next(i for i, h in enumerate(p.h2) if h.startswith(o)) for o in order] == \
-        list(range(len(order)))
+    p = _check_html(
+        report.html, [(f.id, f.ok) for f in report.figures] + [(t.id, t.ok) for t in report.tables]
+    )
+    order = [
+        "Provenance",
+        "Natural frequencies",
+        "Verification",
+        "Background noise",
+        "Minimum detectable",
+        "Fundamental harmonic",
+        "Soft-suspension",
+        "Empirical",
+        "Per-run quality",
+    ]
+    assert [next(i for i, h in enumerate(p.h2) if h.startswith(o)) for o in order] == list(
+        range(len(order))
+    )
     text = report.html.read_text()
     store = str(report.provenance["store"])
-    assert store in text and report.provenance[
-        "results hash (sha256 of campaign.json and reduced/)"] in text
+    assert (
+        store in text
+        and report.provenance["results hash (sha256 of campaign.json and reduced/)"] in text
+    )
     assert "0123abcd" in text  # the reduce settings' hash
     assert "mvtest version" in text and "date (UTC)" in text
 
@@ -487,15 +551,31 @@ def test_results_hash_changes_with_the_reduced_results(tmp_path):
 
 
 def test_html_opens_in_headless_chromium(report, tmp_path):
-    exe = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
-                if shutil.which(n)), None)
+    exe = next(
+        (
+            shutil.which(n)
+            for n in ("chromium", "chromium-browser", "google-chrome")
+            if shutil.which(n)
+        ),
+        None,
+    )
     if exe is None:
         pytest.skip("no chromium binary on PATH (CI installs it: apt-get install chromium)")
     shot = tmp_path / "shot.png"
-    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-           "--disable-component-update", "--disable-sync", "--no-first-run",
-           f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}",
-           "--window-size=1100,2000", report.html.resolve().as_uri()]
+    cmd = [
+        exe,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        f"--screenshot={shot}",
+        "--window-size=1100,2000",
+        report.html.resolve().as_uri(),
+    ]
     proc = subprocess.run(cmd, capture_output=True, timeout=120, check=False)
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-2000:]
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -508,16 +588,20 @@ def test_html_opens_in_headless_chromium(report, tmp_path):
 
 # ---- thumbnails ------------------------------------------------------------------------------
 
+
 def test_thumbnails_are_written_at_the_requested_width(report):
     import matplotlib.image
 
-    assert [p.name for p in report.thumbnails] == ["fig12_amplitude_flexible.png",
-                                                   "fig17_cumulative_rms.png"]
+    assert [p.name for p in report.thumbnails] == [
+        "fig12_amplitude_flexible.png",
+        "fig17_cumulative_rms.png",
+    ]
     for p in report.thumbnails:
         assert matplotlib.image.imread(p).shape[1] == 320
 
 
 # ---- errors ----------------------------------------------------------------------------------
+
 
 def test_error_store_does_not_exist(tmp_path):
     with pytest.raises(ReportError, match=r"store .*nowhere does not exist"):
@@ -545,8 +629,11 @@ def test_error_table_lacks_a_contract_column(tmp_path):
     st = fx.make_store(tmp_path / "s", kinds="spin-flexible").store
     df = pd.read_csv(st / "reduced" / "critical_speeds.csv").drop(columns="critical_speed_rpm")
     df.to_csv(st / "reduced" / "critical_speeds.csv", index=False)
-    with pytest.raises(ReportError, match=r"critical_speeds.csv lacks column\(s\) "
-                                          r"critical_speed_rpm"):
+    with pytest.raises(
+        ReportError,
+        match=r"critical_speeds.csv lacks column\(s\) "
+        r"critical_speed_rpm",
+    ):
         build_report(st, tmp_path / "out")
 
 
@@ -612,6 +699,7 @@ def test_error_unknown_plane():
 
 # ---- CLI -------------------------------------------------------------------------------------
 
+
 def test_cli_passes_arguments_to_the_library(monkeypatch, tmp_path):
     import mvtest.report as rep
 
@@ -629,10 +717,24 @@ def test_cli_passes_arguments_to_the_library(monkeypatch, tmp_path):
         return _S()
 
     monkeypatch.setattr(rep, "build_report", fake, raising=False)
-    res = CliRunner().invoke(app, ["report", "ST", "--out", "OUT", "--model", "w.toml",
-                                   "--compare-speed-rpm", "3000", "--formats", "svg",
-                                   "--thumbnails", "fig04_campbell_coupled,fig17_cumulative_rms",
-                                   "--json"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "report",
+            "ST",
+            "--out",
+            "OUT",
+            "--model",
+            "w.toml",
+            "--compare-speed-rpm",
+            "3000",
+            "--formats",
+            "svg",
+            "--thumbnails",
+            "fig04_campbell_coupled,fig17_cumulative_rms",
+            "--json",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert seen["store"] == Path("ST") and seen["out"] == Path("OUT")
     assert seen["model_config"] == Path("w.toml") and seen["compare_speed_rpm"] == 3000.0
@@ -656,20 +758,22 @@ def test_cli_json_shape_and_error_line(partial, tmp_path):
 
 
 def test_package_import_does_not_load_matplotlib():
-    code = ("import sys, mvtest.report, mvtest.cli; "
-            "print(any(m == 'matplotlib' or m.startswith('matplotlib.') for m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
+    code = (
+        "import sys, mvtest.report, mvtest.cli; "
+        "print(any(m == 'matplotlib' or m.startswith('matplotlib.') for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
 
 def test_figure_has_no_pyplot_state():
     here = str(Path(__file__).parent)
-    code = (f"import sys; sys.path.insert(0, {here!r}); import test_report_fixture; "
-            "import mvtest.report.figures, mvtest.report.build; "
-            "print('matplotlib.pyplot' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
+    code = (
+        f"import sys; sys.path.insert(0, {here!r}); import test_report_fixture; "
+        "import mvtest.report.figures, mvtest.report.build; "
+        "print('matplotlib.pyplot' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
 
@@ -709,8 +813,9 @@ def test_real_model_tables_carry_the_models_numbers(reduced, paper_model):
         ss = m.standstill_frequencies(paper_model.params, system)
         lat = sorted(ss["lateral"])
         assert t1.loc[(system, "axial"), "model_hz"] == ss["axial"]
-        assert t1.loc[(system, "lateral, upper pair (backward + forward)"), "model_hz"] == \
-            pytest.approx((lat[2] + lat[3]) / 2, rel=RTOL)
+        assert t1.loc[
+            (system, "lateral, upper pair (backward + forward)"), "model_hz"
+        ] == pytest.approx((lat[2] + lat[3]) / 2, rel=RTOL)
     t2 = t["table2_critical_speeds"].data
     ref = [c.speed_rpm for c in m.critical_speeds(paper_model.params, system="coupled")]
     y = t2[(t2["system"] == "coupled") & (t2["axis"] == "y")].iloc[0]
@@ -726,8 +831,9 @@ def test_real_model_accelerometer_curves(reduced, paper_model):
     rig = m.RigidSeismicRig(Ms=31.2, Isxx=0.92, Isyy=0.92, Iszz=1.1, d1=0.1, d2=0.06, d3=0.15)
     lines = _lines(f.figure.axes[0])
     a2 = lines["a2 model (rigid system)"]
-    ref = m.accelerometer_prediction(rig, 1e-3, 0.05, 0.06 + paper_model.params.d, a2[:, 0],
-                                     paper_model.params.Iz)
+    ref = m.accelerometer_prediction(
+        rig, 1e-3, 0.05, 0.06 + paper_model.params.d, a2[:, 0], paper_model.params.Iz
+    )
     np.testing.assert_allclose(a2[:, 1], np.abs(ref[:, 1]), rtol=RTOL)
 
 
@@ -735,8 +841,11 @@ def test_real_model_accelerometer_curves(reduced, paper_model):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(0.0, 1e3, allow_nan=False), min_size=3, max_size=60),
-       st.integers(0, 10), st.integers(0, 10))
+@given(
+    st.lists(st.floats(0.0, 1e3, allow_nan=False), min_size=3, max_size=60),
+    st.integers(0, 10),
+    st.integers(0, 10),
+)
 def test_cumulative_band_rms_is_monotone_and_squares_to_the_integral(psd, a, b):
     f = np.arange(len(psd), dtype=float)
     lo, hi = float(min(a, len(psd) - 2)), float(len(psd) - 1 - min(b, len(psd) - 2))
@@ -747,5 +856,6 @@ def test_cumulative_band_rms_is_monotone_and_squares_to_the_integral(psd, a, b):
     assert np.all(np.diff(c) >= 0)  # a PSD is non-negative: the running rms never falls
     sel = (f >= lo) & (f <= hi)
     # edges on bins: c[-1]² is numpy's trapezoid over the band (relative 1e-12: summation order)
-    np.testing.assert_allclose(c[-1] ** 2, np.trapezoid(np.array(psd)[sel], f[sel]),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        c[-1] ** 2, np.trapezoid(np.array(psd)[sel], f[sel]), rtol=1e-12, atol=1e-12
+    )

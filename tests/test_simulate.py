@@ -59,14 +59,23 @@ def _accel_si(volts: np.ndarray, sens_mV_per_g: float, sign: int) -> np.ndarray:
 
 # ---- determinism ---------------------------------------------------------------------------
 
-ONE_OF_EACH_FORMAT = ["flex-yz-500-r1", "rigid-xz-1000-r1", "mdf-yz-140-r1",
-                      "noise-rigid-yz-r1", "standstill-flexible-yz-r1", "kistler-1000-r1",
-                      "kistler-standstill-r1"]
+ONE_OF_EACH_FORMAT = [
+    "flex-yz-500-r1",
+    "rigid-xz-1000-r1",
+    "mdf-yz-140-r1",
+    "noise-rigid-yz-r1",
+    "standstill-flexible-yz-r1",
+    "kistler-1000-r1",
+    "kistler-standstill-r1",
+]
 
 
 def _tree(folder: Path) -> dict[str, bytes]:
-    return {p.relative_to(folder).as_posix(): p.read_bytes()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_same_seed_gives_identical_bytes_and_another_seed_does_not(tmp_path):
@@ -96,26 +105,41 @@ def test_regenerating_into_a_previous_simulation_replaces_it(tmp_path):
 
 # ---- coverage of the small preset ----------------------------------------------------------
 
+
 def test_small_preset_covers_every_run_kind_format_and_manifest_form(rig):
-    plans = campaign_plan("small", mdf_mass_kg=2e-4, mdf_radius_m=0.0186,
-                          accel_mass_kg=1e-3, accel_radius_m=0.08)
+    plans = campaign_plan(
+        "small", mdf_mass_kg=2e-4, mdf_radius_m=0.0186, accel_mass_kg=1e-3, accel_radius_m=0.08
+    )
     combos = {(p.kind, p.system) for p in plans}
-    assert combos == {(k, s) for k in ("spin", "noise", "standstill")
-                      for s in ("seismic", "kistler")}
+    assert combos == {
+        (k, s) for k in ("spin", "noise", "standstill") for s in ("seismic", "kistler")
+    }
     assert {p.configuration for p in plans if p.system == "seismic"} == {
-        "flexible", "rigid", "rigid-mdf", "rigid-accel"}
+        "flexible",
+        "rigid",
+        "rigid-mdf",
+        "rigid-accel",
+    }
     assert {(p.configuration, p.plane) for p in plans if p.kind == "spin"} >= {
-        ("flexible", "yz"), ("flexible", "xz"), ("rigid", "yz"), ("rigid", "xz")}
+        ("flexible", "yz"),
+        ("flexible", "xz"),
+        ("rigid", "yz"),
+        ("rigid", "xz"),
+    }
     assert {p.fmt for p in plans} == {"tdms", "uff", "mat", "csv", "csv-notime"}
     assert {p.form for p in plans} == {"block", "table", "pattern"}
     mdf = sorted(p.speed_rpm for p in plans if p.configuration == "rigid-mdf")
     assert mdf[0] == 0 and np.allclose(np.diff(mdf), 10.0)  # 10 rpm steps from 0 rpm
     acc = sorted(p.speed_rpm for p in plans if p.configuration == "rigid-accel")
     assert acc[-1] == 2000 and np.allclose(np.diff(acc), 100.0)
-    full = campaign_plan("full", mdf_mass_kg=2e-4, mdf_radius_m=0.0186,
-                         accel_mass_kg=1e-3, accel_radius_m=0.08)
-    ladder = [p for p in full if p.configuration in ("flexible", "rigid") and p.kind == "spin"
-              and p.system == "seismic"]
+    full = campaign_plan(
+        "full", mdf_mass_kg=2e-4, mdf_radius_m=0.0186, accel_mass_kg=1e-3, accel_radius_m=0.08
+    )
+    ladder = [
+        p
+        for p in full
+        if p.configuration in ("flexible", "rigid") and p.kind == "spin" and p.system == "seismic"
+    ]
     assert len(ladder) == 280 and max(p.speed_rpm for p in ladder) == 7000
     assert len({p.run_id for p in full}) == len(full)
     # the committed sample stays small; its runs are about 41-164 kB each (see the golden test)
@@ -123,6 +147,7 @@ def test_small_preset_covers_every_run_kind_format_and_manifest_form(rig):
 
 
 # ---- the files open with their own libraries ------------------------------------------------
+
 
 def test_files_open_with_their_format_libraries(tmp_path, rig):
     import pandas as pd
@@ -143,13 +168,20 @@ def test_files_open_with_their_format_libraries(tmp_path, rig):
         assert len(c) == n_spin and c[:].dtype == np.float32
     k = TdmsFile.read(str(out / "raw/kistler-1000-r1.tdms"))
     assert [c.name for c in k["kistler"].channels()] == [
-        "Fx12", "Fx34", "Fy14", "Fy23", "Fz1", "Fz2", "Fz3", "Fz4"]
+        "Fx12",
+        "Fx34",
+        "Fy14",
+        "Fy23",
+        "Fz1",
+        "Fz2",
+        "Fz3",
+        "Fz4",
+    ]
     assert k["kistler"]["Fz1"].properties["unit_string"] == "pC"
     # UFF58 (binary): one dataset per channel, named in id1, time responses at fs
     sets = pyuff.UFF(str(out / "raw/rigid-xz-1000-r1.uff")).read_sets()
     assert [s["id1"] for s in sets] == ["a1", "a2", "a3", "a4", "tacho"]
-    assert all(s["func_type"] == 1 and s["binary"] == 1 and len(s["data"]) == n_spin
-               for s in sets)
+    assert all(s["func_type"] == 1 and s["binary"] == 1 and len(s["data"]) == n_spin for s in sets)
     assert 1 / sets[0]["abscissa_inc"] == pytest.approx(FS, rel=1e-5)  # pyuff's %13.5e field
     # MATLAB: float32 columns plus fs_hz, and our fixed header (no creation time)
     m = scipy.io.loadmat(str(out / "raw/mdf-yz-140-r1.mat"))
@@ -165,8 +197,11 @@ def test_files_open_with_their_format_libraries(tmp_path, rig):
     # manifest (TOML) and run table
     man = tomllib.loads((out / "campaign.toml").read_text())
     assert {r["id"] for r in man["runs"]} == {
-        "noise-rigid-yz-r1", "standstill-flexible-yz-r1", "kistler-1000-r1",
-        "kistler-standstill-r1"}
+        "noise-rigid-yz-r1",
+        "standstill-flexible-yz-r1",
+        "kistler-1000-r1",
+        "kistler-standstill-r1",
+    }
     assert next(r for r in man["runs"] if r["id"] == "standstill-flexible-yz-r1")["fs_hz"] == FS
     table = pd.read_csv(out / "runs.csv")
     assert set(table["id"]) == {"rigid-xz-1000-r1", "mdf-yz-140-r1"}
@@ -183,7 +218,8 @@ def test_manifest_rig_section_follows_the_stated_geometry(tmp_path, rig):
     e = p.Mw * (s.l + p.d) / (p.Mw + s.Mc)
     assert man["Ms_kg"] == pytest.approx(p.Mw + s.Mc, rel=1e-11)
     assert man["Isxx_kg_m2"] == pytest.approx(
-        s.Icxx + s.Mc * e**2 + p.Ir + p.Mw * (s.l + p.d - e) ** 2, rel=1e-11)
+        s.Icxx + s.Mc * e**2 + p.Ir + p.Mw * (s.l + p.d - e) ** 2, rel=1e-11
+    )
     assert man["d2_m"] == pytest.approx(s.l - e, rel=1e-11)
     assert man["body_cm_below_system_cm_m"] == pytest.approx(e, rel=1e-11)
     assert man["d1_m"] == rig.d1_m and man["d3_m"] == rig.d3_m
@@ -192,16 +228,20 @@ def test_manifest_rig_section_follows_the_stated_geometry(tmp_path, rig):
 
 # ---- the signals carry the model's amplitudes ----------------------------------------------
 
+
 @pytest.mark.parametrize("plane", ["yz", "xz"])
 def test_1x_in_a_simulated_run_has_the_models_amplitude(tmp_path, rig, plane):
     rid = f"flex-{plane}-2000-r1"
     out, truth = _sim(tmp_path, plane, [rid])
     tr = truth["runs"][rid]
     raw = _tdms_channels(out / f"raw/flex-{plane}-2000rpm-r1.tdms")
-    acc = {k: _accel_si(raw[k], rig.accelerometers[k].sensitivity_mV_per_g,
-                        rig.accelerometers[k].sign) for k in ("a1", "a2", "a3", "a4")}
-    fit = {k: _ls_amplitude(v, FS, tr["spin_hz"], tr["spin_angle_at_t0_rad"])
-           for k, v in acc.items()}
+    acc = {
+        k: _accel_si(raw[k], rig.accelerometers[k].sensitivity_mV_per_g, rig.accelerometers[k].sign)
+        for k in ("a1", "a2", "a3", "a4")
+    }
+    fit = {
+        k: _ls_amplitude(v, FS, tr["spin_hz"], tr["spin_angle_at_t0_rad"]) for k, v in acc.items()
+    }
     # independent prediction: the model's seismic-body DOF and rigid-body kinematics by hand
     p = load_wheel_config(rig.flexible_wheel)
     s = p.seismic
@@ -213,8 +253,7 @@ def test_1x_in_a_simulated_run_has_the_models_amplitude(tmp_path, rig, plane):
     if plane == "yz":
         want = {"a1": yc - z1 * th, "a2": yc - z2 * th, "a3": zc + d3 * th, "a4": zc - d3 * th}
     else:
-        want = {"a1": xc + z1 * phi, "a2": xc + z2 * phi, "a3": zc - d3 * phi,
-                "a4": zc + d3 * phi}
+        want = {"a1": xc + z1 * phi, "a2": xc + z2 * phi, "a3": zc - d3 * phi, "a4": zc + d3 * phi}
     for k in want:
         # 1 %: broadband and sensor noise near the line are ~1e-3 of this 1x line over 2 s
         assert abs(fit[k] - want[k]) <= 0.01 * abs(want[k]), k
@@ -249,8 +288,10 @@ def test_kistler_run_carries_the_grounded_models_1x(tmp_path, rig):
     tr = truth["runs"][rid]
     raw = _tdms_channels(out / "raw/kistler-2000-r1.tdms")
     kis = rig.kistler
-    N = {k: v / (kis.sensitivity_z_pC_per_N if k.startswith("Fz") else kis.sensitivity_xy_pC_per_N)
-         for k, v in raw.items()}
+    N = {
+        k: v / (kis.sensitivity_z_pC_per_N if k.startswith("Fz") else kis.sensitivity_xy_pC_per_N)
+        for k, v in raw.items()
+    }
     Fx = N["Fx12"] + N["Fx34"]  # Eq. 20
     Fy = N["Fy14"] + N["Fy23"]
     p = load_wheel_config(rig.flexible_wheel)
@@ -368,11 +409,13 @@ def test_rigid_wheel_is_derived_with_its_modes_where_asked(rig):
     assert f["axial"][0] == pytest.approx(350.0, rel=1e-9)
     # the axial mode is 2-DOF: √(kz(1/Mw + 1/Mc)) (NOTES item 7) — independent closed form
     assert f["axial"][0] == pytest.approx(
-        math.sqrt(r.kz * (1 / r.Mw + 1 / r.seismic.Mc)) / (2 * math.pi), rel=1e-12)
+        math.sqrt(r.kz * (1 / r.Mw + 1 / r.seismic.Mc)) / (2 * math.pi), rel=1e-12
+    )
     assert r.kt_x / r.kt_y == pytest.approx(p.kt_x / p.kt_y, rel=1e-12)  # cables kept
 
 
 # ---- realism (the paper's Sec. III–IV levels; wide bands: the paper's figures are read by eye)
+
 
 def test_truth_meets_the_papers_levels(tmp_path):
     ids = ["flex-yz-3000-r1", "rigid-yz-7000-r1", "rigid-xz-7000-r1", "mdf-yz-140-r1"]
@@ -388,6 +431,7 @@ def test_truth_meets_the_papers_levels(tmp_path):
 
 
 # ---- errors --------------------------------------------------------------------------------
+
 
 def _rig_dict() -> dict:
     return tomllib.loads(RIG.read_text())
@@ -408,8 +452,11 @@ def test_rig_config_errors_name_the_key_and_file(tmp_path):
         rig_config_from_dict(d, source="rig.toml")
     d = _rig_dict()
     d["harmonics"]["rigid"]["C_N_s2"] = [1.0]
-    with pytest.raises(ConfigError, match=r"harmonics\.rigid\]: orders, C_N_s2 and phase_deg "
-                                          r"must have the same length"):
+    with pytest.raises(
+        ConfigError,
+        match=r"harmonics\.rigid\]: orders, C_N_s2 and phase_deg "
+        r"must have the same length",
+    ):
         rig_config_from_dict(d, source="rig.toml")
     d = _rig_dict()
     d["harmonics"]["rigid"]["orders"][0] = 1.0
@@ -496,6 +543,7 @@ def test_simulate_needs_a_wheel_with_a_seismic_mass(tmp_path, rig):
 
 # ---- CLI -----------------------------------------------------------------------------------
 
+
 def test_cli_passes_its_arguments_to_the_library(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
@@ -506,13 +554,32 @@ def test_cli_passes_its_arguments_to_the_library(tmp_path, monkeypatch):
 
     def fake(out_dir, **kw):
         seen.update(out_dir=out_dir, **kw)
-        return sim.SimulationSummary(out_dir=Path(out_dir), manifest=Path(out_dir) / "m",
-                                     truth=Path(out_dir) / "t", n_runs=3, bytes_written=10,
-                                     kinds={"spin/seismic/flexible": 3})
+        return sim.SimulationSummary(
+            out_dir=Path(out_dir),
+            manifest=Path(out_dir) / "m",
+            truth=Path(out_dir) / "t",
+            n_runs=3,
+            bytes_written=10,
+            kinds={"spin/seismic/flexible": 3},
+        )
 
     monkeypatch.setattr(sim, "simulate_campaign", fake)
-    res = CliRunner().invoke(app, ["simulate", str(tmp_path / "o"), "--seed", "5", "--preset",
-                                   "full", "--model", "w.toml", "--rig", "r.toml", "--json"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "simulate",
+            str(tmp_path / "o"),
+            "--seed",
+            "5",
+            "--preset",
+            "full",
+            "--model",
+            "w.toml",
+            "--rig",
+            "r.toml",
+            "--json",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert seen["out_dir"] == tmp_path / "o" and seen["seed"] == 5 and seen["preset"] == "full"
     assert seen["model_config"] == Path("w.toml") and seen["rig_config"] == Path("r.toml")
@@ -540,17 +607,30 @@ def test_1g_sweep_agrees_with_the_models_rigid_body_prediction(tmp_path):
     ids = ["accel-yz-500-r1", "accel-yz-1000-r1", "accel-yz-2000-r1"]
     _, truth = _sim(tmp_path, "fig7", ids)
     g = truth["rig"]["seismic"]
-    rig = RigidSeismicRig(Ms=g["Ms_kg"], Isxx=g["Isxx_kg_m2"], Isyy=g["Isyy_kg_m2"],
-                          Iszz=g["Iszz_kg_m2"], d1=g["d1_m"], d2=g["d2_m"], d3=g["d3_m"])
+    rig = RigidSeismicRig(
+        Ms=g["Ms_kg"],
+        Isxx=g["Isxx_kg_m2"],
+        Isyy=g["Isyy_kg_m2"],
+        Iszz=g["Iszz_kg_m2"],
+        d1=g["d1_m"],
+        d2=g["d2_m"],
+        d3=g["d3_m"],
+    )
     sweep = truth["acceleration_sweep"]
     Iz = truth["models"]["seismic"]["rigid-accel"]["wheel"]["Iz"]
     for rid, tol in zip(ids, (0.002, 0.005, 0.02), strict=True):
         run = truth["runs"][rid]
-        pred = accelerometer_prediction(rig, sweep["added_mass_kg"], sweep["radius_m"],
-                                        sweep["height_above_system_cm_m"], [run["spin_rpm"]],
-                                        Iz)[0]
-        sim = np.array([complex(*run["harmonics"][0]["accelerations"][k])
-                        for k in ("a1", "a2", "a3", "a4")])
+        pred = accelerometer_prediction(
+            rig,
+            sweep["added_mass_kg"],
+            sweep["radius_m"],
+            sweep["height_above_system_cm_m"],
+            [run["spin_rpm"]],
+            Iz,
+        )[0]
+        sim = np.array(
+            [complex(*run["harmonics"][0]["accelerations"][k]) for k in ("a1", "a2", "a3", "a4")]
+        )
         # the rigid suspension still flexes (its 134 Hz rocking mode): the deviation grows like
         # (f/f_mode)², 0.1 % at 500 rpm to ~1.4 % at 2000 rpm — the paper's "< 2 %"
         np.testing.assert_array_less(np.abs(sim - pred), tol * np.abs(pred))

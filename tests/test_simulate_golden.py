@@ -51,5 +51,8 @@ def test_sample_data_stays_small_and_is_a_loadable_campaign():
     for spec in campaign.runs:
         t = truth["runs"][spec.meta.run_id]
         assert (spec.meta.kind, spec.meta.system, spec.meta.configuration) == (
-            t["kind"], t["system"], t["configuration"])
+            t["kind"],
+            t["system"],
+            t["configuration"],
+        )
         assert spec.meta.speed_rpm == t["speed_rpm"] and spec.meta.plane == t["plane"]

@@ -41,24 +41,47 @@ def make_run(
     names = ["a1", "a2", "a3", "a4", "tacho", "fx12"][:n_ch]
     channels = tuple(
         ChannelInfo(
-            name=nm, quantity="acceleration", unit="m/s^2", axis="yyzz"[i % 4], source=nm.upper(),
-            sensitivity=1000.0 + i, sensitivity_unit="mV/g", sign=-1 if i == 1 else 1,
+            name=nm,
+            quantity="acceleration",
+            unit="m/s^2",
+            axis="yyzz"[i % 4],
+            source=nm.upper(),
+            sensitivity=1000.0 + i,
+            sensitivity_unit="mV/g",
+            sign=-1 if i == 1 else 1,
         )
         for i, nm in enumerate(names)
     )
     meta = RunMeta(
-        run_id=run_id, kind="spin", system="seismic", speed_rpm=speed_rpm, plane="yz",
-        configuration="flexible", added_mass_kg=0.01, added_mass_radius_m=0.08, repeat=2,
-        source=f"raw/{run_id}.csv", extra={"operator": "jz", "temp_C": 21.5},
+        run_id=run_id,
+        kind="spin",
+        system="seismic",
+        speed_rpm=speed_rpm,
+        plane="yz",
+        configuration="flexible",
+        added_mass_kg=0.01,
+        added_mass_radius_m=0.08,
+        repeat=2,
+        source=f"raw/{run_id}.csv",
+        extra={"operator": "jz", "temp_C": 21.5},
     )
     prov = {
-        "source_path": f"/lab/raw/{run_id}.csv", "source_sha256": source_sha,
-        "manifest_path": "/lab/campaign.toml", "manifest_sha256": "b" * 64,
-        "mvtest_version": "0.1.0", "reader": "csv", "ingested_at": ingested_at,
+        "source_path": f"/lab/raw/{run_id}.csv",
+        "source_sha256": source_sha,
+        "manifest_path": "/lab/campaign.toml",
+        "manifest_sha256": "b" * 64,
+        "mvtest_version": "0.1.0",
+        "reader": "csv",
+        "ingested_at": ingested_at,
     }
     return Run(
-        meta=meta, data=data, fs_hz=2048.0, channels=channels, provenance=prov,
-        warnings=warnings, start_time=dt.datetime(2025, 3, 4, 10, 11, 12, tzinfo=dt.UTC),
+        meta=meta,
+        data=data,
+        fs_hz=2048.0,
+        channels=channels,
+        provenance=prov,
+        warnings=warnings,
+        start_time=dt.datetime(2025, 3, 4, 10, 11, 12, tzinfo=dt.UTC),
     )
 
 
@@ -109,8 +132,13 @@ def test_run_info_has_everything_but_the_samples(store: Store):
 
 def test_run_without_warnings_start_time_or_samples_round_trips(store: Store):
     run = make_run("empty", n=0, warnings=())
-    run = Run(meta=run.meta, data=run.data, fs_hz=run.fs_hz, channels=run.channels,
-              provenance=run.provenance)
+    run = Run(
+        meta=run.meta,
+        data=run.data,
+        fs_hz=run.fs_hz,
+        channels=run.channels,
+        provenance=run.provenance,
+    )
     store.write_run(run)
     back = store.read_run("empty")
     assert back.data.shape == (4, 0) and back.warnings == () and back.start_time is None
@@ -140,8 +168,9 @@ def test_iter_chunks_concatenates_to_read_run(tmp_path: Path, chunk: int):
 def test_iter_chunks_selects_and_orders_channels(store: Store):
     run = make_run(n=2500)
     store.write_run(run)
-    got = np.concatenate([b for _, b in store.iter_chunks(run.run_id, 1000, ["a3", "a1", "a3"])],
-                         axis=1)
+    got = np.concatenate(
+        [b for _, b in store.iter_chunks(run.run_id, 1000, ["a3", "a1", "a3"])], axis=1
+    )
     assert np.array_equal(got, run.data[[2, 0, 2]])
 
 
@@ -212,8 +241,11 @@ def test_changed_source_under_an_existing_id_is_an_error_unless_replace(store: S
 
 def test_changed_metadata_with_the_same_source_is_an_error_unless_replace(store: Store):
     store.write_run(make_run())
-    with pytest.raises(StoreError, match=r"run flex-yz-3400-r1 is already stored with different "
-                                         r"metadata .*source sha256 aaaaaaaaaaaa unchanged"):
+    with pytest.raises(
+        StoreError,
+        match=r"run flex-yz-3400-r1 is already stored with different "
+        r"metadata .*source sha256 aaaaaaaaaaaa unchanged",
+    ):
         store.write_run(make_run(speed_rpm=3500.0))
     assert store.write_run(make_run(speed_rpm=3500.0), replace=True) == "ingested"
     assert store.run_info("flex-yz-3400-r1")["speed_rpm"] == 3500.0
@@ -298,8 +330,11 @@ def test_opening_something_that_is_not_a_store(tmp_path: Path):
     with pytest.raises(StoreError, match=r"plain is not an mvtest store \(no mvtest-store.json\)"):
         Store.open(tmp_path / "plain")
     (tmp_path / "plain" / "notes.txt").write_text("mine")
-    with pytest.raises(StoreError, match=r"plain is not an mvtest store .*not empty \(it holds "
-                                         r"notes.txt\); choose a new directory"):
+    with pytest.raises(
+        StoreError,
+        match=r"plain is not an mvtest store .*not empty \(it holds "
+        r"notes.txt\); choose a new directory",
+    ):
         Store.create_or_open(tmp_path / "plain")
     (tmp_path / "afile").write_text("x")
     with pytest.raises(StoreError, match=r"afile exists and is not a directory"):
@@ -357,10 +392,18 @@ def test_results_round_trip_and_keys(tmp_path: Path):
     root = tmp_path / "s"
     Store.create_or_open(root).close()
     with Store.open(root) as s:  # reduce writes results without the lock
-        arrays = {"f_hz": np.linspace(0, 1024, 513), "n": np.arange(3, dtype=np.int32),
-                  "labels": np.array(["Fx", "Fy", "Mz"])}
-        attrs = {"unit": "N^2/Hz", "fs_hz": 2048.0, "nested": {"a": [1, 2]}, "none": None,
-                 "ok": True}
+        arrays = {
+            "f_hz": np.linspace(0, 1024, 513),
+            "n": np.arange(3, dtype=np.int32),
+            "labels": np.array(["Fx", "Fy", "Mz"]),
+        }
+        attrs = {
+            "unit": "N^2/Hz",
+            "fs_hz": 2048.0,
+            "nested": {"a": [1, 2]},
+            "none": None,
+            "ok": True,
+        }
         s.write_result("spectra/flex-yz-3400-r1", arrays, attrs)
         s.write_result("spectra/noise-1", {"x": np.zeros(2)}, {})
         s.write_result("campbell", {"x": np.ones(1)}, {})

@@ -145,6 +145,7 @@ def _die_with_parent(parent_pid: int) -> None:
         if libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0) != 0:
             raise OSError(ctypes.get_errno(), "prctl failed")
     except (OSError, AttributeError):
+
         def watch() -> None:
             while os.getppid() == parent_pid:
                 time.sleep(0.5)
@@ -177,8 +178,15 @@ def _build_in_worker(run_id: str, provenance: dict[str, Any]) -> tuple[Any, ...]
     if isinstance(run, str):
         return run
     meta = dataclasses.replace(run.meta, extra=dict(run.meta.extra))  # proxies do not pickle
-    return (meta, run.data, run.fs_hz, run.channels, dict(run.provenance), run.warnings,
-            run.start_time)
+    return (
+        meta,
+        run.data,
+        run.fs_hz,
+        run.channels,
+        dict(run.provenance),
+        run.warnings,
+        run.start_time,
+    )
 
 
 #: campaign.json key: run id -> hash of a manifest entry that differs from the one in the run's
@@ -222,11 +230,15 @@ def _plan(
             continue
         if old_src != src_sha and not replace:
             # Fail before parsing: the store would refuse this run anyway.
-            yield rid, (
-                f"failed:run {rid} in {campaign.path.name}: source {spec.meta.source} changed "
-                f"since it was ingested (stored sha256 {old_src[:12]}, now {src_sha[:12]}); "
-                "use --replace to overwrite it"
-            ), None
+            yield (
+                rid,
+                (
+                    f"failed:run {rid} in {campaign.path.name}: source {spec.meta.source} changed "
+                    f"since it was ingested (stored sha256 {old_src[:12]}, now {src_sha[:12]}); "
+                    "use --replace to overwrite it"
+                ),
+                None,
+            )
             continue
         yield rid, None, _Job(rid, spec, {**provenance, "source_sha256": src_sha})
 
@@ -310,8 +322,11 @@ def ingest_campaign(
     with Store.create_or_open(store_path) as store:
         _check_same_campaign(store, campaign)
         known = set(store.run_ids())
-        equivalent.update((rid, str(h)) for rid, h in
-                          store.campaign().get(EQUIVALENT_ENTRIES, {}).items() if rid in known)
+        equivalent.update(
+            (rid, str(h))
+            for rid, h in store.campaign().get(EQUIVALENT_ENTRIES, {}).items()
+            if rid in known
+        )
         if jobs == 1:
             for rid, early, job in _plan(store, campaign, replace, equivalent):
                 if job is None:
@@ -321,8 +336,18 @@ def ingest_campaign(
                     progress(done, total, rid, "reading")
                 write(store, rid, _build(campaign, job))
         else:
-            _ingest_parallel(store, campaign, replace, jobs, progress, settle, write, lambda: done,
-                             total, equivalent)
+            _ingest_parallel(
+                store,
+                campaign,
+                replace,
+                jobs,
+                progress,
+                settle,
+                write,
+                lambda: done,
+                total,
+                equivalent,
+            )
         if summary.ingested or summary.skipped:
             info = _campaign_info(campaign)
             if equivalent:
@@ -333,14 +358,23 @@ def ingest_campaign(
 
 
 def _ingest_parallel(
-    store: Store, campaign: Any, replace: bool, jobs: int, progress: ProgressCallback | None,
-    settle: Callable[[str, str], None], write: Callable[[Store, str, Run | str], None],
-    done: Callable[[], int], total: int, equivalent: dict[str, str],
+    store: Store,
+    campaign: Any,
+    replace: bool,
+    jobs: int,
+    progress: ProgressCallback | None,
+    settle: Callable[[str, str], None],
+    write: Callable[[Store, str, Run | str], None],
+    done: Callable[[], int],
+    total: int,
+    equivalent: dict[str, str],
 ) -> None:
     """Read runs in ``jobs`` worker processes, at most ``jobs`` in flight; write them here."""
     # fork: workers start without re-importing scipy & co and get the campaign without pickling.
     with cf.ProcessPoolExecutor(
-        max_workers=jobs, mp_context=mp.get_context("fork"), initializer=_init_worker,
+        max_workers=jobs,
+        mp_context=mp.get_context("fork"),
+        initializer=_init_worker,
         initargs=(campaign, store._lock_fd, os.getpid()),
     ) as pool:
         pending: dict[cf.Future[Any], str] = {}
@@ -351,9 +385,19 @@ def _ingest_parallel(
                 for fut in finished:
                     rid = pending.pop(fut)
                     parts = fut.result()
-                    run = parts if isinstance(parts, str) else Run(
-                        meta=parts[0], data=parts[1], fs_hz=parts[2], channels=parts[3],
-                        provenance=parts[4], warnings=parts[5], start_time=parts[6])
+                    run = (
+                        parts
+                        if isinstance(parts, str)
+                        else Run(
+                            meta=parts[0],
+                            data=parts[1],
+                            fs_hz=parts[2],
+                            channels=parts[3],
+                            provenance=parts[4],
+                            warnings=parts[5],
+                            start_time=parts[6],
+                        )
+                    )
                     write(store, rid, run)
 
         for rid, early, job in _plan(store, campaign, replace, equivalent):

@@ -103,15 +103,24 @@ def run_pipeline(
             progress(stage, detail)
 
     ingested = ingest_campaign(
-        manifest_path, store_path, replace=replace, jobs=jobs,
+        manifest_path,
+        store_path,
+        replace=replace,
+        jobs=jobs,
         progress=lambda done, total, run_id, status: say("ingest", f"{done}/{total} {run_id}"),
     )
     reduced = reduce_store(
-        store_path, settings=reduce_settings, model_config=model_config, jobs=jobs,
+        store_path,
+        settings=reduce_settings,
+        model_config=model_config,
+        jobs=jobs,
         progress=lambda event, done, total, run_id: say("reduce", f"{done}/{total} {run_id}"),
     )
     reported = build_report(
-        store_path, out_dir, model_config=model_config, compare_speed_rpm=compare_speed_rpm,
+        store_path,
+        out_dir,
+        model_config=model_config,
+        compare_speed_rpm=compare_speed_rpm,
         progress=lambda detail: say("report", detail),
     )
     failed = [("ingest", r, m) for r, m in ingested.failed]

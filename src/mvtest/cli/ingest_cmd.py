@@ -52,8 +52,11 @@ def ingest(
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
         bar = Progress(
-            TextColumn("ingest"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("{task.description}"), transient=True,
+            TextColumn("ingest"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.description}"),
+            transient=True,
         )
         task: list[Any] = []
 
@@ -63,8 +66,9 @@ def ingest(
             bar.update(task[0], completed=done, description=f"{run_id} {status}")
 
         with bar:
-            summary = ingest_campaign(manifest, store, replace=replace, progress=progress,
-                                      jobs=jobs)
+            summary = ingest_campaign(
+                manifest, store, replace=replace, progress=progress, jobs=jobs
+            )
     else:
         summary = ingest_campaign(manifest, store, replace=replace, jobs=jobs)
 
@@ -92,8 +96,19 @@ def ls(
 
     runs = list_runs(store)
     if json_out:
-        keys = ("run_id", "kind", "system", "speed_rpm", "plane", "configuration", "fs_hz",
-                "duration_s", "n_channels", "warnings", "source_sha256")
+        keys = (
+            "run_id",
+            "kind",
+            "system",
+            "speed_rpm",
+            "plane",
+            "configuration",
+            "fs_hz",
+            "duration_s",
+            "n_channels",
+            "warnings",
+            "source_sha256",
+        )
         echo_json([{k: r[k] for k in keys} for r in runs])
         return
     if not runs:
@@ -104,16 +119,30 @@ def ls(
 
     table = Table(title=f"{store}: {len(runs)} runs")
     for col, justify in (
-        ("run", "left"), ("kind", "left"), ("system", "left"), ("speed rpm", "right"),
-        ("plane", "left"), ("config", "left"), ("fs Hz", "right"), ("duration s", "right"),
-        ("ch", "right"), ("warnings", "right"),
+        ("run", "left"),
+        ("kind", "left"),
+        ("system", "left"),
+        ("speed rpm", "right"),
+        ("plane", "left"),
+        ("config", "left"),
+        ("fs Hz", "right"),
+        ("duration s", "right"),
+        ("ch", "right"),
+        ("warnings", "right"),
     ):
         table.add_column(col, justify=justify, overflow="fold")  # type: ignore[arg-type]
     for r in runs:
         table.add_row(
-            r["run_id"], r["kind"], r["system"], f"{r['speed_rpm']:g}", r["plane"],
-            r["configuration"], f"{r['fs_hz']:g}", f"{r['duration_s']:.2f}",
-            str(r["n_channels"]), str(len(r["warnings"])),
+            r["run_id"],
+            r["kind"],
+            r["system"],
+            f"{r['speed_rpm']:g}",
+            r["plane"],
+            r["configuration"],
+            f"{r['fs_hz']:g}",
+            f"{r['duration_s']:.2f}",
+            str(r["n_channels"]),
+            str(len(r["warnings"])),
         )
     # Piped output (grep, files) gets the full width: a listing must never elide a run id.
     console = Console(width=None if sys.stdout.isatty() else 250)

@@ -10,7 +10,8 @@ import typer
 from mvtest.cli._common import echo_json, friendly
 
 model_app = typer.Typer(
-    name="model", help="The wheel model: frequencies, Campbell diagram, imbalance response, fit.",
+    name="model",
+    help="The wheel model: frequencies, Campbell diagram, imbalance response, fit.",
     no_args_is_help=True,
 )
 
@@ -37,9 +38,11 @@ def _systems(p: Any, grounded: bool, coupled: bool) -> list[str]:
 
 
 @friendly
-def summary(config: ConfigArg,
-            json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
-            quiet: Quiet = False) -> None:
+def summary(
+    config: ConfigArg,
+    json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
+    quiet: Quiet = False,
+) -> None:
     """Standstill natural frequencies (Table 1) and synchronous critical speeds (Table 2)."""
     from mvtest.model import load_wheel_config, model_summary
 
@@ -60,19 +63,31 @@ def summary(config: ConfigArg,
     for system in ("grounded", "coupled"):
         if system in result:
             r = result[system]
-            table.add_row(system, ", ".join(f"{f:.2f}" for f in r["standstill_hz"]["lateral"]),
-                          f"{r['standstill_hz']['axial']:.2f}",
-                          ", ".join(f"{s:.0f}" for s in r["critical_speeds_rpm"]) or "none")
+            table.add_row(
+                system,
+                ", ".join(f"{f:.2f}" for f in r["standstill_hz"]["lateral"]),
+                f"{r['standstill_hz']['axial']:.2f}",
+                ", ".join(f"{s:.0f}" for s in r["critical_speeds_rpm"]) or "none",
+            )
     Console().print(table)
 
 
 @friendly
-def campbell_cmd(config: ConfigArg, speeds: Speeds = "0:10000:50", grounded: Grounded = False,
-                 coupled: Coupled = False, out: OutDir = Path("model-out"),
-                 orders: Annotated[str, typer.Option(
-                     "--orders", help="Engine orders whose forward crossings are the critical "
-                                      "speeds, e.g. 1,2,0.5.")] = "1",
-                 quiet: Quiet = False) -> None:
+def campbell_cmd(
+    config: ConfigArg,
+    speeds: Speeds = "0:10000:50",
+    grounded: Grounded = False,
+    coupled: Coupled = False,
+    out: OutDir = Path("model-out"),
+    orders: Annotated[
+        str,
+        typer.Option(
+            "--orders",
+            help="Engine orders whose forward crossings are the critical speeds, e.g. 1,2,0.5.",
+        ),
+    ] = "1",
+    quiet: Quiet = False,
+) -> None:
     """Campbell diagram: tidy CSV, critical speeds of the engine orders (CSV) and a PNG.
 
     The Campbell CSV has columns speed_rpm, mode, whirl, frequency_hz.
@@ -86,18 +101,28 @@ def campbell_cmd(config: ConfigArg, speeds: Speeds = "0:10000:50", grounded: Gro
     for system in _systems(p, grounded, coupled):
         res = write_campbell(p, grid, system, out, orders=engine_orders)
         if not quiet:
-            crit = ", ".join(f"{cs.order:g}×: {cs.speed_rpm:.0f}"
-                             for cs in res.critical_speeds) or "none in range"
-            typer.echo(f"{system}: {res.n_speeds} speeds -> {res.csv}, {res.png} "
-                       f"(critical speeds: {crit} rpm)")
+            crit = (
+                ", ".join(f"{cs.order:g}×: {cs.speed_rpm:.0f}" for cs in res.critical_speeds)
+                or "none in range"
+            )
+            typer.echo(
+                f"{system}: {res.n_speeds} speeds -> {res.csv}, {res.png} "
+                f"(critical speeds: {crit} rpm)"
+            )
 
 
 @friendly
-def response(config: ConfigArg, speeds: Speeds = "0:10000:50", grounded: Grounded = False,
-             coupled: Coupled = False,
-             imbalance: Annotated[str, typer.Option(
-                 "--imbalance", help="static, dynamic or both.")] = "both",
-             out: OutDir = Path("model-out"), quiet: Quiet = False) -> None:
+def response(
+    config: ConfigArg,
+    speeds: Speeds = "0:10000:50",
+    grounded: Grounded = False,
+    coupled: Coupled = False,
+    imbalance: Annotated[
+        str, typer.Option("--imbalance", help="static, dynamic or both.")
+    ] = "both",
+    out: OutDir = Path("model-out"),
+    quiet: Quiet = False,
+) -> None:
     """1× imbalance load at the suspension interface: amplitude and phase, CSV and PNG."""
     from mvtest.model import load_wheel_config
     from mvtest.report.model_plots import parse_speeds, write_response
@@ -111,25 +136,33 @@ def response(config: ConfigArg, speeds: Speeds = "0:10000:50", grounded: Grounde
 
 
 @friendly
-def fit(config: ConfigArg,
-        measured: Annotated[Path, typer.Option("--measured", help="MEASURED.toml.")],
-        free: Annotated[str, typer.Option("--free", help="Comma list, e.g. kt,kr,d,kz.")],
-        out: Annotated[Path, typer.Option("--out", help="Where to write the fitted config.")],
-        system: Annotated[str | None, typer.Option(
-            "--system", help="Use only grounded or coupled data.")] = None,
-        json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
-        quiet: Quiet = False) -> None:
+def fit(
+    config: ConfigArg,
+    measured: Annotated[Path, typer.Option("--measured", help="MEASURED.toml.")],
+    free: Annotated[str, typer.Option("--free", help="Comma list, e.g. kt,kr,d,kz.")],
+    out: Annotated[Path, typer.Option("--out", help="Where to write the fitted config.")],
+    system: Annotated[
+        str | None, typer.Option("--system", help="Use only grounded or coupled data.")
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout.")] = False,
+    quiet: Quiet = False,
+) -> None:
     """Fit free parameters to measured standstill frequencies / critical speeds."""
     from mvtest.model import fit_parameters, load_measured, load_wheel_config, wheel_config_toml
 
     p = load_wheel_config(config)
     names = tuple(s.strip() for s in free.split(",") if s.strip())
     result = fit_parameters(p, load_measured(measured), free=names, system=system)
-    verdict = ("all free parameters identified" if not result.unidentifiable else
-               "NOT identifiable from these data: " + ", ".join(result.unidentifiable))
-    header = (f"fitted by `mvtest model fit {config} --measured {measured} --free {free}`\n"
-              f"rank {result.rank} of {len(names)}: {verdict}\n"
-              f"max |relative residual| {result.max_abs_relative_error:.2e}")
+    verdict = (
+        "all free parameters identified"
+        if not result.unidentifiable
+        else "NOT identifiable from these data: " + ", ".join(result.unidentifiable)
+    )
+    header = (
+        f"fitted by `mvtest model fit {config} --measured {measured} --free {free}`\n"
+        f"rank {result.rank} of {len(names)}: {verdict}\n"
+        f"max |relative residual| {result.max_abs_relative_error:.2e}"
+    )
     notes = {k: "fitted" for k in names}
     out.write_text(wheel_config_toml(result.params, header=header, notes=notes), encoding="utf-8")
     if json_out:

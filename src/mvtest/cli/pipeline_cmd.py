@@ -37,16 +37,28 @@ def pipeline(
     from mvtest.pipeline import run_pipeline
 
     with stage_progress(enabled=not quiet and not json_out and sys.stderr.isatty()) as progress:
-        summary = run_pipeline(manifest, store, out, model_config=model, replace=replace,
-                               jobs=jobs, compare_speed_rpm=compare_speed_rpm, progress=progress)
+        summary = run_pipeline(
+            manifest,
+            store,
+            out,
+            model_config=model,
+            replace=replace,
+            jobs=jobs,
+            compare_speed_rpm=compare_speed_rpm,
+            progress=progress,
+        )
     if json_out:
         echo_json(summary.to_json())
     elif not quiet:
         i, r = summary.ingest, summary.reduce
-        typer.echo(f"ingest: {len(i.ingested)} ingested, {len(i.skipped)} unchanged, "
-                   f"{len(i.failed)} failed")
-        typer.echo(f"reduce: {r.runs_reduced} reduced, {r.runs_unchanged} unchanged, "
-                   f"{len(r.failed)} failed")
+        typer.echo(
+            f"ingest: {len(i.ingested)} ingested, {len(i.skipped)} unchanged, "
+            f"{len(i.failed)} failed"
+        )
+        typer.echo(
+            f"reduce: {r.runs_reduced} reduced, {r.runs_unchanged} unchanged, "
+            f"{len(r.failed)} failed"
+        )
         typer.echo(f"report: {summary.report.html}")
     for stage, run_id, message in summary.failed:
         line = message if message.startswith(f"run {run_id}") else f"run {run_id}: {message}"

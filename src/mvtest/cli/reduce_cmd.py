@@ -11,16 +11,26 @@ import typer
 from mvtest.cli._common import echo_json, friendly
 
 
-def _settings(orders: str | None, inertia: str, bands: list[str] | None, detect_snr_db: float,
-              detect_consecutive: int, compare_speed_rpm: float, resolution_hz: float,
-              detect_method: str = "omega2-fit",
-              model_configurations: list[str] | None = None) -> Any:
+def _settings(
+    orders: str | None,
+    inertia: str,
+    bands: list[str] | None,
+    detect_snr_db: float,
+    detect_consecutive: int,
+    compare_speed_rpm: float,
+    resolution_hz: float,
+    detect_method: str = "omega2-fit",
+    model_configurations: list[str] | None = None,
+) -> Any:
     from mvtest.reduce.settings import DEFAULT_BANDS, ReduceSettings, parse_band, parse_orders
 
     kw: dict[str, Any] = {
-        "inertia": inertia, "detect_snr_db": detect_snr_db,
-        "detect_consecutive": detect_consecutive, "compare_speed_rpm": compare_speed_rpm,
-        "resolution_hz": resolution_hz, "detect_method": detect_method,
+        "inertia": inertia,
+        "detect_snr_db": detect_snr_db,
+        "detect_consecutive": detect_consecutive,
+        "compare_speed_rpm": compare_speed_rpm,
+        "resolution_hz": resolution_hz,
+        "detect_method": detect_method,
     }
     if model_configurations:
         kw["model_configurations"] = tuple(model_configurations)
@@ -64,31 +74,39 @@ def reduce(
     ] = None,
     detect_snr_db: Annotated[
         float,
-        typer.Option("--detect-snr-db",
-                     help="Minimum detectable force: 1x line SNR threshold vs background "
-                          "noise (dB)."),
+        typer.Option(
+            "--detect-snr-db",
+            help="Minimum detectable force: 1x line SNR threshold vs background noise (dB).",
+        ),
     ] = 10.0,
     detect_consecutive: Annotated[
         int,
-        typer.Option("--detect-consecutive",
-                     help="... that must hold at this many consecutive speed steps."),
+        typer.Option(
+            "--detect-consecutive", help="... that must hold at this many consecutive speed steps."
+        ),
     ] = 1,
     detect_method: Annotated[
         str,
-        typer.Option("--detect-method",
-                     help="Minimum detectable force SNR: omega2-fit (the sweep's C Omega^2 law) "
-                          "or per-step (each step's own line)."),
+        typer.Option(
+            "--detect-method",
+            help="Minimum detectable force SNR: omega2-fit (the sweep's C Omega^2 law) "
+            "or per-step (each step's own line).",
+        ),
     ] = "omega2-fit",
     model_configuration: Annotated[
         list[str] | None,
-        typer.Option("--model-configuration",
-                     help="Configuration the --model wheel describes (repeatable; default "
-                          "flexible): only its Campbell points are matched to model modes."),
+        typer.Option(
+            "--model-configuration",
+            help="Configuration the --model wheel describes (repeatable; default "
+            "flexible): only its Campbell points are matched to model modes.",
+        ),
     ] = None,
     band: Annotated[
         list[str] | None,
-        typer.Option("--band", help="Named band name:lo:hi in Hz (repeatable; defaults "
-                                    "lf:0:100, hf:100:700)."),
+        typer.Option(
+            "--band",
+            help="Named band name:lo:hi in Hz (repeatable; defaults lf:0:100, hf:100:700).",
+        ),
     ] = None,
     compare_speed_rpm: Annotated[
         float, typer.Option("--compare-speed-rpm", help="Flexible-vs-rigid comparison speed.")
@@ -108,15 +126,35 @@ def reduce(
     """
     from mvtest.reduce import reduce_store
 
-    settings = _settings(orders, inertia, band, detect_snr_db, detect_consecutive,
-                         compare_speed_rpm, resolution_hz, detect_method, model_configuration)
-    kwargs = dict(settings=settings, out_dir=out, model_config=model, jobs=jobs,
-                  scheduler=scheduler, chunk_samples=chunk_samples)
+    settings = _settings(
+        orders,
+        inertia,
+        band,
+        detect_snr_db,
+        detect_consecutive,
+        compare_speed_rpm,
+        resolution_hz,
+        detect_method,
+        model_configuration,
+    )
+    kwargs = dict(
+        settings=settings,
+        out_dir=out,
+        model_config=model,
+        jobs=jobs,
+        scheduler=scheduler,
+        chunk_samples=chunk_samples,
+    )
     if not quiet and not json_out and sys.stderr.isatty():
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-        bar = Progress(TextColumn("reduce"), BarColumn(), MofNCompleteColumn(),
-                       TextColumn("{task.description}"), transient=True)
+        bar = Progress(
+            TextColumn("reduce"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.description}"),
+            transient=True,
+        )
         task: list[Any] = []
 
         def progress(event: str, done: int, total: int, run_id: str) -> None:
@@ -137,8 +175,9 @@ def reduce(
             + ("" if summary.tables_rebuilt else " (nothing changed)")
         )
     for run_id, message in summary.failed:
-        typer.echo(message if message.startswith(f"run {run_id}") else f"run {run_id}: {message}",
-                   err=True)
+        typer.echo(
+            message if message.startswith(f"run {run_id}") else f"run {run_id}: {message}", err=True
+        )
     if summary.failed:
         raise typer.Exit(code=1)
 

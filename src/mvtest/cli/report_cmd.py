@@ -19,26 +19,39 @@ def _split(ids: str | None) -> tuple[str, ...]:
 def report(
     store: Annotated[Path, typer.Argument(help="The store directory (after `mvtest reduce`).")],
     out: Annotated[Path, typer.Option("--out", help="Output directory for the report.")],
-    model: Annotated[Path | None, typer.Option(
-        "--model", help="Wheel config (TOML): model curves and the model columns of tables.")
+    model: Annotated[
+        Path | None,
+        typer.Option(
+            "--model", help="Wheel config (TOML): model curves and the model columns of tables."
+        ),
     ] = None,
-    compare_speed_rpm: Annotated[float, typer.Option(
-        "--compare-speed-rpm", help="Speed of the flexible-vs-rigid comparison (rpm).")
+    compare_speed_rpm: Annotated[
+        float,
+        typer.Option(
+            "--compare-speed-rpm", help="Speed of the flexible-vs-rigid comparison (rpm)."
+        ),
     ] = 2400.0,
-    formats: Annotated[str, typer.Option(
-        "--formats", help="Per-figure files, comma-separated: png, svg, pdf.")
+    formats: Annotated[
+        str, typer.Option("--formats", help="Per-figure files, comma-separated: png, svg, pdf.")
     ] = "png,svg,pdf",
-    reduced_dir: Annotated[Path | None, typer.Option(
-        "--reduced-dir", help="Reduced tables, if not STORE/reduced (`reduce --out`).")
+    reduced_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--reduced-dir", help="Reduced tables, if not STORE/reduced (`reduce --out`)."
+        ),
     ] = None,
-    thumbnails: Annotated[str | None, typer.Option(
-        "--thumbnails", help="Figure ids to write as small PNGs for a README, comma-separated.")
+    thumbnails: Annotated[
+        str | None,
+        typer.Option(
+            "--thumbnails", help="Figure ids to write as small PNGs for a README, comma-separated."
+        ),
     ] = None,
-    thumbnails_dir: Annotated[Path | None, typer.Option(
-        "--thumbnails-dir", help="Where thumbnails go (default OUT/thumbnails).")
+    thumbnails_dir: Annotated[
+        Path | None,
+        typer.Option("--thumbnails-dir", help="Where thumbnails go (default OUT/thumbnails)."),
     ] = None,
-    thumbnail_width: Annotated[int, typer.Option(
-        "--thumbnail-width", min=16, help="Thumbnail width in pixels.")
+    thumbnail_width: Annotated[
+        int, typer.Option("--thumbnail-width", min=16, help="Thumbnail width in pixels.")
     ] = 480,
     quiet: Annotated[bool, typer.Option("--quiet", help="Print nothing but errors.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
@@ -49,9 +62,15 @@ def report(
     show = not (quiet or as_json) and sys.stderr.isatty()
     with stage_progress(show) as prog:
         summary = build_report(
-            store, out, model_config=model, compare_speed_rpm=compare_speed_rpm,
-            formats=formats, reduced_dir=reduced_dir, thumbnails=_split(thumbnails),
-            thumbnails_dir=thumbnails_dir, thumbnail_width_px=thumbnail_width,
+            store,
+            out,
+            model_config=model,
+            compare_speed_rpm=compare_speed_rpm,
+            formats=formats,
+            reduced_dir=reduced_dir,
+            thumbnails=_split(thumbnails),
+            thumbnails_dir=thumbnails_dir,
+            thumbnail_width_px=thumbnail_width,
             progress=(lambda detail: prog("report", detail)) if prog is not None else None,
         )
     if as_json:

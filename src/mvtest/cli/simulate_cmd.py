@@ -20,13 +20,19 @@ def simulate(
     seed: Annotated[int, typer.Option("--seed", help="Random seed (same seed, same bytes).")] = 1,
     preset: Annotated[
         str,
-        typer.Option("--preset", help="small: the sample campaign (every run kind, < 10 MB); "
-                                      "full: 0-7000 rpm in 100 rpm steps (~350 runs)."),
+        typer.Option(
+            "--preset",
+            help="small: the sample campaign (every run kind, < 10 MB); "
+            "full: 0-7000 rpm in 100 rpm steps (~350 runs).",
+        ),
     ] = "small",
     model: Annotated[
         Path | None,
-        typer.Option("--model", help="Wheel model config of the flexible wheel "
-                                     "(default: the rig description's flexible_wheel)."),
+        typer.Option(
+            "--model",
+            help="Wheel model config of the flexible wheel "
+            "(default: the rig description's flexible_wheel).",
+        ),
     ] = None,
     rig: Annotated[
         Path | None,
@@ -40,17 +46,28 @@ def simulate(
 
     progress = None
     if not quiet and not json_out and sys.stderr.isatty():
+
         def progress(done: int, total: int, run_id: str) -> None:
             typer.echo(f"\r{done}/{total} {run_id:<28}", err=True, nl=done == total)
 
-    s = simulate_campaign(out_dir, seed=seed, preset=preset, model_config=model,
-                          rig_config=rig, progress=progress)
+    s = simulate_campaign(
+        out_dir, seed=seed, preset=preset, model_config=model, rig_config=rig, progress=progress
+    )
     if json_out:
-        echo_json({"out": str(s.out_dir), "manifest": str(s.manifest), "truth": str(s.truth),
-                   "n_runs": s.n_runs, "bytes": s.bytes_written, "kinds": s.kinds})
+        echo_json(
+            {
+                "out": str(s.out_dir),
+                "manifest": str(s.manifest),
+                "truth": str(s.truth),
+                "n_runs": s.n_runs,
+                "bytes": s.bytes_written,
+                "kinds": s.kinds,
+            }
+        )
     elif not quiet:
-        typer.echo(f"{s.n_runs} runs, {s.bytes_written / 1e6:.1f} MB -> {s.manifest} "
-                   f"(truth: {s.truth})")
+        typer.echo(
+            f"{s.n_runs} runs, {s.bytes_written / 1e6:.1f} MB -> {s.manifest} (truth: {s.truth})"
+        )
 
 
 def register(app: typer.Typer) -> None:

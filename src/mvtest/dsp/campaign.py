@@ -159,8 +159,15 @@ def critical_speed_from_peak(speeds, amplitudes) -> PeakEstimate:
 # first detectable line
 
 
-def first_detectable(speeds, amplitudes=None, noise_levels=None, *, snr_db=None,
-                     threshold_db: float = 10.0, consecutive: int = 1) -> float | None:
+def first_detectable(
+    speeds,
+    amplitudes=None,
+    noise_levels=None,
+    *,
+    snr_db=None,
+    threshold_db: float = 10.0,
+    consecutive: int = 1,
+) -> float | None:
     """First speed at which a line stands above the noise by ``threshold_db``.
 
     Parameters
@@ -243,8 +250,9 @@ class LineLaw:
         return abs(self.coefficient) * np.asarray(omega_rad_s, dtype=float) ** self.exponent
 
 
-def fit_line_law(omega_rad_s, amplitudes, noise_levels, *, exponent: float = 2.0,
-                 coherent: bool = True) -> LineLaw:
+def fit_line_law(
+    omega_rad_s, amplitudes, noise_levels, *, exponent: float = 2.0, coherent: bool = True
+) -> LineLaw:
     """Weighted least-squares fit of a line's law ``z = C Ω^p`` over a sweep.
 
     Parameters
@@ -320,8 +328,13 @@ class HarmonicModelTerm:
     n_points: int
 
 
-def fit_harmonic_model(omega_rad_s, amplitudes, orders: Sequence[float] = (1.0,), *,
-                       max_speed_rad_s: float | None = None) -> list[HarmonicModelTerm]:
+def fit_harmonic_model(
+    omega_rad_s,
+    amplitudes,
+    orders: Sequence[float] = (1.0,),
+    *,
+    max_speed_rad_s: float | None = None,
+) -> list[HarmonicModelTerm]:
     """Least-squares fit of ``F_i = C_i Ω²`` per order (through the origin in Ω²).
 
     Parameters
@@ -364,8 +377,9 @@ def fit_harmonic_model(omega_rad_s, amplitudes, orders: Sequence[float] = (1.0,)
         ss_res = float(np.sum((y - c * x) ** 2))
         ss_tot = float(np.sum((y - y.mean()) ** 2))
         r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else (1.0 if ss_res == 0 else -math.inf)
-        out.append(HarmonicModelTerm(o, c, r2, float(np.max(w[use])) if bound == math.inf
-                                     else bound, n))
+        out.append(
+            HarmonicModelTerm(o, c, r2, float(np.max(w[use])) if bound == math.inf else bound, n)
+        )
     return out
 
 
@@ -424,17 +438,23 @@ def cascade_matrix(speeds, spectra: Sequence[Spectrum], *, frequency_hz=None) ->
             raise DspError(f"spectrum {i} has {sp.values.shape[0]} channels; give one channel each")
     if frequency_hz is not None:
         grid = np.asarray(frequency_hz, dtype=float)
-    elif all(sp.frequency_hz.shape == spectra[0].frequency_hz.shape
-             and np.array_equal(sp.frequency_hz, spectra[0].frequency_hz) for sp in spectra):
+    elif all(
+        sp.frequency_hz.shape == spectra[0].frequency_hz.shape
+        and np.array_equal(sp.frequency_hz, spectra[0].frequency_hz)
+        for sp in spectra
+    ):
         grid = spectra[0].frequency_hz
     else:
         finest = min(spectra, key=lambda sp: sp.resolution_hz)
         fmax = min(sp.frequency_hz[-1] for sp in spectra)
         grid = finest.frequency_hz[finest.frequency_hz <= fmax]
-    rows = np.array([
-        sp.values if np.array_equal(sp.frequency_hz, grid)
-        else np.interp(grid, sp.frequency_hz, sp.values, left=np.nan, right=np.nan)
-        for sp in spectra
-    ])
+    rows = np.array(
+        [
+            sp.values
+            if np.array_equal(sp.frequency_hz, grid)
+            else np.interp(grid, sp.frequency_hz, sp.values, left=np.nan, right=np.nan)
+            for sp in spectra
+        ]
+    )
     order = np.argsort(s, kind="stable")
     return Cascade(s[order], np.array(grid), rows[order], kinds.pop(), units.pop())

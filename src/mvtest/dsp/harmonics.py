@@ -83,8 +83,9 @@ def _check_positive(name: str, value: float) -> float:
     return v
 
 
-def estimate_spin_frequency(x, fs_hz: float, nominal_hz: float, *, search: float = 0.1,
-                            order: float = 1.0) -> float:
+def estimate_spin_frequency(
+    x, fs_hz: float, nominal_hz: float, *, search: float = 0.1, order: float = 1.0
+) -> float:
     """Measure the spin frequency from the line nearest the nominal speed.
 
     Parameters
@@ -141,8 +142,15 @@ class StreamingSpinEstimate:
 
     _OVERSAMPLE = 16
 
-    def __init__(self, fs_hz: float, n_total: int, nominal_hz: float, *, search: float = 0.1,
-                 order: float = 1.0) -> None:
+    def __init__(
+        self,
+        fs_hz: float,
+        n_total: int,
+        nominal_hz: float,
+        *,
+        search: float = 0.1,
+        order: float = 1.0,
+    ) -> None:
         fs = check_fs(fs_hz)
         nominal = _check_positive("nominal_hz", nominal_hz)
         order = _check_positive("order", order)
@@ -178,8 +186,9 @@ class StreamingSpinEstimate:
         self.n_samples = 0
 
     def _dtft(self, y: np.ndarray, first: int) -> np.ndarray:
-        z = sps.zoom_fft(y, [self.g_lo, self.g_lo + self.m * self.step], m=self.m,
-                         fs=self.fs_hz, axis=-1)
+        z = sps.zoom_fft(
+            y, [self.g_lo, self.g_lo + self.m * self.step], m=self.m, fs=self.fs_hz, axis=-1
+        )
         return z * np.exp(-2j * np.pi * self.grid * (first / self.fs_hz))
 
     def update(self, chunk) -> None:
@@ -331,8 +340,9 @@ def spin_peak_coarse(x, fs_hz: float, nominal_hz: float, *, search: float = 0.1)
     return float((k + (delta if right >= left else -delta)) * df)
 
 
-def tacho_pulse_times(tacho, fs_hz: float, *, threshold: float | None = None,
-                      edge: str = "rising", t0_s: float = 0.0) -> np.ndarray:
+def tacho_pulse_times(
+    tacho, fs_hz: float, *, threshold: float | None = None, edge: str = "rising", t0_s: float = 0.0
+) -> np.ndarray:
     """Times (s) of the once-per-rev pulses of a tacho channel, interpolated between samples.
 
     Parameters
@@ -399,8 +409,15 @@ class StreamingTacho:
         Time of the first sample (s).
     """
 
-    def __init__(self, fs_hz: float, threshold: float, rearm_level: float, *,
-                 edge: str = "rising", t0_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        fs_hz: float,
+        threshold: float,
+        rearm_level: float,
+        *,
+        edge: str = "rising",
+        t0_s: float = 0.0,
+    ) -> None:
         self.fs_hz = check_fs(fs_hz)
         if edge not in ("rising", "falling"):
             raise DspError(f"edge must be 'rising' or 'falling', got {edge!r}")
@@ -472,9 +489,15 @@ class TachoReference:
     pulse_times_s: np.ndarray
 
 
-def tacho_reference(tacho, fs_hz: float, *, threshold: float | None = None,
-                    edge: str = "rising", max_jitter: float = 0.25,
-                    t0_s: float = 0.0) -> TachoReference:
+def tacho_reference(
+    tacho,
+    fs_hz: float,
+    *,
+    threshold: float | None = None,
+    edge: str = "rising",
+    max_jitter: float = 0.25,
+    t0_s: float = 0.0,
+) -> TachoReference:
     """Spin frequency and phase origin from a once-per-rev tacho channel.
 
     The pulse times are fitted with a straight line against the pulse count (least squares).
@@ -510,11 +533,18 @@ def _reference_from_times(times: np.ndarray, max_jitter: float) -> TachoReferenc
     return TachoReference(float(1.0 / slope), float(intercept), times)
 
 
-def spin_frequency_from_tacho(tacho, fs_hz: float, *, threshold: float | None = None,
-                              edge: str = "rising", max_jitter: float = 0.25) -> float:
+def spin_frequency_from_tacho(
+    tacho,
+    fs_hz: float,
+    *,
+    threshold: float | None = None,
+    edge: str = "rising",
+    max_jitter: float = 0.25,
+) -> float:
     """Spin frequency (Hz) from a once-per-rev tacho channel (see :func:`tacho_reference`)."""
-    return tacho_reference(tacho, fs_hz, threshold=threshold, edge=edge,
-                           max_jitter=max_jitter).spin_hz
+    return tacho_reference(
+        tacho, fs_hz, threshold=threshold, edge=edge, max_jitter=max_jitter
+    ).spin_hz
 
 
 # ---------------------------------------------------------------------------------------------
@@ -567,10 +597,18 @@ class StreamingHarmonics:
     #: Samples per block of the design matrix: bounds the temporary memory of an update.
     _BLOCK = 1 << 16
 
-    def __init__(self, fs_hz: float, spin_hz: float, orders: Sequence[float] = (1.0,), *,
-                 t0_s: float = 0.0, reference_time_s: float | None = None,
-                 noise_band_hz: float | None = None, noise_nperseg: int | None = None,
-                 unit: str = "N") -> None:
+    def __init__(
+        self,
+        fs_hz: float,
+        spin_hz: float,
+        orders: Sequence[float] = (1.0,),
+        *,
+        t0_s: float = 0.0,
+        reference_time_s: float | None = None,
+        noise_band_hz: float | None = None,
+        noise_nperseg: int | None = None,
+        unit: str = "N",
+    ) -> None:
         self.fs_hz = check_fs(fs_hz)
         self.spin_hz = _check_positive("spin_hz", spin_hz)
         try:
@@ -592,13 +630,17 @@ class StreamingHarmonics:
         self.freqs_hz = np.array(self.orders) * self.spin_hz
         self.t0_s = float(t0_s)
         self.reference_time_s = None if reference_time_s is None else float(reference_time_s)
-        self.noise_band_hz = (self.spin_hz / 2.0 if noise_band_hz is None
-                              else _check_positive("noise_band_hz", noise_band_hz))
+        self.noise_band_hz = (
+            self.spin_hz / 2.0
+            if noise_band_hz is None
+            else _check_positive("noise_band_hz", noise_band_hz)
+        )
         if noise_nperseg is None:
             noise_nperseg = _default_noise_nperseg(self.fs_hz, self.noise_band_hz)
         self.unit = unit
-        self._welch = StreamingWelch(self.fs_hz, nperseg=noise_nperseg, unit=unit,
-                                     window=NOISE_WINDOW)
+        self._welch = StreamingWelch(
+            self.fs_hz, nperseg=noise_nperseg, unit=unit, window=NOISE_WINDOW
+        )
         ncol = 1 + 2 * len(self.orders)
         self._G = np.zeros((ncol, ncol))
         self._b: np.ndarray | None = None
@@ -687,18 +729,37 @@ class StreamingHarmonics:
             snr = 20.0 * np.log10(amp / noise_amp)
         out = []
         for j, o in enumerate(self.orders):
+
             def pick(v: np.ndarray, j: int = j):
                 return float(v[j, 0]) if self._one_d else v[j].copy()
 
-            out.append(Harmonic(o, float(self.freqs_hz[j]), pick(amp), pick(phase_deg), pick(snr),
-                                pick(noise_amp), pick(n0), self.unit))
+            out.append(
+                Harmonic(
+                    o,
+                    float(self.freqs_hz[j]),
+                    pick(amp),
+                    pick(phase_deg),
+                    pick(snr),
+                    pick(noise_amp),
+                    pick(n0),
+                    self.unit,
+                )
+            )
         return out
 
 
-def harmonic_amplitudes(x, fs_hz: float, spin_hz: float, orders: Sequence[float] = (1.0,), *,
-                        t0_s: float = 0.0, noise_band_hz: float | None = None,
-                        reference_time_s: float | None = None, noise_nperseg: int | None = None,
-                        unit: str = "N") -> list[Harmonic]:
+def harmonic_amplitudes(
+    x,
+    fs_hz: float,
+    spin_hz: float,
+    orders: Sequence[float] = (1.0,),
+    *,
+    t0_s: float = 0.0,
+    noise_band_hz: float | None = None,
+    reference_time_s: float | None = None,
+    noise_nperseg: int | None = None,
+    unit: str = "N",
+) -> list[Harmonic]:
     """Amplitude, phase and SNR of lines at exact multiples of the spin frequency.
 
     Parameters
@@ -743,9 +804,18 @@ def harmonic_amplitudes(x, fs_hz: float, spin_hz: float, orders: Sequence[float]
     spin_hz = _check_positive("spin_hz", spin_hz)
     band = spin_hz / 2.0 if noise_band_hz is None else noise_band_hz
     if noise_nperseg is None:
-        noise_nperseg = min(arr.shape[-1], _default_noise_nperseg(fs, _check_positive(
-            "noise_band_hz", band)))
-    acc = StreamingHarmonics(fs, spin_hz, orders, t0_s=t0_s, reference_time_s=reference_time_s,
-                             noise_band_hz=noise_band_hz, noise_nperseg=noise_nperseg, unit=unit)
+        noise_nperseg = min(
+            arr.shape[-1], _default_noise_nperseg(fs, _check_positive("noise_band_hz", band))
+        )
+    acc = StreamingHarmonics(
+        fs,
+        spin_hz,
+        orders,
+        t0_s=t0_s,
+        reference_time_s=reference_time_s,
+        noise_band_hz=noise_band_hz,
+        noise_nperseg=noise_nperseg,
+        unit=unit,
+    )
     acc.update(arr)
     return acc.result()

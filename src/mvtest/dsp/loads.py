@@ -194,8 +194,9 @@ def _kistler_geometry(a: float, b: float, az0: float) -> tuple[float, float, flo
     return _pos("a (m)", a), _pos("b (m)", b), _finite("az0 (m)", az0)
 
 
-def kistler_loads(fx12, fx34, fy14, fy23, fz1, fz2, fz3, fz4, a: float, b: float,
-                  az0: float) -> dict[str, np.ndarray]:
+def kistler_loads(
+    fx12, fx34, fy14, fy23, fz1, fz2, fz3, fz4, a: float, b: float, az0: float
+) -> dict[str, np.ndarray]:
     """Six loads from the eight channels of a Kistler 9253B12 table.
 
     Sensors 1 at (+a, +b), 2 at (−a, +b), 3 at (−a, −b), 4 at (+a, −b) in the force plane.
@@ -228,12 +229,21 @@ def kistler_loads(fx12, fx34, fy14, fy23, fz1, fz2, fz3, fz4, a: float, b: float
     Mx = b * (fz1 + fz2 - fz3 - fz4)
     My = a * (-fz1 + fz2 + fz3 - fz4)
     Mz = b * (-fx12 + fx34) + a * (fy14 - fy23)
-    return {"Fx": Fx, "Fy": Fy, "Fz": Fz, "Mx": Mx, "My": My, "Mz": Mz,
-            "Mx_top": Mx + Fy * az0, "My_top": My - Fx * az0}
+    return {
+        "Fx": Fx,
+        "Fy": Fy,
+        "Fz": Fz,
+        "Mx": Mx,
+        "My": My,
+        "Mz": Mz,
+        "Mx_top": Mx + Fy * az0,
+        "My_top": My - Fx * az0,
+    }
 
 
-def kistler_channels(Fx, Fy, Fz, Mx, My, Mz, a: float, b: float,
-                     az0: float) -> dict[str, np.ndarray]:
+def kistler_channels(
+    Fx, Fy, Fz, Mx, My, Mz, a: float, b: float, az0: float
+) -> dict[str, np.ndarray]:
     """One consistent distribution of a known load over the eight Kistler channels.
 
     Parameters

@@ -166,9 +166,18 @@ class Spectrum:
 
     def _replace(self, values: np.ndarray, kind: str) -> Spectrum:
         return Spectrum(
-            self.frequency_hz, values, kind, _unit_for(kind, self.signal_unit), self.window,
-            self.nperseg, self.noverlap, self.fs_hz, self.enbw_hz, self.signal_unit,
-            self.n_segments, self.detrend,
+            self.frequency_hz,
+            values,
+            kind,
+            _unit_for(kind, self.signal_unit),
+            self.window,
+            self.nperseg,
+            self.noverlap,
+            self.fs_hz,
+            self.enbw_hz,
+            self.signal_unit,
+            self.n_segments,
+            self.detrend,
         )
 
     def _edge_mask(self) -> np.ndarray:
@@ -212,8 +221,9 @@ def default_nperseg(n: int, fs_hz: float) -> int:
     return int(min(n, target))
 
 
-def _segment_params(n: int | None, fs: float, nperseg: int | None,
-                    overlap: float) -> tuple[int, int]:
+def _segment_params(
+    n: int | None, fs: float, nperseg: int | None, overlap: float
+) -> tuple[int, int]:
     if nperseg is None:
         if n is None:
             raise DspError("nperseg must be given for a streaming spectrum")
@@ -260,15 +270,23 @@ def _welch(x, fs_hz, unit, nperseg, window, overlap, detrend) -> Spectrum:
     fs = check_fs(fs_hz)
     arr = as_signal(x)
     nperseg, _ = _segment_params(arr.shape[-1], fs, nperseg, overlap)
-    acc = StreamingWelch(fs, nperseg=nperseg, unit=unit, window=window, overlap=overlap,
-                         detrend=detrend)
+    acc = StreamingWelch(
+        fs, nperseg=nperseg, unit=unit, window=window, overlap=overlap, detrend=detrend
+    )
     acc.update(arr)
     return acc.result()
 
 
-def welch_psd(x, fs_hz: float, *, unit: str = "N", nperseg: int | None = None,
-              window: Any = "hann", overlap: float = 0.5,
-              detrend: str | None = "constant") -> Spectrum:
+def welch_psd(
+    x,
+    fs_hz: float,
+    *,
+    unit: str = "N",
+    nperseg: int | None = None,
+    window: Any = "hann",
+    overlap: float = 0.5,
+    detrend: str | None = "constant",
+) -> Spectrum:
     """One-sided Welch power spectral density.
 
     Parameters
@@ -304,9 +322,16 @@ def welch_psd(x, fs_hz: float, *, unit: str = "N", nperseg: int | None = None,
     return _welch(x, fs_hz, unit, nperseg, window, overlap, detrend)
 
 
-def amplitude_spectrum(x, fs_hz: float, *, unit: str = "N", nperseg: int | None = None,
-                       window: Any = "flattop", overlap: float = 0.5,
-                       detrend: str | None = "constant") -> Spectrum:
+def amplitude_spectrum(
+    x,
+    fs_hz: float,
+    *,
+    unit: str = "N",
+    nperseg: int | None = None,
+    window: Any = "flattop",
+    overlap: float = 0.5,
+    detrend: str | None = "constant",
+) -> Spectrum:
     """Window-corrected peak-amplitude spectrum (a sine of amplitude A shows a peak A).
 
     Parameters are those of :func:`welch_psd`; the default window is ``"flattop"`` because its
@@ -436,8 +461,16 @@ class StreamingWelch:
     #: Segments transformed per FFT call: bounds the temporary memory of one update.
     _BLOCK_SAMPLES = 1 << 21
 
-    def __init__(self, fs_hz: float, *, nperseg: int, unit: str = "N", window: Any = "hann",
-                 overlap: float = 0.5, detrend: str | None = "constant") -> None:
+    def __init__(
+        self,
+        fs_hz: float,
+        *,
+        nperseg: int,
+        unit: str = "N",
+        window: Any = "hann",
+        overlap: float = 0.5,
+        detrend: str | None = "constant",
+    ) -> None:
         self.fs_hz = check_fs(fs_hz)
         self.nperseg, self.noverlap = _segment_params(None, self.fs_hz, nperseg, overlap)
         self.step = self.nperseg - self.noverlap
@@ -500,9 +533,20 @@ class StreamingWelch:
         p[:, 1 : -1 if self.nperseg % 2 == 0 else None] *= 2.0
         f = np.fft.rfftfreq(self.nperseg, 1.0 / self.fs_hz)
         enbw = float(self.fs_hz * np.sum(self._w**2) / np.sum(self._w) ** 2)
-        spec = Spectrum(f, p[0] if self._one_d else p, "psd", density_unit(self.unit),
-                        self.window_name, self.nperseg, self.noverlap, self.fs_hz, enbw,
-                        self.unit, self.n_segments, self.detrend)
+        spec = Spectrum(
+            f,
+            p[0] if self._one_d else p,
+            "psd",
+            density_unit(self.unit),
+            self.window_name,
+            self.nperseg,
+            self.noverlap,
+            self.fs_hz,
+            enbw,
+            self.unit,
+            self.n_segments,
+            self.detrend,
+        )
         if kind == "psd":
             return spec
         if kind == "asd":

@@ -75,24 +75,26 @@ def build_run(campaign: Campaign, spec: RunSpec, *, provenance: Mapping[str, Any
     # awaited last. A pool per call starts no thread when the caller gave the hash, and is
     # safe in forked ingest workers.
     with cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-hash") as pool:
-        hashing = (None if "source_sha256" in provenance
-                   else pool.submit(source_sha256, spec.path))
+        hashing = None if "source_sha256" in provenance else pool.submit(source_sha256, spec.path)
         try:
             fmt = detect_format(spec.path)
             raw = READERS[fmt].read(spec.path)
         except ReaderError as exc:
             raise ReaderError(f"run {run_id} in {manifest}: {exc}") from None
-        fs_hz, warnings = check_recording(raw, specs, run_id=run_id, manifest=manifest,
-                                          fs_expected_hz=spec.fs_hz)
+        fs_hz, warnings = check_recording(
+            raw, specs, run_id=run_id, manifest=manifest, fs_expected_hz=spec.fs_hz
+        )
         data, channels = calibrate(raw, specs, run_id=run_id, manifest=manifest)
         start_time = raw.start_time
         del raw  # the calibrated copy is all we keep: halve the peak memory for the checks
         where = f"run {run_id} in {manifest} ({spec.path.name})"
-        check_duration(data.shape[1], fs_hz, min_resolution_hz=campaign.min_resolution_hz,
-                       where=where)
+        check_duration(
+            data.shape[1], fs_hz, min_resolution_hz=campaign.min_resolution_hz, where=where
+        )
         warnings += clipping_warnings(data, channels)
-        warnings += spin_warnings(data, channels, fs_hz, spec.meta,
-                                  tolerance=campaign.spin_tolerance)
+        warnings += spin_warnings(
+            data, channels, fs_hz, spec.meta, tolerance=campaign.spin_tolerance
+        )
         try:
             src_sha = None if hashing is None else hashing.result()
         except ReaderError as exc:
@@ -119,4 +121,3 @@ def build_run(campaign: Campaign, spec: RunSpec, *, provenance: Mapping[str, Any
         warnings=tuple(warnings),
         start_time=start_time,
     )
-

@@ -60,8 +60,18 @@ QUANTITY_DIMENSION = {"acceleration": "acceleration", "force": "force", "tacho":
 #: Spellings of units that acquisition software writes, mapped to ours. Symbols are matched
 #: case-sensitively (``MV`` is a megavolt, not ``mV``); only spelled-out words ignore case.
 _FILE_UNIT_ALIASES = {
-    "v": "V", "mv": "mV", "uv": "uV", "µV": "uV", "μV": "uV", "pc": "pC", "nc": "nC",
-    "m/s2": "m/s^2", "m/s²": "m/s^2", "m/s/s": "m/s^2", "m s^-2": "m/s^2", "n": "N",
+    "v": "V",
+    "mv": "mV",
+    "uv": "uV",
+    "µV": "uV",
+    "μV": "uV",
+    "pc": "pC",
+    "nc": "nC",
+    "m/s2": "m/s^2",
+    "m/s²": "m/s^2",
+    "m/s/s": "m/s^2",
+    "m s^-2": "m/s^2",
+    "n": "N",
 }
 _FILE_UNIT_WORDS = {"volt": "V", "volts": "V", "newton": "N", "newtons": "N"}
 
@@ -108,8 +118,7 @@ def channel_factor(spec: ChannelSpec, *, where: str) -> tuple[float, str]:
         )
     if spec.quantity not in QUANTITY_DIMENSION:
         raise ManifestError(
-            f"{where}: unknown quantity {spec.quantity!r} "
-            f"(known: {', '.join(QUANTITY_DIMENSION)})"
+            f"{where}: unknown quantity {spec.quantity!r} (known: {', '.join(QUANTITY_DIMENSION)})"
         )
     raw_dim, raw_to_si = RAW_UNITS[spec.raw_unit]
     want_dim = QUANTITY_DIMENSION[spec.quantity]
@@ -233,7 +242,8 @@ def calibrate(
                     if spec.amplifier_N_per_V is not None
                     else spec.sensitivity
                 ),
-                sensitivity_unit="N/V" if spec.amplifier_N_per_V is not None
+                sensitivity_unit="N/V"
+                if spec.amplifier_N_per_V is not None
                 else spec.sensitivity_unit,
                 sign=spec.sign,
             )

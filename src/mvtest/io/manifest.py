@@ -209,7 +209,10 @@ class _Ctx:
 
 
 def _check_keys(
-    ctx: _Ctx, where: str, table: Mapping[str, Any], allowed: tuple[str, ...] | set[str],
+    ctx: _Ctx,
+    where: str,
+    table: Mapping[str, Any],
+    allowed: tuple[str, ...] | set[str],
     required: tuple[str, ...] = (),
 ) -> None:
     for key in table:
@@ -220,8 +223,15 @@ def _check_keys(
             raise ctx.fail(where, f"missing key {key!r}")
 
 
-def _number(ctx: _Ctx, where: str, key: str, value: Any, *, positive: bool = False,
-            nonnegative: bool = False) -> float:
+def _number(
+    ctx: _Ctx,
+    where: str,
+    key: str,
+    value: Any,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         if isinstance(value, str):
             try:
@@ -249,8 +259,12 @@ def _string(ctx: _Ctx, where: str, key: str, value: Any) -> str:
 # ---- sections -------------------------------------------------------------------------------
 
 _SEISMIC_REQUIRED = ("Ms_kg", "Isxx_kg_m2", "Isyy_kg_m2", "Iszz_kg_m2", "d1_m", "d2_m", "d3_m")
-_SEISMIC_OPTIONAL = ("body_mass_kg", "body_Ixx_kg_m2", "body_Iyy_kg_m2",
-                     "body_cm_below_system_cm_m")
+_SEISMIC_OPTIONAL = (
+    "body_mass_kg",
+    "body_Ixx_kg_m2",
+    "body_Iyy_kg_m2",
+    "body_cm_below_system_cm_m",
+)
 _KISTLER_KEYS = ("type", "a_m", "b_m", "az0_m")
 
 
@@ -263,8 +277,7 @@ def _seismic(ctx: _Ctx, table: Any) -> SeismicRig:
     for key, value in table.items():
         # Inertias, masses and the accelerometer spacing are all > 0; the body's c.m. offset
         # may be of either sign (it is a signed distance).
-        vals[key] = _number(ctx, where, key, value,
-                            positive=key != "body_cm_below_system_cm_m")
+        vals[key] = _number(ctx, where, key, value, positive=key != "body_cm_below_system_cm_m")
     return SeismicRig(**vals)
 
 
@@ -281,8 +294,17 @@ def _kistler(ctx: _Ctx, table: Any) -> KistlerRig:
     )
 
 
-_CHANNEL_KEYS = ("source", "quantity", "axis", "sensitivity", "sensitivity_unit", "raw_unit",
-                 "sign", "amplifier_N_per_V", "optional")
+_CHANNEL_KEYS = (
+    "source",
+    "quantity",
+    "axis",
+    "sensitivity",
+    "sensitivity_unit",
+    "raw_unit",
+    "sign",
+    "amplifier_N_per_V",
+    "optional",
+)
 
 
 def _channel(ctx: _Ctx, system: str, name: str, table: Any) -> ChannelSpec:
@@ -293,8 +315,9 @@ def _channel(ctx: _Ctx, system: str, name: str, table: Any) -> ChannelSpec:
     amp = table.get("amplifier_N_per_V")
     if amp is not None:
         if "sensitivity" in table or "sensitivity_unit" in table:
-            raise ctx.fail(where, "give either amplifier_N_per_V or sensitivity/sensitivity_unit, "
-                                  "not both")
+            raise ctx.fail(
+                where, "give either amplifier_N_per_V or sensitivity/sensitivity_unit, not both"
+            )
         amp = _number(ctx, where, "amplifier_N_per_V", amp, positive=True)
         sensitivity, sens_unit = 1.0, "SI"
     else:
@@ -334,35 +357,53 @@ def _channels(ctx: _Ctx, table: Any) -> dict[str, Mapping[str, ChannelSpec]]:
     out: dict[str, Mapping[str, ChannelSpec]] = {}
     for system, chans in table.items():
         if system not in SYSTEMS:
-            raise ctx.fail("[channels]", f"unknown system {system!r}{_suggest(system, SYSTEMS)} "
-                                         f"(known: {', '.join(SYSTEMS)})")
+            raise ctx.fail(
+                "[channels]",
+                f"unknown system {system!r}{_suggest(system, SYSTEMS)} "
+                f"(known: {', '.join(SYSTEMS)})",
+            )
         if not isinstance(chans, dict) or not chans:
             raise ctx.fail(f"[channels.{system}]", "must be a non-empty table of sensors")
         specs: dict[str, ChannelSpec] = {}
         for name, entry in chans.items():
             if name not in SENSORS[system]:
-                raise ctx.fail(f"[channels.{system}]",
-                               f"unknown sensor {name!r}{_suggest(name, SENSORS[system])} "
-                               f"(known: {', '.join(SENSORS[system])})")
+                raise ctx.fail(
+                    f"[channels.{system}]",
+                    f"unknown sensor {name!r}{_suggest(name, SENSORS[system])} "
+                    f"(known: {', '.join(SENSORS[system])})",
+                )
             specs[name] = _channel(ctx, system, name, entry)
         sources = [s.source for s in specs.values()]
         for src in sources:
             if sources.count(src) > 1:
-                raise ctx.fail(f"[channels.{system}]",
-                               f"source {src!r} is used by more than one sensor")
+                raise ctx.fail(
+                    f"[channels.{system}]", f"source {src!r} is used by more than one sensor"
+                )
         out[system] = MappingProxyType(specs)
     return out
 
 
 # ---- runs -----------------------------------------------------------------------------------
 
-_RUN_KEYS = ("id", "file", "kind", "system", "speed_rpm", "plane", "configuration",
-             "added_mass_kg", "added_mass_radius_m", "repeat", "fs_hz")
+_RUN_KEYS = (
+    "id",
+    "file",
+    "kind",
+    "system",
+    "speed_rpm",
+    "plane",
+    "configuration",
+    "added_mass_kg",
+    "added_mass_radius_m",
+    "repeat",
+    "fs_hz",
+)
 _RUN_REQUIRED = ("id", "file", "kind", "system")
 
 
-def _run_from_fields(ctx: _Ctx, where: str, values: Mapping[str, Any],
-                     extra: Mapping[str, Any], root: Path) -> RunSpec:
+def _run_from_fields(
+    ctx: _Ctx, where: str, values: Mapping[str, Any], extra: Mapping[str, Any], root: Path
+) -> RunSpec:
     """Build one RunSpec from already key-checked values (TOML types or CSV strings)."""
     for key in _RUN_REQUIRED:
         if key not in values or values[key] in ("", None):
@@ -373,16 +414,21 @@ def _run_from_fields(ctx: _Ctx, where: str, values: Mapping[str, Any],
     where = f"{where} (run {run_id})" if run_id not in where else where
     kind = str(values["kind"]).strip()
     if kind not in RUN_KINDS:
-        raise ctx.fail(where, f"unknown kind {kind!r}{_suggest(kind, RUN_KINDS)} "
-                              f"(known: {', '.join(RUN_KINDS)})")
+        raise ctx.fail(
+            where,
+            f"unknown kind {kind!r}{_suggest(kind, RUN_KINDS)} (known: {', '.join(RUN_KINDS)})",
+        )
     system = str(values["system"]).strip()
     if system not in SYSTEMS:
-        raise ctx.fail(where, f"unknown system {system!r}{_suggest(system, SYSTEMS)} "
-                              f"(known: {', '.join(SYSTEMS)})")
+        raise ctx.fail(
+            where,
+            f"unknown system {system!r}{_suggest(system, SYSTEMS)} (known: {', '.join(SYSTEMS)})",
+        )
     plane = str(values.get("plane", "") or "").strip()
     if plane not in (*PLANES, ""):
-        raise ctx.fail(where, f"unknown plane {plane!r}{_suggest(plane, PLANES)} "
-                              f"(known: {', '.join(PLANES)})")
+        raise ctx.fail(
+            where, f"unknown plane {plane!r}{_suggest(plane, PLANES)} (known: {', '.join(PLANES)})"
+        )
 
     def num(key: str, default: float, **kw: bool) -> float:
         v = values.get(key, "")
@@ -421,8 +467,9 @@ def _run_blocks(ctx: _Ctx, blocks: Any, root: Path) -> list[tuple[str, RunSpec]]
         raise ctx.fail("[[runs]]", "must be an array of tables ([[runs]])")
     out = []
     for i, block in enumerate(blocks, start=1):
-        where = f"[[runs]] #{i}" + (f" (run {block['id']})" if isinstance(block, dict)
-                                    and "id" in block else "")
+        where = f"[[runs]] #{i}" + (
+            f" (run {block['id']})" if isinstance(block, dict) and "id" in block else ""
+        )
         if not isinstance(block, dict):
             raise ctx.fail(where, "must be a table")
         _check_keys(ctx, where, block, _RUN_KEYS, _RUN_REQUIRED)
@@ -445,15 +492,15 @@ def _run_tables(ctx: _Ctx, tables: Any, root: Path) -> list[tuple[str, RunSpec]]
             raise ctx.fail(where, f"run table {rel} does not exist")
         with path.open(newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.reader(fh))
-        rows = [r for r in rows if r and any(c.strip() for c in r)
-                and not r[0].lstrip().startswith("#")]
+        rows = [
+            r for r in rows if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
+        ]
         if not rows:
             raise ctx.fail(f"run table {rel}", "is empty (no header row)")
         header = [h.strip() for h in rows[0]]
         for key in _RUN_REQUIRED:
             if key not in header:
-                raise ctx.fail(f"run table {rel}", f"missing column {key!r}"
-                                                   f"{_suggest(key, header)}")
+                raise ctx.fail(f"run table {rel}", f"missing column {key!r}{_suggest(key, header)}")
         for j, row in enumerate(rows[1:], start=2):
             rwhere = f"run table {rel} row {j}"
             if len(row) != len(header):
@@ -477,7 +524,7 @@ def _glob_to_regex(pattern: str) -> re.Pattern[str]:
     pos = 0
     seen: set[str] = set()
     for m in _FIELD.finditer(pattern):
-        out.append(_glob_literal(pattern[pos:m.start()]))
+        out.append(_glob_literal(pattern[pos : m.start()]))
         name = m.group(1)
         # A repeated field must match the same text both times.
         out.append(f"(?P={name})" if name in seen else f"(?P<{name}>[^/]+?)")
@@ -557,8 +604,12 @@ def _run_patterns(ctx: _Ctx, patterns: Any, root: Path) -> list[tuple[str, RunSp
                 values["id"] = _FIELD.sub(lambda g, f=found: f[g.group(1)], id_template)
             else:
                 values["id"] = cand.stem
-            out.append((f"{where} file {rel}",
-                        _run_from_fields(ctx, f"{where} file {rel}", values, extra, root)))
+            out.append(
+                (
+                    f"{where} file {rel}",
+                    _run_from_fields(ctx, f"{where} file {rel}", values, extra, root),
+                )
+            )
         if matched == 0:
             raise ctx.fail(where, "matches no file")
     return out
@@ -612,8 +663,13 @@ def load_manifest(path: str | Path) -> Campaign:
     min_res = camp.get("min_resolution_hz")
     if min_res is not None:
         min_res = _number(ctx, "[campaign]", "min_resolution_hz", min_res, positive=True)
-    tol = _number(ctx, "[campaign]", "spin_tolerance",
-                  camp.get("spin_tolerance", DEFAULT_SPIN_TOLERANCE), positive=True)
+    tol = _number(
+        ctx,
+        "[campaign]",
+        "spin_tolerance",
+        camp.get("spin_tolerance", DEFAULT_SPIN_TOLERANCE),
+        positive=True,
+    )
 
     rig = doc.get("rig", {})
     if not isinstance(rig, dict):
@@ -623,9 +679,11 @@ def load_manifest(path: str | Path) -> Campaign:
     kistler = _kistler(ctx, rig["kistler"]) if "kistler" in rig else None
     channels = _channels(ctx, doc.get("channels", {}))
 
-    found = (_run_blocks(ctx, doc.get("runs", []), root)
-             + _run_tables(ctx, doc.get("run_tables", []), root)
-             + _run_patterns(ctx, doc.get("run_patterns", []), root))
+    found = (
+        _run_blocks(ctx, doc.get("runs", []), root)
+        + _run_tables(ctx, doc.get("run_tables", []), root)
+        + _run_patterns(ctx, doc.get("run_patterns", []), root)
+    )
     if not found:
         raise ctx.fail("", "declares no runs ([[runs]], [[run_tables]] or [[run_patterns]])")
     first_seen: dict[str, str] = {}
@@ -633,8 +691,7 @@ def load_manifest(path: str | Path) -> Campaign:
     for where, spec in found:
         rid = spec.meta.run_id
         if rid in first_seen:
-            raise ctx.fail(where, f"duplicate run id {rid!r} (first declared in "
-                                  f"{first_seen[rid]})")
+            raise ctx.fail(where, f"duplicate run id {rid!r} (first declared in {first_seen[rid]})")
         first_seen[rid] = where
         system = spec.meta.system
         if system not in channels:

@@ -518,8 +518,10 @@ class Store:
         path = self._run_path(run_id)
         if not path.is_file():
             have = self.run_ids()
-            hint = f"; it has {', '.join(have[:5])}{' ...' if len(have) > 5 else ''}" if have else (
-                "; it has no runs"
+            hint = (
+                f"; it has {', '.join(have[:5])}{' ...' if len(have) > 5 else ''}"
+                if have
+                else ("; it has no runs")
             )
             raise StoreError(f"store {self.root} has no run {run_id!r}{hint}")
         try:
@@ -750,8 +752,16 @@ class Store:
             a["fingerprint"] = hashlib.sha256((meta_hash + data_hash).encode()).hexdigest()
             ch = np.array(
                 [
-                    (c.name, c.quantity, c.unit, c.axis, c.source, float(c.sensitivity),
-                     c.sensitivity_unit, int(c.sign))
+                    (
+                        c.name,
+                        c.quantity,
+                        c.unit,
+                        c.axis,
+                        c.source,
+                        float(c.sensitivity),
+                        c.sensitivity_unit,
+                        int(c.sign),
+                    )
                     for c in run.channels
                 ],
                 dtype=_CHANNEL_DTYPE,
@@ -760,15 +770,14 @@ class Store:
             prov = f.create_group("provenance")
             full = dict(run.provenance)
             full.setdefault("mvtest_version", __version__)
-            full.setdefault(
-                "ingested_at", dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-            )
+            full.setdefault("ingested_at", dt.datetime.now(dt.UTC).isoformat(timespec="seconds"))
             full["h5py_version"] = h5py.version.version
             full["hdf5_version"] = h5py.version.hdf5_version
             for k, v in full.items():
                 prov.attrs[str(k)] = _provenance_value(v)
             f.create_dataset(
-                "warnings", data=np.array(list(run.warnings), dtype=object),
+                "warnings",
+                data=np.array(list(run.warnings), dtype=object),
                 dtype=h5py.string_dtype(),
             )
 
@@ -806,7 +815,11 @@ class Store:
         return self.reduced_dir / _RESULTS / Path(*names[:-1]) / f"{names[-1]}.h5"
 
     def write_result(
-        self, key: str, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any], *,
+        self,
+        key: str,
+        arrays: Mapping[str, np.ndarray],
+        attrs: Mapping[str, Any],
+        *,
         durable: bool = True,
     ) -> None:
         """Write one reduced result atomically to ``reduced/results/<key>.h5``.
@@ -867,8 +880,11 @@ class Store:
             have = self.result_keys()
             raise StoreError(
                 f"store {self.root} has no result {key!r}"
-                + (f"; it has {', '.join(have[:5])}{' ...' if len(have) > 5 else ''}" if have
-                   else "; run `mvtest reduce` first")
+                + (
+                    f"; it has {', '.join(have[:5])}{' ...' if len(have) > 5 else ''}"
+                    if have
+                    else "; run `mvtest reduce` first"
+                )
             )
         with h5py.File(path, "r", locking=False) as f:
             arrays: dict[str, np.ndarray] = {}

@@ -92,8 +92,9 @@ def check_recording(
     warnings: list[str] = []
     extra = [k for k in raw.channels if k not in used.values()]
     if extra:
-        warnings.append(f"channels in the file not in the channel map (ignored): "
-                        f"{', '.join(extra)}")
+        warnings.append(
+            f"channels in the file not in the channel map (ignored): {', '.join(extra)}"
+        )
 
     lengths = {name: len(raw.channels[key]) for name, key in used.items()}
     if raw.time_s is not None:
@@ -131,14 +132,17 @@ def check_recording(
 
     fs = raw.fs_hz
     if fs is not None and fs_time is not None and abs(fs_time - fs) > FS_TOLERANCE * fs:
-        raise ValidationError(f"{where}: the file declares {fs:g} Hz but its time column gives "
-                              f"{fs_time:.6g} Hz")
+        raise ValidationError(
+            f"{where}: the file declares {fs:g} Hz but its time column gives {fs_time:.6g} Hz"
+        )
     if fs is None:
         fs = fs_time
     if fs is None:
         if fs_expected_hz is None:
-            raise ValidationError(f"{where}: no sample rate: the file has no time column or "
-                                  "rate, and the manifest gives no fs_hz")
+            raise ValidationError(
+                f"{where}: no sample rate: the file has no time column or "
+                "rate, and the manifest gives no fs_hz"
+            )
         fs = fs_expected_hz
     elif fs_expected_hz is not None and abs(fs - fs_expected_hz) > FS_TOLERANCE * fs_expected_hz:
         raise ValidationError(
@@ -166,8 +170,9 @@ def check_recording(
     return float(fs), warnings
 
 
-def check_duration(n_samples: int, fs_hz: float, *, min_resolution_hz: float | None,
-                   where: str) -> None:
+def check_duration(
+    n_samples: int, fs_hz: float, *, min_resolution_hz: float | None, where: str
+) -> None:
     """Error if a record is shorter than ``1 / min_resolution_hz`` s.
 
     Raises
@@ -220,8 +225,14 @@ def clipping_warnings(data: np.ndarray, channels: Sequence[ChannelInfo]) -> list
     return out
 
 
-def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: float, meta: RunMeta,
-                  *, tolerance: float) -> list[str]:
+def spin_warnings(
+    data: np.ndarray,
+    channels: Sequence[ChannelInfo],
+    fs_hz: float,
+    meta: RunMeta,
+    *,
+    tolerance: float,
+) -> list[str]:
     """Warn when the measured spin peak is further than ``tolerance`` from the nominal speed.
 
     Seismic runs use the lateral accelerometers a1 and a2, Kistler runs the lateral force sums
@@ -236,8 +247,10 @@ def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: floa
     # rather than clamped to the window's edge; 0.4 stays clear of the 0.5× and 2× orders.
     search = min(max(3 * tolerance, 0.25), 0.4)
     if nominal * (1 + search) >= fs_hz / 2:
-        return [f"cannot check the spin speed: {meta.speed_rpm:g} rpm is near or above the "
-                f"Nyquist frequency ({fs_hz / 2:g} Hz)"]
+        return [
+            f"cannot check the spin speed: {meta.speed_rpm:g} rpm is near or above the "
+            f"Nyquist frequency ({fs_hz / 2:g} Hz)"
+        ]
     rows = {c.name: i for i, c in enumerate(channels)}
     signals = []
     if meta.system == "seismic":
@@ -258,7 +271,9 @@ def spin_warnings(data: np.ndarray, channels: Sequence[ChannelInfo], fs_hz: floa
         return []
     off = abs(measured - nominal) / nominal
     if off > tolerance:
-        return [f"spin peak at {hz_to_rpm(measured):.0f} rpm ({measured:.3f} Hz) is "
-                f"{100 * off:.1f} % from the nominal {meta.speed_rpm:g} rpm "
-                f"(tolerance {100 * tolerance:g} %)"]
+        return [
+            f"spin peak at {hz_to_rpm(measured):.0f} rpm ({measured:.3f} Hz) is "
+            f"{100 * off:.1f} % from the nominal {meta.speed_rpm:g} rpm "
+            f"(tolerance {100 * tolerance:g} %)"
+        ]
     return []

@@ -61,8 +61,9 @@ class RigidSeismicRig:
                 raise ConfigError(f"rig: {k} must be > 0, got {v!r}")
 
 
-def accelerometer_prediction(rig: RigidSeismicRig, me_kg: float, radius_m: float,
-                             height_m: float, speeds_rpm, Iz: float) -> np.ndarray:
+def accelerometer_prediction(
+    rig: RigidSeismicRig, me_kg: float, radius_m: float, height_m: float, speeds_rpm, Iz: float
+) -> np.ndarray:
     """1× complex accelerations of a1..a4 (m/s²) for a spinning point mass, rigid system.
 
     Parameters

@@ -35,10 +35,31 @@ __all__ = ["FitResult", "fit_parameters", "load_measured", "measured_from_dict",
 
 _SEISMIC = ("Mc", "Icxx", "Icyy", "l")
 #: Free-parameter names accepted besides the WheelParams fields: both axes / both inertias.
-_ALIASES = {"kt": ("kt_x", "kt_y"), "kr": ("kr_x", "kr_y"), "ct": ("ct_x", "ct_y"),
-            "cr": ("cr_x", "cr_y"), "Ic": ("Icxx", "Icyy")}
-_FITTABLE = ("Mw", "Ir", "Iz", "d", "kt", "kr", "kz", "kt_x", "kt_y", "kr_x", "kr_y",
-             "Mc", "Icxx", "Icyy", "Ic", "l")
+_ALIASES = {
+    "kt": ("kt_x", "kt_y"),
+    "kr": ("kr_x", "kr_y"),
+    "ct": ("ct_x", "ct_y"),
+    "cr": ("cr_x", "cr_y"),
+    "Ic": ("Icxx", "Icyy"),
+}
+_FITTABLE = (
+    "Mw",
+    "Ir",
+    "Iz",
+    "d",
+    "kt",
+    "kr",
+    "kz",
+    "kt_x",
+    "kt_y",
+    "kr_x",
+    "kr_y",
+    "Mc",
+    "Icxx",
+    "Icyy",
+    "Ic",
+    "l",
+)
 
 
 @dataclass(frozen=True)
@@ -94,8 +115,10 @@ class FitResult:
             "free": list(self.free),
             "initial": self.initial,
             "fitted": self.fitted,
-            "residuals": {k: {"measured": m, "predicted": p, "relative_error": e}
-                          for k, (m, p, e) in self.residuals.items()},
+            "residuals": {
+                k: {"measured": m, "predicted": p, "relative_error": e}
+                for k, (m, p, e) in self.residuals.items()
+            },
             "max_abs_relative_error": self.max_abs_relative_error,
             "rank": self.rank,
             "n_free": len(self.free),
@@ -108,6 +131,7 @@ class FitResult:
 
 
 # ---- measured data ----------------------------------------------------------------------
+
 
 def _num_list(v: Any, key: str, source: str) -> list[float]:
     vals = v if isinstance(v, list) else [v]
@@ -186,6 +210,7 @@ def load_measured(path: str | Path) -> dict[str, dict[str, Any]]:
 
 # ---- prediction and residuals --------------------------------------------------------------
 
+
 def predict(p: WheelParams, measured: dict[str, dict[str, Any]]) -> dict[str, float]:
     """Model values for every measured item, keyed by the residual labels."""
     pred: dict[str, float] = {}
@@ -242,9 +267,13 @@ def _set(p: WheelParams, values: dict[str, float]) -> WheelParams:
     return p.with_(**changes)
 
 
-def fit_parameters(p: WheelParams, measured: dict[str, dict[str, Any]],
-                   free=("kt", "kr"), system: str | None = None,
-                   rank_tol: float = 1e-4) -> FitResult:
+def fit_parameters(
+    p: WheelParams,
+    measured: dict[str, dict[str, Any]],
+    free=("kt", "kr"),
+    system: str | None = None,
+    rank_tol: float = 1e-4,
+) -> FitResult:
     """Fit free parameters to measured standstill frequencies and/or critical speeds.
 
     Parameters
@@ -286,8 +315,9 @@ def fit_parameters(p: WheelParams, measured: dict[str, dict[str, Any]],
         raise ConfigError(
             f"cannot fit {', '.join(bad)}: free parameters are {', '.join(_FITTABLE)}"
         )
-    if p.seismic is None and ("coupled" in measured or any(
-            f in _SEISMIC or f == "Ic" for f in free)):
+    if p.seismic is None and (
+        "coupled" in measured or any(f in _SEISMIC or f == "Ic" for f in free)
+    ):
         raise ConfigError(
             f"wheel {p.name or '<params>'}: coupled data or seismic parameters need a [seismic]"
             " table in the config"
@@ -305,9 +335,17 @@ def fit_parameters(p: WheelParams, measured: dict[str, dict[str, Any]],
         pr = predict(q, measured)
         return np.array([pr[k] for k in labels]) / tvec - 1.0
 
-    sol = least_squares(resid, x0, method="lm" if len(labels) >= len(free) else "trf",
-                        x_scale=1.0, diff_step=1e-6, xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                        max_nfev=400 * (len(free) + 1))
+    sol = least_squares(
+        resid,
+        x0,
+        method="lm" if len(labels) >= len(free) else "trf",
+        x_scale=1.0,
+        diff_step=1e-6,
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=400 * (len(free) + 1),
+    )
     q = _set(p, dict(zip(free, np.exp(sol.x), strict=True)))
     J = np.asarray(sol.jac)
     pred = predict(q, measured)
@@ -317,13 +355,21 @@ def fit_parameters(p: WheelParams, measured: dict[str, dict[str, Any]],
     for row in vt[rank:]:
         big = [free[i] for i in np.nonzero(np.abs(row) > 0.3)[0]]
         unident.append("+".join(big) if big else free[int(np.argmax(np.abs(row)))])
-    residuals = {k: (float(targets[k]), float(pred[k]), float(pred[k] / targets[k] - 1.0))
-                 for k in labels}
+    residuals = {
+        k: (float(targets[k]), float(pred[k]), float(pred[k] / targets[k] - 1.0)) for k in labels
+    }
     return FitResult(
-        params=q, residuals=residuals, rank=rank, unidentifiable=unident,
-        singular_values=[float(v) for v in s], free=free,
-        initial={f: _get(p, f) for f in free}, fitted={f: _get(q, f) for f in free},
-        cost=float(sol.cost), success=bool(sol.success), message=str(sol.message),
+        params=q,
+        residuals=residuals,
+        rank=rank,
+        unidentifiable=unident,
+        singular_values=[float(v) for v in s],
+        free=free,
+        initial={f: _get(p, f) for f in free},
+        fitted={f: _get(q, f) for f in free},
+        cost=float(sol.cost),
+        success=bool(sol.success),
+        message=str(sol.message),
         sensitivity=J,
     )
 

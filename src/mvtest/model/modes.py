@@ -138,6 +138,7 @@ class CriticalSpeed:
 
 # ---- the batched eigen-solution ------------------------------------------------------------
 
+
 def _rigid_basis(p: WheelParams) -> np.ndarray:
     """(10, 5) rigid-body motions of the coupled system (translations, tilts about C)."""
     assert p.seismic is not None
@@ -248,8 +249,9 @@ def _link(mac: np.ndarray) -> tuple[np.ndarray, float]:
     return cols, float(mac[rows, cols].min())
 
 
-def _link_refined(p: WheelParams, system: str, wa: float, Qa: np.ndarray, wb: float,
-                  Qb: np.ndarray, depth: int) -> np.ndarray:
+def _link_refined(
+    p: WheelParams, system: str, wa: float, Qa: np.ndarray, wb: float, Qb: np.ndarray, depth: int
+) -> np.ndarray:
     """Column map a → b; where shapes change too fast (veering), track through sub-steps."""
     cols, worst = _link(np.abs(Qa.conj().T @ Qb) ** 2)
     if worst >= _MAC_OK or depth >= _MAX_DEPTH:
@@ -340,13 +342,21 @@ def campbell(p: WheelParams, speeds_rpm, system: str = "grounded") -> CampbellRe
     ambiguous[:, :4] |= degenerate
     whirl = np.where(ambiguous, curve_whirl[None, :], whirl)
     whirl[:, 4] = "axial"
-    character = np.where(tfrac > 0.75, "translation",
-                         np.where(tfrac < 0.25, "rocking", "mixed")).astype("<U11")
+    character = np.where(
+        tfrac > 0.75, "translation", np.where(tfrac < 0.25, "rocking", "mixed")
+    ).astype("<U11")
     character[:, 4] = "axial"
     return CampbellResult(
-        speeds_rpm=speeds, frequencies_hz=freq, mode_names=MODE_NAMES, whirl=whirl,
-        character=character, translation_fraction=tfrac, whirl_measure=w, damping_ratio=zeta,
-        rigid_body_hz=eig.rigid_hz, system=system,
+        speeds_rpm=speeds,
+        frequencies_hz=freq,
+        mode_names=MODE_NAMES,
+        whirl=whirl,
+        character=character,
+        translation_fraction=tfrac,
+        whirl_measure=w,
+        damping_ratio=zeta,
+        rigid_body_hz=eig.rigid_hz,
+        system=system,
     )
 
 
@@ -401,8 +411,13 @@ def _crossings(p: WheelParams, system: str, order: float) -> list[float]:
     return sorted(float(v) for v in rad_s_to_rpm(omega))
 
 
-def critical_speeds(p: WheelParams, system: str = "grounded", orders=(1.0,),
-                    max_speed_rpm: float = 20000.0, n_grid: int = 201) -> list[CriticalSpeed]:
+def critical_speeds(
+    p: WheelParams,
+    system: str = "grounded",
+    orders=(1.0,),
+    max_speed_rpm: float = 20000.0,
+    n_grid: int = 201,
+) -> list[CriticalSpeed]:
     """Speeds where a forward-whirl flexural mode crosses an engine-order line n×spin.
 
     Parameters
@@ -441,7 +456,8 @@ def critical_speeds(p: WheelParams, system: str = "grounded", orders=(1.0,),
             f = order * s / 60.0
             near = [abs(np.interp(s, grid, cr.frequencies_hz[:, j]) - f) for j in (2, 3)]
             name = cr.mode_names[2 + int(np.argmin(near))]
-            out.append(CriticalSpeed(order=order, mode=name, whirl="forward",
-                                     speed_rpm=s, frequency_hz=f))
+            out.append(
+                CriticalSpeed(order=order, mode=name, whirl="forward", speed_rpm=s, frequency_hz=f)
+            )
     out.sort(key=lambda c: (c.order, c.speed_rpm))
     return out

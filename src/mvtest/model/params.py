@@ -246,17 +246,44 @@ class WheelParams:
 
 _TABLES: dict[str, tuple[str, ...]] = {
     "flywheel": ("Mw", "Ir", "Iz", "d"),
-    "suspension": ("kt", "kr", "kz", "ct", "cr", "cz",
-                   "kt_x", "kt_y", "kr_x", "kr_y", "ct_x", "ct_y", "cr_x", "cr_y"),
+    "suspension": (
+        "kt",
+        "kr",
+        "kz",
+        "ct",
+        "cr",
+        "cz",
+        "kt_x",
+        "kt_y",
+        "kr_x",
+        "kr_y",
+        "ct_x",
+        "ct_y",
+        "cr_x",
+        "cr_y",
+    ),
     "imbalance": ("ms", "rs", "md", "rd", "h", "me", "re"),
     "seismic": ("Mc", "Icxx", "Icyy", "l"),
 }
 _TOP_LEVEL = ("name", "description")
 _POSITIVE = ("Mw", "Ir", "Iz", "kt_x", "kt_y", "kr_x", "kr_y", "kz", "Mc", "Icxx", "Icyy")
-_NON_NEGATIVE = ("d", "ct_x", "ct_y", "cr_x", "cr_y", "cz",
-                 "ms", "rs", "md", "rd", "h", "me", "re")
-_REQUIRED = ("Mw", "Ir", "Iz", "d", "kt_x", "kt_y", "kr_x", "kr_y", "kz",
-             "ct_x", "ct_y", "cr_x", "cr_y", "cz")
+_NON_NEGATIVE = ("d", "ct_x", "ct_y", "cr_x", "cr_y", "cz", "ms", "rs", "md", "rd", "h", "me", "re")
+_REQUIRED = (
+    "Mw",
+    "Ir",
+    "Iz",
+    "d",
+    "kt_x",
+    "kt_y",
+    "kr_x",
+    "kr_y",
+    "kz",
+    "ct_x",
+    "ct_y",
+    "cr_x",
+    "cr_y",
+    "cz",
+)
 
 
 def _number(value: Any, key: str, source: str) -> float:
@@ -328,8 +355,7 @@ def wheel_params_from_dict(d: dict[str, Any], source: str = "<dict>") -> WheelPa
         for sub, v in value.items():
             if sub not in _TABLES[key]:
                 raise ConfigError(
-                    f"{source}: unknown key {sub!r} in [{key}] "
-                    f"(known: {', '.join(_TABLES[key])})"
+                    f"{source}: unknown key {sub!r} in [{key}] (known: {', '.join(_TABLES[key])})"
                 )
             flat[sub] = v
     for key in ("flywheel", "suspension"):

@@ -63,13 +63,23 @@ class ImbalanceResponse:
         """
         import pandas as pd
 
-        cols = {"Fx": self.interface_force[:, 0], "Fy": self.interface_force[:, 1],
-                "Fz": self.interface_force[:, 2], "Mx": self.interface_moment[:, 0],
-                "My": self.interface_moment[:, 1]}
+        cols = {
+            "Fx": self.interface_force[:, 0],
+            "Fy": self.interface_force[:, 1],
+            "Fz": self.interface_force[:, 2],
+            "Mx": self.interface_moment[:, 0],
+            "My": self.interface_moment[:, 1],
+        }
         cols.update({name: self.dof[:, j] for j, name in enumerate(self.dof_names)})
         frames = [
-            pd.DataFrame({"speed_rpm": self.speeds_rpm, "quantity": q,
-                          "amplitude": np.abs(a), "phase_deg": np.degrees(np.angle(a))})
+            pd.DataFrame(
+                {
+                    "speed_rpm": self.speeds_rpm,
+                    "quantity": q,
+                    "amplitude": np.abs(a),
+                    "phase_deg": np.degrees(np.angle(a)),
+                }
+            )
             for q, a in cols.items()
         ]
         return pd.concat(frames, ignore_index=True)
@@ -78,9 +88,7 @@ class ImbalanceResponse:
 def imbalance_forcing(p: WheelParams, omega: np.ndarray, ndof: int, imbalance: str) -> np.ndarray:
     """Complex forcing amplitudes (n, ndof) on the flywheel DOF at spin speeds ``omega`` (rad/s)."""
     if imbalance not in _IMBALANCES:
-        raise ConfigError(
-            f"imbalance must be one of {', '.join(_IMBALANCES)}, got {imbalance!r}"
-        )
+        raise ConfigError(f"imbalance must be one of {', '.join(_IMBALANCES)}, got {imbalance!r}")
     w2 = np.asarray(omega, dtype=float) ** 2
     F = np.zeros((w2.size, ndof), dtype=complex)
     if imbalance in ("static", "both"):
@@ -94,8 +102,9 @@ def imbalance_forcing(p: WheelParams, omega: np.ndarray, ndof: int, imbalance: s
     return F
 
 
-def harmonic_response(p: WheelParams, omega_spin: np.ndarray, omega_exc: np.ndarray,
-                      forcing: np.ndarray, system: str) -> np.ndarray:
+def harmonic_response(
+    p: WheelParams, omega_spin: np.ndarray, omega_exc: np.ndarray, forcing: np.ndarray, system: str
+) -> np.ndarray:
     """Solve ``(K − ω²M + iω(C + G(Ω))) Q = F`` for stacks of spin/excitation speeds (rad/s).
 
     Returns (n, ndof) complex amplitudes. Vectorised: one batched ``numpy.linalg.solve``.
@@ -107,8 +116,9 @@ def harmonic_response(p: WheelParams, omega_spin: np.ndarray, omega_exc: np.ndar
     return np.linalg.solve(D, forcing[..., None])[..., 0]
 
 
-def imbalance_response(p: WheelParams, speeds_rpm, system: str = "grounded",
-                       imbalance: str = "both") -> ImbalanceResponse:
+def imbalance_response(
+    p: WheelParams, speeds_rpm, system: str = "grounded", imbalance: str = "both"
+) -> ImbalanceResponse:
     """Steady-state 1× imbalance response and interface load against spin speed.
 
     Parameters
@@ -146,6 +156,11 @@ def imbalance_response(p: WheelParams, speeds_rpm, system: str = "grounded",
     # element loads (k + iΩc)·(B q): on the ground / seismic mass, at the interface point
     loads = (k[None] + 1j * omega[:, None] * c[None]) * (Q @ B.T)
     return ImbalanceResponse(
-        speeds_rpm=speeds, dof=Q, interface_force=loads[:, :3],
-        interface_moment=loads[:, 3:5], dof_names=names, system=system, imbalance=imbalance,
+        speeds_rpm=speeds,
+        dof=Q,
+        interface_force=loads[:, :3],
+        interface_moment=loads[:, 3:5],
+        dof_names=names,
+        system=system,
+        imbalance=imbalance,
     )

@@ -30,9 +30,15 @@ def model_summary(p: WheelParams, orders=(1.0,), max_speed_rpm: float = 20000.0)
             "standstill_hz": standstill_frequencies(p, system),
             "critical_speeds_rpm": [c.speed_rpm for c in cs if c.order == 1.0],
             "critical_speeds": [
-                {"order": c.order, "mode": c.mode, "whirl": c.whirl, "speed_rpm": c.speed_rpm,
-                 "frequency_hz": c.frequency_hz}
-                for c in cs if c.order in orders or c.order == 1.0
+                {
+                    "order": c.order,
+                    "mode": c.mode,
+                    "whirl": c.whirl,
+                    "speed_rpm": c.speed_rpm,
+                    "frequency_hz": c.frequency_hz,
+                }
+                for c in cs
+                if c.order in orders or c.order == 1.0
             ],
         }
     out["parameters"] = p.to_dict()

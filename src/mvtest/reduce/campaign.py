@@ -132,12 +132,23 @@ def _lines(results: Sequence[RunResult]) -> dict[tuple, dict[float, _Line]]:
             zc = complex(z.mean()) if tacho else complex(z[0])
             noise = float(np.sqrt(np.mean([h.get("noise_amplitude", math.nan) ** 2 for h in hs])))
             noise /= math.sqrt(len(hs)) if tacho else 1.0  # coherent averaging lowers the noise
-            snr = 20.0 * math.log10(amp / noise) if noise > 0 and amp > 0 else (
-                float(np.mean([h["snr_db"] for h in hs])))
-            out[k][sp] = _Line(sp, float(np.mean([h["spin_hz"] for h in hs])), amp, zc, noise,
-                               snr, tacho, len(hs),
-                               float(np.mean([h["frequency_hz"] for h in hs])),
-                               tuple(h["run_id"] for h in hs))
+            snr = (
+                20.0 * math.log10(amp / noise)
+                if noise > 0 and amp > 0
+                else (float(np.mean([h["snr_db"] for h in hs])))
+            )
+            out[k][sp] = _Line(
+                sp,
+                float(np.mean([h["spin_hz"] for h in hs])),
+                amp,
+                zc,
+                noise,
+                snr,
+                tacho,
+                len(hs),
+                float(np.mean([h["frequency_hz"] for h in hs])),
+                tuple(h["run_id"] for h in hs),
+            )
     return out
 
 
@@ -159,12 +170,22 @@ def critical_speeds(lines, ladders) -> list[dict[str, Any]]:
         except DspError as exc:
             crit, peak, step = math.nan, float(np.max(amp)) if amp.size else math.nan, math.nan
             method = f"none: {exc}"
-        rows.append({
-            "configuration": lk[1], "plane": PLANE_OF[q], "system": lk[0], "quantity": q,
-            "critical_speed_rpm": crit, "peak_amplitude": peak, "unit": UNITS[q],
-            "speed_step_rpm": step if math.isfinite(step) else lad.step_rpm, "method": method,
-            "added_mass_kg": lk[2], "n_speeds": int(sp.size), "main_ladder": lad.main,
-        })
+        rows.append(
+            {
+                "configuration": lk[1],
+                "plane": PLANE_OF[q],
+                "system": lk[0],
+                "quantity": q,
+                "critical_speed_rpm": crit,
+                "peak_amplitude": peak,
+                "unit": UNITS[q],
+                "speed_step_rpm": step if math.isfinite(step) else lad.step_rpm,
+                "method": method,
+                "added_mass_kg": lk[2],
+                "n_speeds": int(sp.size),
+                "main_ladder": lad.main,
+            }
+        )
     return rows
 
 
@@ -181,13 +202,15 @@ def _pooled_noise(noise_psd, system: str, plane: str, q: str):
         return None
     f = parts[0][0][0]
     weights = np.array([float(v[2]) for v, _ in parts])
-    psd = np.sum([wt * np.interp(f, v[0], v[1]) for wt, (v, _) in zip(weights, parts,
-                                                                       strict=True)], axis=0)
+    psd = np.sum(
+        [wt * np.interp(f, v[0], v[1]) for wt, (v, _) in zip(weights, parts, strict=True)], axis=0
+    )
     return f, psd / weights.sum(), int(weights.sum()), sorted(c for _, c in parts)
 
 
-def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
-                   durations=None) -> list[dict[str, Any]]:
+def min_detectable(
+    lines, ladders, s: ReduceSettings, noise_psd=None, durations=None
+) -> list[dict[str, Any]]:
     """``min_detectable.csv`` rows: first speed of a detection sweep whose 1× force line passes.
 
     The noise a line is judged against is the **background noise** (Fig. 9: "with background
@@ -221,9 +244,11 @@ def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
                 n0 = float(np.mean(p_ref[max(2, k - 2) : max(2, k - 2) + 5]))  # no DC bins
                 noise_amp.append(math.sqrt(2.0 * n0 / t) / math.sqrt(x.n if x.tacho else 1))
             noise_amp = np.array(noise_amp)
-            how = (f"background noise ({n_noise} noise run(s) of {lk[0]}/{PLANE_OF[q]}: "
-                   f"{', '.join(c or 'none' for c in cfgs)}) PSD at the line (5-bin mean), "
-                   "sqrt(2 N0 / T)")
+            how = (
+                f"background noise ({n_noise} noise run(s) of {lk[0]}/{PLANE_OF[q]}: "
+                f"{', '.join(c or 'none' for c in cfgs)}) PSD at the line (5-bin mean), "
+                "sqrt(2 N0 / T)"
+            )
             with np.errstate(divide="ignore"):
                 snr = 20.0 * np.log10(amp / noise_amp)
             if s.detect_method == "omega2-fit":
@@ -235,14 +260,17 @@ def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
                 use = tach if coherent else np.ones(len(ln), dtype=bool)
                 z = np.array([x.complex_amplitude for x in ln]) if coherent else amp
                 try:
-                    law = dsp_camp.fit_line_law(omega[use], z[use], noise_amp[use],
-                                                coherent=coherent)
+                    law = dsp_camp.fit_line_law(
+                        omega[use], z[use], noise_amp[use], coherent=coherent
+                    )
                     fitted = law.amplitude(omega)
                     with np.errstate(divide="ignore"):
                         snr = 20.0 * np.log10(fitted / noise_amp)
                     law_cols = {"fitted_amplitude": fitted, "law_chi2_per_dof": law.chi2_per_dof}
-                    how = (f"the sweep's 1x law |C| Omega^2 ({'coherent' if coherent else 'power'}"
-                           f" weighted fit over {law.n_points} steps) vs {how}")
+                    how = (
+                        f"the sweep's 1x law |C| Omega^2 ({'coherent' if coherent else 'power'}"
+                        f" weighted fit over {law.n_points} steps) vs {how}"
+                    )
                 except DspError as exc:
                     how = f"measured line (no Omega^2 law: {exc}) vs {how}"
             else:
@@ -252,26 +280,37 @@ def min_detectable(lines, ladders, s: ReduceSettings, noise_psd=None,
             snr = np.array([x.snr_db for x in ln])
             how = "the run's local noise floor (no noise runs for this system/plane)"
         snr = np.where(np.isfinite(snr), snr, -np.inf)
-        crit = (f"1x line snr_db >= {s.detect_snr_db:g} dB: {how}; at "
-                f"{s.detect_consecutive} consecutive speed step(s), the first reported")
-        first = dsp_camp.first_detectable(sp, snr_db=snr, threshold_db=s.detect_snr_db,
-                                          consecutive=s.detect_consecutive)
+        crit = (
+            f"1x line snr_db >= {s.detect_snr_db:g} dB: {how}; at "
+            f"{s.detect_consecutive} consecutive speed step(s), the first reported"
+        )
+        first = dsp_camp.first_detectable(
+            sp, snr_db=snr, threshold_db=s.detect_snr_db, consecutive=s.detect_consecutive
+        )
         i = int(np.flatnonzero(sp == first)[0]) if first is not None else None
         line = ln[i] if i is not None else None
         fa = law_cols["fitted_amplitude"]
-        rows.append({
-            "configuration": lk[1], "plane": PLANE_OF[q], "quantity": q,
-            "speed_rpm": float(first) if first is not None else math.nan,
-            "spin_hz": line.spin_hz if line else math.nan,
-            "amplitude": line.amplitude if line else math.nan, "unit": UNITS[q],
-            "noise_amplitude": float(noise_amp[i]) if i is not None else math.nan,
-            "snr_db": float(snr[i]) if i is not None else math.nan, "criterion": crit,
-            "system": lk[0], "added_mass_kg": lk[2], "speed_step_rpm": lad.step_rpm,
-            "fitted_amplitude": float(fa[i]) if i is not None and np.ndim(fa) else math.nan,
-            "law_chi2_per_dof": law_cols["law_chi2_per_dof"],
-            "noise_runs": ref[2] if ref is not None else 0,
-            "method": s.detect_method if ref is not None else "per-step",
-        })
+        rows.append(
+            {
+                "configuration": lk[1],
+                "plane": PLANE_OF[q],
+                "quantity": q,
+                "speed_rpm": float(first) if first is not None else math.nan,
+                "spin_hz": line.spin_hz if line else math.nan,
+                "amplitude": line.amplitude if line else math.nan,
+                "unit": UNITS[q],
+                "noise_amplitude": float(noise_amp[i]) if i is not None else math.nan,
+                "snr_db": float(snr[i]) if i is not None else math.nan,
+                "criterion": crit,
+                "system": lk[0],
+                "added_mass_kg": lk[2],
+                "speed_step_rpm": lad.step_rpm,
+                "fitted_amplitude": float(fa[i]) if i is not None and np.ndim(fa) else math.nan,
+                "law_chi2_per_dof": law_cols["law_chi2_per_dof"],
+                "noise_runs": ref[2] if ref is not None else 0,
+                "method": s.detect_method if ref is not None else "per-step",
+            }
+        )
     return rows
 
 
@@ -294,31 +333,46 @@ def orbits(lines, ladders) -> tuple[list[dict[str, Any]], dict[str, Any]]:
                 lx, ly = bx[sp], by[sp]
                 ob = dsp_camp.force_orbit(lx.complex_amplitude, ly.complex_amplitude)
                 row = {
-                    "configuration": lk[1], "speed_rpm": sp, "order": order, "quantity": kind,
-                    "x_amplitude": lx.amplitude, "x_phase_deg": float(np.angle(
-                        lx.complex_amplitude, deg=True)),
-                    "y_amplitude": ly.amplitude, "y_phase_deg": float(np.angle(
-                        ly.complex_amplitude, deg=True)),
-                    "semi_major": ob.semi_major, "semi_minor": ob.semi_minor,
-                    "orientation_deg": ob.orientation_deg, "direction": ob.direction,
-                    "system": lk[0], "added_mass_kg": lk[2],
-                    "phase_ref": "tacho" if (lx.tacho and ly.tacho) else "none (orientation "
-                    "and direction meaningless)",
+                    "configuration": lk[1],
+                    "speed_rpm": sp,
+                    "order": order,
+                    "quantity": kind,
+                    "x_amplitude": lx.amplitude,
+                    "x_phase_deg": float(np.angle(lx.complex_amplitude, deg=True)),
+                    "y_amplitude": ly.amplitude,
+                    "y_phase_deg": float(np.angle(ly.complex_amplitude, deg=True)),
+                    "semi_major": ob.semi_major,
+                    "semi_minor": ob.semi_minor,
+                    "orientation_deg": ob.orientation_deg,
+                    "direction": ob.direction,
+                    "system": lk[0],
+                    "added_mass_kg": lk[2],
+                    "phase_ref": "tacho"
+                    if (lx.tacho and ly.tacho)
+                    else "none (orientation and direction meaningless)",
                     "unit": UNITS[qx],
                 }
                 rows.append(row)
                 tube.append(row)
             if tube and order == 1.0 and lad.main:
                 key = f"tube/{key_segment(lk[1])}/{key_segment(lk[0])}/{kind}"
-                tubes[key] = ({
-                    "speed_rpm": np.array([r["speed_rpm"] for r in tube]),
-                    "semi_major": np.array([r["semi_major"] for r in tube]),
-                    "semi_minor": np.array([r["semi_minor"] for r in tube]),
-                    "orientation_deg": np.array([r["orientation_deg"] for r in tube]),
-                    "x_amplitude": np.array([r["x_amplitude"] for r in tube]),
-                    "y_amplitude": np.array([r["y_amplitude"] for r in tube]),
-                }, {"configuration": lk[1], "system": lk[0], "quantity": kind, "order": 1.0,
-                    "unit": UNITS[qx]})
+                tubes[key] = (
+                    {
+                        "speed_rpm": np.array([r["speed_rpm"] for r in tube]),
+                        "semi_major": np.array([r["semi_major"] for r in tube]),
+                        "semi_minor": np.array([r["semi_minor"] for r in tube]),
+                        "orientation_deg": np.array([r["orientation_deg"] for r in tube]),
+                        "x_amplitude": np.array([r["x_amplitude"] for r in tube]),
+                        "y_amplitude": np.array([r["y_amplitude"] for r in tube]),
+                    },
+                    {
+                        "configuration": lk[1],
+                        "system": lk[0],
+                        "quantity": kind,
+                        "order": 1.0,
+                        "unit": UNITS[qx],
+                    },
+                )
     return rows, tubes
 
 
@@ -370,15 +424,25 @@ def harmonic_model(lines, ladders, crit_rows, s: ReduceSettings) -> list[dict[st
             n_use = k + 1
         (term,) = dsp_camp.fit_harmonic_model(w[:n_use], use_amp[None, :n_use], (order,))
         max_rpm = float(use_sp[term.n_points - 1])
-        rows.append({
-            "configuration": lk[1], "plane": PLANE_OF[q], "quantity": q, "order": order,
-            "C": term.coefficient, "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
-            "max_speed_rpm": max_rpm, "r2": term.r_squared, "n_points": term.n_points,
-            "system": lk[0], "added_mass_kg": lk[2], "min_speed_rpm": float(use_sp[0]),
-            "bound": bound + f", F/Omega^2 within {s.model_tolerance:.0%} + 2 x line noise of "
-            "the two slowest speeds' law",
-            "median_snr_db": float(np.median(snr[ok][: term.n_points])),
-        })
+        rows.append(
+            {
+                "configuration": lk[1],
+                "plane": PLANE_OF[q],
+                "quantity": q,
+                "order": order,
+                "C": term.coefficient,
+                "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
+                "max_speed_rpm": max_rpm,
+                "r2": term.r_squared,
+                "n_points": term.n_points,
+                "system": lk[0],
+                "added_mass_kg": lk[2],
+                "min_speed_rpm": float(use_sp[0]),
+                "bound": bound + f", F/Omega^2 within {s.model_tolerance:.0%} + 2 x line noise of "
+                "the two slowest speeds' law",
+                "median_snr_db": float(np.median(snr[ok][: term.n_points])),
+            }
+        )
     return rows
 
 
@@ -396,13 +460,25 @@ def noise(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dic
             if q not in PLANE_OF and q not in ("Fz", "Mz"):
                 continue  # noise tables are about loads (accelerations stay in spectra/)
             f = loaded[0][0]["frequency_hz"]
-            psd = np.mean([np.interp(f, a["frequency_hz"], a[f"psd_{q}"]) for a, _ in loaded],
-                          axis=0)
+            psd = np.mean(
+                [np.interp(f, a["frequency_hz"], a[f"psd_{q}"]) for a, _ in loaded], axis=0
+            )
             fs = float(loaded[0][1]["fs_hz"])
             whole = math.sqrt(np.mean([_row_rms(r, q) ** 2 for r in rs]))
-            rows.append({"configuration": cfg, "plane": plane_of(q, plane), "system": system,
-                         "quantity": q, "rms": whole, "unit": UNITS[q], "band_lo_hz": 0.0,
-                         "band_hi_hz": fs / 2.0, "n_runs": len(rs), "band": "all"})
+            rows.append(
+                {
+                    "configuration": cfg,
+                    "plane": plane_of(q, plane),
+                    "system": system,
+                    "quantity": q,
+                    "rms": whole,
+                    "unit": UNITS[q],
+                    "band_lo_hz": 0.0,
+                    "band_hi_hz": fs / 2.0,
+                    "n_runs": len(rs),
+                    "band": "all",
+                }
+            )
             bands: dict[str, list[dict]] = defaultdict(list)
             for r in rs:
                 for b in r.band_rms:
@@ -411,18 +487,35 @@ def noise(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dic
             for name, bs in bands.items():
                 if name == "all":
                     continue
-                rows.append({"configuration": cfg, "plane": plane_of(q, plane), "system": system,
-                             "quantity": q,
-                             "rms": math.sqrt(np.mean([b["rms"] ** 2 for b in bs])),
-                             "unit": UNITS[q], "band_lo_hz": bs[0]["band_lo_hz"],
-                             "band_hi_hz": bs[0]["band_hi_hz"], "n_runs": len(bs), "band": name})
+                rows.append(
+                    {
+                        "configuration": cfg,
+                        "plane": plane_of(q, plane),
+                        "system": system,
+                        "quantity": q,
+                        "rms": math.sqrt(np.mean([b["rms"] ** 2 for b in bs])),
+                        "unit": UNITS[q],
+                        "band_lo_hz": bs[0]["band_lo_hz"],
+                        "band_hi_hz": bs[0]["band_hi_hz"],
+                        "n_runs": len(bs),
+                        "band": name,
+                    }
+                )
             key = f"noise/{key_segment(cfg)}/{key_segment(plane_of(q, plane))}/{q}"
             if system != "seismic":  # keep the seismic rig's keys plain (docs/reduced.md)
                 key += f"@{key_segment(system)}"
-            arrays[key] = ({"frequency_hz": f, "psd": psd},
-                           {"configuration": cfg, "plane": plane_of(q, plane), "system": system,
-                            "quantity": q, "unit": f"{UNITS[q]}^2/Hz", "n_runs": len(rs),
-                            "runs": [r.run_id for r in rs]})
+            arrays[key] = (
+                {"frequency_hz": f, "psd": psd},
+                {
+                    "configuration": cfg,
+                    "plane": plane_of(q, plane),
+                    "system": system,
+                    "quantity": q,
+                    "unit": f"{UNITS[q]}^2/Hz",
+                    "n_runs": len(rs),
+                    "runs": [r.run_id for r in rs],
+                },
+            )
     return rows, arrays
 
 
@@ -433,12 +526,23 @@ def _row_rms(r: RunResult, q: str) -> float:
     return math.nan
 
 
-def _spectrum(arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any], q: str,
-              kind: str = "amplitude") -> dsp_spec.Spectrum:
-    p = dsp_spec.Spectrum(arrays["frequency_hz"], arrays[f"psd_{q}"], "psd",
-                          f"{UNITS[q]}^2/Hz", attrs["window"], attrs["nperseg"],
-                          attrs["noverlap"], attrs["fs_hz"], attrs["enbw_hz"], UNITS[q],
-                          attrs.get("n_segments", 1), attrs.get("detrend", "constant"))
+def _spectrum(
+    arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any], q: str, kind: str = "amplitude"
+) -> dsp_spec.Spectrum:
+    p = dsp_spec.Spectrum(
+        arrays["frequency_hz"],
+        arrays[f"psd_{q}"],
+        "psd",
+        f"{UNITS[q]}^2/Hz",
+        attrs["window"],
+        attrs["nperseg"],
+        attrs["noverlap"],
+        attrs["fs_hz"],
+        attrs["enbw_hz"],
+        UNITS[q],
+        attrs.get("n_segments", 1),
+        attrs.get("detrend", "constant"),
+    )
     return p if kind == "psd" else p.amplitude()
 
 
@@ -454,7 +558,8 @@ def cascades(results, ladders, spectra) -> dict[str, Any]:
         if lad is None or not lad.main:
             continue
         per_q: dict[str, dict[float, list[dsp_spec.Spectrum]]] = defaultdict(
-            lambda: defaultdict(list))
+            lambda: defaultdict(list)
+        )
         for r in rs:
             arrays, attrs = spectra(r.run_id)
             for q in CASCADE_QUANTITIES:
@@ -467,23 +572,46 @@ def cascades(results, ladders, spectra) -> dict[str, Any]:
                 group = by_speed[sp]
                 base = group[0]
                 if len(group) > 1:  # power-average repeats on the first one's grid
-                    vals = np.mean([np.interp(base.frequency_hz, g.frequency_hz, g.values)
-                                    for g in group], axis=0)
-                    base = dsp_spec.Spectrum(base.frequency_hz, vals, "psd", base.unit,
-                                             base.window, base.nperseg, base.noverlap,
-                                             base.fs_hz, base.enbw_hz, base.signal_unit,
-                                             base.n_segments, base.detrend)
+                    vals = np.mean(
+                        [np.interp(base.frequency_hz, g.frequency_hz, g.values) for g in group],
+                        axis=0,
+                    )
+                    base = dsp_spec.Spectrum(
+                        base.frequency_hz,
+                        vals,
+                        "psd",
+                        base.unit,
+                        base.window,
+                        base.nperseg,
+                        base.noverlap,
+                        base.fs_hz,
+                        base.enbw_hz,
+                        base.signal_unit,
+                        base.n_segments,
+                        base.detrend,
+                    )
                 specs.append(base.amplitude())
             cas = dsp_camp.cascade_matrix(np.array(speeds), specs)
             plane = plane_of(q, rs[0].row["plane"])
             key = f"cascade/{key_segment(lk[1])}/{key_segment(plane)}/{q}"
             if lk[0] != "seismic":
                 key = f"cascade/{key_segment(lk[1])}/{key_segment(plane)}/{q}@{lk[0]}"
-            out[key] = ({"speed_rpm": np.asarray(cas.speed), "frequency_hz": cas.frequency_hz,
-                         "amplitude": cas.values},
-                        {"configuration": lk[1], "plane": plane, "system": lk[0], "quantity": q,
-                         "unit": UNITS[q], "kind": "amplitude (peak, window-corrected)",
-                         "added_mass_kg": lk[2]})
+            out[key] = (
+                {
+                    "speed_rpm": np.asarray(cas.speed),
+                    "frequency_hz": cas.frequency_hz,
+                    "amplitude": cas.values,
+                },
+                {
+                    "configuration": lk[1],
+                    "plane": plane,
+                    "system": lk[0],
+                    "quantity": q,
+                    "unit": UNITS[q],
+                    "kind": "amplitude (peak, window-corrected)",
+                    "added_mass_kg": lk[2],
+                },
+            )
     return out
 
 
@@ -514,10 +642,21 @@ def compare(results, ladders, spectra, s: ReduceSettings):
             p = _spectrum(arr, attrs, q, "psd")
             for b in r.band_rms:
                 if b["quantity"] == q:
-                    rows.append({"configuration": cfg, "plane": plane, "system": system,
-                                 "quantity": q, "run_id": r.run_id, "speed_rpm": r.row["speed_rpm"],
-                                 "band": b["band"], "band_lo_hz": b["band_lo_hz"],
-                                 "band_hi_hz": b["band_hi_hz"], "rms": b["rms"], "unit": UNITS[q]})
+                    rows.append(
+                        {
+                            "configuration": cfg,
+                            "plane": plane,
+                            "system": system,
+                            "quantity": q,
+                            "run_id": r.run_id,
+                            "speed_rpm": r.row["speed_rpm"],
+                            "band": b["band"],
+                            "band_lo_hz": b["band_lo_hz"],
+                            "band_hi_hz": b["band_hi_hz"],
+                            "rms": b["rms"],
+                            "unit": UNITS[q],
+                        }
+                    )
             f = np.asarray(p.frequency_hz)
             lo, hi = (band[1], band[2]) if band else (0.0, p.fs_hz / 2)
             inband = (f >= lo) & (f <= hi)
@@ -525,16 +664,31 @@ def compare(results, ladders, spectra, s: ReduceSettings):
             key = f"compare/{key_segment(plane)}/{q}/{key_segment(cfg)}"
             if system != "seismic":
                 key += f"@{key_segment(system)}"
-            arrays[key] = ({"frequency_hz": f, "amplitude": np.asarray(p.amplitude().values),
-                            "psd": np.asarray(p.values), "cumrms_band": cum},
-                           {"configuration": cfg, "plane": plane, "system": system,
-                            "quantity": q, "run_id": r.run_id, "speed_rpm": r.row["speed_rpm"],
-                            "band_lo_hz": lo, "band_hi_hz": hi, "unit": UNITS[q]})
+            arrays[key] = (
+                {
+                    "frequency_hz": f,
+                    "amplitude": np.asarray(p.amplitude().values),
+                    "psd": np.asarray(p.values),
+                    "cumrms_band": cum,
+                },
+                {
+                    "configuration": cfg,
+                    "plane": plane,
+                    "system": system,
+                    "quantity": q,
+                    "run_id": r.run_id,
+                    "speed_rpm": r.row["speed_rpm"],
+                    "band_lo_hz": lo,
+                    "band_hi_hz": hi,
+                    "unit": UNITS[q],
+                },
+            )
     return rows, arrays
 
 
-def campbell_points(results: Sequence[RunResult], model: Any = None,
-                    settings: ReduceSettings | None = None) -> list[dict[str, Any]]:
+def campbell_points(
+    results: Sequence[RunResult], model: Any = None, settings: ReduceSettings | None = None
+) -> list[dict[str, Any]]:
     """``campbell_test.csv``: spectral peaks of every run (spin and standstill runs alike).
 
     A peak is matched to the nearest model mode of its kind (axial for ``Fz``/``Mz``, lateral
@@ -560,16 +714,29 @@ def campbell_points(results: Sequence[RunResult], model: Any = None,
                 h = p["frequency_hz"] / spin
                 nearest = round(h * 2) / 2
                 if nearest > 0 and abs(p["frequency_hz"] - nearest * spin) < 0.01 * max(
-                        p["frequency_hz"], 1.0):
+                    p["frequency_hz"], 1.0
+                ):
                     order = nearest
-            rows.append({
-                "run_id": r.run_id, "kind": r.row["kind"], "configuration": r.row["configuration"],
-                "plane": plane_of(p["quantity"], r.row["plane"]), "system": r.row["system"],
-                "speed_rpm": r.row["speed_rpm"], "frequency_hz": p["frequency_hz"],
-                "amplitude": p["amplitude"], "quantity": p["quantity"], "model_mode": "",
-                "model_whirl": "", "model_frequency_hz": math.nan, "diff_hz": math.nan,
-                "harmonic_order": order, "snr_db": p["snr_db"], "unit": UNITS[p["quantity"]],
-            })
+            rows.append(
+                {
+                    "run_id": r.run_id,
+                    "kind": r.row["kind"],
+                    "configuration": r.row["configuration"],
+                    "plane": plane_of(p["quantity"], r.row["plane"]),
+                    "system": r.row["system"],
+                    "speed_rpm": r.row["speed_rpm"],
+                    "frequency_hz": p["frequency_hz"],
+                    "amplitude": p["amplitude"],
+                    "quantity": p["quantity"],
+                    "model_mode": "",
+                    "model_whirl": "",
+                    "model_frequency_hz": math.nan,
+                    "diff_hz": math.nan,
+                    "harmonic_order": order,
+                    "snr_db": p["snr_db"],
+                    "unit": UNITS[p["quantity"]],
+                }
+            )
     _track(rows)
     if model is None or not rows:
         return rows
@@ -592,9 +759,12 @@ def campbell_points(results: Sequence[RunResult], model: Any = None,
             j = int(np.nanargmin(cand))
             if not abs(row["frequency_hz"] - freq[i, j]) <= s.campbell_match_rel * freq[i, j]:
                 continue
-            row.update(model_mode=names[j], model_whirl=str(whirl[i, j]),
-                       model_frequency_hz=float(freq[i, j]),
-                       diff_hz=float(row["frequency_hz"] - freq[i, j]))
+            row.update(
+                model_mode=names[j],
+                model_whirl=str(whirl[i, j]),
+                model_frequency_hz=float(freq[i, j]),
+                diff_hz=float(row["frequency_hz"] - freq[i, j]),
+            )
     return rows
 
 
@@ -611,8 +781,9 @@ def _track(rows: list[dict[str, Any]], rel_tol: float = 0.05, abs_tol_hz: float 
         if math.isfinite(r["harmonic_order"]):
             r["track"] = f"{r['harmonic_order']:g}x"
         else:
-            groups[(r["system"], r["configuration"], r["plane"], r["quantity"],
-                    r["kind"])].append(r)
+            groups[(r["system"], r["configuration"], r["plane"], r["quantity"], r["kind"])].append(
+                r
+            )
     for key, rs in groups.items():
         tracks: list[dict[str, Any]] = []  # {"id", "f", "speed"}
         speeds = sorted({r["speed_rpm"] for r in rs})
@@ -625,12 +796,22 @@ def _track(rows: list[dict[str, Any]], rel_tol: float = 0.05, abs_tol_hz: float 
                 best, best_d = None, math.inf
                 for i, t in enumerate(tracks):
                     d = abs(t["f"] - f)
-                    if (i not in taken and t["speed"] == prev
-                            and d <= max(abs_tol_hz, rel_tol * f) and d < best_d):
+                    if (
+                        i not in taken
+                        and t["speed"] == prev
+                        and d <= max(abs_tol_hz, rel_tol * f)
+                        and d < best_d
+                    ):
                         best, best_d = i, d
                 if best is None:
-                    tracks.append({"id": f"{key[1] or 'none'}-{key[2] or 'none'}-{key[3]}-"
-                                         f"{key[4]}-{len(tracks) + 1}", "f": f, "speed": sp})
+                    tracks.append(
+                        {
+                            "id": f"{key[1] or 'none'}-{key[2] or 'none'}-{key[3]}-"
+                            f"{key[4]}-{len(tracks) + 1}",
+                            "f": f,
+                            "speed": sp,
+                        }
+                    )
                     best = len(tracks) - 1
                 tracks[best].update(f=f, speed=sp)
                 taken.add(best)
@@ -641,8 +822,12 @@ def _track(rows: list[dict[str, Any]], rel_tol: float = 0.05, abs_tol_hz: float 
             prev = sp
 
 
-def build_tables(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dict]],
-                 settings: ReduceSettings, model: Any = None) -> CampaignTables:
+def build_tables(
+    results: Sequence[RunResult],
+    spectra: Callable[[str], tuple[dict, dict]],
+    settings: ReduceSettings,
+    model: Any = None,
+) -> CampaignTables:
     """All campaign tables and arrays from the per-run results.
 
     Parameters
@@ -665,8 +850,14 @@ def build_tables(results: Sequence[RunResult], spectra: Callable[[str], tuple[di
     t["band_rms"] = [b for r in results for b in r.band_rms]
     t["critical_speeds"] = critical_speeds(lines, ladders)
     t["noise"], noise_arrays = noise(results, spectra)
-    noise_psd = {(a["system"], a["configuration"], a["plane"], a["quantity"]):
-                 (arr["frequency_hz"], arr["psd"], a["n_runs"]) for arr, a in noise_arrays.values()}
+    noise_psd = {
+        (a["system"], a["configuration"], a["plane"], a["quantity"]): (
+            arr["frequency_hz"],
+            arr["psd"],
+            a["n_runs"],
+        )
+        for arr, a in noise_arrays.values()
+    }
     durations = {r.run_id: float(r.row["duration_s"]) for r in results}
     t["min_detectable"] = min_detectable(lines, ladders, settings, noise_psd, durations)
     t["orbits"], tubes = orbits(lines, ladders)

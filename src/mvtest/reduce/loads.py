@@ -29,9 +29,16 @@ TACHO = "tacho"
 
 #: SI unit of each quantity (ASCII spelling shared with ``mvtest.dsp``).
 UNITS = {
-    "Fx": "N", "Fy": "N", "Fz": "N",
-    "Mx": "N·m", "My": "N·m", "Mz": "N·m",
-    "a1": "m/s^2", "a2": "m/s^2", "a3": "m/s^2", "a4": "m/s^2",
+    "Fx": "N",
+    "Fy": "N",
+    "Fz": "N",
+    "Mx": "N·m",
+    "My": "N·m",
+    "Mz": "N·m",
+    "a1": "m/s^2",
+    "a2": "m/s^2",
+    "a3": "m/s^2",
+    "a4": "m/s^2",
 }
 
 #: Lateral quantities and the plane each belongs to (Fz, Mz, accelerations: the run's plane).
@@ -133,8 +140,9 @@ def _rig_float(section: Mapping[str, Any], key: str, run_id: str, system: str) -
     return value
 
 
-def _require_channels(run_id: str, system: str, needed: Sequence[str],
-                      names: Sequence[str]) -> None:
+def _require_channels(
+    run_id: str, system: str, needed: Sequence[str], names: Sequence[str]
+) -> None:
     missing = [c for c in needed if c not in names]
     if missing:
         raise ReduceError(
@@ -189,8 +197,13 @@ def make_recipe(
             raise ReduceError(f"run {run_id}: inertia must be system or body, got {inertia!r}")
         qs = ("Fy", "Mx") if plane == "yz" else ("Fx", "My")
         return LoadRecipe(
-            run_id, system, plane, f"eq28-{inertia}", qs + SEISMIC_CHANNELS,
-            SEISMIC_CHANNELS, params,
+            run_id,
+            system,
+            plane,
+            f"eq28-{inertia}",
+            qs + SEISMIC_CHANNELS,
+            SEISMIC_CHANNELS,
+            params,
         )
     if system == "kistler":
         _require_channels(run_id, system, KISTLER_CHANNELS, names)
@@ -202,7 +215,12 @@ def make_recipe(
         lead = ("Fx", "My") if plane == "xz" else ("Fy", "Mx")
         rest = tuple(q for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz") if q not in lead)
         return LoadRecipe(
-            run_id, system, plane, "kistler-eq20", lead + rest, KISTLER_CHANNELS,
+            run_id,
+            system,
+            plane,
+            "kistler-eq20",
+            lead + rest,
+            KISTLER_CHANNELS,
             {"a": a, "b": b, "az0": az0},
         )
     raise ReduceError(f"run {run_id}: unknown measurement system {system!r} (seismic or kistler)")

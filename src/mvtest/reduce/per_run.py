@@ -74,19 +74,31 @@ class RunResult:
     def tables(self) -> dict[str, Any]:
         """The rows as one JSON-able dict (what the cache stores beside the arrays)."""
         return {
-            "row": self.row, "harmonics": self.harmonics, "band_rms": self.band_rms,
+            "row": self.row,
+            "harmonics": self.harmonics,
+            "band_rms": self.band_rms,
             "peaks": self.peaks,
         }
 
     @classmethod
     def from_cache(
-        cls, run_id: str, fingerprint: str, tables: Mapping[str, Any],
-        spectra: dict[str, np.ndarray] | None = None, spectra_attrs: dict[str, Any] | None = None,
+        cls,
+        run_id: str,
+        fingerprint: str,
+        tables: Mapping[str, Any],
+        spectra: dict[str, np.ndarray] | None = None,
+        spectra_attrs: dict[str, Any] | None = None,
     ) -> RunResult:
         """Rebuild a result from what :meth:`tables` and the spectra key stored."""
         return cls(
-            run_id, fingerprint, dict(tables["row"]), list(tables["harmonics"]),
-            list(tables["band_rms"]), list(tables["peaks"]), spectra or {}, spectra_attrs or {},
+            run_id,
+            fingerprint,
+            dict(tables["row"]),
+            list(tables["harmonics"]),
+            list(tables["band_rms"]),
+            list(tables["peaks"]),
+            spectra or {},
+            spectra_attrs or {},
         )
 
 
@@ -141,8 +153,17 @@ class _Accumulator:
 
 def _row(spec: dsp_spec.Spectrum, j: int) -> dsp_spec.Spectrum:
     return dsp_spec.Spectrum(
-        spec.frequency_hz, spec.values[j], spec.kind, spec.unit, spec.window, spec.nperseg,
-        spec.noverlap, spec.fs_hz, spec.enbw_hz, spec.signal_unit, spec.n_segments,
+        spec.frequency_hz,
+        spec.values[j],
+        spec.kind,
+        spec.unit,
+        spec.window,
+        spec.nperseg,
+        spec.noverlap,
+        spec.fs_hz,
+        spec.enbw_hz,
+        spec.signal_unit,
+        spec.n_segments,
         spec.detrend,
     )
 
@@ -187,8 +208,11 @@ def reduce_run(
     """
     in_memory = chunk_samples is None
     run = store.read_run(run_id) if in_memory else None
-    info = _info_from_run(run, store, run_id, fingerprint) if run is not None else \
-        store.run_info(run_id)
+    info = (
+        _info_from_run(run, store, run_id, fingerprint)
+        if run is not None
+        else store.run_info(run_id)
+    )
     if rig is None:
         rig = store.campaign().get("rig", {})
     names = [c["name"] for c in info["channels"]]
@@ -202,11 +226,30 @@ def reduce_run(
     is_spin = info["kind"] == "spin" and float(info["speed_rpm"]) > 0
     try:
         if chunk_samples is None or chunk_samples >= n:
-            core = _reduce_in_memory(run or store.read_run(run_id), run_id, recipe, fs, nperseg,
-                                     settings, info, has_tacho, is_spin)
+            core = _reduce_in_memory(
+                run or store.read_run(run_id),
+                run_id,
+                recipe,
+                fs,
+                nperseg,
+                settings,
+                info,
+                has_tacho,
+                is_spin,
+            )
         else:
-            core = _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info,
-                                     has_tacho, is_spin, int(chunk_samples))
+            core = _reduce_streaming(
+                store,
+                run_id,
+                recipe,
+                fs,
+                nperseg,
+                settings,
+                info,
+                has_tacho,
+                is_spin,
+                int(chunk_samples),
+            )
     except ReduceError as exc:
         if str(exc).startswith(f"run {run_id}"):
             raise
@@ -248,9 +291,16 @@ def _harmonics_by_quantity(res: list[Any], recipe: LoadRecipe) -> dict[str, list
     out: dict[str, list[Any]] = {q: [] for q in recipe.quantities}
     for h in res:
         for i, q in enumerate(recipe.quantities):
-            out[q].append(_HarmonicRow(h.order, h.frequency_hz, float(h.amplitude[i]),
-                                       float(h.phase_deg[i]), float(h.snr_db[i]),
-                                       float(h.noise_amplitude[i])))
+            out[q].append(
+                _HarmonicRow(
+                    h.order,
+                    h.frequency_hz,
+                    float(h.amplitude[i]),
+                    float(h.phase_deg[i]),
+                    float(h.snr_db[i]),
+                    float(h.noise_amplitude[i]),
+                )
+            )
     return out
 
 
@@ -268,10 +318,17 @@ def _info_from_run(run: Any, store: Any, run_id: str, fingerprint: str | None) -
     """The run_info fields reduce needs, from an already loaded Run (one file open less)."""
     m = run.meta
     return {
-        "run_id": run_id, "kind": m.kind, "system": m.system, "speed_rpm": m.speed_rpm,
-        "plane": m.plane, "configuration": m.configuration, "added_mass_kg": m.added_mass_kg,
-        "added_mass_radius_m": m.added_mass_radius_m, "repeat": m.repeat,
-        "fs_hz": run.fs_hz, "n_samples": run.n_samples,
+        "run_id": run_id,
+        "kind": m.kind,
+        "system": m.system,
+        "speed_rpm": m.speed_rpm,
+        "plane": m.plane,
+        "configuration": m.configuration,
+        "added_mass_kg": m.added_mass_kg,
+        "added_mass_radius_m": m.added_mass_radius_m,
+        "repeat": m.repeat,
+        "fs_hz": run.fs_hz,
+        "n_samples": run.n_samples,
         "channels": [{"name": c.name} for c in run.channels],
         "warnings": list(run.warnings),
         "fingerprint": fingerprint if fingerprint is not None else store.fingerprint(run_id),
@@ -298,8 +355,11 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
                 warnings.append(f"tacho unusable ({exc}); spin measured from the spectrum")
         if not spin_method:
             try:
-                spin_hz = float(dsp_harm.estimate_spin_frequency(
-                    values[0], fs, nominal, search=settings.search_fraction))
+                spin_hz = float(
+                    dsp_harm.estimate_spin_frequency(
+                        values[0], fs, nominal, search=settings.search_fraction
+                    )
+                )
                 spin_method = "spectrum"
             except ReduceError as exc:
                 warnings.append(f"spin not measurable ({exc}); lines taken at the nominal speed")
@@ -308,7 +368,12 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
             try:
                 orders, band, nn = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
                 res = dsp_harm.harmonic_amplitudes(
-                    values, fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
+                    values,
+                    fs,
+                    spin_hz,
+                    orders,
+                    reference_time_s=t_ref,
+                    noise_band_hz=band,
                     noise_nperseg=nn,
                 )
                 harmonics = _harmonics_by_quantity(res, recipe)
@@ -317,8 +382,9 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
     return acc, spin_hz, spin_method, t_ref is not None, harmonics, warnings
 
 
-def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_tacho, is_spin,
-                      chunk):
+def _reduce_streaming(
+    store, run_id, recipe, fs, nperseg, settings, info, has_tacho, is_spin, chunk
+):
     n = int(info["n_samples"])
     use_tacho = has_tacho and is_spin
     channels = list(recipe.channels) + ([TACHO] if use_tacho else [])
@@ -349,8 +415,9 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
             spin_hz, t_ref = ref.spin_hz, float(ref.pulse_times_s[0])
             spin_method = "tacho"
         except ReduceError as exc:
-            warnings.append(f"tacho unusable ({_strip(exc, run_id)}); spin measured from the "
-                            "spectrum")
+            warnings.append(
+                f"tacho unusable ({_strip(exc, run_id)}); spin measured from the spectrum"
+            )
             zoom, zoom_error = _zoom_pass(store, run_id, chunk, recipe, fs, n, nominal, settings)
     if not spin_method and zoom is not None:
         try:
@@ -367,7 +434,11 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
     try:
         orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
         sh = dsp_harm.StreamingHarmonics(
-            fs, spin_hz, orders, reference_time_s=t_ref, noise_band_hz=band,
+            fs,
+            spin_hz,
+            orders,
+            reference_time_s=t_ref,
+            noise_band_hz=band,
             noise_nperseg=noise_nperseg,
         )
         for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
@@ -382,14 +453,13 @@ def _reduce_streaming(store, run_id, recipe, fs, nperseg, settings, info, has_ta
 def _strip(exc: Exception, run_id: str) -> str:
     msg = str(exc)
     prefix = f"run {run_id}: "
-    return msg[len(prefix):] if msg.startswith(prefix) else msg
+    return msg[len(prefix) :] if msg.startswith(prefix) else msg
 
 
 def _spin_estimate(fs, n, nominal, settings):
     """The dsp streaming spin estimate for a record of n samples, or (None, why not)."""
     try:
-        return dsp_harm.StreamingSpinEstimate(fs, n, nominal,
-                                              search=settings.search_fraction), ""
+        return dsp_harm.StreamingSpinEstimate(fs, n, nominal, search=settings.search_fraction), ""
     except ReduceError as exc:
         return None, str(exc)
 
@@ -416,9 +486,19 @@ def _streaming_tacho(store, run_id, chunk, fs, lo_v, hi_v) -> dsp_harm.TachoRefe
 
 
 # ---------------------------------------------------------------------------------------------
-def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperseg: int,
-              acc: _Accumulator, spin_hz: float, spin_method: str, tacho_ref: bool,
-              harmonics: Mapping[str, list[Any]], extra_warnings: list[str]) -> RunResult:
+def _assemble(
+    run_id,
+    info,
+    recipe: LoadRecipe,
+    settings: ReduceSettings,
+    nperseg: int,
+    acc: _Accumulator,
+    spin_hz: float,
+    spin_method: str,
+    tacho_ref: bool,
+    harmonics: Mapping[str, list[Any]],
+    extra_warnings: list[str],
+) -> RunResult:
     psds = acc.spectra()
     units = recipe.units()
     first = next(iter(psds.values()))
@@ -428,7 +508,8 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
     nyq = first.fs_hz / 2.0
     bands = {name: (lo, min(hi, nyq)) for name, lo, hi in settings.bands if lo < nyq}
     meta_cols = {
-        "run_id": run_id, "configuration": info["configuration"],
+        "run_id": run_id,
+        "configuration": info["configuration"],
         "speed_rpm": float(info["speed_rpm"]),
     }
     for q, p in psds.items():
@@ -436,39 +517,75 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
         arrays[f"amplitude_{q}"] = np.asarray(p.amplitude().values)
         arrays[f"cumrms_{q}"] = np.asarray(dsp_spec.cumulative_rms(p).values)
         rms_by_q[q] = float(dsp_spec.rms(p))
-        band_rows.append({**meta_cols, "plane": PLANE_OF.get(q, recipe.plane),
-                          "quantity": q, "band": "all", "band_lo_hz": 0.0,
-                          "band_hi_hz": nyq, "rms": rms_by_q[q], "unit": units[q]})
+        band_rows.append(
+            {
+                **meta_cols,
+                "plane": PLANE_OF.get(q, recipe.plane),
+                "quantity": q,
+                "band": "all",
+                "band_lo_hz": 0.0,
+                "band_hi_hz": nyq,
+                "rms": rms_by_q[q],
+                "unit": units[q],
+            }
+        )
         for name, value in dsp_spec.band_rms(p, bands).items():
             lo, hi = bands[name]
-            band_rows.append({**meta_cols, "plane": PLANE_OF.get(q, recipe.plane),
-                              "quantity": q, "band": name, "band_lo_hz": lo,
-                              "band_hi_hz": hi, "rms": float(value), "unit": units[q]})
+            band_rows.append(
+                {
+                    **meta_cols,
+                    "plane": PLANE_OF.get(q, recipe.plane),
+                    "quantity": q,
+                    "band": name,
+                    "band_lo_hz": lo,
+                    "band_hi_hz": hi,
+                    "rms": float(value),
+                    "unit": units[q],
+                }
+            )
     spectra_attrs = {
-        "kind": "psd", "window": first.window, "nperseg": first.nperseg,
-        "noverlap": first.noverlap, "enbw_hz": first.enbw_hz, "fs_hz": first.fs_hz,
-        "resolution_hz": first.resolution_hz, "n_segments": first.n_segments,
-        "detrend": first.detrend, "units": units,
+        "kind": "psd",
+        "window": first.window,
+        "nperseg": first.nperseg,
+        "noverlap": first.noverlap,
+        "enbw_hz": first.enbw_hz,
+        "fs_hz": first.fs_hz,
+        "resolution_hz": first.resolution_hz,
+        "n_segments": first.n_segments,
+        "detrend": first.detrend,
+        "units": units,
         "psd_units": {q: p.unit for q, p in psds.items()},
-        "load_method": recipe.method, "run_id": run_id,
+        "load_method": recipe.method,
+        "run_id": run_id,
     }
     warnings = list(info.get("warnings", [])) + list(extra_warnings)
     consistency = acc.consistency.result()
     harm_rows: list[dict[str, Any]] = []
     for q, hs in harmonics.items():
         for h in hs:
-            harm_rows.append({
-                "run_id": run_id, "system": info["system"],
-                "configuration": info["configuration"], "plane": PLANE_OF.get(q, recipe.plane),
-                "speed_rpm": float(info["speed_rpm"]), "spin_hz": spin_hz,
-                "order": float(h.order), "frequency_hz": float(h.frequency_hz), "quantity": q,
-                "amplitude": float(h.amplitude), "unit": units[q],
-                "phase_deg": float(h.phase_deg), "snr_db": float(h.snr_db),
-                "noise_amplitude": float(h.noise_amplitude),
-                "phase_ref": "tacho" if tacho_ref else "first-sample",
-                "added_mass_kg": float(info["added_mass_kg"]), "repeat": int(info["repeat"]),
-                "kind": info["kind"], "load_method": recipe.method,
-            })
+            harm_rows.append(
+                {
+                    "run_id": run_id,
+                    "system": info["system"],
+                    "configuration": info["configuration"],
+                    "plane": PLANE_OF.get(q, recipe.plane),
+                    "speed_rpm": float(info["speed_rpm"]),
+                    "spin_hz": spin_hz,
+                    "order": float(h.order),
+                    "frequency_hz": float(h.frequency_hz),
+                    "quantity": q,
+                    "amplitude": float(h.amplitude),
+                    "unit": units[q],
+                    "phase_deg": float(h.phase_deg),
+                    "snr_db": float(h.snr_db),
+                    "noise_amplitude": float(h.noise_amplitude),
+                    "phase_ref": "tacho" if tacho_ref else "first-sample",
+                    "added_mass_kg": float(info["added_mass_kg"]),
+                    "repeat": int(info["repeat"]),
+                    "kind": info["kind"],
+                    "load_method": recipe.method,
+                }
+            )
     if math.isfinite(spin_hz) and float(info["speed_rpm"]) > 0:
         nominal = float(info["speed_rpm"]) / 60.0
         if abs(spin_hz - nominal) > settings.search_fraction * nominal:
@@ -477,15 +594,24 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
                 f"from the nominal {nominal:.3f} Hz"
             )
     row = {
-        "run_id": run_id, "kind": info["kind"], "system": info["system"],
-        "configuration": info["configuration"], "plane": recipe.plane,
-        "speed_rpm": float(info["speed_rpm"]), "spin_hz": spin_hz, "fs_hz": float(info["fs_hz"]),
+        "run_id": run_id,
+        "kind": info["kind"],
+        "system": info["system"],
+        "configuration": info["configuration"],
+        "plane": recipe.plane,
+        "speed_rpm": float(info["speed_rpm"]),
+        "spin_hz": spin_hz,
+        "fs_hz": float(info["fs_hz"]),
         "duration_s": float(info["n_samples"]) / float(info["fs_hz"]),
-        "rms_N": rms_by_q[recipe.force], "rms_Nm": rms_by_q[recipe.moment],
-        "added_mass_kg": float(info["added_mass_kg"]), "repeat": int(info["repeat"]),
-        "load_method": recipe.method, "moment_consistency": consistency,
+        "rms_N": rms_by_q[recipe.force],
+        "rms_Nm": rms_by_q[recipe.moment],
+        "added_mass_kg": float(info["added_mass_kg"]),
+        "repeat": int(info["repeat"]),
+        "load_method": recipe.method,
+        "moment_consistency": consistency,
         "warnings": ";".join(warnings),
-        "spin_method": spin_method, "force_quantity": recipe.force,
+        "spin_method": spin_method,
+        "force_quantity": recipe.force,
         "moment_quantity": recipe.moment,
         "added_mass_radius_m": float(info.get("added_mass_radius_m", 0.0)),
         "n_samples": int(info["n_samples"]),
@@ -493,12 +619,21 @@ def _assemble(run_id, info, recipe: LoadRecipe, settings: ReduceSettings, nperse
     peaks = []
     for q in (q for q in recipe.quantities if q in _PEAK_QUANTITIES):
         peaks.extend(_spectral_peaks(run_id, q, psds[q], settings))
-    return RunResult(run_id, str(info.get("fingerprint", "")), row, harm_rows, band_rows, peaks,
-                     arrays, spectra_attrs)
+    return RunResult(
+        run_id,
+        str(info.get("fingerprint", "")),
+        row,
+        harm_rows,
+        band_rows,
+        peaks,
+        arrays,
+        spectra_attrs,
+    )
 
 
-def _spectral_peaks(run_id: str, q: str, psd: dsp_spec.Spectrum,
-                    s: ReduceSettings) -> list[dict[str, Any]]:
+def _spectral_peaks(
+    run_id: str, q: str, psd: dsp_spec.Spectrum, s: ReduceSettings
+) -> list[dict[str, Any]]:
     """Peaks of a PSD standing ``campbell_snr_db`` above the broad floor: Campbell test points.
 
     The PSD is first smoothed over 5 bins (a Welch PSD of a few segments scatters by ±50 % per
@@ -526,10 +661,15 @@ def _spectral_peaks(run_id: str, q: str, psd: dsp_spec.Spectrum,
         y0, y1, y2 = np.log(np.maximum(sm[k - 1 : k + 2], 1e-300))
         den = y0 - 2.0 * y1 + y2
         delta = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-        out.append({
-            "run_id": run_id, "quantity": q, "frequency_hz": float((k + delta) * df),
-            "amplitude": float(amp[k]), "snr_db": float(10.0 * np.log10(ratio[k])),
-        })
+        out.append(
+            {
+                "run_id": run_id,
+                "quantity": q,
+                "frequency_hz": float((k + delta) * df),
+                "amplitude": float(amp[k]),
+                "snr_db": float(10.0 * np.log10(ratio[k])),
+            }
+        )
     return out
 
 

@@ -39,29 +39,138 @@ from mvtest.reduce.settings import ReduceSettings
 
 #: Column order of every CSV (docs/reduced.md); further keys of a row follow in sorted order.
 COLUMNS: dict[str, tuple[str, ...]] = {
-    "runs": ("run_id", "kind", "system", "configuration", "plane", "speed_rpm", "spin_hz",
-             "fs_hz", "duration_s", "rms_N", "rms_Nm", "added_mass_kg", "repeat", "load_method",
-             "moment_consistency", "warnings"),
-    "harmonics": ("run_id", "system", "configuration", "plane", "speed_rpm", "spin_hz", "order",
-                  "frequency_hz", "quantity", "amplitude", "unit", "phase_deg", "snr_db"),
-    "critical_speeds": ("configuration", "plane", "system", "quantity", "critical_speed_rpm",
-                        "peak_amplitude", "unit", "speed_step_rpm", "method"),
-    "min_detectable": ("configuration", "plane", "quantity", "speed_rpm", "spin_hz", "amplitude",
-                       "unit", "noise_amplitude", "snr_db", "criterion"),
-    "noise": ("configuration", "plane", "system", "quantity", "rms", "unit", "band_lo_hz",
-              "band_hi_hz", "n_runs"),
-    "band_rms": ("run_id", "configuration", "plane", "speed_rpm", "quantity", "band",
-                 "band_lo_hz", "band_hi_hz", "rms", "unit"),
-    "campbell_test": ("run_id", "kind", "configuration", "plane", "system", "speed_rpm",
-                      "frequency_hz", "amplitude", "quantity", "model_mode", "model_whirl",
-                      "model_frequency_hz", "diff_hz"),
-    "orbits": ("configuration", "speed_rpm", "order", "quantity", "x_amplitude", "x_phase_deg",
-               "y_amplitude", "y_phase_deg", "semi_major", "semi_minor", "orientation_deg",
-               "direction"),
-    "harmonic_model": ("configuration", "plane", "quantity", "order", "C", "C_unit",
-                       "max_speed_rpm", "r2", "n_points"),
-    "compare": ("configuration", "plane", "system", "quantity", "run_id", "speed_rpm", "band",
-                "band_lo_hz", "band_hi_hz", "rms", "unit"),
+    "runs": (
+        "run_id",
+        "kind",
+        "system",
+        "configuration",
+        "plane",
+        "speed_rpm",
+        "spin_hz",
+        "fs_hz",
+        "duration_s",
+        "rms_N",
+        "rms_Nm",
+        "added_mass_kg",
+        "repeat",
+        "load_method",
+        "moment_consistency",
+        "warnings",
+    ),
+    "harmonics": (
+        "run_id",
+        "system",
+        "configuration",
+        "plane",
+        "speed_rpm",
+        "spin_hz",
+        "order",
+        "frequency_hz",
+        "quantity",
+        "amplitude",
+        "unit",
+        "phase_deg",
+        "snr_db",
+    ),
+    "critical_speeds": (
+        "configuration",
+        "plane",
+        "system",
+        "quantity",
+        "critical_speed_rpm",
+        "peak_amplitude",
+        "unit",
+        "speed_step_rpm",
+        "method",
+    ),
+    "min_detectable": (
+        "configuration",
+        "plane",
+        "quantity",
+        "speed_rpm",
+        "spin_hz",
+        "amplitude",
+        "unit",
+        "noise_amplitude",
+        "snr_db",
+        "criterion",
+    ),
+    "noise": (
+        "configuration",
+        "plane",
+        "system",
+        "quantity",
+        "rms",
+        "unit",
+        "band_lo_hz",
+        "band_hi_hz",
+        "n_runs",
+    ),
+    "band_rms": (
+        "run_id",
+        "configuration",
+        "plane",
+        "speed_rpm",
+        "quantity",
+        "band",
+        "band_lo_hz",
+        "band_hi_hz",
+        "rms",
+        "unit",
+    ),
+    "campbell_test": (
+        "run_id",
+        "kind",
+        "configuration",
+        "plane",
+        "system",
+        "speed_rpm",
+        "frequency_hz",
+        "amplitude",
+        "quantity",
+        "model_mode",
+        "model_whirl",
+        "model_frequency_hz",
+        "diff_hz",
+    ),
+    "orbits": (
+        "configuration",
+        "speed_rpm",
+        "order",
+        "quantity",
+        "x_amplitude",
+        "x_phase_deg",
+        "y_amplitude",
+        "y_phase_deg",
+        "semi_major",
+        "semi_minor",
+        "orientation_deg",
+        "direction",
+    ),
+    "harmonic_model": (
+        "configuration",
+        "plane",
+        "quantity",
+        "order",
+        "C",
+        "C_unit",
+        "max_speed_rpm",
+        "r2",
+        "n_points",
+    ),
+    "compare": (
+        "configuration",
+        "plane",
+        "system",
+        "quantity",
+        "run_id",
+        "speed_rpm",
+        "band",
+        "band_lo_hz",
+        "band_hi_hz",
+        "rms",
+        "unit",
+    ),
 }
 
 _STATE = "reduce-state.json"
@@ -116,7 +225,8 @@ class ReduceSummary:
             ],
             "noise_rms": [
                 {k: r[k] for k in ("configuration", "plane", "quantity", "rms", "unit")}
-                for r in t.get("noise", []) if r.get("band", "all") == "all"
+                for r in t.get("noise", [])
+                if r.get("band", "all") == "all"
             ],
             "failed": [{"run_id": rid, "error": msg} for rid, msg in self.failed],
             "out": str(self.out),
@@ -144,23 +254,30 @@ def _num(v: str) -> Any:
 
 
 # ---------------------------------------------------------------------------------------------
-def _task(root: str, run_id: str, settings: ReduceSettings, rig: Mapping[str, Any],
-          chunk_samples: int | None, fingerprint: str | None = None,
-          ) -> RunResult | tuple[str, str]:
+def _task(
+    root: str,
+    run_id: str,
+    settings: ReduceSettings,
+    rig: Mapping[str, Any],
+    chunk_samples: int | None,
+    fingerprint: str | None = None,
+) -> RunResult | tuple[str, str]:
     """One run in a worker: a result, or ``(run_id, message)`` for a user-facing failure."""
     try:
         store = Store.open(root, mode="r")
         try:
-            return reduce_run(store, run_id, settings, rig, chunk_samples=chunk_samples,
-                              fingerprint=fingerprint)
+            return reduce_run(
+                store, run_id, settings, rig, chunk_samples=chunk_samples, fingerprint=fingerprint
+            )
         finally:
             store.close()
     except MvtestError as exc:
         return (run_id, str(exc))
 
 
-def _cached(store: Store, run_id: str, fingerprint: str, run_hash: str,
-            have: set[str]) -> RunResult | None:
+def _cached(
+    store: Store, run_id: str, fingerprint: str, run_hash: str, have: set[str]
+) -> RunResult | None:
     key = f"spectra/{run_id}"
     if key not in have:
         return None
@@ -182,16 +299,29 @@ def _save(store: Store, res: RunResult, run_hash: str) -> None:
     # Not fsync'd: a derived result lost to a power cut is simply reduced again, and two
     # fsyncs per run were most of reduce's cost (benchmarks/bench_reduce.py). The rows go in
     # as one JSON string: thousands of small values would each be an attribute.
-    store.write_result(f"spectra/{res.run_id}", res.spectra,
-                       {**res.spectra_attrs, "fingerprint": res.fingerprint,
-                        "settings_hash": run_hash,
-                        "tables_json": json.dumps(res.tables(), allow_nan=True)},
-                       durable=False)
+    store.write_result(
+        f"spectra/{res.run_id}",
+        res.spectra,
+        {
+            **res.spectra_attrs,
+            "fingerprint": res.fingerprint,
+            "settings_hash": run_hash,
+            "tables_json": json.dumps(res.tables(), allow_nan=True),
+        },
+        durable=False,
+    )
 
 
-def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping[str, Any],
-             chunk_samples: int | None, jobs: int, scheduler: str | None,
-             fps: Mapping[str, str]) -> Iterator[RunResult | tuple[str, str]]:
+def _execute(
+    root: Path,
+    todo: list[str],
+    settings: ReduceSettings,
+    rig: Mapping[str, Any],
+    chunk_samples: int | None,
+    jobs: int,
+    scheduler: str | None,
+    fps: Mapping[str, str],
+) -> Iterator[RunResult | tuple[str, str]]:
     if not todo:
         return
     if scheduler:
@@ -200,16 +330,27 @@ def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping
             from distributed import as_completed as dask_completed
         except ImportError:
             raise ReduceError(
-                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')") from None
+                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')"
+            ) from None
         try:
             client = Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
         except (OSError, TimeoutError) as exc:
             raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
         try:
-            futures = [client.submit(_task, str(root), rid, settings, dict(rig), chunk_samples,
-                                     fps[rid], key=f"mvtest-reduce-{rid}-{os.getpid()}",
-                                     pure=False)
-                       for rid in todo]
+            futures = [
+                client.submit(
+                    _task,
+                    str(root),
+                    rid,
+                    settings,
+                    dict(rig),
+                    chunk_samples,
+                    fps[rid],
+                    key=f"mvtest-reduce-{rid}-{os.getpid()}",
+                    pure=False,
+                )
+                for rid in todo
+            ]
             for fut in dask_completed(futures):
                 yield fut.result()
         finally:
@@ -220,8 +361,10 @@ def _execute(root: Path, todo: list[str], settings: ReduceSettings, rig: Mapping
             yield _task(str(root), rid, settings, rig, chunk_samples, fps[rid])
         return
     with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
-        futs = [pool.submit(_task, str(root), rid, settings, dict(rig), chunk_samples, fps[rid])
-                for rid in todo]
+        futs = [
+            pool.submit(_task, str(root), rid, settings, dict(rig), chunk_samples, fps[rid])
+            for rid in todo
+        ]
         for fut in as_completed(futs):
             yield fut.result()
 
@@ -278,8 +421,16 @@ def reduce_store(
         _file_hash(model_config)  # fail before any run is read
     store = Store.open(store_path, mode="r")
     try:
-        return _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_samples,
-                       progress or (lambda *a: None))
+        return _reduce(
+            store,
+            settings,
+            out_dir,
+            model_config,
+            jobs,
+            scheduler,
+            chunk_samples,
+            progress or (lambda *a: None),
+        )
     finally:
         store.close()
 
@@ -305,16 +456,18 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
             progress("cached", len(results), total, rid)
     failed: list[tuple[str, str]] = []
     reduced: list[str] = []
-    for res in _execute(store.root, todo, settings, rig, chunk_samples, jobs, scheduler,
-                        fingerprints):
+    for res in _execute(
+        store.root, todo, settings, rig, chunk_samples, jobs, scheduler, fingerprints
+    ):
         if isinstance(res, tuple):
             failed.append(res)
             progress("failed", len(results) + len(failed), total, res[0])
             continue
         if res.fingerprint != fingerprints[res.run_id]:
             # the run changed while we read it: keep this result out of the cache
-            failed.append((res.run_id, f"run {res.run_id} changed during the reduction; "
-                                        "reduce again"))
+            failed.append(
+                (res.run_id, f"run {res.run_id} changed during the reduction; reduce again")
+            )
             continue
         _save(store, res, run_hash)
         results[res.run_id] = res
@@ -357,13 +510,21 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         _write_csv_if_changed(out / f"{name}.csv", rows, COLUMNS.get(name, ()))
     for key, (arrays, attrs) in tables.arrays.items():
         store.write_result(key, arrays, attrs)
-    store.write_result("settings", {}, {**settings.as_dict(), "settings_hash": run_hash,
-                                         "full_hash": settings.full_hash(),
-                                         "run_dict": settings.run_dict(),
-                                         "model_config": str(model_config or "")})
+    store.write_result(
+        "settings",
+        {},
+        {
+            **settings.as_dict(),
+            "settings_hash": run_hash,
+            "full_hash": settings.full_hash(),
+            "run_dict": settings.run_dict(),
+            "model_config": str(model_config or ""),
+        },
+    )
     _write_state(state_path, state)
-    return ReduceSummary(len(reduced), len(results) - len(reduced), failed, out, True, tables,
-                         run_hash, reduced)
+    return ReduceSummary(
+        len(reduced), len(results) - len(reduced), failed, out, True, tables, run_hash, reduced
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -419,8 +580,11 @@ def csv_text(rows: list[Mapping[str, Any]], columns: tuple[str, ...]) -> str:
     return buf.getvalue()
 
 
-def _write_csv_if_changed(path: Path, rows: list[Mapping[str, Any]], columns: tuple[str, ...],
-                          ) -> bool:
+def _write_csv_if_changed(
+    path: Path,
+    rows: list[Mapping[str, Any]],
+    columns: tuple[str, ...],
+) -> bool:
     text = csv_text(rows, columns)
     if path.is_file() and path.read_text(encoding="utf-8") == text:
         return False

@@ -124,8 +124,17 @@ class ReduceSettings:
     model_tolerance: float = 0.02
     _per_run_fields: tuple[str, ...] = field(
         default=(
-            "orders", "inertia", "resolution_hz", "nperseg", "window", "overlap", "bands",
-            "search_fraction", "noise_band_hz", "campbell_snr_db", "campbell_max_peaks",
+            "orders",
+            "inertia",
+            "resolution_hz",
+            "nperseg",
+            "window",
+            "overlap",
+            "bands",
+            "search_fraction",
+            "noise_band_hz",
+            "campbell_snr_db",
+            "campbell_max_peaks",
         ),
         repr=False,
         compare=False,
@@ -158,8 +167,9 @@ class ReduceSettings:
                 f"reduce settings: detect_method must be one of {', '.join(DETECT_METHODS)}, "
                 f"got {self.detect_method!r}"
             )
-        object.__setattr__(self, "model_configurations",
-                           tuple(str(c) for c in self.model_configurations))
+        object.__setattr__(
+            self, "model_configurations", tuple(str(c) for c in self.model_configurations)
+        )
         if not self.campbell_match_rel > 0:
             raise ReduceError(
                 f"reduce settings: campbell_match_rel must be > 0, got {self.campbell_match_rel}"
@@ -186,8 +196,10 @@ class ReduceSettings:
             if f.name.startswith("_"):
                 continue
             v = getattr(self, f.name)
-            out[f.name] = [list(b) for b in v] if f.name == "bands" else (
-                list(v) if isinstance(v, tuple) else v
+            out[f.name] = (
+                [list(b) for b in v]
+                if f.name == "bands"
+                else (list(v) if isinstance(v, tuple) else v)
             )
         return out
 
@@ -231,7 +243,8 @@ def parse_orders(text: str) -> tuple[float, ...]:
             value = float(item)
         except ValueError:
             raise ReduceError(
-                f"--orders: {item!r} is not a number (expected e.g. 0.5,1,2,3)") from None
+                f"--orders: {item!r} is not a number (expected e.g. 0.5,1,2,3)"
+            ) from None
         if not value > 0:
             raise ReduceError(f"--orders: orders must be > 0, got {item}")
         out.append(value)

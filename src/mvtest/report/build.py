@@ -78,10 +78,12 @@ class ReportSummary:
         return {
             "html": str(self.html),
             "pdf": str(self.pdf),
-            "figures": [{"id": f.id, "files": list(f.files), "status": f.status}
-                        for f in self.figures],
-            "tables": [{"id": t.id, "files": list(t.files), "status": t.status}
-                       for t in self.tables],
+            "figures": [
+                {"id": f.id, "files": list(f.files), "status": f.status} for f in self.figures
+            ],
+            "tables": [
+                {"id": t.id, "files": list(t.files), "status": t.status} for t in self.tables
+            ],
             "thumbnails": [str(p) for p in self.thumbnails],
         }
 
@@ -98,8 +100,10 @@ def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
     out = tuple(dict.fromkeys(s.strip().lower().lstrip(".") for s in items if s.strip()))
     bad = [f for f in out if f not in FORMATS]
     if bad or not out:
-        raise ReportError(f"unknown figure format(s) {', '.join(bad) or '(none given)'}; "
-                          f"known: {', '.join(FORMATS)}")
+        raise ReportError(
+            f"unknown figure format(s) {', '.join(bad) or '(none given)'}; "
+            f"known: {', '.join(FORMATS)}"
+        )
     return out
 
 
@@ -113,13 +117,18 @@ def _provenance(r: ReducedResults, model: ModelContext | None) -> dict[str, Any]
         "results hash (sha256 of campaign.json and reduced/)": results_hash(r),
         "campaign": r.campaign.get("name", "(unknown)"),
         "manifest": f"{r.campaign.get('manifest_path', '?')} "
-                    f"(sha256 {r.campaign.get('manifest_sha256', '?')})",
+        f"(sha256 {r.campaign.get('manifest_sha256', '?')})",
         "mvtest version": __version__,
-        "model config": "(none)" if model is None
+        "model config": "(none)"
+        if model is None
         else f"{model.path.absolute()} (sha256 {model.sha256})",
         "model parameters (SI)": model.parameters() if model is not None else "(none)",
-        "reduce settings": {k: json.dumps(v, default=str) if isinstance(v, list | dict) else v
-                            for k, v in settings.items()} if settings else "(no settings result)",
+        "reduce settings": {
+            k: json.dumps(v, default=str) if isinstance(v, list | dict) else v
+            for k, v in settings.items()
+        }
+        if settings
+        else "(no settings result)",
         "date (UTC)": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
     }
     return prov
@@ -189,8 +198,10 @@ def build_report(
     reduced = load_reduced(store_path, reduced_dir=reduced_dir, opener=opener)
     try:
         model = ModelContext.load(model_config) if model_config is not None else None
-        opts = ReportOptions(compare_speed_rpm=float(compare_speed_rpm),
-                             band_hz=(float(band_hz[0]), float(band_hz[1])))
+        opts = ReportOptions(
+            compare_speed_rpm=float(compare_speed_rpm),
+            band_hz=(float(band_hz[0]), float(band_hz[1])),
+        )
         say("figures")
         figures = build_figures(reduced, model, opts)
         say("tables")
@@ -198,21 +209,41 @@ def build_report(
         known = {f.id for f in figures}
         bad = [t for t in thumbnails if t not in known]
         if bad:
-            raise ReportError(f"unknown figure id(s) for thumbnails: {', '.join(bad)}; "
-                              f"known: {', '.join(sorted(known))}")
+            raise ReportError(
+                f"unknown figure id(s) for thumbnails: {', '.join(bad)}; "
+                f"known: {', '.join(sorted(known))}"
+            )
         prov = _provenance(reduced, model)
     finally:
         close = getattr(reduced.source, "close", None)
         if callable(close):
             close()
-    return _write(out, reduced, figures, tables, prov, fmts, thumbnails, thumbnails_dir,
-                  thumbnail_width_px, say)
+    return _write(
+        out,
+        reduced,
+        figures,
+        tables,
+        prov,
+        fmts,
+        thumbnails,
+        thumbnails_dir,
+        thumbnail_width_px,
+        say,
+    )
 
 
-def _write(out: Path, reduced: ReducedResults, figures: list[FigureResult],
-           tables: list[TableResult], prov: dict[str, Any], fmts: tuple[str, ...],
-           thumbnails: Sequence[str], thumbnails_dir: Path | str | None, thumb_px: int,
-           say: Callable[[str], None]) -> ReportSummary:
+def _write(
+    out: Path,
+    reduced: ReducedResults,
+    figures: list[FigureResult],
+    tables: list[TableResult],
+    prov: dict[str, Any],
+    fmts: tuple[str, ...],
+    thumbnails: Sequence[str],
+    thumbnails_dir: Path | str | None,
+    thumb_px: int,
+    say: Callable[[str], None],
+) -> ReportSummary:
     from matplotlib.backends.backend_pdf import PdfPages
 
     from mvtest.report.html import figure_png_base64, render_html
@@ -240,8 +271,11 @@ def _write(out: Path, reduced: ReducedResults, figures: list[FigureResult],
             f.files = [str(p) for p in files]
             pdf.savefig(f.figure)
             png = fig_dir / f"{f.id}.png"
-            png_b64[f.id] = (base64.b64encode(png.read_bytes()).decode("ascii") if "png" in fmts
-                             else figure_png_base64(f.figure))
+            png_b64[f.id] = (
+                base64.b64encode(png.read_bytes()).decode("ascii")
+                if "png" in fmts
+                else figure_png_base64(f.figure)
+            )
     for t in tables:
         if t.ok and t.data is not None:
             csv = tab_dir / f"{t.id}.csv"
@@ -257,8 +291,9 @@ def _write(out: Path, reduced: ReducedResults, figures: list[FigureResult],
     return ReportSummary(html_path, pdf_path, out, figures, tables, prov, thumbs)
 
 
-def write_thumbnails(figures: dict[str, FigureResult], ids: Sequence[str], dest: Path,
-                     width_px: int = 480) -> list[Path]:
+def write_thumbnails(
+    figures: dict[str, FigureResult], ids: Sequence[str], dest: Path, width_px: int = 480
+) -> list[Path]:
     """Write the figures ``ids`` as PNGs ``width_px`` wide into ``dest`` (for a README).
 
     Raises
@@ -271,8 +306,9 @@ def write_thumbnails(figures: dict[str, FigureResult], ids: Sequence[str], dest:
     for fid in ids:
         f = figures.get(fid)
         if f is None:
-            raise ReportError(f"no figure {fid!r} for a thumbnail; known: "
-                              f"{', '.join(sorted(figures))}")
+            raise ReportError(
+                f"no figure {fid!r} for a thumbnail; known: {', '.join(sorted(figures))}"
+            )
         if not f.ok or f.figure is None:
             raise ReportError(f"figure {fid} cannot be a thumbnail: {f.status}")
         width_in = f.figure.get_size_inches()[0]
@@ -280,4 +316,3 @@ def write_thumbnails(figures: dict[str, FigureResult], ids: Sequence[str], dest:
         f.figure.savefig(path, format="png", dpi=width_px / width_in)
         out.append(path)
     return out
-

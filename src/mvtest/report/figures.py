@@ -145,6 +145,7 @@ def _nearest_run(runs: pd.DataFrame, speed_rpm: float, tol_rpm: float) -> pd.Ser
 # Fig. 4 — Campbell diagrams
 # --------------------------------------------------------------------------------------------
 
+
 def _campbell_speed_range(r: ReducedResults, pts: pd.DataFrame | None) -> np.ndarray:
     top = 0.0
     runs = r.table("runs")
@@ -156,8 +157,9 @@ def _campbell_speed_range(r: ReducedResults, pts: pd.DataFrame | None) -> np.nda
     return np.linspace(0.0, top, 241)
 
 
-def fig_campbell(r: ReducedResults, model: ModelContext | None,
-                 opts: ReportOptions) -> list[FigureResult]:
+def fig_campbell(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Fig. 4: model natural frequencies against speed with test peaks on top."""
     out: list[FigureResult] = []
     ct = r.table("campbell_test")
@@ -178,49 +180,76 @@ def fig_campbell(r: ReducedResults, model: ModelContext | None,
             except ModelUnavailable as exc:
                 why_no_model = str(exc)
         if camp is None and pts is None:
-            out.append(_missing(fid, "campbell", title,
-                                f"no {rig} test peaks in campbell_test.csv and {why_no_model}"))
+            out.append(
+                _missing(
+                    fid,
+                    "campbell",
+                    title,
+                    f"no {rig} test peaks in campbell_test.csv and {why_no_model}",
+                )
+            )
             continue
         rows: list[pd.DataFrame] = []
         if camp is not None:
             fig = _model_campbell_figure(camp, model, system, title)
             ax = fig.axes[0]
             frame = camp.to_frame() if hasattr(camp, "to_frame") else _campbell_frame(camp)
-            rows.append(frame.assign(source="model")[["source", "mode", "whirl", "speed_rpm",
-                                                      "frequency_hz"]])
+            rows.append(
+                frame.assign(source="model")[
+                    ["source", "mode", "whirl", "speed_rpm", "frequency_hz"]
+                ]
+            )
         else:
             fig = new_figure()
             ax = fig.add_subplot()
         if camp is None:  # model_plots draws the 1× line with the model curves
             # the synchronous (1x) excitation line: f = speed/60
-            ax.plot(speeds, speeds / 60.0, "-", color=COLORS["onex"], lw=0.9,
-                    label="1× spin")
+            ax.plot(speeds, speeds / 60.0, "-", color=COLORS["onex"], lw=0.9, label="1× spin")
         if pts is not None:
             # black crosses: distinct from every colour of the model curves
-            ax.plot(pts["speed_rpm"].astype(float), pts["frequency_hz"].astype(float), "x",
-                    ms=3.5, mew=0.8, color="#333333", ls="none",
-                    label=f"test spectral peaks ({rig}, {len(pts)})")
-            rows.append(pd.DataFrame({
-                "source": "test",
-                "mode": pts.get("model_mode", pd.Series([""] * len(pts), index=pts.index)),
-                "whirl": pts.get("model_whirl", pd.Series([""] * len(pts), index=pts.index)),
-                "speed_rpm": pts["speed_rpm"].astype(float),
-                "frequency_hz": pts["frequency_hz"].astype(float)}))
+            ax.plot(
+                pts["speed_rpm"].astype(float),
+                pts["frequency_hz"].astype(float),
+                "x",
+                ms=3.5,
+                mew=0.8,
+                color="#333333",
+                ls="none",
+                label=f"test spectral peaks ({rig}, {len(pts)})",
+            )
+            rows.append(
+                pd.DataFrame(
+                    {
+                        "source": "test",
+                        "mode": pts.get("model_mode", pd.Series([""] * len(pts), index=pts.index)),
+                        "whirl": pts.get(
+                            "model_whirl", pd.Series([""] * len(pts), index=pts.index)
+                        ),
+                        "speed_rpm": pts["speed_rpm"].astype(float),
+                        "frequency_hz": pts["frequency_hz"].astype(float),
+                    }
+                )
+            )
         fmax = 1.5 * max([float(np.nanmax(d["frequency_hz"])) for d in rows] + [10.0])
         ax.set_xlim(0.0, float(speeds[-1]))
         ax.set_ylim(0.0, fmax)
         style_axes(ax, "Spin speed (rpm)", "Frequency (Hz)", title)
         legend(ax, loc="upper left", ncol=2)
-        caption = ("Natural frequencies from the model config against spin speed "
-                   "(solid forward, dashed backward, dotted axial whirl; dots: forward 1× "
-                   "critical speeds), the 1× line, and the spectral peaks found in the test "
-                   "runs of the soft-suspension configurations (campbell_test.csv).")
+        caption = (
+            "Natural frequencies from the model config against spin speed "
+            "(solid forward, dashed backward, dotted axial whirl; dots: forward 1× "
+            "critical speeds), the 1× line, and the spectral peaks found in the test "
+            "runs of the soft-suspension configurations (campbell_test.csv)."
+        )
         if camp is None:
             caption += f" Model curves missing: {why_no_model}."
         if pts is None:
             caption += f" No {rig} test peaks in campbell_test.csv."
-        out.append(FigureResult(fid, "campbell", title, caption, "ok", fig,
-                                pd.concat(rows, ignore_index=True)))
+        out.append(
+            FigureResult(
+                fid, "campbell", title, caption, "ok", fig, pd.concat(rows, ignore_index=True)
+            )
+        )
     return out
 
 
@@ -240,18 +269,24 @@ def _model_campbell_figure(camp: Any, model: ModelContext, system: str, title: s
 def _campbell_frame(camp: Any) -> pd.DataFrame:
     f = np.asarray(camp.frequencies_hz, dtype=float)
     n, m = f.shape
-    return pd.DataFrame({"speed_rpm": np.repeat(camp.speeds_rpm, m),
-                         "mode": np.tile(np.asarray(camp.mode_names, dtype=object), n),
-                         "whirl": np.asarray(camp.whirl).reshape(-1),
-                         "frequency_hz": f.reshape(-1)})
+    return pd.DataFrame(
+        {
+            "speed_rpm": np.repeat(camp.speeds_rpm, m),
+            "mode": np.tile(np.asarray(camp.mode_names, dtype=object), n),
+            "whirl": np.asarray(camp.whirl).reshape(-1),
+            "frequency_hz": f.reshape(-1),
+        }
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # Fig. 7 — accelerometer verification
 # --------------------------------------------------------------------------------------------
 
-def fig_accel(r: ReducedResults, model: ModelContext | None,
-              opts: ReportOptions) -> list[FigureResult]:
+
+def fig_accel(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Fig. 7: fundamental amplitude of a1..a4 against speed, test mean vs rigid model."""
     fid, title = "fig07_accel_verification", "Acceleration verification, four accelerometers"
     h = r.table("harmonics")
@@ -263,8 +298,14 @@ def fig_accel(r: ReducedResults, model: ModelContext | None,
         with_mass = runs[runs["added_mass_kg"].astype(float) > 0]
         sel = sel[sel["run_id"].isin(with_mass["run_id"])]
     if sel.empty:
-        return [_missing(fid, "verification", title,
-                         "harmonics.csv has no 1× a1..a4 amplitudes of runs with an added mass")]
+        return [
+            _missing(
+                fid,
+                "verification",
+                title,
+                "harmonics.csv has no 1× a1..a4 amplitudes of runs with an added mass",
+            )
+        ]
     confs = _preferred(list(sel["configuration"].astype(str)), ("rigid",))
     conf = confs[0]
     sel = sel[sel["configuration"].astype(str) == conf]
@@ -284,9 +325,11 @@ def fig_accel(r: ReducedResults, model: ModelContext | None,
             re_m = float(mass_runs["added_mass_radius_m"].astype(float).median())
             # the point mass sits on the flywheel mid-plane: d above the suspension interface,
             # which Eq. 28 puts at accelerometer 2's level, d2 above the system c.m.
-            height = (float(mass_runs["added_mass_height_m"].astype(float).median())
-                      if "added_mass_height_m" in mass_runs.columns
-                      else float(rig.get("d2_m", 0.0)) + float(getattr(model.params, "d", 0.0)))
+            height = (
+                float(mass_runs["added_mass_height_m"].astype(float).median())
+                if "added_mass_height_m" in mass_runs.columns
+                else float(rig.get("d2_m", 0.0)) + float(getattr(model.params, "d", 0.0))
+            )
             try:
                 pred = np.abs(model.accelerometers(rig, me, re_m, height, speeds))
             except ModelUnavailable as exc:
@@ -298,30 +341,56 @@ def fig_accel(r: ReducedResults, model: ModelContext | None,
         c = ACCEL_COLORS[k]
         if pred is not None:
             ax.plot(speeds, pred[:, k], "-", color=c, lw=1.2, label=f"{q} model (rigid system)")
-            rows.append(pd.DataFrame({"source": "model", "quantity": q, "speed_rpm": speeds,
-                                      "amplitude": pred[:, k], "n_repeats": 0}))
+            rows.append(
+                pd.DataFrame(
+                    {
+                        "source": "model",
+                        "quantity": q,
+                        "speed_rpm": speeds,
+                        "amplitude": pred[:, k],
+                        "n_repeats": 0,
+                    }
+                )
+            )
         t = test[test["quantity"] == q]
         if not t.empty:
             n = int(t["n_repeats"].max())
-            ax.plot(t["speed_rpm"], t["amplitude"], "o", color=c, mfc="none", ms=4, ls="none",
-                    label=f"{q} test (mean of {n} repeat{'s' if n > 1 else ''})")
-            rows.append(t.assign(source="test")[["source", "quantity", "speed_rpm",
-                                                   "amplitude", "n_repeats"]])
+            ax.plot(
+                t["speed_rpm"],
+                t["amplitude"],
+                "o",
+                color=c,
+                mfc="none",
+                ms=4,
+                ls="none",
+                label=f"{q} test (mean of {n} repeat{'s' if n > 1 else ''})",
+            )
+            rows.append(
+                t.assign(source="test")[
+                    ["source", "quantity", "speed_rpm", "amplitude", "n_repeats"]
+                ]
+            )
     style_axes(ax, "Spin speed (rpm)", "Fundamental acceleration amplitude (m/s²)", title)
     legend(ax, loc="upper left", ncol=2)
-    caption = (f"Peak amplitude of the 1× harmonic of the four accelerometers, configuration "
-               f"'{conf}', runs with an added point mass, mean over repeats; curves: the "
-               f"rigid-system prediction (Eqs. 21–26, whole-system mass and inertia from the "
-               f"campaign's rig, rotor Iz and shaft length d from the model config).")
+    caption = (
+        f"Peak amplitude of the 1× harmonic of the four accelerometers, configuration "
+        f"'{conf}', runs with an added point mass, mean over repeats; curves: the "
+        f"rigid-system prediction (Eqs. 21–26, whole-system mass and inertia from the "
+        f"campaign's rig, rotor Iz and shaft length d from the model config)."
+    )
     if pred is None:
         caption += f" Model curves missing: {why}."
-    return [FigureResult(fid, "verification", title, caption, "ok", fig,
-                         pd.concat(rows, ignore_index=True))]
+    return [
+        FigureResult(
+            fid, "verification", title, caption, "ok", fig, pd.concat(rows, ignore_index=True)
+        )
+    ]
 
 
 # --------------------------------------------------------------------------------------------
 # Fig. 8 — noise PSD against spinning PSDs
 # --------------------------------------------------------------------------------------------
+
 
 def _noise_choice(r: ReducedResults) -> tuple[str, str, str] | None:
     """(configuration, plane, quantity) of the noise PSD to show: rigid, yz, lateral force."""
@@ -337,14 +406,21 @@ def _noise_choice(r: ReducedResults) -> tuple[str, str, str] | None:
     return cands[0]
 
 
-def fig_noise(r: ReducedResults, model: ModelContext | None,
-              opts: ReportOptions) -> list[FigureResult]:
+def fig_noise(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Fig. 8: background-noise PSD of the lateral force against spinning runs, with rms."""
     fid, title = "fig08_noise_psd", "Lateral force background noise and spinning disturbances"
     choice = _noise_choice(r)
     if choice is None:
-        return [_missing(fid, "noise", title, "no noise/<configuration>/<plane>/F? PSD results "
-                         "(the campaign has no noise runs?)")]
+        return [
+            _missing(
+                fid,
+                "noise",
+                title,
+                "no noise/<configuration>/<plane>/F? PSD results (the campaign has no noise runs?)",
+            )
+        ]
     conf, plane, q = choice
     arrays, _ = r.result(f"noise/{conf}/{plane}/{q}")
     fig = new_figure()
@@ -353,26 +429,35 @@ def fig_noise(r: ReducedResults, model: ModelContext | None,
     noise_tab = r.table("noise")
     rms_txt = ""
     if noise_tab is not None:
-        m = noise_tab[(noise_tab["configuration"] == conf) & (noise_tab["plane"] == plane)
-                      & (noise_tab["quantity"] == q)]
+        m = noise_tab[
+            (noise_tab["configuration"] == conf)
+            & (noise_tab["plane"] == plane)
+            & (noise_tab["quantity"] == q)
+        ]
         if not m.empty:  # several bands may be listed: the widest is the whole-band rms
             m = m.assign(_w=m["band_hi_hz"].astype(float) - m["band_lo_hz"].astype(float))
             m = m.sort_values("_w", ascending=False)
-            rms_txt = (f", rms {float(m['rms'].iloc[0]) * scale:.3g} {sunit} "
-                       f"({float(m['band_lo_hz'].iloc[0]):g}–{float(m['band_hi_hz'].iloc[0]):g}"
-                       f" Hz)")
+            rms_txt = (
+                f", rms {float(m['rms'].iloc[0]) * scale:.3g} {sunit} "
+                f"({float(m['band_lo_hz'].iloc[0]):g}–{float(m['band_hi_hz'].iloc[0]):g}"
+                f" Hz)"
+            )
     f = np.asarray(arrays["frequency_hz"], dtype=float)
     psd = np.asarray(arrays["psd"], dtype=float)
-    ax.semilogy(f[1:], psd[1:], color=COLORS["noise"], lw=1.0,
-                label=f"background noise{rms_txt}")
+    ax.semilogy(f[1:], psd[1:], color=COLORS["noise"], lw=1.0, label=f"background noise{rms_txt}")
     rows = [pd.DataFrame({"trace": "noise", "speed_rpm": 0.0, "frequency_hz": f, "psd": psd})]
     runs = r.table("runs")
     drawn = []
     if runs is not None:
-        noise_sys = runs.loc[(runs["kind"] == "noise") & (runs["configuration"] == conf)
-                             & (runs["plane"] == plane), "system"]
-        spin = runs[(runs["kind"] == "spin") & (runs["plane"] == plane)
-                    & (runs["configuration"].astype(str).map(is_rigid) == is_rigid(conf))]
+        noise_sys = runs.loc[
+            (runs["kind"] == "noise") & (runs["configuration"] == conf) & (runs["plane"] == plane),
+            "system",
+        ]
+        spin = runs[
+            (runs["kind"] == "spin")
+            & (runs["plane"] == plane)
+            & (runs["configuration"].astype(str).map(is_rigid) == is_rigid(conf))
+        ]
         if not noise_sys.empty:
             spin = spin[spin["system"] == noise_sys.iloc[0]]
         colors = (COLORS["test2"], COLORS["test"], COLORS["model"])
@@ -396,34 +481,57 @@ def fig_noise(r: ReducedResults, model: ModelContext | None,
             if "rms_N" in run.index and np.isfinite(float(run["rms_N"])):
                 lab += f", rms {float(run['rms_N']) * scale:.3g} {sunit}"
             ax.semilogy(fr[1:], pr[1:], color=colors[i % len(colors)], lw=0.9, label=lab)
-            rows.append(pd.DataFrame({"trace": run["run_id"], "speed_rpm":
-                                      float(run["speed_rpm"]), "frequency_hz": fr, "psd": pr}))
+            rows.append(
+                pd.DataFrame(
+                    {
+                        "trace": run["run_id"],
+                        "speed_rpm": float(run["speed_rpm"]),
+                        "frequency_hz": fr,
+                        "psd": pr,
+                    }
+                )
+            )
     style_axes(ax, "Frequency (Hz)", f"PSD of {q} (N²/Hz)", title)
     legend(ax, loc="upper right")
-    caption = (f"One-sided Welch PSD of the lateral force {q}, configuration '{conf}', plane "
-               f"{plane}: background noise (noise runs) and spinning runs nearest "
-               f"{', '.join(f'{s:.0f}' for s in opts.noise_speeds_rpm)} rpm; whole-band rms in "
-               f"the legend.")
+    caption = (
+        f"One-sided Welch PSD of the lateral force {q}, configuration '{conf}', plane "
+        f"{plane}: background noise (noise runs) and spinning runs nearest "
+        f"{', '.join(f'{s:.0f}' for s in opts.noise_speeds_rpm)} rpm; whole-band rms in "
+        f"the legend."
+    )
     if not drawn:
         caption += " No spinning run near those speeds has a stored spectrum."
-    return [FigureResult(fid, "noise", title, caption, "ok", fig,
-                         pd.concat(rows, ignore_index=True))]
+    return [
+        FigureResult(fid, "noise", title, caption, "ok", fig, pd.concat(rows, ignore_index=True))
+    ]
 
 
 # --------------------------------------------------------------------------------------------
 # Fig. 9 — minimum detectable force
 # --------------------------------------------------------------------------------------------
 
-def fig_min_detectable(r: ReducedResults, model: ModelContext | None,
-                       opts: ReportOptions) -> list[FigureResult]:
+
+def fig_min_detectable(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Fig. 9: the first spin peak that stands above the noise, and the sweep that found it."""
     fid, title = "fig09_min_detectable", "Minimum detectable lateral force"
     md = r.table("min_detectable")
     if md is None:
-        return [_missing(fid, "min_detectable", title,
-                         "min_detectable.csv is missing (no fine low-speed sweep reduced)")]
-    md = md.assign(_rank=[(not is_rigid(c), str(q)[:1] != "F", p != "yz") for c, q, p in
-                          zip(md["configuration"], md["quantity"], md["plane"], strict=True)])
+        return [
+            _missing(
+                fid,
+                "min_detectable",
+                title,
+                "min_detectable.csv is missing (no fine low-speed sweep reduced)",
+            )
+        ]
+    md = md.assign(
+        _rank=[
+            (not is_rigid(c), str(q)[:1] != "F", p != "yz")
+            for c, q, p in zip(md["configuration"], md["quantity"], md["plane"], strict=True)
+        ]
+    )
     row = md.sort_values("_rank").iloc[0]
     conf, plane, q = str(row["configuration"]), str(row["plane"]), str(row["quantity"])
     unit = str(row["unit"])
@@ -434,8 +542,9 @@ def fig_min_detectable(r: ReducedResults, model: ModelContext | None,
     runs = r.table("runs")
     spec_run = None
     if runs is not None:
-        cand = runs[(runs["configuration"] == conf) & (runs["plane"] == plane)
-                    & (runs["kind"] == "spin")]
+        cand = runs[
+            (runs["configuration"] == conf) & (runs["plane"] == plane) & (runs["kind"] == "spin")
+        ]
         spec_run = _nearest_run(cand, float(row["speed_rpm"]), 0.5)
     res = r.result(f"spectra/{spec_run['run_id']}") if spec_run is not None else None
     spin_hz = float(row["spin_hz"])
@@ -443,74 +552,136 @@ def fig_min_detectable(r: ReducedResults, model: ModelContext | None,
         fr = np.asarray(res[0]["frequency_hz"], dtype=float)
         am = np.asarray(res[0][f"amplitude_{q}"], dtype=float)
         keep = fr <= max(10.0 * spin_hz, 20.0)
-        ax1.plot(fr[keep], am[keep] * scale, color=COLORS["test"], lw=0.9,
-                 label=f"amplitude spectrum, {float(row['speed_rpm']):.0f} rpm")
+        ax1.plot(
+            fr[keep],
+            am[keep] * scale,
+            color=COLORS["test"],
+            lw=0.9,
+            label=f"amplitude spectrum, {float(row['speed_rpm']):.0f} rpm",
+        )
         rows.append(pd.DataFrame({"trace": "spectrum", "x": fr[keep], "amplitude": am[keep]}))
     else:
-        ax1.text(0.5, 0.5, "no stored spectrum for this run", transform=ax1.transAxes,
-                 ha="center", fontsize=8)
+        ax1.text(
+            0.5,
+            0.5,
+            "no stored spectrum for this run",
+            transform=ax1.transAxes,
+            ha="center",
+            fontsize=8,
+        )
     if "noise_amplitude" in row.index and np.isfinite(float(row["noise_amplitude"])):
-        ax1.axhline(float(row["noise_amplitude"]) * scale, color=COLORS["noise"], ls="--",
-                    lw=0.9, label="noise amplitude near the spin frequency")
+        ax1.axhline(
+            float(row["noise_amplitude"]) * scale,
+            color=COLORS["noise"],
+            ls="--",
+            lw=0.9,
+            label="noise amplitude near the spin frequency",
+        )
     snr = f", SNR {float(row['snr_db']):.1f} dB" if "snr_db" in row.index else ""
-    ax1.plot([spin_hz], [float(row["amplitude"]) * scale], "v", color=COLORS["critical"],
-             ms=7, ls="none",
-             label=f"detected: {float(row['amplitude']) * scale:.3g} {sunit} at "
-                   f"{float(row['speed_rpm']):.0f} rpm{snr}")
-    rows.append(pd.DataFrame({"trace": "detected", "x": [spin_hz],
-                              "amplitude": [float(row["amplitude"])]}))
-    style_axes(ax1, "Frequency (Hz)", f"Amplitude of {q} ({sunit})",
-               "a) spectrum at the detection speed")
+    ax1.plot(
+        [spin_hz],
+        [float(row["amplitude"]) * scale],
+        "v",
+        color=COLORS["critical"],
+        ms=7,
+        ls="none",
+        label=f"detected: {float(row['amplitude']) * scale:.3g} {sunit} at "
+        f"{float(row['speed_rpm']):.0f} rpm{snr}",
+    )
+    rows.append(
+        pd.DataFrame({"trace": "detected", "x": [spin_hz], "amplitude": [float(row["amplitude"])]})
+    )
+    style_axes(
+        ax1, "Frequency (Hz)", f"Amplitude of {q} ({sunit})", "a) spectrum at the detection speed"
+    )
     legend(ax1, loc="upper right")
     h = r.table("harmonics")
     if h is not None:
-        sw = h[(h["configuration"] == conf) & (h["plane"] == plane) & (h["quantity"] == q)
-               & (h["order"].astype(float) == 1.0)
-               & (h["speed_rpm"].astype(float) <= 3.0 * max(float(row["speed_rpm"]), 1.0))]
+        sw = h[
+            (h["configuration"] == conf)
+            & (h["plane"] == plane)
+            & (h["quantity"] == q)
+            & (h["order"].astype(float) == 1.0)
+            & (h["speed_rpm"].astype(float) <= 3.0 * max(float(row["speed_rpm"]), 1.0))
+        ]
         if not sw.empty:
             sw = _mean_by(sw, ["speed_rpm"])
-            ax2.plot(sw["speed_rpm"], sw["amplitude"] * scale, "o-", ms=3, lw=0.8,
-                     color=COLORS["test"], label="1× amplitude (test)")
-            rows.append(pd.DataFrame({"trace": "sweep", "x": sw["speed_rpm"],
-                                      "amplitude": sw["amplitude"]}))
+            ax2.plot(
+                sw["speed_rpm"],
+                sw["amplitude"] * scale,
+                "o-",
+                ms=3,
+                lw=0.8,
+                color=COLORS["test"],
+                label="1× amplitude (test)",
+            )
+            rows.append(
+                pd.DataFrame({"trace": "sweep", "x": sw["speed_rpm"], "amplitude": sw["amplitude"]})
+            )
     if "noise_amplitude" in row.index and np.isfinite(float(row["noise_amplitude"])):
-        ax2.axhline(float(row["noise_amplitude"]) * scale, color=COLORS["noise"], ls="--",
-                    lw=0.9, label="noise amplitude")
-    ax2.axvline(float(row["speed_rpm"]), color=COLORS["critical"], lw=0.9,
-                label=f"first detectable speed {float(row['speed_rpm']):.0f} rpm")
+        ax2.axhline(
+            float(row["noise_amplitude"]) * scale,
+            color=COLORS["noise"],
+            ls="--",
+            lw=0.9,
+            label="noise amplitude",
+        )
+    ax2.axvline(
+        float(row["speed_rpm"]),
+        color=COLORS["critical"],
+        lw=0.9,
+        label=f"first detectable speed {float(row['speed_rpm']):.0f} rpm",
+    )
     style_axes(ax2, "Spin speed (rpm)", f"Amplitude of {q} ({sunit})", "b) low-speed sweep")
     legend(ax2, loc="upper left")
     crit = str(row["criterion"]) if "criterion" in row.index else "see reduce settings"
-    caption = (f"Configuration '{conf}', plane {plane}, quantity {q}: the first speed of the "
-               f"sweep whose spin peak stands above the noise (criterion: {crit}).")
-    return [FigureResult(fid, "min_detectable", title, caption, "ok", fig,
-                         pd.concat(rows, ignore_index=True))]
+    caption = (
+        f"Configuration '{conf}', plane {plane}, quantity {q}: the first speed of the "
+        f"sweep whose spin peak stands above the noise (criterion: {crit})."
+    )
+    return [
+        FigureResult(
+            fid, "min_detectable", title, caption, "ok", fig, pd.concat(rows, ignore_index=True)
+        )
+    ]
 
 
 # --------------------------------------------------------------------------------------------
 # Fig. 11 — force tubes
 # --------------------------------------------------------------------------------------------
 
-def orbit_points(x_amp: float, x_phase_deg: float, y_amp: float, y_phase_deg: float,
-                 n: int = 73) -> tuple[np.ndarray, np.ndarray]:
+
+def orbit_points(
+    x_amp: float, x_phase_deg: float, y_amp: float, y_phase_deg: float, n: int = 73
+) -> tuple[np.ndarray, np.ndarray]:
     """Points of the orbit ``x = X cos(t + φx), y = Y cos(t + φy)`` over one revolution."""
     t = np.linspace(0.0, 2.0 * np.pi, n)
-    return (x_amp * np.cos(t + np.deg2rad(x_phase_deg)),
-            y_amp * np.cos(t + np.deg2rad(y_phase_deg)))
+    return (
+        x_amp * np.cos(t + np.deg2rad(x_phase_deg)),
+        y_amp * np.cos(t + np.deg2rad(y_phase_deg)),
+    )
 
 
-def fig_force_tubes(r: ReducedResults, model: ModelContext | None,
-                    opts: ReportOptions) -> list[FigureResult]:
+def fig_force_tubes(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Fig. 11: the 1× force orbit at each speed stacked into a tube, one per configuration."""
     orb = r.table("orbits")
     title0 = "Force tube"
     if orb is None:
-        return [_missing("fig11_force_tube", "fundamental", title0,
-                         "orbits.csv is missing (needs spin runs in both planes xz and yz)")]
+        return [
+            _missing(
+                "fig11_force_tube",
+                "fundamental",
+                title0,
+                "orbits.csv is missing (needs spin runs in both planes xz and yz)",
+            )
+        ]
     sel = orb[(orb["quantity"] == "force") & (orb["order"].astype(float) == 1.0)]
     if sel.empty:
-        return [_missing("fig11_force_tube", "fundamental", title0,
-                         "orbits.csv has no 1× force orbits")]
+        return [
+            _missing("fig11_force_tube", "fundamental", title0, "orbits.csv has no 1× force orbits")
+        ]
     out = []
     if "system" not in sel.columns:
         sel = sel.assign(system="seismic")
@@ -521,29 +692,42 @@ def fig_force_tubes(r: ReducedResults, model: ModelContext | None,
         # the paper's tubes are on the seismic mass; a Kistler (grounded) tube gets a suffix
         suffix = "" if system == "seismic" else f"_{SYSTEM_OF_RIG.get(system, system)}"
         fid = f"fig11_force_tube_{conf}{suffix}"
-        title = (f"Force tube, {conf} wheel assembly"
-                 f"{'' if not suffix else ', ' + SYSTEM_OF_RIG.get(system, system)}")
+        title = (
+            f"Force tube, {conf} wheel assembly"
+            f"{'' if not suffix else ', ' + SYSTEM_OF_RIG.get(system, system)}"
+        )
         color = COLORS["rigid" if is_rigid(conf) else "flexible"]
         fig = new_figure(6.4, 5.0)
         ax = fig.add_subplot(projection="3d")
         rows = []
         for _, o in s.iterrows():
-            x, y = orbit_points(float(o["x_amplitude"]), float(o["x_phase_deg"]),
-                                float(o["y_amplitude"]), float(o["y_phase_deg"]))
+            x, y = orbit_points(
+                float(o["x_amplitude"]),
+                float(o["x_phase_deg"]),
+                float(o["y_amplitude"]),
+                float(o["y_phase_deg"]),
+            )
             sp = float(o["speed_rpm"])
             ax.plot(np.full_like(x, sp), x, y, color=color, lw=0.7)
-            rows.append(pd.DataFrame({"speed_rpm": sp, "point": np.arange(x.size),
-                                      "Fx": x, "Fy": y}))
-        ax.plot([], [], color=color,
-                label=f"1× force orbit at each speed ({len(s)} speeds, {system})")
+            rows.append(
+                pd.DataFrame({"speed_rpm": sp, "point": np.arange(x.size), "Fx": x, "Fy": y})
+            )
+        ax.plot(
+            [], [], color=color, label=f"1× force orbit at each speed ({len(s)} speeds, {system})"
+        )
         style_axes(ax, "Spin speed (rpm)", "Fx (N)", title)
         ax.set_zlabel("Fy (N)", fontsize=9)
         legend(ax, loc="upper left")
-        caption = (f"Orbit of the 1× interface force (Fx, Fy) over one revolution at each test "
-                   f"speed, configuration '{conf}', combined from the xz and yz runs' amplitudes "
-                   f"and phases (orbits.csv).")
-        out.append(FigureResult(fid, "fundamental", title, caption, "ok", fig,
-                                pd.concat(rows, ignore_index=True)))
+        caption = (
+            f"Orbit of the 1× interface force (Fx, Fy) over one revolution at each test "
+            f"speed, configuration '{conf}', combined from the xz and yz runs' amplitudes "
+            f"and phases (orbits.csv)."
+        )
+        out.append(
+            FigureResult(
+                fid, "fundamental", title, caption, "ok", fig, pd.concat(rows, ignore_index=True)
+            )
+        )
     return out
 
 
@@ -551,13 +735,21 @@ def fig_force_tubes(r: ReducedResults, model: ModelContext | None,
 # Figs. 12-13 — fundamental amplitude against speed
 # --------------------------------------------------------------------------------------------
 
-def fig_amplitude(r: ReducedResults, model: ModelContext | None,
-                  opts: ReportOptions) -> list[FigureResult]:
+
+def fig_amplitude(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Figs. 12-13: 1× force amplitude against speed per plane, critical speeds, model."""
     h = r.table("harmonics")
     if h is None:
-        return [_missing("fig12_amplitude", "fundamental", "Imbalance amplitude against speed",
-                         "harmonics.csv is missing")]
+        return [
+            _missing(
+                "fig12_amplitude",
+                "fundamental",
+                "Imbalance amplitude against speed",
+                "harmonics.csv is missing",
+            )
+        ]
     spin_ids = None
     runs = r.table("runs")
     if runs is not None:
@@ -565,14 +757,24 @@ def fig_amplitude(r: ReducedResults, model: ModelContext | None,
     # seismic runs measure one plane each (xz: Fx, yz: Fy); a Kistler run gives Fx and Fy at
     # once whatever its plane label, so the panel is chosen by the quantity
     kist = h["system"] == "kistler"
-    lat = h[(h["order"].astype(float) == 1.0)
-            & (((h["quantity"] == "Fx") & ((h["plane"] == "xz") | kist))
-               | ((h["quantity"] == "Fy") & ((h["plane"] == "yz") | kist)))]
+    lat = h[
+        (h["order"].astype(float) == 1.0)
+        & (
+            ((h["quantity"] == "Fx") & ((h["plane"] == "xz") | kist))
+            | ((h["quantity"] == "Fy") & ((h["plane"] == "yz") | kist))
+        )
+    ]
     if spin_ids is not None:
         lat = lat[lat["run_id"].isin(spin_ids)]
     if lat.empty:
-        return [_missing("fig12_amplitude", "fundamental", "Imbalance amplitude against speed",
-                         "harmonics.csv has no 1× lateral force of spin runs")]
+        return [
+            _missing(
+                "fig12_amplitude",
+                "fundamental",
+                "Imbalance amplitude against speed",
+                "harmonics.csv has no 1× lateral force of spin runs",
+            )
+        ]
     cs = r.table("critical_speeds")
     out = []
     for conf in _preferred(list(lat["configuration"].astype(str)), ("flexible", "rigid")):
@@ -588,17 +790,25 @@ def fig_amplitude(r: ReducedResults, model: ModelContext | None,
             why_model = "the model config describes the soft suspension, not the rigid one"
         for ax, plane, q, k in zip(axes, ("xz", "yz"), ("Fx", "Fy"), (0, 1), strict=True):
             sp = sc[sc["quantity"] == q]
-            style_axes(ax, "Spin speed (rpm)", f"1× amplitude of {q} (N)",
-                       f"{'ab'[k]}) {plane} plane")
+            style_axes(
+                ax, "Spin speed (rpm)", f"1× amplitude of {q} (N)", f"{'ab'[k]}) {plane} plane"
+            )
             if sp.empty:
                 ax.text(0.5, 0.5, f"no {plane} runs", transform=ax.transAxes, ha="center")
                 continue
             for system in _preferred(list(sp["system"].astype(str)), ("seismic", "kistler")):
                 t = _mean_by(sp[sp["system"] == system], ["speed_rpm"])
                 second = system != "seismic"
-                ax.plot(t["speed_rpm"], t["amplitude"], "s" if second else "o", ms=3.5,
-                        mfc="none", ls="none", color=COLORS["test2" if second else "test"],
-                        label=f"test ({system}, mean over repeats)")
+                ax.plot(
+                    t["speed_rpm"],
+                    t["amplitude"],
+                    "s" if second else "o",
+                    ms=3.5,
+                    mfc="none",
+                    ls="none",
+                    color=COLORS["test2" if second else "test"],
+                    label=f"test ({system}, mean over repeats)",
+                )
                 rows.append(t.assign(source="test", plane=plane, quantity=q, system=system))
                 msys = SYSTEM_OF_RIG.get(system, "coupled")
                 if model is not None and not is_rigid(conf):
@@ -606,42 +816,78 @@ def fig_amplitude(r: ReducedResults, model: ModelContext | None,
                     try:
                         resp = model.response(grid, msys)
                         amp = np.abs(np.asarray(resp.interface_force)[:, k])
-                        ax.plot(grid, amp, "--" if second else "-", lw=1.2,
-                                color=COLORS["model2" if second else "model"],
-                                label=f"model imbalance response ({msys})")
-                        rows.append(pd.DataFrame({"speed_rpm": grid, "amplitude": amp,
-                                                  "n_repeats": 0, "source": "model",
-                                                  "plane": plane, "quantity": q,
-                                                  "system": system}))
+                        ax.plot(
+                            grid,
+                            amp,
+                            "--" if second else "-",
+                            lw=1.2,
+                            color=COLORS["model2" if second else "model"],
+                            label=f"model imbalance response ({msys})",
+                        )
+                        rows.append(
+                            pd.DataFrame(
+                                {
+                                    "speed_rpm": grid,
+                                    "amplitude": amp,
+                                    "n_repeats": 0,
+                                    "source": "model",
+                                    "plane": plane,
+                                    "quantity": q,
+                                    "system": system,
+                                }
+                            )
+                        )
                     except ModelUnavailable as exc:
                         why_model = str(exc)
             if cs is not None:
-                c = cs[(cs["configuration"].astype(str) == conf) & (cs["plane"] == plane)
-                       & (cs["quantity"] == q)]
+                c = cs[
+                    (cs["configuration"].astype(str) == conf)
+                    & (cs["plane"] == plane)
+                    & (cs["quantity"] == q)
+                ]
                 for _, row in c.iterrows():
                     v = float(row["critical_speed_rpm"])
                     if np.isfinite(v):
-                        ax.axvline(v, color=COLORS["critical"], lw=1.0,
-                                   ls=":" if row["system"] != "seismic" else "--",
-                                   label=f"test critical speed {v:.0f} rpm ({row['system']})")
-                        rows.append(pd.DataFrame({"speed_rpm": [v], "amplitude": [np.nan],
-                                                  "n_repeats": [0], "source": ["critical"],
-                                                  "plane": [plane], "quantity": [q],
-                                                  "system": [row["system"]]}))
+                        ax.axvline(
+                            v,
+                            color=COLORS["critical"],
+                            lw=1.0,
+                            ls=":" if row["system"] != "seismic" else "--",
+                            label=f"test critical speed {v:.0f} rpm ({row['system']})",
+                        )
+                        rows.append(
+                            pd.DataFrame(
+                                {
+                                    "speed_rpm": [v],
+                                    "amplitude": [np.nan],
+                                    "n_repeats": [0],
+                                    "source": ["critical"],
+                                    "plane": [plane],
+                                    "quantity": [q],
+                                    "system": [row["system"]],
+                                }
+                            )
+                        )
             legend(ax, loc="upper left")
-        caption = (f"Peak amplitude of the 1× lateral interface force against spin speed, "
-                   f"configuration '{conf}' (xz plane: Fx, yz plane: Fy), mean over repeats; "
-                   f"dashed: the experimental critical speeds (critical_speeds.csv).")
+        caption = (
+            f"Peak amplitude of the 1× lateral interface force against spin speed, "
+            f"configuration '{conf}' (xz plane: Fx, yz plane: Fy), mean over repeats; "
+            f"dashed: the experimental critical speeds (critical_speeds.csv)."
+        )
         if why_model:
             caption += f" Model curve not drawn: {why_model}."
-        out.append(FigureResult(fid, "fundamental", title, caption, "ok", fig,
-                                pd.concat(rows, ignore_index=True)))
+        out.append(
+            FigureResult(
+                fid, "fundamental", title, caption, "ok", fig, pd.concat(rows, ignore_index=True)
+            )
+        )
     return out
 
 
 # --------------------------------------------------------------------------------------------
 # Figs. 14-15 — cascades
 # --------------------------------------------------------------------------------------------
+
 
 def _cascade_orders(r: ReducedResults, opts: ReportOptions) -> list[float]:
     h = r.table("harmonics")
@@ -652,8 +898,9 @@ def _cascade_orders(r: ReducedResults, opts: ReportOptions) -> list[float]:
     return list(opts.cascade_orders)
 
 
-def fig_cascades(r: ReducedResults, model: ModelContext | None,
-                 opts: ReportOptions) -> list[FigureResult]:
+def fig_cascades(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Figs. 14-15: force and moment cascades as 3-D waterfalls and colour maps."""
     keys = r.keys("cascade/")
     out = []
@@ -664,10 +911,14 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
             found.setdefault(parts[1], []).append((parts[2], parts[3]))
     if not found:
         for num, word in (("14", "force"), ("15", "moment")):
-            out.append(_missing(f"fig{num}_cascade_{word}", "suspension",
-                                f"Cascade of the {word}",
-                                "no cascade/<configuration>/<plane>/<Q> results (no spin "
-                                "sweep reduced)"))
+            out.append(
+                _missing(
+                    f"fig{num}_cascade_{word}",
+                    "suspension",
+                    f"Cascade of the {word}",
+                    "no cascade/<configuration>/<plane>/<Q> results (no spin sweep reduced)",
+                )
+            )
         return out
     orders = _cascade_orders(r, opts)
     for conf in _preferred(list(found), ("flexible", "rigid")):
@@ -682,8 +933,14 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
             base = f"fig{num}_cascade_{word}"
             title = f"Cascade of the {word}, {conf} wheel assembly"
             if pick is None:
-                out.append(_missing(f"{base}_{conf}", "suspension", title,
-                                    f"no lateral {word} cascade for configuration '{conf}'"))
+                out.append(
+                    _missing(
+                        f"{base}_{conf}",
+                        "suspension",
+                        title,
+                        f"no lateral {word} cascade for configuration '{conf}'",
+                    )
+                )
                 continue
             plane, q = pick
             arrays, _ = r.result(f"cascade/{conf}/{plane}/{q}")
@@ -691,9 +948,13 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
             fr = np.asarray(arrays["frequency_hz"], dtype=float)
             am = np.asarray(arrays["amplitude"], dtype=float)
             unit = _quantity_unit(q)
-            tidy = pd.DataFrame({"speed_rpm": np.repeat(sp, fr.size),
-                                 "frequency_hz": np.tile(fr, sp.size),
-                                 "amplitude": am.reshape(-1)})
+            tidy = pd.DataFrame(
+                {
+                    "speed_rpm": np.repeat(sp, fr.size),
+                    "frequency_hz": np.tile(fr, sp.size),
+                    "amplitude": am.reshape(-1),
+                }
+            )
             # waterfall
             fig = new_figure(6.4, 5.0)
             ax = fig.add_subplot(projection="3d")
@@ -704,10 +965,15 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
             style_axes(ax, "Frequency (Hz)", "Spin speed (rpm)", title)
             ax.set_zlabel(f"Amplitude of {q} ({unit})", fontsize=9)
             legend(ax, loc="upper left")
-            cap = (f"Amplitude spectra of the lateral {word} {q} (plane {plane}) at each test "
-                   f"speed, configuration '{conf}' (cascade result).")
-            out.append(FigureResult(f"{base}_{conf}", "suspension", title + " (waterfall)",
-                                    cap, "ok", fig, tidy))
+            cap = (
+                f"Amplitude spectra of the lateral {word} {q} (plane {plane}) at each test "
+                f"speed, configuration '{conf}' (cascade result)."
+            )
+            out.append(
+                FigureResult(
+                    f"{base}_{conf}", "suspension", title + " (waterfall)", cap, "ok", fig, tidy
+                )
+            )
             # colour map with order lines
             fig = new_figure(6.4, 4.6)
             ax = fig.add_subplot()
@@ -715,33 +981,60 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
             floor = float(pos.min()) if pos.size else 1e-12
             from matplotlib.colors import LogNorm
 
-            mesh = ax.pcolormesh(fr, sp, np.maximum(am, floor), shading="nearest",
-                                 norm=LogNorm(vmin=floor, vmax=max(float(am.max()),
-                                                                   floor * 10)),
-                                 cmap="viridis", rasterized=True)  # vector files stay small
+            mesh = ax.pcolormesh(
+                fr,
+                sp,
+                np.maximum(am, floor),
+                shading="nearest",
+                norm=LogNorm(vmin=floor, vmax=max(float(am.max()), floor * 10)),
+                cmap="viridis",
+                rasterized=True,
+            )  # vector files stay small
             cb = fig.colorbar(mesh, ax=ax)
             cb.set_label(f"Amplitude of {q} ({unit})", fontsize=9)
             lines = []
             for o in orders:
                 ax.plot(o * sp / 60.0, sp, "--", color="white", lw=0.8)
-                ax.annotate(f"{o:g}×", (min(o * sp[-1] / 60.0, fr[-1]), sp[-1]),
-                            color="white", fontsize=7, ha="right", va="top")
-                lines.append(pd.DataFrame({"order": o, "speed_rpm": sp,
-                                           "frequency_hz": o * sp / 60.0}))
-            ax.plot([], [], "--", color="grey",
-                    label=f"order lines {', '.join(f'{o:g}×' for o in orders)}")
+                ax.annotate(
+                    f"{o:g}×",
+                    (min(o * sp[-1] / 60.0, fr[-1]), sp[-1]),
+                    color="white",
+                    fontsize=7,
+                    ha="right",
+                    va="top",
+                )
+                lines.append(
+                    pd.DataFrame({"order": o, "speed_rpm": sp, "frequency_hz": o * sp / 60.0})
+                )
+            ax.plot(
+                [],
+                [],
+                "--",
+                color="grey",
+                label=f"order lines {', '.join(f'{o:g}×' for o in orders)}",
+            )
             ax.set_xlim(float(fr[0]), float(fr[-1]))
             ax.set_ylim(float(sp[0]), float(sp[-1]))
             style_axes(ax, "Frequency (Hz)", "Spin speed (rpm)", title)
             ax.grid(False)
             legend(ax, loc="lower right")
-            cap = (f"Colour map of the amplitude of {q} (log scale) against frequency and "
-                   f"speed, configuration '{conf}', with the order lines f = h·speed/60.")
+            cap = (
+                f"Colour map of the amplitude of {q} (log scale) against frequency and "
+                f"speed, configuration '{conf}', with the order lines f = h·speed/60."
+            )
             mtidy = tidy.assign(kind="cascade", order=np.nan)
-            ltidy = (pd.concat(lines, ignore_index=True).assign(kind="order_line",
-                                                                  amplitude=np.nan))
-            out.append(FigureResult(f"{base}_map_{conf}", "suspension", title + " (map)", cap,
-                                    "ok", fig, pd.concat([mtidy, ltidy], ignore_index=True)))
+            ltidy = pd.concat(lines, ignore_index=True).assign(kind="order_line", amplitude=np.nan)
+            out.append(
+                FigureResult(
+                    f"{base}_map_{conf}",
+                    "suspension",
+                    title + " (map)",
+                    cap,
+                    "ok",
+                    fig,
+                    pd.concat([mtidy, ltidy], ignore_index=True),
+                )
+            )
     return out
 
 
@@ -749,8 +1042,10 @@ def fig_cascades(r: ReducedResults, model: ModelContext | None,
 # Figs. 16-17 — flexible against rigid
 # --------------------------------------------------------------------------------------------
 
-def _compare_runs(r: ReducedResults, opts: ReportOptions
-                  ) -> tuple[list[tuple[str, pd.Series, dict, str]], str]:
+
+def _compare_runs(
+    r: ReducedResults, opts: ReportOptions
+) -> tuple[list[tuple[str, pd.Series, dict, str]], str]:
     """Per configuration, the spin run nearest the comparison speed with a spectrum."""
     runs = r.table("runs")
     if runs is None:
@@ -778,21 +1073,27 @@ def _compare_runs(r: ReducedResults, opts: ReportOptions
                 break
     if len(picked) < 2:
         have = ", ".join(f"'{p[0]}'" for p in picked) or "none"
-        return picked, (f"needs spin runs with spectra (no added mass) in two configurations; "
-                        f"found {have}")
+        return picked, (
+            f"needs spin runs with spectra (no added mass) in two configurations; found {have}"
+        )
     return picked, ""
 
 
-def fig_compare(r: ReducedResults, model: ModelContext | None,
-                opts: ReportOptions) -> list[FigureResult]:
+def fig_compare(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Figs. 16-17: spectra and cumulative rms of two configurations at one speed."""
     t16 = f"Lateral force spectra near {opts.compare_speed_rpm:.0f} rpm"
-    t17 = (f"Cumulative rms {opts.band_hz[0]:.0f}–{opts.band_hz[1]:.0f} Hz near "
-           f"{opts.compare_speed_rpm:.0f} rpm")
+    t17 = (
+        f"Cumulative rms {opts.band_hz[0]:.0f}–{opts.band_hz[1]:.0f} Hz near "
+        f"{opts.compare_speed_rpm:.0f} rpm"
+    )
     picked, why = _compare_runs(r, opts)
     if why:
-        return [_missing("fig16_compare_spectra", "suspension", t16, why),
-                _missing("fig17_cumulative_rms", "suspension", t17, why)]
+        return [
+            _missing("fig16_compare_spectra", "suspension", t16, why),
+            _missing("fig17_cumulative_rms", "suspension", t17, why),
+        ]
     lo, hi = opts.band_hz
     band = r.table("band_rms")
     f16, f17 = new_figure(), new_figure()
@@ -806,41 +1107,83 @@ def fig_compare(r: ReducedResults, model: ModelContext | None,
         if amp_key in arr:
             am = np.asarray(arr[amp_key], dtype=float)
             a16.semilogy(fr[1:], am[1:], color=color, lw=0.8, label=lab)
-            rows16.append(pd.DataFrame({"configuration": conf, "run_id": run["run_id"],
-                                        "frequency_hz": fr, "amplitude": am}))
+            rows16.append(
+                pd.DataFrame(
+                    {
+                        "configuration": conf,
+                        "run_id": run["run_id"],
+                        "frequency_hz": fr,
+                        "amplitude": am,
+                    }
+                )
+            )
         f, c = cumulative_band_rms(fr, np.asarray(arr[f"psd_{q}"], dtype=float), lo, hi)
         total = float(c[-1]) if c.size else float("nan")
         top = float(f[-1]) if f.size else hi
-        lab17 = (f"{conf}, {float(run['speed_rpm']):.0f} rpm: {total * 1e3:.3g} mN rms in "
-                 f"{lo:.0f}–{top:.0f} Hz")
+        lab17 = (
+            f"{conf}, {float(run['speed_rpm']):.0f} rpm: {total * 1e3:.3g} mN rms in "
+            f"{lo:.0f}–{top:.0f} Hz"
+        )
         if band is not None:
             # reduce clips the band at Nyquist as the integral here does: compare the same band
             top = float(f[-1]) if f.size else hi
-            b = band[(band["run_id"] == run["run_id"]) & (band["quantity"] == q)
-                     & (np.isclose(band["band_lo_hz"].astype(float), lo))
-                     & (np.isclose(band["band_hi_hz"].astype(float), top))]
+            b = band[
+                (band["run_id"] == run["run_id"])
+                & (band["quantity"] == q)
+                & (np.isclose(band["band_lo_hz"].astype(float), lo))
+                & (np.isclose(band["band_hi_hz"].astype(float), top))
+            ]
             if not b.empty:
                 lab17 += f" (reduce: {float(b['rms'].iloc[0]) * 1e3:.3g} mN)"
         a17.plot(f, c * 1e3, color=color, lw=1.2, label=lab17)
-        rows17.append(pd.DataFrame({"configuration": conf, "run_id": run["run_id"],
-                                    "frequency_hz": f, "cumulative_rms": c}))
+        rows17.append(
+            pd.DataFrame(
+                {
+                    "configuration": conf,
+                    "run_id": run["run_id"],
+                    "frequency_hz": f,
+                    "cumulative_rms": c,
+                }
+            )
+        )
     style_axes(a16, "Frequency (Hz)", "Amplitude of the lateral force (N)", t16)
     legend(a16, loc="upper right")
     style_axes(a17, "Frequency (Hz)", "Cumulative rms of the lateral force (mN)", t17)
     legend(a17, loc="upper left")
     a17.set_xlim(lo, min(hi, max(float(p[2]["frequency_hz"][-1]) for p in picked)))
-    cap16 = ("Window-corrected amplitude spectra of the lateral interface force of the "
-             "configurations at the comparison speed (nearest test speed).")
-    cap17 = (f"Cumulative rms √(∫ PSD df) from {lo:.0f} Hz up to each frequency, integrated "
-             f"from the stored Welch PSD; the legend compares the total with band_rms.csv.")
-    return [FigureResult("fig16_compare_spectra", "suspension", t16, cap16, "ok", f16,
-                         pd.concat(rows16, ignore_index=True) if rows16 else None),
-            FigureResult("fig17_cumulative_rms", "suspension", t17, cap17, "ok", f17,
-                         pd.concat(rows17, ignore_index=True))]
+    cap16 = (
+        "Window-corrected amplitude spectra of the lateral interface force of the "
+        "configurations at the comparison speed (nearest test speed)."
+    )
+    cap17 = (
+        f"Cumulative rms √(∫ PSD df) from {lo:.0f} Hz up to each frequency, integrated "
+        f"from the stored Welch PSD; the legend compares the total with band_rms.csv."
+    )
+    return [
+        FigureResult(
+            "fig16_compare_spectra",
+            "suspension",
+            t16,
+            cap16,
+            "ok",
+            f16,
+            pd.concat(rows16, ignore_index=True) if rows16 else None,
+        ),
+        FigureResult(
+            "fig17_cumulative_rms",
+            "suspension",
+            t17,
+            cap17,
+            "ok",
+            f17,
+            pd.concat(rows17, ignore_index=True),
+        ),
+    ]
 
 
-def cumulative_band_rms(frequency_hz: np.ndarray, psd: np.ndarray, lo_hz: float,
-                        hi_hz: float) -> tuple[np.ndarray, np.ndarray]:
+def cumulative_band_rms(
+    frequency_hz: np.ndarray, psd: np.ndarray, lo_hz: float, hi_hz: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Cumulative rms of a one-sided PSD from ``lo_hz`` up to each frequency ≤ ``hi_hz``.
 
     ``c(f) = sqrt(∫_lo^f PSD df)`` by the trapezoidal rule on the PSD's own bins, with the
@@ -876,8 +1219,9 @@ def cumulative_band_rms(frequency_hz: np.ndarray, psd: np.ndarray, lo_hz: float,
 
 
 #: The figure builders in the paper's order.
-BUILDERS: tuple[Callable[[ReducedResults, ModelContext | None, ReportOptions],
-                         list[FigureResult]], ...] = (
+BUILDERS: tuple[
+    Callable[[ReducedResults, ModelContext | None, ReportOptions], list[FigureResult]], ...
+] = (
     fig_campbell,
     fig_accel,
     fig_noise,
@@ -889,11 +1233,11 @@ BUILDERS: tuple[Callable[[ReducedResults, ModelContext | None, ReportOptions],
 )
 
 
-def build_figures(r: ReducedResults, model: ModelContext | None,
-                  opts: ReportOptions) -> list[FigureResult]:
+def build_figures(
+    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+) -> list[FigureResult]:
     """Run every builder; the figures in the paper's order."""
     out: list[FigureResult] = []
     for b in BUILDERS:
         out.extend(b(r, model, opts))
     return out
-

@@ -71,20 +71,28 @@ def table_html(df: pd.DataFrame) -> str:
 def _figure_block(f: FigureResult, png_b64: Mapping[str, str]) -> str:
     t = html.escape(f.title)
     if not f.ok:
-        return (f'<div class="figure-missing" id="{f.id}"><p class="missing">{t}: not '
-                f"available — {html.escape(f.status.removeprefix('missing: '))}.</p></div>")
-    return (f'<figure id="{f.id}"><img alt="{t}" src="data:image/png;base64,{png_b64[f.id]}">'
-            f"<figcaption><b>{t}.</b> {html.escape(f.caption)} <code>{f.id}</code></figcaption>"
-            f"</figure>")
+        return (
+            f'<div class="figure-missing" id="{f.id}"><p class="missing">{t}: not '
+            f"available — {html.escape(f.status.removeprefix('missing: '))}.</p></div>"
+        )
+    return (
+        f'<figure id="{f.id}"><img alt="{t}" src="data:image/png;base64,{png_b64[f.id]}">'
+        f"<figcaption><b>{t}.</b> {html.escape(f.caption)} <code>{f.id}</code></figcaption>"
+        f"</figure>"
+    )
 
 
 def _table_block(t: TableResult) -> str:
     title = html.escape(t.title)
     if not t.ok or t.data is None:
-        return (f'<div id="{t.id}"><p class="missing">{title}: not available — '
-                f"{html.escape(t.status.removeprefix('missing: '))}.</p></div>")
-    return (f'<div id="{t.id}"><h3>{title}</h3><p>{html.escape(t.caption)}</p>'
-            f"{table_html(t.data)}</div>")
+        return (
+            f'<div id="{t.id}"><p class="missing">{title}: not available — '
+            f"{html.escape(t.status.removeprefix('missing: '))}.</p></div>"
+        )
+    return (
+        f'<div id="{t.id}"><h3>{title}</h3><p>{html.escape(t.caption)}</p>'
+        f"{table_html(t.data)}</div>"
+    )
 
 
 def _prov_rows(prov: Mapping[str, Any]) -> str:
@@ -96,8 +104,13 @@ def _prov_rows(prov: Mapping[str, Any]) -> str:
     return "".join(rows)
 
 
-def render_html(title: str, provenance: Mapping[str, Any], figures: Sequence[FigureResult],
-                tables: Sequence[TableResult], png_b64: Mapping[str, str]) -> str:
+def render_html(
+    title: str,
+    provenance: Mapping[str, Any],
+    figures: Sequence[FigureResult],
+    tables: Sequence[TableResult],
+    png_b64: Mapping[str, str],
+) -> str:
     """The whole report document.
 
     Parameters
@@ -111,11 +124,13 @@ def render_html(title: str, provenance: Mapping[str, Any], figures: Sequence[Fig
     png_b64 : mapping
         Figure id -> base64 PNG of every figure that is ``ok``.
     """
-    parts = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
-             f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
-             f"<h1>{html.escape(title)}</h1>",
-             '<h2 id="provenance">Provenance</h2>',
-             f'<table class="prov">{_prov_rows(provenance)}</table>']
+    parts = [
+        f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
+        f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+        '<h2 id="provenance">Provenance</h2>',
+        f'<table class="prov">{_prov_rows(provenance)}</table>',
+    ]
     known = {s for s, _ in SECTIONS}
     for sid, heading in SECTIONS:
         parts.append(f'<h2 id="sec-{sid}">{html.escape(heading)}</h2>')

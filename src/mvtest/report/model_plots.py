@@ -86,9 +86,7 @@ def parse_speeds(text: str) -> np.ndarray:
             f"--speeds {text!r}: expected start:stop:step in rpm, e.g. 0:10000:50"
         ) from None
     if start < 0 or step <= 0 or stop < start:
-        raise ConfigError(
-            f"--speeds {text!r}: need 0 <= start <= stop and step > 0 (rpm)"
-        )
+        raise ConfigError(f"--speeds {text!r}: need 0 <= start <= stop and step > 0 (rpm)")
     n = int(np.floor((stop - start) / step + 1e-9)) + 1
     speeds = start + step * np.arange(n)
     if speeds[-1] < stop - 1e-9 * max(stop, 1.0):
@@ -102,23 +100,41 @@ def _figure(w: float = 6.4, h: float = 4.4) -> Figure:
     return fig
 
 
-def campbell_figure(c: CampbellResult, crit: list[CriticalSpeed] | None = None,
-                    title: str | None = None) -> Figure:
+def campbell_figure(
+    c: CampbellResult, crit: list[CriticalSpeed] | None = None, title: str | None = None
+) -> Figure:
     """Campbell diagram: named mode curves (style by whirl), the 1× line, critical speeds."""
     fig = _figure()
     ax = fig.add_subplot(1, 1, 1)
     for j, name in enumerate(c.mode_names):
         main = str(c.whirl[-1, j])
-        ax.plot(c.speeds_rpm, c.frequencies_hz[:, j], _WHIRL_STYLE.get(main, "-"),
-                color=_COLORS[j % len(_COLORS)], lw=1.4, label=f"{name} ({main})")
+        ax.plot(
+            c.speeds_rpm,
+            c.frequencies_hz[:, j],
+            _WHIRL_STYLE.get(main, "-"),
+            color=_COLORS[j % len(_COLORS)],
+            lw=1.4,
+            label=f"{name} ({main})",
+        )
     ax.plot(c.speeds_rpm, c.speeds_rpm / 60.0, "-", color="k", lw=0.9, label="1× spin")
     for order in sorted({cs.order for cs in crit or []} - {1.0}):
-        ax.plot(c.speeds_rpm, order * c.speeds_rpm / 60.0, ":", color="k", lw=0.8,
-                label=f"{order:g}× spin")
+        ax.plot(
+            c.speeds_rpm,
+            order * c.speeds_rpm / 60.0,
+            ":",
+            color="k",
+            lw=0.8,
+            label=f"{order:g}× spin",
+        )
     for cs in crit or []:
         ax.plot([cs.speed_rpm], [cs.frequency_hz], "o", color="#009E73", ms=6, zorder=5)
-        ax.annotate(f"{cs.speed_rpm:.0f} rpm", (cs.speed_rpm, cs.frequency_hz),
-                    textcoords="offset points", xytext=(6, -12), fontsize=8)
+        ax.annotate(
+            f"{cs.speed_rpm:.0f} rpm",
+            (cs.speed_rpm, cs.frequency_hz),
+            textcoords="offset points",
+            xytext=(6, -12),
+            fontsize=8,
+        )
     fmax = float(np.nanmax(c.frequencies_hz)) if c.frequencies_hz.size else 1.0
     ax.set_ylim(0, min(fmax, 3.0 * float(np.nanmax(c.frequencies_hz[0]))) * 1.05)
     ax.set_xlim(c.speeds_rpm[0], c.speeds_rpm[-1])
@@ -134,9 +150,13 @@ def response_figure(r: ImbalanceResponse, title: str | None = None) -> Figure:
     """Interface force and moment amplitude (log) and phase against speed."""
     fig = _figure(6.4, 6.0)
     ax_f, ax_m, ax_p = (fig.add_subplot(3, 1, k) for k in (1, 2, 3))
-    loads = {"Fx": r.interface_force[:, 0], "Fy": r.interface_force[:, 1],
-             "Fz": r.interface_force[:, 2], "Mx": r.interface_moment[:, 0],
-             "My": r.interface_moment[:, 1]}
+    loads = {
+        "Fx": r.interface_force[:, 0],
+        "Fy": r.interface_force[:, 1],
+        "Fz": r.interface_force[:, 2],
+        "Mx": r.interface_moment[:, 0],
+        "My": r.interface_moment[:, 1],
+    }
     for k, (name, a) in enumerate(loads.items()):
         if not np.any(np.abs(a) > 0):
             continue
@@ -148,8 +168,9 @@ def response_figure(r: ImbalanceResponse, title: str | None = None) -> Figure:
     ax_p.set_ylabel("phase (deg)")
     ax_p.set_xlabel("spin speed (rpm)")
     ax_p.set_ylim(-180, 180)
-    ax_f.set_title(title or f"1× imbalance load at the interface, {r.system} wheel, "
-                   f"{r.imbalance} imbalance")
+    ax_f.set_title(
+        title or f"1× imbalance load at the interface, {r.system} wheel, {r.imbalance} imbalance"
+    )
     for ax in (ax_f, ax_m, ax_p):
         ax.grid(True, alpha=0.35)
         if ax.get_legend_handles_labels()[0]:
@@ -168,8 +189,9 @@ def _prepare(out_dir: Path) -> Path:
     return out_dir
 
 
-def write_campbell(p: WheelParams, speeds_rpm, system: str, out_dir: Path,
-                   orders=(1.0,)) -> ModelOutputs:
+def write_campbell(
+    p: WheelParams, speeds_rpm, system: str, out_dir: Path, orders=(1.0,)
+) -> ModelOutputs:
     """Compute the Campbell diagram and write ``campbell_<system>.csv`` and ``.png``.
 
     The CSV is tidy: ``speed_rpm, mode, whirl, frequency_hz`` (rpm, Hz). The forward-whirl
@@ -190,13 +212,20 @@ def write_campbell(p: WheelParams, speeds_rpm, system: str, out_dir: Path,
     ).to_csv(crit_csv, index=False, float_format="%.6g")
     fig = campbell_figure(c, crit, title=f"Campbell diagram, {p.name or 'wheel'} ({system})")
     fig.savefig(png, dpi=150)
-    return ModelOutputs(csv=csv, png=png, system=system, n_speeds=len(c.speeds_rpm),
-                        critical_speeds_rpm=[cs.speed_rpm for cs in crit if cs.order == 1.0],
-                        critical_speeds_csv=crit_csv, critical_speeds=list(crit))
+    return ModelOutputs(
+        csv=csv,
+        png=png,
+        system=system,
+        n_speeds=len(c.speeds_rpm),
+        critical_speeds_rpm=[cs.speed_rpm for cs in crit if cs.order == 1.0],
+        critical_speeds_csv=crit_csv,
+        critical_speeds=list(crit),
+    )
 
 
-def write_response(p: WheelParams, speeds_rpm, system: str, imbalance: str,
-                   out_dir: Path) -> ModelOutputs:
+def write_response(
+    p: WheelParams, speeds_rpm, system: str, imbalance: str, out_dir: Path
+) -> ModelOutputs:
     """Compute the imbalance response and write ``response_<system>.csv`` and ``.png``.
 
     The CSV is tidy: ``speed_rpm, quantity, amplitude, phase_deg``; quantities Fx, Fy, Fz (N),
@@ -207,9 +236,15 @@ def write_response(p: WheelParams, speeds_rpm, system: str, imbalance: str,
     csv = out_dir / f"response_{system}.csv"
     png = out_dir / f"response_{system}.png"
     r.to_frame().to_csv(csv, index=False, float_format="%.6g")
-    fig = response_figure(r, title=f"1× imbalance load, {p.name or 'wheel'} ({system}, "
-                          f"{imbalance})")
+    fig = response_figure(
+        r, title=f"1× imbalance load, {p.name or 'wheel'} ({system}, {imbalance})"
+    )
     fig.savefig(png, dpi=150)
     crit = critical_speeds(p, system, max_speed_rpm=max(float(r.speeds_rpm[-1]), 1.0))
-    return ModelOutputs(csv=csv, png=png, system=system, n_speeds=len(r.speeds_rpm),
-                        critical_speeds_rpm=[cs.speed_rpm for cs in crit])
+    return ModelOutputs(
+        csv=csv,
+        png=png,
+        system=system,
+        n_speeds=len(r.speeds_rpm),
+        critical_speeds_rpm=[cs.speed_rpm for cs in crit],
+    )

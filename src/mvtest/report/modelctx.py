@@ -95,31 +95,52 @@ class ModelContext:
         """:func:`mvtest.model.campbell` on ``speeds_rpm`` (rpm)."""
         self._check_system(system)
         speeds = np.asarray(speeds_rpm, dtype=float)
-        return self._call("campbell", ("campbell", system, speeds.tobytes()),
-                          self.params, speeds, system=system)
+        return self._call(
+            "campbell", ("campbell", system, speeds.tobytes()), self.params, speeds, system=system
+        )
 
     def critical_speeds(self, system: str, max_speed_rpm: float = 20000.0) -> list[Any]:
         """Forward-whirl 1x critical speeds (rpm) of ``system``."""
         self._check_system(system)
-        return list(self._call("critical_speeds", ("critical", system, max_speed_rpm),
-                               self.params, system=system, orders=(1.0,),
-                               max_speed_rpm=max_speed_rpm))
+        return list(
+            self._call(
+                "critical_speeds",
+                ("critical", system, max_speed_rpm),
+                self.params,
+                system=system,
+                orders=(1.0,),
+                max_speed_rpm=max_speed_rpm,
+            )
+        )
 
     def standstill(self, system: str) -> dict[str, Any]:
         """Standstill frequencies (Hz): ``{"lateral": [4 sorted], "axial": fz}``."""
         self._check_system(system)
-        return dict(self._call("standstill_frequencies", ("standstill", system),
-                               self.params, system))
+        return dict(
+            self._call("standstill_frequencies", ("standstill", system), self.params, system)
+        )
 
     def response(self, speeds_rpm: np.ndarray, system: str) -> Any:
         """:func:`mvtest.model.imbalance_response` (both imbalances) on ``speeds_rpm``."""
         self._check_system(system)
         speeds = np.asarray(speeds_rpm, dtype=float)
-        return self._call("imbalance_response", ("response", system, speeds.tobytes()),
-                          self.params, speeds, system=system, imbalance="both")
+        return self._call(
+            "imbalance_response",
+            ("response", system, speeds.tobytes()),
+            self.params,
+            speeds,
+            system=system,
+            imbalance="both",
+        )
 
-    def accelerometers(self, rig: dict[str, Any], me_kg: float, radius_m: float,
-                       height_m: float, speeds_rpm: np.ndarray) -> np.ndarray:
+    def accelerometers(
+        self,
+        rig: dict[str, Any],
+        me_kg: float,
+        radius_m: float,
+        height_m: float,
+        speeds_rpm: np.ndarray,
+    ) -> np.ndarray:
         """Rigid-system accelerometer amplitudes a1..a4 (complex, m/s²), shape (n, 4)."""
         import mvtest.model as model
 
@@ -127,15 +148,30 @@ class ModelContext:
         if rig_cls is None:
             raise ModelUnavailable("mvtest.model.RigidSeismicRig is not available")
         try:
-            rig_obj = rig_cls(Ms=float(rig["Ms_kg"]), Isxx=float(rig["Isxx_kg_m2"]),
-                              Isyy=float(rig["Isyy_kg_m2"]), Iszz=float(rig["Iszz_kg_m2"]),
-                              d1=float(rig["d1_m"]), d2=float(rig["d2_m"]),
-                              d3=float(rig["d3_m"]))
+            rig_obj = rig_cls(
+                Ms=float(rig["Ms_kg"]),
+                Isxx=float(rig["Isxx_kg_m2"]),
+                Isyy=float(rig["Isyy_kg_m2"]),
+                Iszz=float(rig["Iszz_kg_m2"]),
+                d1=float(rig["d1_m"]),
+                d2=float(rig["d2_m"]),
+                d3=float(rig["d3_m"]),
+            )
         except KeyError as exc:
             raise ModelUnavailable(f"the campaign's seismic rig lacks {exc.args[0]}") from None
         except MvtestError as exc:
             raise ModelUnavailable(f"the campaign's seismic rig: {exc}") from None
         speeds = np.asarray(speeds_rpm, dtype=float)
         key = ("accel", repr(rig_obj), me_kg, radius_m, height_m, speeds.tobytes())
-        return np.asarray(self._call("accelerometer_prediction", key, rig_obj, me_kg, radius_m,
-                                     height_m, speeds, self.params.Iz))
+        return np.asarray(
+            self._call(
+                "accelerometer_prediction",
+                key,
+                rig_obj,
+                me_kg,
+                radius_m,
+                height_m,
+                speeds,
+                self.params.Iz,
+            )
+        )

@@ -75,8 +75,9 @@ def save_figure(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]
     out: list[Path] = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
-        fig.savefig(path, format=fmt, dpi=DPI_FILE if fmt == "png" else None,
-                    metadata=_metadata(fmt))
+        fig.savefig(
+            path, format=fmt, dpi=DPI_FILE if fmt == "png" else None, metadata=_metadata(fmt)
+        )
         out.append(path)
     return out
 

@@ -87,9 +87,11 @@ def table_standstill(r: ReducedResults, model: ModelContext | None) -> TableResu
                 continue
             lat = sorted(float(x) for x in ss["lateral"])
             # at standstill the forward/backward pairs coincide: one row per pair
-            modes = [("lateral, lower pair (backward + forward)", 0.5 * (lat[0] + lat[1])),
-                     ("lateral, upper pair (backward + forward)", 0.5 * (lat[2] + lat[3])),
-                     ("axial", float(ss["axial"]))]
+            modes = [
+                ("lateral, lower pair (backward + forward)", 0.5 * (lat[0] + lat[1])),
+                ("lateral, upper pair (backward + forward)", 0.5 * (lat[2] + lat[3])),
+                ("axial", float(ss["axial"])),
+            ]
             sp = pts[pts["system"] == rig] if pts is not None else None
             assigned: dict[int, list[float]] = {i: [] for i in range(len(modes))}
             if sp is not None:
@@ -100,33 +102,58 @@ def table_standstill(r: ReducedResults, model: ModelContext | None) -> TableResu
                         assigned[i].append(f)
             for i, (name, fm) in enumerate(modes):
                 ft = float(np.mean(assigned[i])) if assigned[i] else float("nan")
-                rows.append({"system": system, "mode": name, "model_hz": fm, "test_hz": ft,
-                             "n_test_peaks": len(assigned[i]), "diff_hz": ft - fm,
-                             "diff_pct": _pct(ft, fm)})
-    elif pts is not None and "model_frequency_hz" in pts.columns \
-            and pts["model_frequency_hz"].notna().any():
+                rows.append(
+                    {
+                        "system": system,
+                        "mode": name,
+                        "model_hz": fm,
+                        "test_hz": ft,
+                        "n_test_peaks": len(assigned[i]),
+                        "diff_hz": ft - fm,
+                        "diff_pct": _pct(ft, fm),
+                    }
+                )
+    elif (
+        pts is not None
+        and "model_frequency_hz" in pts.columns
+        and pts["model_frequency_hz"].notna().any()
+    ):
         p = pts[pts["model_frequency_hz"].notna()]
         for (rig, mode), g in p.groupby(["system", "model_mode"]):
             fm = float(g["model_frequency_hz"].astype(float).mean())
             ft = float(g["frequency_hz"].astype(float).mean())
-            rows.append({"system": SYSTEM_OF_RIG.get(str(rig), str(rig)), "mode": str(mode),
-                         "model_hz": fm, "test_hz": ft, "n_test_peaks": len(g),
-                         "diff_hz": ft - fm, "diff_pct": _pct(ft, fm)})
+            rows.append(
+                {
+                    "system": SYSTEM_OF_RIG.get(str(rig), str(rig)),
+                    "mode": str(mode),
+                    "model_hz": fm,
+                    "test_hz": ft,
+                    "n_test_peaks": len(g),
+                    "diff_hz": ft - fm,
+                    "diff_pct": _pct(ft, fm),
+                }
+            )
         notes.append("model values: the match stored by `mvtest reduce --model`")
     else:
         why = "no model config given (--model) and campbell_test.csv has no model match"
         if pts is None:
-            why = ("no model config given (--model) and campbell_test.csv has no standstill "
-                   "peaks of a soft-suspension configuration")
+            why = (
+                "no model config given (--model) and campbell_test.csv has no standstill "
+                "peaks of a soft-suspension configuration"
+            )
         return _missing(tid, "campbell", title, why)
     if not rows:
         return _missing(tid, "campbell", title, "; ".join(notes) or "no model frequencies")
     if pts is None:
-        notes.append("campbell_test.csv has no standstill peaks of a soft-suspension "
-                     "configuration: test column empty")
-    cap = ("Model standstill frequencies (the forward/backward pairs coincide at 0 rpm) and the "
-           "mean of the test standstill peaks attributed to each (nearest model frequency "
-           f"within {STANDSTILL_MATCH_REL:.0%}); difference = test − model.")
+        notes.append(
+            "campbell_test.csv has no standstill peaks of a soft-suspension "
+            "configuration: test column empty"
+        )
+    cap = (
+        "Model standstill frequencies (the forward/backward pairs coincide at 0 rpm) and the "
+        "mean of the test standstill peaks attributed to each (nearest model frequency "
+        f"within {STANDSTILL_MATCH_REL:.0%}); difference = test − model."
+    )
     if notes:
         cap += " " + "; ".join(notes) + "."
     return TableResult(tid, "campbell", title, cap, "ok", pd.DataFrame(rows))
@@ -141,21 +168,23 @@ def table_critical(r: ReducedResults, model: ModelContext | None) -> TableResult
     tid, title = "table2_critical_speeds", "Synchronous critical speeds, model against test"
     cs = r.table("critical_speeds")
     if cs is not None:
-        cs = cs[~cs["configuration"].astype(str).map(is_rigid)
-                & cs["quantity"].isin(["Fx", "Fy"])]
+        cs = cs[~cs["configuration"].astype(str).map(is_rigid) & cs["quantity"].isin(["Fx", "Fy"])]
         if cs.empty:
             cs = None
     if cs is None and model is None:
-        return _missing(tid, "fundamental", title,
-                        "no critical_speeds.csv rows for a soft suspension and no model config")
+        return _missing(
+            tid,
+            "fundamental",
+            title,
+            "no critical_speeds.csv rows for a soft suspension and no model config",
+        )
     rows = []
     notes = []
     model_cs: dict[str, list[float]] = {}
     if model is not None:
         for system in ("grounded", "coupled"):
             try:
-                model_cs[system] = sorted(float(c.speed_rpm) for c in
-                                          model.critical_speeds(system))
+                model_cs[system] = sorted(float(c.speed_rpm) for c in model.critical_speeds(system))
             except ModelUnavailable as exc:
                 notes.append(f"{system}: {exc}")
     seen = set()
@@ -166,21 +195,41 @@ def table_critical(r: ReducedResults, model: ModelContext | None) -> TableResult
             t = float(row["critical_speed_rpm"])
             mlist = model_cs.get(system, [])
             m = min(mlist, key=lambda v: abs(v - t)) if mlist else float("nan")
-            rows.append({"system": system, "configuration": str(row["configuration"]),
-                         "axis": axis, "model_rpm": m, "test_rpm": t, "diff_rpm": t - m,
-                         "diff_hz": (t - m) / 60.0, "diff_pct": _pct(t, m)})
+            rows.append(
+                {
+                    "system": system,
+                    "configuration": str(row["configuration"]),
+                    "axis": axis,
+                    "model_rpm": m,
+                    "test_rpm": t,
+                    "diff_rpm": t - m,
+                    "diff_hz": (t - m) / 60.0,
+                    "diff_pct": _pct(t, m),
+                }
+            )
             seen.add(system)
     for system, mlist in model_cs.items():
         if system in seen:
             continue
         for m in mlist:  # a model with no test counterpart is still listed (Table 2's theory)
-            rows.append({"system": system, "configuration": "", "axis": "x and y",
-                         "model_rpm": m, "test_rpm": np.nan, "diff_rpm": np.nan,
-                         "diff_hz": np.nan, "diff_pct": np.nan})
+            rows.append(
+                {
+                    "system": system,
+                    "configuration": "",
+                    "axis": "x and y",
+                    "model_rpm": m,
+                    "test_rpm": np.nan,
+                    "diff_rpm": np.nan,
+                    "diff_hz": np.nan,
+                    "diff_pct": np.nan,
+                }
+            )
     if not rows:
         return _missing(tid, "fundamental", title, "; ".join(notes) or "no critical speeds")
-    cap = ("Test critical speed per axis (peak of the 1× force, critical_speeds.csv) and the "
-           "nearest forward-whirl 1× critical speed of the model; difference = test − model.")
+    cap = (
+        "Test critical speed per axis (peak of the 1× force, critical_speeds.csv) and the "
+        "nearest forward-whirl 1× critical speed of the model; difference = test − model."
+    )
     if model is None:
         cap += " Model column empty: no model config given (--model)."
     if notes:
@@ -188,8 +237,9 @@ def table_critical(r: ReducedResults, model: ModelContext | None) -> TableResult
     return TableResult(tid, "fundamental", title, cap, "ok", pd.DataFrame(rows))
 
 
-def _copy_table(r: ReducedResults, name: str, tid: str, section: str, title: str,
-                caption: str, why: str) -> TableResult:
+def _copy_table(
+    r: ReducedResults, name: str, tid: str, section: str, title: str, caption: str, why: str
+) -> TableResult:
     df = r.table(name)
     if df is None:
         return _missing(tid, section, title, why)
@@ -198,36 +248,57 @@ def _copy_table(r: ReducedResults, name: str, tid: str, section: str, title: str
 
 def table_noise(r: ReducedResults, model: ModelContext | None) -> TableResult:
     """Background-noise rms per configuration, plane and quantity (noise.csv)."""
-    return _copy_table(r, "noise", "table_noise_rms", "noise", "Background noise rms",
-                       "rms of the noise runs over the stated band (noise.csv).",
-                       "noise.csv is missing (the campaign has no noise runs?)")
+    return _copy_table(
+        r,
+        "noise",
+        "table_noise_rms",
+        "noise",
+        "Background noise rms",
+        "rms of the noise runs over the stated band (noise.csv).",
+        "noise.csv is missing (the campaign has no noise runs?)",
+    )
 
 
 def table_min_detectable(r: ReducedResults, model: ModelContext | None) -> TableResult:
     """Minimum detectable load per configuration, plane and quantity (min_detectable.csv)."""
-    return _copy_table(r, "min_detectable", "table_min_detectable", "min_detectable",
-                       "Minimum detectable load",
-                       "First sweep speed whose 1× peak stands above the noise, its amplitude "
-                       "and the criterion used (min_detectable.csv).",
-                       "min_detectable.csv is missing (no fine low-speed sweep reduced)")
+    return _copy_table(
+        r,
+        "min_detectable",
+        "table_min_detectable",
+        "min_detectable",
+        "Minimum detectable load",
+        "First sweep speed whose 1× peak stands above the noise, its amplitude "
+        "and the criterion used (min_detectable.csv).",
+        "min_detectable.csv is missing (no fine low-speed sweep reduced)",
+    )
 
 
 def table_compare(r: ReducedResults, model: ModelContext | None) -> TableResult:
     """Band rms of the runs compared at one speed (compare.csv), beside Figs. 16-17."""
-    return _copy_table(r, "compare", "table_compare_band_rms", "suspension",
-                       "Flexible against rigid: band rms at the comparison speed",
-                       "rms of the lateral loads of the runs nearest the comparison speed, per "
-                       "band, as reduce computed them (compare.csv).",
-                       "compare.csv is missing (reduce wrote no flexible-vs-rigid comparison)")
+    return _copy_table(
+        r,
+        "compare",
+        "table_compare_band_rms",
+        "suspension",
+        "Flexible against rigid: band rms at the comparison speed",
+        "rms of the lateral loads of the runs nearest the comparison speed, per "
+        "band, as reduce computed them (compare.csv).",
+        "compare.csv is missing (reduce wrote no flexible-vs-rigid comparison)",
+    )
 
 
 def table_harmonic_model(r: ReducedResults, model: ModelContext | None) -> TableResult:
     """The empirical harmonic model F = C Ω² per order (harmonic_model.csv)."""
-    return _copy_table(r, "harmonic_model", "table_harmonic_model", "harmonic_model",
-                       "Empirical harmonic model",
-                       "Coefficients C of F = C·Ω² (Ω in rad/s) at each harmonic order, fitted "
-                       "below the first critical speed (harmonic_model.csv).",
-                       "harmonic_model.csv is missing")
+    return _copy_table(
+        r,
+        "harmonic_model",
+        "table_harmonic_model",
+        "harmonic_model",
+        "Empirical harmonic model",
+        "Coefficients C of F = C·Ω² (Ω in rad/s) at each harmonic order, fitted "
+        "below the first critical speed (harmonic_model.csv).",
+        "harmonic_model.csv is missing",
+    )
 
 
 def table_qa(r: ReducedResults, model: ModelContext | None) -> TableResult:
@@ -242,21 +313,47 @@ def table_qa(r: ReducedResults, model: ModelContext | None) -> TableResult:
         ws = [s.strip() for s in str(w).split(";") if s.strip()] if isinstance(w, str) else []
         mc = run.get("moment_consistency", np.nan)
         for s in ws:
-            rows.append({"run_id": run["run_id"], "kind": run["kind"],
-                         "configuration": run["configuration"], "plane": run["plane"],
-                         "speed_rpm": run["speed_rpm"], "moment_consistency": mc,
-                         "warning": s})
-    df = pd.DataFrame(rows, columns=["run_id", "kind", "configuration", "plane", "speed_rpm",
-                                     "moment_consistency", "warning"])
-    cap = (f"{len(df)} warning(s) over {len(runs)} run(s) (runs.csv); moment_consistency is "
-           f"the relative rms difference between the a3/a4 moment and Eq. 28's.")
+            rows.append(
+                {
+                    "run_id": run["run_id"],
+                    "kind": run["kind"],
+                    "configuration": run["configuration"],
+                    "plane": run["plane"],
+                    "speed_rpm": run["speed_rpm"],
+                    "moment_consistency": mc,
+                    "warning": s,
+                }
+            )
+    df = pd.DataFrame(
+        rows,
+        columns=[
+            "run_id",
+            "kind",
+            "configuration",
+            "plane",
+            "speed_rpm",
+            "moment_consistency",
+            "warning",
+        ],
+    )
+    cap = (
+        f"{len(df)} warning(s) over {len(runs)} run(s) (runs.csv); moment_consistency is "
+        f"the relative rms difference between the a3/a4 moment and Eq. 28's."
+    )
     if df.empty:
         cap = f"No run of the {len(runs)} reduced carries a warning."
     return TableResult(tid, "qa", title, cap, "ok", df)
 
 
-BUILDERS = (table_standstill, table_critical, table_noise, table_min_detectable,
-            table_compare, table_harmonic_model, table_qa)
+BUILDERS = (
+    table_standstill,
+    table_critical,
+    table_noise,
+    table_min_detectable,
+    table_compare,
+    table_harmonic_model,
+    table_qa,
+)
 
 
 def build_tables(r: ReducedResults, model: ModelContext | None) -> list[TableResult]:

@@ -44,8 +44,16 @@ TRUTH_FORMAT = "mvtest-simulate-truth/1"
 #: differences of the linear algebra, far finer than any check needs).
 _DIGITS = 12
 
-_KISTLER_SOURCES = {"fx12": "Fx12", "fx34": "Fx34", "fy14": "Fy14", "fy23": "Fy23",
-                    "fz1": "Fz1", "fz2": "Fz2", "fz3": "Fz3", "fz4": "Fz4"}
+_KISTLER_SOURCES = {
+    "fx12": "Fx12",
+    "fx34": "Fx34",
+    "fy14": "Fy14",
+    "fy23": "Fy23",
+    "fz1": "Fz1",
+    "fz2": "Fz2",
+    "fz3": "Fz3",
+    "fz4": "Fz4",
+}
 
 
 @dataclass(frozen=True)
@@ -102,26 +110,31 @@ def _rdict(d: dict[str, Any]) -> dict[str, Any]:
 
 # ---- wheels --------------------------------------------------------------------------------
 
+
 def _wheels(flex: WheelParams, rig: RigConfig) -> dict[str, WheelParams]:
     """The wheel as run in each configuration."""
-    rigid = ph.derive_rigid_wheel(flex, rig.rigid.lateral_mode_hz, rig.rigid.axial_mode_hz,
-                                  rig.rigid.damping_ratio)
-    rigid = rigid.with_(ms=flex.ms * rig.rigid.imbalance_scale,
-                        md=flex.md * rig.rigid.imbalance_scale)
+    rigid = ph.derive_rigid_wheel(
+        flex, rig.rigid.lateral_mode_hz, rig.rigid.axial_mode_hz, rig.rigid.damping_ratio
+    )
+    rigid = rigid.with_(
+        ms=flex.ms * rig.rigid.imbalance_scale, md=flex.md * rig.rigid.imbalance_scale
+    )
     # point-mass sweeps: the flywheel is balanced first, so the point mass is the imbalance
     balanced = rigid.with_(ms=0.0, md=0.0)
     return {
         "flexible": flex.with_(me=0.0, re=0.0),
         "rigid": rigid.with_(me=0.0, re=0.0),
         "rigid-mdf": balanced.with_(me=rig.mdf_sweep.added_mass_kg, re=rig.mdf_sweep.radius_m),
-        "rigid-accel": balanced.with_(me=rig.accel_sweep.added_mass_kg,
-                                      re=rig.accel_sweep.radius_m),
+        "rigid-accel": balanced.with_(
+            me=rig.accel_sweep.added_mass_kg, re=rig.accel_sweep.radius_m
+        ),
     }
 
 
 @functools.lru_cache(maxsize=32)
-def _critical_speeds(p: WheelParams, system: str, max_rpm: float = 30000.0
-                     ) -> tuple[float | None, float | None]:
+def _critical_speeds(
+    p: WheelParams, system: str, max_rpm: float = 30000.0
+) -> tuple[float | None, float | None]:
     """Speeds of the peak 1× interface force, (Fx → xz, Fy → yz), rpm.
 
     A 10 rpm grid, refined by a parabola through the peak and its neighbours; None when the
@@ -146,8 +159,14 @@ def _critical_speeds(p: WheelParams, system: str, max_rpm: float = 30000.0
 
 
 @functools.lru_cache(maxsize=64)
-def _transmissibility_limit(p: WheelParams, system: str, order: float, geom: ph.Geometry | None,
-                            tol: float = 0.05, max_rpm: float = 7000.0) -> float:
+def _transmissibility_limit(
+    p: WheelParams,
+    system: str,
+    order: float,
+    geom: ph.Geometry | None,
+    tol: float = 0.05,
+    max_rpm: float = 7000.0,
+) -> float:
     """Highest speed up to which an order's flywheel force is read as ``C Ω²``.
 
     Highest speed (rpm, 10 rpm grid) up to which a forward-rotating flywheel force
@@ -182,6 +201,7 @@ def _transmissibility_limit(p: WheelParams, system: str, order: float, geom: ph.
 
 # ---- noise expectations --------------------------------------------------------------------
 
+
 def _eq28_gains(Ms: float, Ixx: float, d1: float, d2: float) -> tuple[float, float]:
     """Rms gains from independent, equal a1/a2 noise to Eq. 28's force and moment."""
     s = d1 + d2
@@ -200,7 +220,7 @@ def _noise_truth(rig: RigConfig, geom: ph.Geometry) -> dict[str, Any]:
         "accel_corner_hz": nz.corner_hz,
         "accel_highpass_hz": nz.highpass_hz,
         "accel_asd_formula": "n0*sqrt(1+(fc/f)^2)*r/(1+r), r=(f/f_hp)^2, "
-                             "each accelerometer independent",
+        "each accelerometer independent",
         "accel_rms_m_s2": acc_rms,
         "band_hz": [0.0, rig.fs_hz / 2],
         "tacho_rms_V": nz.tacho_rms_V,
@@ -215,9 +235,11 @@ def _noise_truth(rig: RigConfig, geom: ph.Geometry) -> dict[str, Any]:
     }.items():
         gF, gM = _eq28_gains(Ms, Ixx, d1, d2)
         out["eq28"][variant] = {
-            "force_gain_kg": gF, "moment_gain_kg_m": gM,
+            "force_gain_kg": gF,
+            "moment_gain_kg_m": gM,
             "force_asd_white_N_rtHz": gF * nz.accel_asd_m_s2_rtHz,
-            "force_rms_N": gF * acc_rms, "moment_rms_Nm": gM * acc_rms,
+            "force_rms_N": gF * acc_rms,
+            "moment_rms_Nm": gM * acc_rms,
         }
     out["eq28"] = {k: _rdict(v) for k, v in out["eq28"].items()}
     return _rdict(out) | {"eq28": out["eq28"]}
@@ -225,23 +247,34 @@ def _noise_truth(rig: RigConfig, geom: ph.Geometry) -> dict[str, Any]:
 
 # ---- one run -------------------------------------------------------------------------------
 
+
 def _run_rng(seed: int, run_id: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(run_id.encode())]))
 
 
 def _spin_hz(plan: RunPlan, rig: RigConfig, rng: np.random.Generator) -> float:
-    eps = float(np.clip(rng.standard_normal() * rig.speed_error_sd,
-                        -rig.speed_error_max, rig.speed_error_max))
+    eps = float(
+        np.clip(
+            rng.standard_normal() * rig.speed_error_sd, -rig.speed_error_max, rig.speed_error_max
+        )
+    )
     return plan.speed_rpm / 60.0 * (1.0 + eps) if plan.kind == "spin" else 0.0
 
 
-def _write_run(out: Path, plan: RunPlan, sig: ph.RunSignals, rig: RigConfig,
-               start: dt.datetime, seed: int) -> None:
+def _write_run(
+    out: Path, plan: RunPlan, sig: ph.RunSignals, rig: RigConfig, start: dt.datetime, seed: int
+) -> None:
     path = out / plan.file
     fs = rig.fs_hz
     if plan.system == "seismic":
-        raw = {k: ph.volts_from_accel(sig.channels[k], rig.accelerometers[k].sensitivity_mV_per_g,
-                                      rig.accelerometers[k].sign) for k in ph.ACCEL_NAMES}
+        raw = {
+            k: ph.volts_from_accel(
+                sig.channels[k],
+                rig.accelerometers[k].sensitivity_mV_per_g,
+                rig.accelerometers[k].sign,
+            )
+            for k in ph.ACCEL_NAMES
+        }
         if "tacho" in sig.channels:
             raw["tacho"] = sig.channels["tacho"]
         units = {k: "V" for k in raw}
@@ -258,26 +291,34 @@ def _write_run(out: Path, plan: RunPlan, sig: ph.RunSignals, rig: RigConfig,
         group = "kistler"
     note = f"mvtest simulate --seed {seed}"
     if plan.fmt == "tdms":
-        ph_props = {"name": plan.run_id, "description": f"simulated run {plan.run_id}",
-                    "author": note}
+        ph_props = {
+            "name": plan.run_id,
+            "description": f"simulated run {plan.run_id}",
+            "author": note,
+        }
         from mvtest.simulate.writers import write_tdms
+
         write_tdms(path, group, raw, units, fs, start, ph_props)
     elif plan.fmt == "uff":
         from mvtest.simulate.writers import write_uff58
+
         write_uff58(path, raw, units, axes, fs, start, plan.run_id, note)
     elif plan.fmt == "mat":
         from mvtest.simulate.writers import write_mat
+
         write_mat(path, raw, fs, {"run_id": plan.run_id, "start_time": start.isoformat()})
     elif plan.fmt in ("csv", "csv-notime"):
         from mvtest.simulate.writers import write_csv
+
         timed = plan.fmt == "csv"
         write_csv(path, raw, units, fs, time_column=timed, header_fs=False)
     else:  # pragma: no cover - the plan only uses the formats above
         raise AssertionError(plan.fmt)
 
 
-def _eq28(a1: complex, a2: complex, Ms: float, Ixx: float, d1: float, d2: float
-          ) -> tuple[complex, complex]:
+def _eq28(
+    a1: complex, a2: complex, Ms: float, Ixx: float, d1: float, d2: float
+) -> tuple[complex, complex]:
     """Eq. 28 as published: (F, M) at the interface from lateral accelerations a1, a2."""
     s = d1 + d2
     M = ((Ms * d2**2 + Ixx) * a1 + (Ms * d2 * d1 - Ixx) * a2) / s
@@ -297,22 +338,33 @@ def _eq28_expected(acc: np.ndarray, plane: str, g: ph.Geometry) -> dict[str, tup
     }
 
 
-def _run_truth(plan: RunPlan, sig: ph.RunSignals, rig: RigConfig, geom: ph.Geometry | None
-               ) -> dict[str, Any]:
+def _run_truth(
+    plan: RunPlan, sig: ph.RunSignals, rig: RigConfig, geom: ph.Geometry | None
+) -> dict[str, Any]:
     n = int(round(plan.duration_s * rig.fs_hz))
     entry: dict[str, Any] = {
-        "kind": plan.kind, "system": plan.system, "configuration": plan.configuration,
-        "plane": plan.plane, "speed_rpm": plan.speed_rpm, "file": plan.file,
-        "format": plan.fmt, "fs_hz": rig.fs_hz, "n_samples": n, "duration_s": plan.duration_s,
-        "added_mass_kg": plan.added_mass_kg, "added_mass_radius_m": plan.added_mass_radius_m,
-        "spin_hz": _r(sig.spin_hz), "spin_rpm": _r(sig.spin_hz * 60.0),
+        "kind": plan.kind,
+        "system": plan.system,
+        "configuration": plan.configuration,
+        "plane": plan.plane,
+        "speed_rpm": plan.speed_rpm,
+        "file": plan.file,
+        "format": plan.fmt,
+        "fs_hz": rig.fs_hz,
+        "n_samples": n,
+        "duration_s": plan.duration_s,
+        "added_mass_kg": plan.added_mass_kg,
+        "added_mass_radius_m": plan.added_mass_radius_m,
+        "spin_hz": _r(sig.spin_hz),
+        "spin_rpm": _r(sig.spin_hz * 60.0),
         "spin_angle_at_t0_rad": _r(sig.psi0),
         "first_tacho_edge_s": _r(-sig.psi0 / (2 * math.pi * sig.spin_hz)) if sig.spin_hz else None,
         "harmonics": [],
     }
     for h in sig.harmonics:
         item: dict[str, Any] = {
-            "order": h["order"], "frequency_hz": _r(h["frequency_hz"]),
+            "order": h["order"],
+            "frequency_hz": _r(h["frequency_hz"]),
             "in_band": h["in_band"],
             "loads": {name: _c(v) for name, v in zip(ph.LOAD_NAMES, h["loads"], strict=True)},
         }
@@ -321,13 +373,16 @@ def _run_truth(plan: RunPlan, sig: ph.RunSignals, rig: RigConfig, geom: ph.Geome
             item["accelerations"] = {
                 name: _c(v) for name, v in zip(ph.ACCEL_NAMES, acc, strict=True)
             }
-            item["eq28"] = {variant: {"F": _c(F), "M": _c(M)}
-                            for variant, (F, M) in _eq28_expected(acc, plan.plane, geom).items()}
+            item["eq28"] = {
+                variant: {"F": _c(F), "M": _c(M)}
+                for variant, (F, M) in _eq28_expected(acc, plan.plane, geom).items()
+            }
         entry["harmonics"].append(item)
     return entry
 
 
 # ---- manifest ------------------------------------------------------------------------------
+
 
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
@@ -343,12 +398,24 @@ def _inline(d: dict[str, Any]) -> str:
     return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in d.items()) + " }"
 
 
-_TABLE_COLUMNS = ("id", "file", "kind", "system", "speed_rpm", "plane", "configuration",
-                  "added_mass_kg", "added_mass_radius_m", "repeat", "fs_hz")
+_TABLE_COLUMNS = (
+    "id",
+    "file",
+    "kind",
+    "system",
+    "speed_rpm",
+    "plane",
+    "configuration",
+    "added_mass_kg",
+    "added_mass_radius_m",
+    "repeat",
+    "fs_hz",
+)
 
 
-def _manifest(plans: Sequence[RunPlan], rig: RigConfig, geom: ph.Geometry, name: str,
-              description: str) -> tuple[str, str | None]:
+def _manifest(
+    plans: Sequence[RunPlan], rig: RigConfig, geom: ph.Geometry, name: str, description: str
+) -> tuple[str, str | None]:
     """Text of campaign.toml and of runs.csv (None when no run is in the table)."""
     L = [
         "# Simulated microvibration campaign written by `mvtest simulate` (docs/simulator.md).",
@@ -364,59 +431,118 @@ def _manifest(plans: Sequence[RunPlan], rig: RigConfig, geom: ph.Geometry, name:
     ]
     L += [f"{k} = {_toml_value(float(v))}" for k, v in geom.manifest_dict().items()]
     k = rig.kistler
-    L += ["", "[rig.kistler]", 'type = "9253B12"', f"a_m = {_toml_value(k.a_m)}",
-          f"b_m = {_toml_value(k.b_m)}", f"az0_m = {_toml_value(k.az0_m)}", "",
-          "[channels.seismic]"]
+    L += [
+        "",
+        "[rig.kistler]",
+        'type = "9253B12"',
+        f"a_m = {_toml_value(k.a_m)}",
+        f"b_m = {_toml_value(k.b_m)}",
+        f"az0_m = {_toml_value(k.az0_m)}",
+        "",
+        "[channels.seismic]",
+    ]
     for nm in ph.ACCEL_NAMES:
         a = rig.accelerometers[nm]
-        spec: dict[str, Any] = {"source": nm, "quantity": "acceleration",
-                                "axis": "y" if nm in ("a1", "a2") else "z",
-                                "sensitivity": a.sensitivity_mV_per_g,
-                                "sensitivity_unit": "mV/g", "raw_unit": "V"}
+        spec: dict[str, Any] = {
+            "source": nm,
+            "quantity": "acceleration",
+            "axis": "y" if nm in ("a1", "a2") else "z",
+            "sensitivity": a.sensitivity_mV_per_g,
+            "sensitivity_unit": "mV/g",
+            "raw_unit": "V",
+        }
         if a.sign == -1:
             spec["sign"] = -1
         L.append(f"{nm} = {_inline(spec)}")
-    L.append("tacho = " + _inline({"source": "tacho", "quantity": "tacho", "sensitivity": 1.0,
-                                   "sensitivity_unit": "V/V", "raw_unit": "V",
-                                   "optional": True}))
+    L.append(
+        "tacho = "
+        + _inline(
+            {
+                "source": "tacho",
+                "quantity": "tacho",
+                "sensitivity": 1.0,
+                "sensitivity_unit": "V/V",
+                "raw_unit": "V",
+                "optional": True,
+            }
+        )
+    )
     L += ["", "[channels.kistler]"]
     for nm, src in _KISTLER_SOURCES.items():
         sens = k.sensitivity_z_pC_per_N if nm.startswith("fz") else k.sensitivity_xy_pC_per_N
-        L.append(f"{nm} = " + _inline({"source": src, "quantity": "force", "axis": nm[1],
-                                       "sensitivity": sens, "sensitivity_unit": "pC/N",
-                                       "raw_unit": "pC"}))
+        L.append(
+            f"{nm} = "
+            + _inline(
+                {
+                    "source": src,
+                    "quantity": "force",
+                    "axis": nm[1],
+                    "sensitivity": sens,
+                    "sensitivity_unit": "pC/N",
+                    "raw_unit": "pC",
+                }
+            )
+        )
     blocks = [p for p in plans if p.form == "block"]
     table = [p for p in plans if p.form == "table"]
     pattern = [p for p in plans if p.form == "pattern"]
     for p in blocks:
-        L += ["", "[[runs]]", f"id = {_toml_value(p.run_id)}", f"file = {_toml_value(p.file)}",
-              f"kind = {_toml_value(p.kind)}", f"system = {_toml_value(p.system)}",
-              f"speed_rpm = {_toml_value(p.speed_rpm)}"]
+        L += [
+            "",
+            "[[runs]]",
+            f"id = {_toml_value(p.run_id)}",
+            f"file = {_toml_value(p.file)}",
+            f"kind = {_toml_value(p.kind)}",
+            f"system = {_toml_value(p.system)}",
+            f"speed_rpm = {_toml_value(p.speed_rpm)}",
+        ]
         if p.plane:
             L.append(f"plane = {_toml_value(p.plane)}")
-        L += [f"configuration = {_toml_value(p.configuration)}",
-              f"added_mass_kg = {_toml_value(p.added_mass_kg)}",
-              f"added_mass_radius_m = {_toml_value(p.added_mass_radius_m)}",
-              f"repeat = {p.repeat}", f"fs_hz = {_toml_value(rig.fs_hz)}"]
+        L += [
+            f"configuration = {_toml_value(p.configuration)}",
+            f"added_mass_kg = {_toml_value(p.added_mass_kg)}",
+            f"added_mass_radius_m = {_toml_value(p.added_mass_radius_m)}",
+            f"repeat = {p.repeat}",
+            f"fs_hz = {_toml_value(rig.fs_hz)}",
+        ]
     csv_text = None
     if table:
         L += ["", "[[run_tables]]", 'file = "runs.csv"']
         rows = [",".join(_TABLE_COLUMNS)]
         for p in table:
-            vals = (p.run_id, p.file, p.kind, p.system, f"{p.speed_rpm:g}", p.plane,
-                    p.configuration, repr(_r(p.added_mass_kg)),
-                    repr(_r(p.added_mass_radius_m)), str(p.repeat), f"{rig.fs_hz:g}")
+            vals = (
+                p.run_id,
+                p.file,
+                p.kind,
+                p.system,
+                f"{p.speed_rpm:g}",
+                p.plane,
+                p.configuration,
+                repr(_r(p.added_mass_kg)),
+                repr(_r(p.added_mass_radius_m)),
+                str(p.repeat),
+                f"{rig.fs_hz:g}",
+            )
             rows.append(",".join(vals))
         csv_text = "\n".join(rows) + "\n"
     if pattern:
-        L += ["", "[[run_patterns]]", 'glob = "raw/flex-{plane}-{speed_rpm}rpm-r{repeat}.tdms"',
-              'id = "flex-{plane}-{speed_rpm}-r{repeat}"', 'kind = "spin"',
-              'system = "seismic"', 'configuration = "flexible"', "added_mass_kg = 0.0",
-              "added_mass_radius_m = 0.0", f"fs_hz = {_toml_value(rig.fs_hz)}"]
+        L += [
+            "",
+            "[[run_patterns]]",
+            'glob = "raw/flex-{plane}-{speed_rpm}rpm-r{repeat}.tdms"',
+            'id = "flex-{plane}-{speed_rpm}-r{repeat}"',
+            'kind = "spin"',
+            'system = "seismic"',
+            'configuration = "flexible"',
+            "added_mass_kg = 0.0",
+            "added_mass_radius_m = 0.0",
+            f"fs_hz = {_toml_value(rig.fs_hz)}",
+        ]
     return "\n".join(L) + "\n", csv_text
 
 
 # ---- the campaign --------------------------------------------------------------------------
+
 
 def _prepare_out(out: Path) -> None:
     if out.exists() and not out.is_dir():
@@ -440,12 +566,16 @@ def _prepare_out(out: Path) -> None:
     (out / "raw").mkdir(parents=True, exist_ok=True)
 
 
-def simulate_campaign(out_dir: str | Path, *, seed: int = 1, preset: str = "small",
-                      model_config: str | Path | None = None,
-                      rig_config: str | Path | None = None,
-                      only: Sequence[str] | None = None,
-                      progress: Callable[[int, int, str], None] | None = None,
-                      ) -> SimulationSummary:
+def simulate_campaign(
+    out_dir: str | Path,
+    *,
+    seed: int = 1,
+    preset: str = "small",
+    model_config: str | Path | None = None,
+    rig_config: str | Path | None = None,
+    only: Sequence[str] | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> SimulationSummary:
     """Simulate a campaign into ``out_dir``.
 
     Parameters
@@ -485,10 +615,13 @@ def simulate_campaign(out_dir: str | Path, *, seed: int = 1, preset: str = "smal
         )
     wheels = _wheels(flex, rig)
     geom = ph.rig_geometry(flex, rig)
-    plans = campaign_plan(preset, mdf_mass_kg=rig.mdf_sweep.added_mass_kg,
-                          mdf_radius_m=rig.mdf_sweep.radius_m,
-                          accel_mass_kg=rig.accel_sweep.added_mass_kg,
-                          accel_radius_m=rig.accel_sweep.radius_m)
+    plans = campaign_plan(
+        preset,
+        mdf_mass_kg=rig.mdf_sweep.added_mass_kg,
+        mdf_radius_m=rig.mdf_sweep.radius_m,
+        accel_mass_kg=rig.accel_sweep.added_mass_kg,
+        accel_radius_m=rig.accel_sweep.radius_m,
+    )
     if only is not None:
         known = {p.run_id for p in plans}
         missing = [r for r in only if r not in known]
@@ -507,9 +640,16 @@ def simulate_campaign(out_dir: str | Path, *, seed: int = 1, preset: str = "smal
         spin = _spin_hz(plan, rig, rng)
         seismic = plan.system == "seismic"
         sig = ph.synthesize_run(
-            wheels[plan.configuration], "coupled" if seismic else "grounded", plan.kind,
-            plan.plane, spin, rig, "flexible" if plan.configuration == "flexible" else "rigid",
-            geom if seismic else None, plan.duration_s, rng,
+            wheels[plan.configuration],
+            "coupled" if seismic else "grounded",
+            plan.kind,
+            plan.plane,
+            spin,
+            rig,
+            "flexible" if plan.configuration == "flexible" else "rigid",
+            geom if seismic else None,
+            plan.duration_s,
+            rng,
         )
         start = t_start + dt.timedelta(seconds=plan.index * rig.run_interval_s)
         _write_run(out, plan, sig, rig, start, seed)
@@ -520,8 +660,10 @@ def simulate_campaign(out_dir: str | Path, *, seed: int = 1, preset: str = "smal
             progress(i + 1, len(plans), plan.run_id)
 
     name = f"simulated-{preset}-seed{seed}"
-    description = (f"mvtest simulate --seed {seed} --preset {preset}: {flex.name} on the "
-                   f"seismic mass and on a Kistler 9253B12 table (rig {rig.name})")
+    description = (
+        f"mvtest simulate --seed {seed} --preset {preset}: {flex.name} on the "
+        f"seismic mass and on a Kistler 9253B12 table (rig {rig.name})"
+    )
     manifest, table = _manifest(plans, rig, geom, name, description)
     (out / "campaign.toml").write_text(manifest, encoding="utf-8")
     if table is not None:
@@ -529,13 +671,26 @@ def simulate_campaign(out_dir: str | Path, *, seed: int = 1, preset: str = "smal
     truth = _truth(flex, wheel_path, rig, wheels, geom, seed, preset, truth_runs)
     (out / "truth.json").write_text(json.dumps(truth, indent=1) + "\n", encoding="utf-8")
     size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
-    return SimulationSummary(out_dir=out, manifest=out / "campaign.toml",
-                             truth=out / "truth.json", n_runs=len(plans), bytes_written=size,
-                             kinds=dict(sorted(kinds.items())))
+    return SimulationSummary(
+        out_dir=out,
+        manifest=out / "campaign.toml",
+        truth=out / "truth.json",
+        n_runs=len(plans),
+        bytes_written=size,
+        kinds=dict(sorted(kinds.items())),
+    )
 
 
-def _truth(flex: WheelParams, wheel_path: Path, rig: RigConfig, wheels: dict[str, WheelParams],
-           geom: ph.Geometry, seed: int, preset: str, runs: dict[str, Any]) -> dict[str, Any]:
+def _truth(
+    flex: WheelParams,
+    wheel_path: Path,
+    rig: RigConfig,
+    wheels: dict[str, WheelParams],
+    geom: ph.Geometry,
+    seed: int,
+    preset: str,
+    runs: dict[str, Any],
+) -> dict[str, Any]:
     models: dict[str, Any] = {"seismic": {}, "kistler": {}}
     for cfg, p in wheels.items():
         for system, label in (("coupled", "seismic"), ("grounded", "kistler")):
@@ -549,80 +704,125 @@ def _truth(flex: WheelParams, wheel_path: Path, rig: RigConfig, wheels: dict[str
                 "critical_speed_rpm": dict(
                     zip(("xz", "yz"), map(_opt, _critical_speeds(p, system)), strict=True)
                 ),
-                "standstill_hz": {k: [_r(v) for v in vs]
-                                  for k, vs in ph.flywheel_plane_frequencies(p, system).items()},
-                "harmonic_model": [{
-                    "order": 1.0, "C_N_s2": _r(p.static_unbalance),
-                    "source": "static imbalance ms*rs + me*re (kg m)",
-                    "read_as": "Eq. 28 whole-system (seismic) / interface force (Kistler)",
-                    "applies_below_rpm": _transmissibility_limit(p, system, 1.0, g_or_none),
-                }] + [{
-                    "order": h, "C_N_s2": _r(C), "phase_deg": phd,
-                    "source": "motor/bearing force on the flywheel, forward-rotating",
-                    "read_as": "Eq. 28 whole-system (seismic) / interface force (Kistler)",
-                    "applies_below_rpm": _transmissibility_limit(p, system, h, g_or_none),
-                } for h, C, phd in zip(hs.orders, hs.C_N_s2, hs.phase_deg, strict=True)],
+                "standstill_hz": {
+                    k: [_r(v) for v in vs]
+                    for k, vs in ph.flywheel_plane_frequencies(p, system).items()
+                },
+                "harmonic_model": [
+                    {
+                        "order": 1.0,
+                        "C_N_s2": _r(p.static_unbalance),
+                        "source": "static imbalance ms*rs + me*re (kg m)",
+                        "read_as": "Eq. 28 whole-system (seismic) / interface force (Kistler)",
+                        "applies_below_rpm": _transmissibility_limit(p, system, 1.0, g_or_none),
+                    }
+                ]
+                + [
+                    {
+                        "order": h,
+                        "C_N_s2": _r(C),
+                        "phase_deg": phd,
+                        "source": "motor/bearing force on the flywheel, forward-rotating",
+                        "read_as": "Eq. 28 whole-system (seismic) / interface force (Kistler)",
+                        "applies_below_rpm": _transmissibility_limit(p, system, h, g_or_none),
+                    }
+                    for h, C, phd in zip(hs.orders, hs.C_N_s2, hs.phase_deg, strict=True)
+                ],
             }
             models[label][cfg] = entry
     mdf = rig.mdf_sweep
-    mdf_runs = sorted((r for r in runs.values() if r["configuration"] == "rigid-mdf"),
-                      key=lambda r: r["speed_rpm"])
+    mdf_runs = sorted(
+        (r for r in runs.values() if r["configuration"] == "rigid-mdf"),
+        key=lambda r: r["speed_rpm"],
+    )
     noise = _noise_truth(rig, geom)
     gF_sys = noise["eq28"]["system"]["force_gain_kg"]
     nz = rig.noise
     sweep = []
     for r in mdf_runs:
         f = r["spin_hz"]
-        asd = float(ph.accel_asd(np.array([f]), nz.accel_asd_m_s2_rtHz, nz.corner_hz,
-                                 nz.highpass_hz)[0]) if f > 0 else None
+        asd = (
+            float(
+                ph.accel_asd(np.array([f]), nz.accel_asd_m_s2_rtHz, nz.corner_hz, nz.highpass_hz)[0]
+            )
+            if f > 0
+            else None
+        )
         fy = next((h["loads"]["Fy"] for h in r["harmonics"] if h["order"] == 1.0), [0.0, 0.0])
-        sweep.append({"speed_rpm": r["speed_rpm"], "spin_hz": f,
-                      "line_Fy_N": _r(math.hypot(*fy)),
-                      "force_noise_asd_at_line_N_rtHz": _r(gF_sys * asd) if asd else None})
+        sweep.append(
+            {
+                "speed_rpm": r["speed_rpm"],
+                "spin_hz": f,
+                "line_Fy_N": _r(math.hypot(*fy)),
+                "force_noise_asd_at_line_N_rtHz": _r(gF_sys * asd) if asd else None,
+            }
+        )
     return {
         "format": TRUTH_FORMAT,
-        "generator": {"command": f"mvtest simulate OUT --seed {seed} --preset {preset}",
-                      "seed": seed, "preset": preset, "mvtest_version": mvtest.__version__},
+        "generator": {
+            "command": f"mvtest simulate OUT --seed {seed} --preset {preset}",
+            "seed": seed,
+            "preset": preset,
+            "mvtest_version": mvtest.__version__,
+        },
         "conventions": {
             "units": "SI (N, N m, m/s^2, Hz, rad/s, kg, m); rpm only in *_rpm keys",
             "complex": "[re, im] of A in Re(A exp(i h psi(t))); psi = spin angle, 0 at the "
-                       "tacho's rising edge (50 % crossing); psi(t) = psi0 + 2 pi spin_hz t",
+            "tacho's rising edge (50 % crossing); psi(t) = psi0 + 2 pi spin_hz t",
             "loads": "Fx, Fy, Fz, Mx, My: load the wheel applies on the seismic mass (or the "
-                     "Kistler top surface) at the interface point, wheel frame",
+            "Kistler top surface) at the interface point, wheel frame",
             "planes": "yz run: rig lateral = wheel y, Eq. 28 gives (Fy, Mx); xz run: wheel "
-                      "turned 90 deg, rig lateral = wheel x, Eq. 28 gives (Fx, -My)",
+            "turned 90 deg, rig lateral = wheel x, Eq. 28 gives (Fx, -My)",
             "accelerations": "a1..a4 physical accelerations along the sensors' axes (rig y, "
-                             "z), before sign and sensitivity",
+            "z), before sign and sensitivity",
         },
-        "models_used": {"flexible_wheel_config": wheel_path.name,
-                        "rig_config": rig.path.name if rig.path else None,
-                        "rigid_wheel": "derived in code from the flexible wheel "
-                                       "(mvtest.simulate.physics.derive_rigid_wheel)",
-                        "rigid_derivation": _rdict(dataclasses.asdict(rig.rigid))},
-        "rig": {"seismic": _rdict(geom.manifest_dict()),
-                "accelerometer_heights_above_body_cm_m": {"a1": _r(geom.z1), "a2": _r(geom.z2),
-                                                          "a3": _r(geom.z2), "a4": _r(geom.z2)},
-                "sensitivities_mV_per_g": {k: v.sensitivity_mV_per_g
-                                           for k, v in rig.accelerometers.items()},
-                "signs": {k: v.sign for k, v in rig.accelerometers.items()},
-                "kistler": {"type": "9253B12", "a_m": rig.kistler.a_m, "b_m": rig.kistler.b_m,
-                            "az0_m": rig.kistler.az0_m,
-                            "sensitivity_xy_pC_per_N": rig.kistler.sensitivity_xy_pC_per_N,
-                            "sensitivity_z_pC_per_N": rig.kistler.sensitivity_z_pC_per_N},
-                "fs_hz": rig.fs_hz, "anti_alias_edge_hz": ph.AA_FRACTION * rig.fs_hz,
-                "tacho_high_V": rig.tacho_high_V,
-                "standard_gravity_m_s2": STANDARD_GRAVITY},
+        "models_used": {
+            "flexible_wheel_config": wheel_path.name,
+            "rig_config": rig.path.name if rig.path else None,
+            "rigid_wheel": "derived in code from the flexible wheel "
+            "(mvtest.simulate.physics.derive_rigid_wheel)",
+            "rigid_derivation": _rdict(dataclasses.asdict(rig.rigid)),
+        },
+        "rig": {
+            "seismic": _rdict(geom.manifest_dict()),
+            "accelerometer_heights_above_body_cm_m": {
+                "a1": _r(geom.z1),
+                "a2": _r(geom.z2),
+                "a3": _r(geom.z2),
+                "a4": _r(geom.z2),
+            },
+            "sensitivities_mV_per_g": {
+                k: v.sensitivity_mV_per_g for k, v in rig.accelerometers.items()
+            },
+            "signs": {k: v.sign for k, v in rig.accelerometers.items()},
+            "kistler": {
+                "type": "9253B12",
+                "a_m": rig.kistler.a_m,
+                "b_m": rig.kistler.b_m,
+                "az0_m": rig.kistler.az0_m,
+                "sensitivity_xy_pC_per_N": rig.kistler.sensitivity_xy_pC_per_N,
+                "sensitivity_z_pC_per_N": rig.kistler.sensitivity_z_pC_per_N,
+            },
+            "fs_hz": rig.fs_hz,
+            "anti_alias_edge_hz": ph.AA_FRACTION * rig.fs_hz,
+            "tacho_high_V": rig.tacho_high_V,
+            "standard_gravity_m_s2": STANDARD_GRAVITY,
+        },
         "models": models,
         "noise": noise,
         "min_detectable_sweep": {
-            "configuration": "rigid-mdf", "plane": "yz", "added_mass_kg": mdf.added_mass_kg,
-            "radius_m": mdf.radius_m, "imbalance_kg_m": _r(mdf.added_mass_kg * mdf.radius_m),
+            "configuration": "rigid-mdf",
+            "plane": "yz",
+            "added_mass_kg": mdf.added_mass_kg,
+            "radius_m": mdf.radius_m,
+            "imbalance_kg_m": _r(mdf.added_mass_kg * mdf.radius_m),
             "residual_imbalance_kg_m": 0.0,
             "note": "flywheel balanced before the sweep; line force = imbalance * (2 pi spin_hz)^2",
             "speeds": sweep,
         },
         "acceleration_sweep": {
-            "configuration": "rigid-accel", "plane": "yz",
+            "configuration": "rigid-accel",
+            "plane": "yz",
             "added_mass_kg": rig.accel_sweep.added_mass_kg,
             "radius_m": rig.accel_sweep.radius_m,
             "height_above_system_cm_m": _r(flex.seismic.l + flex.d - geom.e),

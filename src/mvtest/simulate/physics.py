@@ -63,6 +63,7 @@ AA_FRACTION = 0.45
 
 # ---- geometry ----------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Geometry:
     """The seismic rig in the two descriptions reduce uses (whole system, seismic body).
@@ -98,10 +99,17 @@ class Geometry:
     def manifest_dict(self) -> dict[str, float]:
         """The ``[rig.seismic]`` keys of docs/manifest.md."""
         return {
-            "Ms_kg": self.Ms, "Isxx_kg_m2": self.Isxx, "Isyy_kg_m2": self.Isyy,
-            "Iszz_kg_m2": self.Iszz, "d1_m": self.d1, "d2_m": self.d2, "d3_m": self.d3,
-            "body_mass_kg": self.body_mass, "body_Ixx_kg_m2": self.body_Ixx,
-            "body_Iyy_kg_m2": self.body_Iyy, "body_cm_below_system_cm_m": self.e,
+            "Ms_kg": self.Ms,
+            "Isxx_kg_m2": self.Isxx,
+            "Isyy_kg_m2": self.Isyy,
+            "Iszz_kg_m2": self.Iszz,
+            "d1_m": self.d1,
+            "d2_m": self.d2,
+            "d3_m": self.d3,
+            "body_mass_kg": self.body_mass,
+            "body_Ixx_kg_m2": self.body_Ixx,
+            "body_Iyy_kg_m2": self.body_Iyy,
+            "body_cm_below_system_cm_m": self.e,
         }
 
 
@@ -122,8 +130,19 @@ def rig_geometry(p: WheelParams, rig: RigConfig) -> Geometry:
     Isyy = s.Icyy + s.Mc * e**2 + p.Ir + p.Mw * arm**2
     d1 = rig.d1_m
     return Geometry(
-        Ms=Ms, Isxx=Isxx, Isyy=Isyy, Iszz=rig.Iczz_kg_m2 + p.Iz, d1=d1, d2=s.l - e,
-        d3=rig.d3_m, e=e, body_mass=s.Mc, body_Ixx=s.Icxx, body_Iyy=s.Icyy, z1=e - d1, z2=s.l,
+        Ms=Ms,
+        Isxx=Isxx,
+        Isyy=Isyy,
+        Iszz=rig.Iczz_kg_m2 + p.Iz,
+        d1=d1,
+        d2=s.l - e,
+        d3=rig.d3_m,
+        e=e,
+        body_mass=s.Mc,
+        body_Ixx=s.Icxx,
+        body_Iyy=s.Icyy,
+        z1=e - d1,
+        z2=s.l,
     )
 
 
@@ -200,6 +219,7 @@ def kistler_channels(loads: np.ndarray, a: float, b: float, az0: float) -> np.nd
 
 # ---- the rigid wheel and mode frequencies ------------------------------------------------
 
+
 def flywheel_plane_frequencies(p: WheelParams, system: str) -> dict[str, list[float]]:
     """Standstill (Ω = 0) undamped frequencies per plane, Hz, rigid-body roots dropped.
 
@@ -221,8 +241,9 @@ def flywheel_plane_frequencies(p: WheelParams, system: str) -> dict[str, list[fl
     return out
 
 
-def derive_rigid_wheel(flex: WheelParams, lateral_mode_hz: float, axial_mode_hz: float,
-                       damping_ratio: float) -> WheelParams:
+def derive_rigid_wheel(
+    flex: WheelParams, lateral_mode_hz: float, axial_mode_hz: float, damping_ratio: float
+) -> WheelParams:
     """The rigid-suspension wheel: the flexible one with a stiff, well-damped suspension.
 
     Lateral and rocking stiffnesses (both planes) scale by one factor s so that the upper yz
@@ -239,12 +260,21 @@ def derive_rigid_wheel(flex: WheelParams, lateral_mode_hz: float, axial_mode_hz:
     kz = sz * flex.kz
     return flex.with_(
         name=f"{flex.name} (rigid suspension)".strip(),
-        kt_x=kt_x, kt_y=kt_y, kr_x=kr_x, kr_y=kr_y, kz=kz,
-        ct_x=beta * kt_x, ct_y=beta * kt_y, cr_x=beta * kr_x, cr_y=beta * kr_y, cz=beta * kz,
+        kt_x=kt_x,
+        kt_y=kt_y,
+        kr_x=kr_x,
+        kr_y=kr_y,
+        kz=kz,
+        ct_x=beta * kt_x,
+        ct_y=beta * kt_y,
+        cr_x=beta * kr_x,
+        cr_y=beta * kr_y,
+        cz=beta * kz,
     )
 
 
 # ---- noise shapes ------------------------------------------------------------------------
+
 
 def accel_asd(f_hz: np.ndarray, n0: float, corner_hz: float, highpass_hz: float) -> np.ndarray:
     """Accelerometer noise ASD ``n0·sqrt(1 + (fc/f)²)·hp(f)``, m/s²/√Hz (0 at DC)."""
@@ -256,8 +286,9 @@ def accel_asd(f_hz: np.ndarray, n0: float, corner_hz: float, highpass_hz: float)
     return out
 
 
-def _colored(rng: np.random.Generator, asd: np.ndarray, n: int, fs: float,
-             count: int) -> np.ndarray:
+def _colored(
+    rng: np.random.Generator, asd: np.ndarray, n: int, fs: float, count: int
+) -> np.ndarray:
     """Spectra (count, n//2+1) of Gaussian noise with one-sided ASD ``asd`` (per rfft bin).
 
     E|X_k|² = n·S(f_k)·fs/2 makes ``irfft(X, n)`` have the one-sided PSD S = asd² (white
@@ -274,6 +305,7 @@ def _colored(rng: np.random.Generator, asd: np.ndarray, n: int, fs: float,
 
 
 # ---- one run -----------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class RunSignals:
@@ -320,9 +352,18 @@ def _tacho(t: np.ndarray, omega: float, psi0: float, fs: float, high: float) -> 
     return high * np.minimum(rise, fall)
 
 
-def synthesize_run(p: WheelParams, system: str, kind: str, plane: str, spin_hz: float,
-                   rig: RigConfig, harmonics_key: str, geom: Geometry | None,
-                   duration_s: float, rng: np.random.Generator) -> RunSignals:
+def synthesize_run(
+    p: WheelParams,
+    system: str,
+    kind: str,
+    plane: str,
+    spin_hz: float,
+    rig: RigConfig,
+    harmonics_key: str,
+    geom: Geometry | None,
+    duration_s: float,
+    rng: np.random.Generator,
+) -> RunSignals:
     """Simulate one run's sensor signals (SI) from the model.
 
     Parameters
@@ -379,8 +420,12 @@ def synthesize_run(p: WheelParams, system: str, kind: str, plane: str, spin_hz: 
     for c in comps:
         w = c["order"] * omega
         in_band = w / (2 * math.pi) < aa_edge
-        entry = {"order": c["order"], "frequency_hz": c["order"] * spin_hz,
-                 "loads": c["loads"], "in_band": bool(in_band)}
+        entry = {
+            "order": c["order"],
+            "frequency_hz": c["order"] * spin_hz,
+            "loads": c["loads"],
+            "in_band": bool(in_band),
+        }
         phasor = np.exp(1j * c["order"] * psi)
         if seismic:
             acc = accel_from_body(-(w**2) * c["q"][5:10], plane, geom)

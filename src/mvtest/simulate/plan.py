@@ -82,8 +82,14 @@ def _ladder(lo: int, hi: int, step: int) -> list[int]:
     return list(range(lo, hi + 1, step))
 
 
-def campaign_plan(preset: str, *, mdf_mass_kg: float, mdf_radius_m: float,
-                  accel_mass_kg: float, accel_radius_m: float) -> list[RunPlan]:
+def campaign_plan(
+    preset: str,
+    *,
+    mdf_mass_kg: float,
+    mdf_radius_m: float,
+    accel_mass_kg: float,
+    accel_radius_m: float,
+) -> list[RunPlan]:
     """The runs of a preset, in acquisition order.
 
     Parameters
@@ -103,7 +109,10 @@ def campaign_plan(preset: str, *, mdf_mass_kg: float, mdf_radius_m: float,
         raise ConfigError(f"unknown preset {preset!r} (known: {', '.join(PRESETS)})")
     if preset == "small":
         flex_speeds, rigid_speeds, kistler_speeds = (
-            _ladder(500, 7000, 500), _ladder(1000, 7000, 1000), _ladder(500, 7000, 500))
+            _ladder(500, 7000, 500),
+            _ladder(1000, 7000, 1000),
+            _ladder(500, 7000, 500),
+        )
     else:
         flex_speeds = rigid_speeds = _ladder(100, 7000, 100)
         kistler_speeds = _ladder(500, 7000, 500)
@@ -122,13 +131,32 @@ def campaign_plan(preset: str, *, mdf_mass_kg: float, mdf_radius_m: float,
         stand.append(("rigid", "xz"))
     for cfg, plane in noise:
         rid = f"noise-{cfg}-{plane}-r1"
-        add(run_id=rid, kind="noise", system="seismic", configuration=cfg, plane=plane,
-            speed_rpm=0.0, fmt="csv", file=f"raw/{rid}.csv", form="block", duration_s=long_s)
+        add(
+            run_id=rid,
+            kind="noise",
+            system="seismic",
+            configuration=cfg,
+            plane=plane,
+            speed_rpm=0.0,
+            fmt="csv",
+            file=f"raw/{rid}.csv",
+            form="block",
+            duration_s=long_s,
+        )
     for cfg, plane in stand:
         rid = f"standstill-{cfg}-{plane}-r1"
-        add(run_id=rid, kind="standstill", system="seismic", configuration=cfg, plane=plane,
-            speed_rpm=0.0, fmt="csv-notime", file=f"raw/{rid}.csv", form="block",
-            duration_s=long_s)
+        add(
+            run_id=rid,
+            kind="standstill",
+            system="seismic",
+            configuration=cfg,
+            plane=plane,
+            speed_rpm=0.0,
+            fmt="csv-notime",
+            file=f"raw/{rid}.csv",
+            form="block",
+            duration_s=long_s,
+        )
     # the paper compares the two wheels at 2400 rpm (Figs. 16-17): make sure that speed exists
     if 2400 not in flex_speeds:
         flex_speeds = sorted(flex_speeds + [2400])
@@ -136,39 +164,105 @@ def campaign_plan(preset: str, *, mdf_mass_kg: float, mdf_radius_m: float,
         rigid_speeds = sorted(rigid_speeds + [2400])
     for plane in ("yz", "xz"):
         for s in flex_speeds:
-            add(run_id=f"flex-{plane}-{s}-r1", kind="spin", system="seismic",
-                configuration="flexible", plane=plane, speed_rpm=float(s), fmt="tdms",
-                file=f"raw/flex-{plane}-{s}rpm-r1.tdms", form="pattern", duration_s=spin_s)
+            add(
+                run_id=f"flex-{plane}-{s}-r1",
+                kind="spin",
+                system="seismic",
+                configuration="flexible",
+                plane=plane,
+                speed_rpm=float(s),
+                fmt="tdms",
+                file=f"raw/flex-{plane}-{s}rpm-r1.tdms",
+                form="pattern",
+                duration_s=spin_s,
+            )
     for plane in ("yz", "xz"):
         for s in rigid_speeds:
             rid = f"rigid-{plane}-{s}-r1"
-            add(run_id=rid, kind="spin", system="seismic", configuration="rigid", plane=plane,
-                speed_rpm=float(s), fmt="uff", file=f"raw/{rid}.uff", form="table",
-                duration_s=spin_s)
+            add(
+                run_id=rid,
+                kind="spin",
+                system="seismic",
+                configuration="rigid",
+                plane=plane,
+                speed_rpm=float(s),
+                fmt="uff",
+                file=f"raw/{rid}.uff",
+                form="table",
+                duration_s=spin_s,
+            )
     # minimum detectable force: 0.2 g, 10 rpm steps from 0 rpm (the 0 rpm point is the
     # wheel at rest with the mass fitted: a noise run of that configuration)
     for s in _ladder(0, 200, 10):
         rid = f"mdf-yz-{s}-r1"
-        add(run_id=rid, kind="spin" if s > 0 else "noise", system="seismic",
-            configuration="rigid-mdf", plane="yz", speed_rpm=float(s), fmt="mat",
-            file=f"raw/{rid}.mat", form="table", duration_s=long_s,
-            added_mass_kg=mdf_mass_kg, added_mass_radius_m=mdf_radius_m)
+        add(
+            run_id=rid,
+            kind="spin" if s > 0 else "noise",
+            system="seismic",
+            configuration="rigid-mdf",
+            plane="yz",
+            speed_rpm=float(s),
+            fmt="mat",
+            file=f"raw/{rid}.mat",
+            form="table",
+            duration_s=long_s,
+            added_mass_kg=mdf_mass_kg,
+            added_mass_radius_m=mdf_radius_m,
+        )
     # acceleration verification (Fig. 7): 1 g, 100 rpm steps to 2000 rpm
     for s in _ladder(100, 2000, 100):
         rid = f"accel-yz-{s}-r1"
-        add(run_id=rid, kind="spin", system="seismic", configuration="rigid-accel",
-            plane="yz", speed_rpm=float(s), fmt="tdms", file=f"raw/{rid}.tdms", form="table",
-            duration_s=spin_s, added_mass_kg=accel_mass_kg, added_mass_radius_m=accel_radius_m)
+        add(
+            run_id=rid,
+            kind="spin",
+            system="seismic",
+            configuration="rigid-accel",
+            plane="yz",
+            speed_rpm=float(s),
+            fmt="tdms",
+            file=f"raw/{rid}.tdms",
+            form="table",
+            duration_s=spin_s,
+            added_mass_kg=accel_mass_kg,
+            added_mass_radius_m=accel_radius_m,
+        )
     # the grounded wheel on the Kistler table
-    add(run_id="kistler-noise-r1", kind="noise", system="kistler", configuration="flexible",
-        plane="", speed_rpm=0.0, fmt="tdms", file="raw/kistler-noise-r1.tdms", form="block",
-        duration_s=long_s)
-    add(run_id="kistler-standstill-r1", kind="standstill", system="kistler",
-        configuration="flexible", plane="", speed_rpm=0.0, fmt="csv",
-        file="raw/kistler-standstill-r1.csv", form="block", duration_s=long_s)
+    add(
+        run_id="kistler-noise-r1",
+        kind="noise",
+        system="kistler",
+        configuration="flexible",
+        plane="",
+        speed_rpm=0.0,
+        fmt="tdms",
+        file="raw/kistler-noise-r1.tdms",
+        form="block",
+        duration_s=long_s,
+    )
+    add(
+        run_id="kistler-standstill-r1",
+        kind="standstill",
+        system="kistler",
+        configuration="flexible",
+        plane="",
+        speed_rpm=0.0,
+        fmt="csv",
+        file="raw/kistler-standstill-r1.csv",
+        form="block",
+        duration_s=long_s,
+    )
     for s in kistler_speeds:
         rid = f"kistler-{s}-r1"
-        add(run_id=rid, kind="spin", system="kistler", configuration="flexible", plane="",
-            speed_rpm=float(s), fmt="tdms", file=f"raw/{rid}.tdms", form="block",
-            duration_s=spin_s)
+        add(
+            run_id=rid,
+            kind="spin",
+            system="kistler",
+            configuration="flexible",
+            plane="",
+            speed_rpm=float(s),
+            fmt="tdms",
+            file=f"raw/{rid}.tdms",
+            form="block",
+            duration_s=spin_s,
+        )
     return runs

@@ -208,11 +208,23 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "daq": ("fs_hz", "start_time", "run_interval_s"),
     "drive": ("speed_error_sd", "speed_error_max", "tacho_high_V"),
     "accelerometers": ("a1", "a2", "a3", "a4"),
-    "noise": ("accel_asd_m_s2_rtHz", "corner_hz", "highpass_hz", "tacho_rms_V",
-              "kistler_asd_N_rtHz"),
-    "broadband": ("force_asd_N_rtHz", "ref_speed_rpm", "speed_exponent", "corner_hz",
-                  "moment_arm_m",
-                  "axial_fraction", "f_lo_hz", "standstill_asd_N_rtHz"),
+    "noise": (
+        "accel_asd_m_s2_rtHz",
+        "corner_hz",
+        "highpass_hz",
+        "tacho_rms_V",
+        "kistler_asd_N_rtHz",
+    ),
+    "broadband": (
+        "force_asd_N_rtHz",
+        "ref_speed_rpm",
+        "speed_exponent",
+        "corner_hz",
+        "moment_arm_m",
+        "axial_fraction",
+        "f_lo_hz",
+        "standstill_asd_N_rtHz",
+    ),
     "harmonics": ("flexible", "rigid"),
     "rigid": ("lateral_mode_hz", "axial_mode_hz", "damping_ratio", "imbalance_scale"),
     "mdf_sweep": ("added_mass_kg", "radius_m"),
@@ -221,8 +233,15 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
 }
 
 
-def _num(table: dict[str, Any], key: str, where: str, *, positive: bool = True,
-         allow_zero: bool = False, signed: bool = False) -> float:
+def _num(
+    table: dict[str, Any],
+    key: str,
+    where: str,
+    *,
+    positive: bool = True,
+    allow_zero: bool = False,
+    signed: bool = False,
+) -> float:
     if key not in table:
         raise ConfigError(f"{where}: missing key {key}")
     v = table[key]
@@ -272,8 +291,9 @@ def _harmonics(t: dict[str, Any], where: str) -> HarmonicSpec:
     return HarmonicSpec(*lists)
 
 
-def rig_config_from_dict(d: dict[str, Any], source: str = "<dict>",
-                         base_dir: Path | None = None) -> RigConfig:
+def rig_config_from_dict(
+    d: dict[str, Any], source: str = "<dict>", base_dir: Path | None = None
+) -> RigConfig:
     """Build a :class:`RigConfig` from the parsed TOML (layout: docs/simulator.md).
 
     Parameters
@@ -353,17 +373,19 @@ def rig_config_from_dict(d: dict[str, Any], source: str = "<dict>",
         speed_error_max=_num(drive, "speed_error_max", w % "drive", allow_zero=True),
         tacho_high_V=_num(drive, "tacho_high_V", w % "drive"),
         accelerometers=accelerometers,
-        noise=NoiseSpec(*(_num(noise_t, k, w % "noise", allow_zero=True)
-                          for k in _SCHEMA["noise"])),
-        broadband=BroadbandSpec(*(_num(bb, k, w % "broadband", allow_zero=True)
-                                  for k in _SCHEMA["broadband"])),
+        noise=NoiseSpec(
+            *(_num(noise_t, k, w % "noise", allow_zero=True) for k in _SCHEMA["noise"])
+        ),
+        broadband=BroadbandSpec(
+            *(_num(bb, k, w % "broadband", allow_zero=True) for k in _SCHEMA["broadband"])
+        ),
         harmonics=harmonics,
         rigid=RigidSpec(*(_num(rig_t, k, w % "rigid") for k in _SCHEMA["rigid"])),
         mdf_sweep=SweepSpec(*(_num(mdf, k, w % "mdf_sweep") for k in _SCHEMA["mdf_sweep"])),
-        accel_sweep=SweepSpec(*(_num(acs, k, w % "accel_sweep")
-                                for k in _SCHEMA["accel_sweep"])),
+        accel_sweep=SweepSpec(*(_num(acs, k, w % "accel_sweep") for k in _SCHEMA["accel_sweep"])),
         kistler=KistlerSpec(
-            _num(kis, "a_m", w % "kistler"), _num(kis, "b_m", w % "kistler"),
+            _num(kis, "a_m", w % "kistler"),
+            _num(kis, "b_m", w % "kistler"),
             _num(kis, "az0_m", w % "kistler", allow_zero=True),
             _num(kis, "sensitivity_xy_pC_per_N", w % "kistler", signed=True),
             _num(kis, "sensitivity_z_pC_per_N", w % "kistler", signed=True),

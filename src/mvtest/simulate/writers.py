@@ -22,8 +22,15 @@ __all__ = ["write_csv", "write_mat", "write_tdms", "write_uff58", "MAT_HEADER"]
 MAT_HEADER = b"MATLAB 5.0 MAT-file, Platform: mvtest simulate, deterministic header"
 
 
-def write_tdms(path: Path, group: str, channels: dict[str, np.ndarray], units: dict[str, str],
-               fs_hz: float, start: dt.datetime, root_props: dict[str, str]) -> None:
+def write_tdms(
+    path: Path,
+    group: str,
+    channels: dict[str, np.ndarray],
+    units: dict[str, str],
+    fs_hz: float,
+    start: dt.datetime,
+    root_props: dict[str, str],
+) -> None:
     """One segment, one group; channels float32 with NI waveform properties."""
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
@@ -31,11 +38,21 @@ def write_tdms(path: Path, group: str, channels: dict[str, np.ndarray], units: d
     objs = [RootObject(properties=dict(root_props)), GroupObject(group, properties={})]
     for name, data in channels.items():
         data = np.asarray(data, dtype=np.float32)
-        objs.append(ChannelObject(group, name, data, properties={
-            "wf_increment": 1.0 / fs_hz, "wf_start_time": t0, "wf_start_offset": 0.0,
-            "wf_samples": int(data.size), "unit_string": units.get(name, ""),
-            "NI_ChannelName": name,
-        }))
+        objs.append(
+            ChannelObject(
+                group,
+                name,
+                data,
+                properties={
+                    "wf_increment": 1.0 / fs_hz,
+                    "wf_start_time": t0,
+                    "wf_start_offset": 0.0,
+                    "wf_samples": int(data.size),
+                    "unit_string": units.get(name, ""),
+                    "NI_ChannelName": name,
+                },
+            )
+        )
     with TdmsWriter(str(path)) as w:
         w.write_segment(objs)
 
@@ -43,9 +60,16 @@ def write_tdms(path: Path, group: str, channels: dict[str, np.ndarray], units: d
 _UFF_DIRS = {"x": 1, "y": 2, "z": 3, "": 0}
 
 
-def write_uff58(path: Path, channels: dict[str, np.ndarray], units: dict[str, str],
-                axes: dict[str, str], fs_hz: float, start: dt.datetime, run_id: str,
-                note: str) -> None:
+def write_uff58(
+    path: Path,
+    channels: dict[str, np.ndarray],
+    units: dict[str, str],
+    axes: dict[str, str],
+    fs_hz: float,
+    start: dt.datetime,
+    run_id: str,
+    note: str,
+) -> None:
     """Binary UFF58 time responses, one dataset per channel (``id1`` = channel name)."""
     import pyuff
 
@@ -55,19 +79,36 @@ def write_uff58(path: Path, channels: dict[str, np.ndarray], units: dict[str, st
     sets = []
     for node, (name, data) in enumerate(channels.items(), start=1):
         data = np.asarray(data, dtype=np.float32).astype(np.float64)
-        sets.append(pyuff.prepare_58(
-            binary=1, func_type=1, rsp_node=node, rsp_dir=_UFF_DIRS[axes.get(name, "")],
-            ref_node=0, ref_dir=0, data=data, x=np.arange(data.size) / fs_hz,
-            id1=name, id2=f"run {run_id}", id3=date, id4=note, id5="NONE",
-            ordinate_axis_units_lab=units.get(name, ""), abscissa_axis_units_lab="s",
-            abscissa_spacing=1, abscissa_spec_data_type=17, ordinate_spec_data_type=0,
-            orddenom_spec_data_type=0, z_axis_spec_data_type=0,
-        ))
+        sets.append(
+            pyuff.prepare_58(
+                binary=1,
+                func_type=1,
+                rsp_node=node,
+                rsp_dir=_UFF_DIRS[axes.get(name, "")],
+                ref_node=0,
+                ref_dir=0,
+                data=data,
+                x=np.arange(data.size) / fs_hz,
+                id1=name,
+                id2=f"run {run_id}",
+                id3=date,
+                id4=note,
+                id5="NONE",
+                ordinate_axis_units_lab=units.get(name, ""),
+                abscissa_axis_units_lab="s",
+                abscissa_spacing=1,
+                abscissa_spec_data_type=17,
+                ordinate_spec_data_type=0,
+                orddenom_spec_data_type=0,
+                z_axis_spec_data_type=0,
+            )
+        )
     pyuff.UFF(str(path)).write_sets(sets, mode="add")
 
 
-def write_mat(path: Path, channels: dict[str, np.ndarray], fs_hz: float,
-              extra: dict[str, object]) -> None:
+def write_mat(
+    path: Path, channels: dict[str, np.ndarray], fs_hz: float, extra: dict[str, object]
+) -> None:
     """MATLAB v5 file: float32 column variables, scalar ``fs_hz``, strings in ``extra``."""
     import scipy.io
 
@@ -79,8 +120,15 @@ def write_mat(path: Path, channels: dict[str, np.ndarray], fs_hz: float,
         fh.write(MAT_HEADER.ljust(116, b" "))
 
 
-def write_csv(path: Path, channels: dict[str, np.ndarray], units: dict[str, str],
-              fs_hz: float, *, time_column: bool, header_fs: bool) -> None:
+def write_csv(
+    path: Path,
+    channels: dict[str, np.ndarray],
+    units: dict[str, str],
+    fs_hz: float,
+    *,
+    time_column: bool,
+    header_fs: bool,
+) -> None:
     """CSV with optional ``time_s`` column and ``# key = value`` header comments.
 
     Values are printed to float32 precision (``%.7e``); the time column (``i/fs``) exactly

@@ -35,8 +35,11 @@ def _unknown(what: str, path: Path | None = None) -> ReaderError:
     close = difflib.get_close_matches(what.lower().lstrip("."), choices, n=1, cutoff=0.4)
     hint = ""
     if close:
-        name = close[0] if close[0] in READERS else next(
-            m.NAME for m in _READERS if "." + close[0] in m.EXTENSIONS)
+        name = (
+            close[0]
+            if close[0] in READERS
+            else next(m.NAME for m in _READERS if "." + close[0] in m.EXTENSIONS)
+        )
         hint = f"; closest: {name!r}"
     where = f"{path}: " if path is not None else ""
     return ReaderError(

@@ -170,4 +170,3 @@ def read(path: Path) -> RawRecording:
         units={c: units.get(c, "") for c in channels},
         metadata=meta,
     )
-

@@ -44,8 +44,9 @@ def read(path: Path) -> RawRecording:
     if path.stat().st_size == 0:
         raise ReaderError(f"{path}: file is empty (0 bytes)")
     if b"MATLAB 7.3 MAT-file" in head(path, 128):
-        raise ReaderError(f"{path}: MATLAB v7.3 (HDF5) files are not supported; "
-                          "save with save(..., '-v7')")
+        raise ReaderError(
+            f"{path}: MATLAB v7.3 (HDF5) files are not supported; save with save(..., '-v7')"
+        )
     try:
         doc = loadmat(str(path), simplify_cells=True)
     except Exception as exc:  # scipy raises ValueError/TypeError/OSError on cut or bad bytes
@@ -67,30 +68,35 @@ def read(path: Path) -> RawRecording:
             try:
                 fs_hz = float(np.asarray(value, dtype=np.float64).reshape(()))
             except (TypeError, ValueError):
-                raise ReaderError(f"{path}: variable {name} must be a scalar number, "
-                                  f"got {value!r}") from None
+                raise ReaderError(
+                    f"{path}: variable {name} must be a scalar number, got {value!r}"
+                ) from None
             if not fs_hz > 0:
                 raise ReaderError(f"{path}: variable {name} must be > 0, got {fs_hz:g}")
             break
     units_var = variables.pop("units", {})
-    units_in = {str(k): str(v) for k, v in units_var.items()} if isinstance(units_var, dict) \
-        else {}
+    units_in = {str(k): str(v) for k, v in units_var.items()} if isinstance(units_var, dict) else {}
 
     channels: dict[str, np.ndarray] = {}
     time_s = None
     meta: dict[str, Any] = {}
     ignored: list[str] = []
     for name, value in variables.items():
-        if isinstance(value, np.ndarray) and value.ndim == 1 and value.dtype.kind in "fiu" \
-                and value.size > 1:
+        if (
+            isinstance(value, np.ndarray)
+            and value.ndim == 1
+            and value.dtype.kind in "fiu"
+            and value.size > 1
+        ):
             if is_time_name(name):
                 time_s = value.astype(np.float64)
             else:
                 channels[name] = value
         elif isinstance(value, str):
             meta[name] = value
-        elif isinstance(value, int | float | np.integer | np.floating) \
-                and not isinstance(value, bool):
+        elif isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+            value, bool
+        ):
             meta[name] = float(value)
         else:
             ignored.append(name)

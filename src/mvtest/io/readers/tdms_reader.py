@@ -60,8 +60,11 @@ _INSTALL_LOCK = threading.Lock()
 @contextlib.contextmanager
 def _nptdms_messages() -> Iterator[list[str]]:
     """The messages npTDMS logs in this thread inside the block; none of them is printed."""
-    loggers = [lg for name, lg in logging.root.manager.loggerDict.items()
-               if isinstance(lg, logging.Logger) and (name + ".").startswith("nptdms.")]
+    loggers = [
+        lg
+        for name, lg in logging.root.manager.loggerDict.items()
+        if isinstance(lg, logging.Logger) and (name + ".").startswith("nptdms.")
+    ]
     with _INSTALL_LOCK:  # once per logger, never removed: no list changes while others log
         for logger in loggers:
             if _CAPTURE not in logger.filters:
@@ -95,8 +98,9 @@ def read(path: Path) -> RawRecording:
         except Exception as exc:  # npTDMS raises ValueError/KeyError/struct.error on bad bytes
             raise ReaderError(f"{path}: not a readable TDMS file: {exc}") from None
     if any("less data than expected" in m or "not a multiple" in m for m in messages):
-        raise ReaderError(f"{path}: truncated: the last TDMS segment holds less data than its "
-                          "header declares")
+        raise ReaderError(
+            f"{path}: truncated: the last TDMS segment holds less data than its header declares"
+        )
 
     channels: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
@@ -122,8 +126,11 @@ def read(path: Path) -> RawRecording:
             if "wf_start_time" in props:
                 starts.append(to_datetime(props["wf_start_time"]))
             plain.setdefault(ch.name, []).append(key)
-            props_kept[key] = {k: str(v) for k, v in props.items()
-                               if k not in ("wf_increment", "wf_start_time", "unit_string")}
+            props_kept[key] = {
+                k: str(v)
+                for k, v in props.items()
+                if k not in ("wf_increment", "wf_start_time", "unit_string")
+            }
     if not channels:
         raise ReaderError(f"{path}: no numeric channels in the TDMS file")
     fs_hz = None

@@ -24,8 +24,21 @@ from mvtest.io.run import RawRecording
 NAME = "uff"
 EXTENSIONS = (".uff", ".unv")
 
-_DIRS = {0: "S", 1: "+X", 2: "+Y", 3: "+Z", 4: "+RX", 5: "+RY", 6: "+RZ",
-         -1: "-X", -2: "-Y", -3: "-Z", -4: "-RX", -5: "-RY", -6: "-RZ"}
+_DIRS = {
+    0: "S",
+    1: "+X",
+    2: "+Y",
+    3: "+Z",
+    4: "+RX",
+    5: "+RY",
+    6: "+RZ",
+    -1: "-X",
+    -2: "-Y",
+    -3: "-Z",
+    -4: "-RX",
+    -5: "-RY",
+    -6: "-RZ",
+}
 #: Relative precision of pyuff's abscissa_inc field (6 significant digits).
 _INC_PRECISION = 1e-5
 
@@ -60,8 +73,9 @@ def read(path: Path) -> RawRecording:
     with path.open("rb") as fh:
         fh.seek(max(0, path.stat().st_size - 64))
         if not fh.read().rstrip().endswith(b"-1"):
-            raise ReaderError(f"{path}: truncated: the file does not end with the UFF "
-                              "delimiter line '-1'")
+            raise ReaderError(
+                f"{path}: truncated: the file does not end with the UFF delimiter line '-1'"
+            )
     try:
         sets = pyuff.UFF(str(path)).read_sets()
     except Exception as exc:  # pyuff raises bare Exception/ValueError/IndexError on bad files
@@ -79,21 +93,27 @@ def read(path: Path) -> RawRecording:
         if ds.get("type") != 58:
             continue
         if ds.get("func_type") != 1:
-            raise ReaderError(f"{path}: dataset {i} is function type {ds.get('func_type')}, "
-                              "not a time response (1)")
+            raise ReaderError(
+                f"{path}: dataset {i} is function type {ds.get('func_type')}, "
+                "not a time response (1)"
+            )
         data = np.asarray(ds["data"])
         if np.iscomplexobj(data):
             raise ReaderError(f"{path}: dataset {i} holds complex data, not a time response")
         if len(data) != int(ds.get("num_pts", len(data))):
-            raise ReaderError(f"{path}: truncated or corrupt: dataset {i} has {len(data)} "
-                              f"values, its header says {ds.get('num_pts')}")
+            raise ReaderError(
+                f"{path}: truncated or corrupt: dataset {i} has {len(data)} "
+                f"values, its header says {ds.get('num_pts')}"
+            )
         node, direction = int(ds.get("rsp_node", 0)), int(ds.get("rsp_dir", 0))
         name = _label(ds.get("id1", "")) or f"node{node}{_DIRS.get(direction, direction)}"
         if name in channels:
             raise ReaderError(f"{path}: two datasets are named {name!r} (id1)")
         if not ds.get("abscissa_spacing", 1):
-            raise ReaderError(f"{path}: dataset {i} ({name}) has uneven abscissa spacing; "
-                              "only evenly sampled time responses are supported")
+            raise ReaderError(
+                f"{path}: dataset {i} ({name}) has uneven abscissa spacing; "
+                "only evenly sampled time responses are supported"
+            )
         inc = float(ds["abscissa_inc"])
         if not inc > 0:
             raise ReaderError(f"{path}: dataset {i} ({name}): abscissa increment {inc} <= 0")
@@ -118,6 +138,9 @@ def read(path: Path) -> RawRecording:
         channels=channels,
         fs_hz=fs,
         units=units,
-        metadata={"aliases": {k: v for k, v in aliases.items() if k not in channels},
-                  "t0_s": t0 or 0.0, "datasets": info},
+        metadata={
+            "aliases": {k: v for k, v in aliases.items() if k not in channels},
+            "t0_s": t0 or 0.0,
+            "datasets": info,
+        },
     )
