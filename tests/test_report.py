@@ -859,3 +859,16 @@ def test_cumulative_band_rms_is_monotone_and_squares_to_the_integral(psd, a, b):
     np.testing.assert_allclose(
         c[-1] ** 2, np.trapezoid(np.array(psd)[sel], f[sel]), rtol=1e-12, atol=1e-12
     )
+
+
+def test_force_tube_needs_a_shared_phase_reference(reduced):
+    import dataclasses
+
+    from mvtest.report.figures import fig_force_tubes
+
+    untimed = reduced.tables["orbits"].assign(
+        phase_ref="none (orientation and direction meaningless)"
+    )
+    r = dataclasses.replace(reduced, tables={**reduced.tables, "orbits": untimed})
+    (f,) = fig_force_tubes(r, None, ReportOptions())
+    assert f.status.startswith("missing") and "no phase reference" in f.status

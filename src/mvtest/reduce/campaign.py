@@ -332,6 +332,15 @@ def orbits(lines, ladders) -> tuple[list[dict[str, Any]], dict[str, Any]]:
             for sp in sorted(set(bx) & set(by)):
                 lx, ly = bx[sp], by[sp]
                 ob = dsp_camp.force_orbit(lx.complex_amplitude, ly.complex_amplitude)
+                # The ellipse's orientation and sense need the x and y phases on one time
+                # origin: the tacho, or both lines read from one and the same run.
+                if lx.tacho and ly.tacho:
+                    phase_ref = "tacho"
+                elif len(lx.run_ids) == 1 and lx.run_ids == ly.run_ids:
+                    phase_ref = "same run"
+                else:
+                    phase_ref = "none (orientation and direction meaningless)"
+                shared_origin = not phase_ref.startswith("none")
                 row = {
                     "configuration": lk[1],
                     "speed_rpm": sp,
@@ -341,15 +350,14 @@ def orbits(lines, ladders) -> tuple[list[dict[str, Any]], dict[str, Any]]:
                     "x_phase_deg": float(np.angle(lx.complex_amplitude, deg=True)),
                     "y_amplitude": ly.amplitude,
                     "y_phase_deg": float(np.angle(ly.complex_amplitude, deg=True)),
-                    "semi_major": ob.semi_major,
-                    "semi_minor": ob.semi_minor,
-                    "orientation_deg": ob.orientation_deg,
-                    "direction": ob.direction,
+                    # without a shared origin the relative phase, hence the ellipse, is unknown
+                    "semi_major": ob.semi_major if shared_origin else math.nan,
+                    "semi_minor": ob.semi_minor if shared_origin else math.nan,
+                    "orientation_deg": ob.orientation_deg if shared_origin else math.nan,
+                    "direction": ob.direction if shared_origin else "",
                     "system": lk[0],
                     "added_mass_kg": lk[2],
-                    "phase_ref": "tacho"
-                    if (lx.tacho and ly.tacho)
-                    else "none (orientation and direction meaningless)",
+                    "phase_ref": phase_ref,
                     "unit": UNITS[qx],
                 }
                 rows.append(row)

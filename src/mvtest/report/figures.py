@@ -682,6 +682,20 @@ def fig_force_tubes(
         return [
             _missing("fig11_force_tube", "fundamental", title0, "orbits.csv has no 1× force orbits")
         ]
+    if "phase_ref" in sel.columns:
+        # An orbit's shape needs the x and y phases on one time origin (tacho or one run).
+        timed = ~sel["phase_ref"].fillna("").astype(str).str.startswith("none")
+        if not timed.any():
+            return [
+                _missing(
+                    "fig11_force_tube",
+                    "fundamental",
+                    title0,
+                    "the xz and yz runs share no phase reference (no tacho channel): "
+                    "orbit shapes are unknown",
+                )
+            ]
+        sel = sel[timed]
     out = []
     if "system" not in sel.columns:
         sel = sel.assign(system="seismic")
