@@ -385,7 +385,8 @@ def _channels(ctx: _Ctx, table: Any) -> dict[str, Mapping[str, ChannelSpec]]:
 
 # ---- runs -----------------------------------------------------------------------------------
 
-_RUN_KEYS = (
+#: The keys of a run, in a [[runs]] block or as run-table columns (in this order).
+RUN_KEYS = (
     "id",
     "file",
     "kind",
@@ -472,7 +473,7 @@ def _run_blocks(ctx: _Ctx, blocks: Any, root: Path) -> list[tuple[str, RunSpec]]
         )
         if not isinstance(block, dict):
             raise ctx.fail(where, "must be a table")
-        _check_keys(ctx, where, block, _RUN_KEYS, _RUN_REQUIRED)
+        _check_keys(ctx, where, block, RUN_KEYS, _RUN_REQUIRED)
         out.append((where, _run_from_fields(ctx, where, block, {}, root)))
     return out
 
@@ -506,9 +507,9 @@ def _run_tables(ctx: _Ctx, tables: Any, root: Path) -> list[tuple[str, RunSpec]]
             if len(row) != len(header):
                 raise ctx.fail(rwhere, f"has {len(row)} fields, the header has {len(header)}")
             rec = dict(zip(header, (c.strip() for c in row), strict=True))
-            known = {k: v for k, v in rec.items() if k in _RUN_KEYS}
+            known = {k: v for k, v in rec.items() if k in RUN_KEYS}
             # Further columns are the lab's own notes: kept verbatim (RunMeta.extra).
-            extra = {k: v for k, v in rec.items() if k not in _RUN_KEYS}
+            extra = {k: v for k, v in rec.items() if k not in RUN_KEYS}
             if known.get("id"):
                 rwhere += f" (run {known['id']})"
             out.append((rwhere, _run_from_fields(ctx, rwhere, known, extra, root)))
@@ -560,7 +561,7 @@ def _run_patterns(ctx: _Ctx, patterns: Any, root: Path) -> list[tuple[str, RunSp
     if not isinstance(patterns, list):
         raise ctx.fail("[[run_patterns]]", "must be an array of tables ([[run_patterns]])")
     out = []
-    allowed = ("glob", *[k for k in _RUN_KEYS if k != "file"])
+    allowed = ("glob", *[k for k in RUN_KEYS if k != "file"])
     for i, pat in enumerate(patterns, start=1):
         where = f"[[run_patterns]] #{i}"
         if not isinstance(pat, dict):
@@ -595,7 +596,7 @@ def _run_patterns(ctx: _Ctx, patterns: Any, root: Path) -> list[tuple[str, RunSp
             values: dict[str, Any] = {k: v for k, v in pat.items() if k not in ("glob", "id")}
             extra: dict[str, Any] = {}
             for name, text in found.items():
-                if name in _RUN_KEYS:
+                if name in RUN_KEYS:
                     values[name] = text
                 else:
                     extra[name] = text  # a field that is not a run key: the lab's own label

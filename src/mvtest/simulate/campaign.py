@@ -30,6 +30,7 @@ import numpy as np
 
 import mvtest
 from mvtest.errors import ConfigError
+from mvtest.io.manifest import RUN_KEYS as _TABLE_COLUMNS
 from mvtest.model import WheelParams, harmonic_response, imbalance_response, load_wheel_config
 from mvtest.simulate import physics as ph
 from mvtest.simulate.plan import RunPlan, campaign_plan
@@ -398,19 +399,6 @@ def _inline(d: dict[str, Any]) -> str:
     return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in d.items()) + " }"
 
 
-_TABLE_COLUMNS = (
-    "id",
-    "file",
-    "kind",
-    "system",
-    "speed_rpm",
-    "plane",
-    "configuration",
-    "added_mass_kg",
-    "added_mass_radius_m",
-    "repeat",
-    "fs_hz",
-)
 
 
 def _manifest(
