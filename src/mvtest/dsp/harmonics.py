@@ -26,7 +26,7 @@ import numpy as np
 from scipy import signal as sps
 from scipy import stats
 
-from mvtest.dsp._common import DspError, as_signal, check_fs
+from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
 from mvtest.dsp.spectra import Spectrum, StreamingWelch
 
 
@@ -71,16 +71,6 @@ class Harmonic:
 
 # ---------------------------------------------------------------------------------------------
 # spin frequency
-
-
-def _check_positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DspError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise DspError(f"{name} must be a positive number, got {value!r}")
-    return v
 
 
 def estimate_spin_frequency(
@@ -152,8 +142,8 @@ class StreamingSpinEstimate:
         order: float = 1.0,
     ) -> None:
         fs = check_fs(fs_hz)
-        nominal = _check_positive("nominal_hz", nominal_hz)
-        order = _check_positive("order", order)
+        nominal = check_positive("nominal_hz", nominal_hz)
+        order = check_positive("order", order)
         if not 0.0 < float(search) < 1.0:
             raise DspError(f"search must be a fraction in (0, 1), got {search!r}")
         if isinstance(n_total, bool) or int(n_total) != n_total or int(n_total) < 2:
@@ -298,7 +288,7 @@ def spin_peak_coarse(x, fs_hz: float, nominal_hz: float, *, search: float = 0.1)
     from scipy import fft as spfft
 
     fs = check_fs(fs_hz)
-    nominal = _check_positive("nominal_hz", nominal_hz)
+    nominal = check_positive("nominal_hz", nominal_hz)
     if not 0.0 < float(search) < 1.0:
         raise DspError(f"search must be a fraction in (0, 1), got {search!r}")
     arr = np.atleast_2d(as_signal(x))
@@ -610,7 +600,7 @@ class StreamingHarmonics:
         unit: str = "N",
     ) -> None:
         self.fs_hz = check_fs(fs_hz)
-        self.spin_hz = _check_positive("spin_hz", spin_hz)
+        self.spin_hz = check_positive("spin_hz", spin_hz)
         try:
             self.orders = tuple(float(o) for o in orders)
         except TypeError:
@@ -633,7 +623,7 @@ class StreamingHarmonics:
         self.noise_band_hz = (
             self.spin_hz / 2.0
             if noise_band_hz is None
-            else _check_positive("noise_band_hz", noise_band_hz)
+            else check_positive("noise_band_hz", noise_band_hz)
         )
         if noise_nperseg is None:
             noise_nperseg = _default_noise_nperseg(self.fs_hz, self.noise_band_hz)
@@ -801,11 +791,11 @@ def harmonic_amplitudes(
     """
     arr = as_signal(x)
     fs = check_fs(fs_hz)
-    spin_hz = _check_positive("spin_hz", spin_hz)
+    spin_hz = check_positive("spin_hz", spin_hz)
     band = spin_hz / 2.0 if noise_band_hz is None else noise_band_hz
     if noise_nperseg is None:
         noise_nperseg = min(
-            arr.shape[-1], _default_noise_nperseg(fs, _check_positive("noise_band_hz", band))
+            arr.shape[-1], _default_noise_nperseg(fs, check_positive("noise_band_hz", band))
         )
     acc = StreamingHarmonics(
         fs,
