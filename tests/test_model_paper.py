@@ -7,7 +7,12 @@ import pathlib
 import numpy as np
 import pytest
 
-from mvtest.model import critical_speeds, load_wheel_config, standstill_frequencies
+from mvtest.model import (
+    critical_speeds,
+    imbalance_response,
+    load_wheel_config,
+    standstill_frequencies,
+)
 
 CONFIGS = pathlib.Path(__file__).resolve().parents[1] / "configs"
 
@@ -46,4 +51,29 @@ def test_cables_variant_is_a_few_percent_stiffer_in_x():
     cab = load_wheel_config(CONFIGS / "paper-wheel-cables.toml")
     assert cab.kt_y == iso.kt and cab.kr_y == iso.kr
     assert 1.01 < cab.kt_x / cab.kt_y < 1.10 and 1.0 <= cab.kr_x / cab.kr_y < 1.10
-    assert cab.with_(kt_x=cab.kt_y, kr_x=cab.kr_y, ct_x=cab.ct_y, cr_x=cab.cr_y) == iso
+    # everything but the x stiffness and the lateral/rocking damping is the model config's
+    lateral_damping = dict(ct_x=iso.ct, ct_y=iso.ct, cr_x=iso.cr, cr_y=iso.cr)
+    assert cab.with_(kt_x=cab.kt_y, kr_x=cab.kr_y, **lateral_damping) == iso
+
+
+def test_cables_variant_damping_is_the_stated_fraction_of_critical():
+    # the header assumes 14 % (x) and 11.5 % (y) of critical, c = 2 zeta sqrt(k m) with ct on Mw
+    # and cr on Ir; the file prints 6 significant digits, hence rel 1e-5
+    cab = load_wheel_config(CONFIGS / "paper-wheel-cables.toml")
+    for zeta, ct, kt, cr, kr in [
+        (0.14, cab.ct_x, cab.kt_x, cab.cr_x, cab.kr_x),
+        (0.115, cab.ct_y, cab.kt_y, cab.cr_y, cab.kr_y),
+    ]:
+        assert ct == pytest.approx(2 * zeta * np.sqrt(kt * cab.Mw), rel=1e-5)
+        assert cr == pytest.approx(2 * zeta * np.sqrt(kr * cab.Ir), rel=1e-5)
+
+
+def test_cables_variant_resonance_peak_is_the_papers():
+    # paper Sec. IV.A (Figs. 12-13): the measured 1x force peaks at ~4.5 N (x) and ~6.1 N (y);
+    # the simulated wheel must land in 4.5-6.5 N with y above x (at 5 % damping it was ~14 N)
+    cab = load_wheel_config(CONFIGS / "paper-wheel-cables.toml")
+    speeds = np.arange(0.0, 7001.0, 10.0)
+    force = np.abs(imbalance_response(cab, speeds, "coupled").interface_force)
+    peak_x, peak_y = force[:, 0].max(), force[:, 1].max()
+    assert 4.5 <= peak_x <= 6.5 and 4.5 <= peak_y <= 6.5
+    assert peak_y > peak_x

@@ -362,11 +362,26 @@ def test_xz_and_yz_critical_speeds_differ_as_the_cables_make_them(tmp_path, rig)
     force = np.abs(imbalance_response(p, speeds, system="coupled").interface_force)
     assert crit["xz"] == pytest.approx(speeds[np.argmax(force[:, 0])], abs=1.0)
     assert crit["yz"] == pytest.approx(speeds[np.argmax(force[:, 1])], abs=1.0)
-    # x is stiffer: scaling one plane's k and c ∝ √k by s would move its critical speed by
-    # √s exactly if the planes were independent; the gyroscopic coupling between them changes
-    # the split by ~1 % here, hence 5 %
+    # x is stiffer: scaling one plane's k by s at a fixed damping ratio would move its critical
+    # speed by √s exactly if the planes were independent single-DOF oscillators; the planes'
+    # damping ratios differ (cables config), and the peak of an imbalance-driven transmitted
+    # force F/(m e ωn²) = r² √(1+(2ζr)²) / √((1−r²)²+(2ζr)²) sits at r_pk(ζ), so the split is
+    # √s r_pk(ζx)/r_pk(ζy) − 1. The mixed mode is not one DOF and the gyroscopic coupling
+    # between the planes moves the split by ~4 % here, hence 5 %
+    from scipy.optimize import minimize_scalar
+
+    def r_peak(zeta: float) -> float:
+        def neg(r: float) -> float:
+            return -(r**2) * math.hypot(1.0, 2 * zeta * r) / math.hypot(1 - r**2, 2 * zeta * r)
+
+        return minimize_scalar(neg, bounds=(0.5, 2.0), method="bounded", options={"xatol": 1e-9}).x
+
+    def zeta(c: float, k: float) -> float:
+        return c / (2.0 * math.sqrt(k * p.Mw))
+
     split = crit["xz"] / crit["yz"] - 1.0
-    assert split == pytest.approx(math.sqrt(p.kt_x / p.kt_y) - 1.0, rel=0.05)
+    want = math.sqrt(p.kt_x / p.kt_y) * r_peak(zeta(p.ct_x, p.kt_x)) / r_peak(zeta(p.ct_y, p.kt_y))
+    assert split == pytest.approx(want - 1.0, rel=0.05)
     # and the data show it: the 1x interface force (Eq. 28, body inertia) peaks one step apart
     peaks = {}
     s = p.seismic
@@ -383,7 +398,9 @@ def test_xz_and_yz_critical_speeds_differ_as_the_cables_make_them(tmp_path, rig)
             F = s.Mc * (d2b * a1 + d1b * a2) / (d1b + d2b)
             amps.append(abs(_ls_amplitude(F, FS, tr["spin_hz"], tr["spin_angle_at_t0_rad"])))
         peaks[pl] = 3300 + 100 * int(np.argmax(amps))
-    assert peaks == {"yz": 3500, "xz": 3600}
+    # the ladder point nearest the model's critical speed, one step apart between the planes
+    assert peaks == {pl: 100 * round(crit[pl] / 100) for pl in ("yz", "xz")}
+    assert peaks["xz"] - peaks["yz"] == 100
 
 
 def test_standstill_run_shows_the_axial_mode(tmp_path):
@@ -421,7 +438,9 @@ def test_truth_meets_the_papers_levels(tmp_path):
     ids = ["flex-yz-3000-r1", "rigid-yz-7000-r1", "rigid-xz-7000-r1", "mdf-yz-140-r1"]
     _, truth = _sim(tmp_path, "lvl", ids)
     one = {r: next(h for h in truth["runs"][r]["harmonics"] if h["order"] == 1.0) for r in ids}
-    assert 3.5 <= abs(complex(*one["flex-yz-3000-r1"]["loads"]["Fy"])) <= 4.5
+    # the paper's ~4 N at 3000 rpm was measured on the seismic mass, i.e. read with Eq. 28
+    # whole-system inertia, as the 0.8 mN line below
+    assert 3.5 <= abs(complex(*one["flex-yz-3000-r1"]["eq28"]["system"]["F"])) <= 4.5
     assert 5.5 <= abs(complex(*one["rigid-yz-7000-r1"]["loads"]["Fy"])) <= 7.0
     assert 5.5 <= abs(complex(*one["rigid-xz-7000-r1"]["loads"]["Fx"])) <= 7.0
     assert 0.7e-3 <= abs(complex(*one["mdf-yz-140-r1"]["eq28"]["system"]["F"])) <= 0.9e-3
