@@ -399,8 +399,6 @@ def _inline(d: dict[str, Any]) -> str:
     return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in d.items()) + " }"
 
 
-
-
 def _manifest(
     plans: Sequence[RunPlan], rig: RigConfig, geom: ph.Geometry, name: str, description: str
 ) -> tuple[str, str | None]:
