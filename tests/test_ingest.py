@@ -494,3 +494,31 @@ def test_killed_parallel_ingest_leaves_no_worker_behind(big_campaign, tmp_path: 
         for pid in workers:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
+
+
+def test_compression_option_writes_that_filter_and_reads_back_the_same(
+    campaign: Path, tmp_path: Path
+):
+    import h5py
+
+    plain, packed = tmp_path / "plain", tmp_path / "packed"
+    assert runner.invoke(app, ["ingest", str(campaign), "--store", str(plain), "-q"]).exit_code == 0
+    res = runner.invoke(
+        app, ["ingest", str(campaign), "--store", str(packed), "-q", "--compression", "gzip"]
+    )
+    assert res.exit_code == 0, res.output
+    with Store.open(plain) as a, Store.open(packed) as b:
+        assert a.run_ids() == b.run_ids()
+        for rid in a.run_ids():
+            assert np.array_equal(a.read_run(rid).data, b.read_run(rid).data)  # lossless
+            with h5py.File(next((packed / "runs").glob("*.h5")), "r") as f:
+                assert f["data"].compression == "gzip" and f["data"].shuffle
+
+
+def test_unknown_compression_is_one_line_and_writes_nothing(campaign: Path, tmp_path: Path):
+    res = runner.invoke(
+        app, ["ingest", str(campaign), "--store", str(tmp_path / "s"), "--compression", "zip"]
+    )
+    assert res.exit_code == 2
+    assert "unknown compression 'zip' (known: none, lzf, lzf-shuffle, gzip)" in res.output
+    assert not (tmp_path / "s").exists()

@@ -29,7 +29,7 @@ from mvtest.errors import MvtestError, StoreError
 from mvtest.io.build import build_run, source_sha256
 from mvtest.io.manifest import load_manifest
 from mvtest.io.run import Run
-from mvtest.io.store import Store, entry_sha256
+from mvtest.io.store import Store, codec_of, entry_sha256
 
 __all__ = ["IngestSummary", "ProgressCallback", "ingest_campaign", "list_runs"]
 
@@ -250,6 +250,7 @@ def ingest_campaign(
     replace: bool = False,
     progress: ProgressCallback | None = None,
     jobs: int = 1,
+    compression: str | None = None,
 ) -> IngestSummary:
     """Ingest every run of a campaign manifest into a store.
 
@@ -267,6 +268,9 @@ def ingest_campaign(
     jobs : int
         Worker processes that read and calibrate runs (the store is written by this process
         alone). ``1`` reads in-process, one run at a time; memory grows with ``jobs``.
+    compression : str, optional
+        HDF5 filter for the samples, a name of :data:`mvtest.io.store.CODECS` (``none``,
+        ``lzf``, ``lzf-shuffle``, ``gzip``); default none (docs/store.md has the measurements).
 
     Returns
     -------
@@ -284,6 +288,7 @@ def ingest_campaign(
     """
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
+    codec_of(compression)  # an unknown name fails before anything is read or written
     campaign = load_manifest(manifest_path)
     summary = IngestSummary(store=Path(store_path).absolute())
     total = len(campaign.runs)
@@ -307,7 +312,7 @@ def ingest_campaign(
             settle(rid, "failed:" + run)
             return
         try:
-            status = store.write_run(run, replace=replace)
+            status = store.write_run(run, replace=replace, compression=compression)
         except StoreError as exc:
             settle(rid, f"failed:{exc}")
             return

@@ -39,6 +39,14 @@ def ingest(
     jobs: Annotated[
         int, typer.Option("--jobs", "-j", min=1, help="Worker processes reading runs.")
     ] = 1,
+    compression: Annotated[
+        str,
+        typer.Option(
+            "--compression",
+            help="HDF5 filter for the samples: none, lzf, lzf-shuffle or gzip "
+            "(none: calibrated float64 barely compresses; docs/store.md).",
+        ),
+    ] = "none",
 ) -> None:
     """Read, calibrate and validate every run of MANIFEST into the store.
 
@@ -67,10 +75,17 @@ def ingest(
 
         with bar:
             summary = ingest_campaign(
-                manifest, store, replace=replace, progress=progress, jobs=jobs
+                manifest,
+                store,
+                replace=replace,
+                progress=progress,
+                jobs=jobs,
+                compression=compression,
             )
     else:
-        summary = ingest_campaign(manifest, store, replace=replace, jobs=jobs)
+        summary = ingest_campaign(
+            manifest, store, replace=replace, jobs=jobs, compression=compression
+        )
 
     if json_out:
         echo_json(summary.to_dict())

@@ -47,11 +47,13 @@ from mvtest.io.run import ChannelInfo, Run, RunMeta
 
 __all__ = [
     "CHUNK_SAMPLES",
+    "CODECS",
     "COMPRESSION",
     "FORMAT",
     "FORMAT_VERSION",
     "Store",
     "chunk_length",
+    "codec_of",
     "entry_sha256",
     "meta_sha256",
 ]
@@ -67,6 +69,31 @@ CHUNK_SAMPLES = 65536
 #: calibrated float64 accelerometer records compress 0.99× (lzf) to 1.18× (gzip 1 + shuffle)
 #: while writing 5-9× and reading 2-3× slower than no filter.
 COMPRESSION: tuple[str | None, bool] = (None, False)
+#: The filters a lab may choose per ingest (``mvtest ingest --compression NAME``):
+#: name → ``(compression, shuffle)``; ``None`` for the name means :data:`COMPRESSION`.
+CODECS: dict[str, tuple[str | None, bool]] = {
+    "none": (None, False),
+    "lzf": ("lzf", False),
+    "lzf-shuffle": ("lzf", True),
+    "gzip": ("gzip", True),
+}
+
+
+def codec_of(name: str | None) -> tuple[str | None, bool]:
+    """The ``(compression, shuffle)`` pair of a codec name (``None``: :data:`COMPRESSION`).
+
+    Raises
+    ------
+    StoreError
+        Unknown name (the message lists the known ones).
+    """
+    if name is None:
+        return COMPRESSION
+    try:
+        return CODECS[name]
+    except KeyError:
+        raise StoreError(f"unknown compression {name!r} (known: {', '.join(CODECS)})") from None
+
 
 _MARKER = "mvtest-store.json"
 _CAMPAIGN = "campaign.json"
@@ -668,7 +695,7 @@ class Store:
             return _to_str(f.attrs["fingerprint"])
 
     # -- runs: writing ---------------------------------------------------------------------
-    def write_run(self, run: Run, *, replace: bool = False) -> str:
+    def write_run(self, run: Run, *, replace: bool = False, compression: str | None = None) -> str:
         """Write a run atomically.
 
         Parameters
@@ -678,6 +705,8 @@ class Store:
             its source file.
         replace : bool
             Overwrite a stored run of the same id whose source or metadata differ.
+        compression : str, optional
+            A name of :data:`CODECS` for ``/data``; default :data:`COMPRESSION` (none).
 
         Returns
         -------
@@ -692,6 +721,7 @@ class Store:
             ``replace`` is false (the message names the run and both hashes).
         """
         self._require_writable(f"writing run {run.run_id}")
+        codec = codec_of(compression)
         final = self._run_path(run.run_id)
         new_meta = meta_sha256(run)
         new_src = str(run.provenance.get("source_sha256", ""))
@@ -715,7 +745,7 @@ class Store:
                 )
         tmp = _tmp_name(final)
         try:
-            self._write_run_file(tmp, run, new_meta)
+            self._write_run_file(tmp, run, new_meta, codec)
             _commit(tmp, final)
         except BaseException:
             with contextlib.suppress(OSError):
@@ -724,19 +754,20 @@ class Store:
         return "ingested"
 
     @staticmethod
-    def _write_run_file(path: Path, run: Run, meta_hash: str) -> None:
+    def _write_run_file(
+        path: Path, run: Run, meta_hash: str, codec: tuple[str | None, bool] = COMPRESSION
+    ) -> None:
         data = np.ascontiguousarray(run.data, dtype=np.float64)
         data_hash = hashlib.sha256(memoryview(data)).hexdigest()
         n_ch, n = data.shape
         with h5py.File(path, "w", locking=False, libver=("earliest", "v110")) as f:
             if n > 0 and n_ch > 0:
-                codec, shuffle = COMPRESSION
                 f.create_dataset(
                     "data",
                     data=data,
                     chunks=(n_ch, chunk_length(n)),
-                    compression=codec,
-                    shuffle=shuffle,
+                    compression=codec[0],
+                    shuffle=codec[1],
                 )
             else:  # HDF5 cannot chunk an empty extent
                 f.create_dataset("data", data=data)
