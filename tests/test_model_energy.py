@@ -33,11 +33,11 @@ P = WheelParams(
     seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045),
 )
 OMEGA = 420.0  # rad/s
-I = {name: i for i, name in enumerate(COUPLED_DOF)}
+INDEX = {name: i for i, name in enumerate(COUPLED_DOF)}
 
 
 def _unpack(q):
-    return {name: q[i] for name, i in I.items()}
+    return {name: q[i] for name, i in INDEX.items()}
 
 
 def kinetic(q, qd, p=P, omega=OMEGA):
@@ -59,13 +59,13 @@ def kinetic(q, qd, p=P, omega=OMEGA):
 
 def _springs(q, kt_x, kt_y, kr_x, kr_y, kz, p=P):
     """Eq. 16 with per-axis constants (x with φ: the xz plane; y with θ: the yz plane)."""
-    s, d, l = _unpack(q), p.d, p.seismic.l
+    s, d, ell = _unpack(q), p.d, p.seismic.l
     return 0.5 * (
         kz * (s["z_w"] - s["z_c"]) ** 2
         + kr_y * (s["theta_w"] - s["theta_c"]) ** 2
-        + kt_y * ((s["y_w"] - s["y_c"]) + (d * s["theta_w"] + l * s["theta_c"])) ** 2
+        + kt_y * ((s["y_w"] - s["y_c"]) + (d * s["theta_w"] + ell * s["theta_c"])) ** 2
         + kr_x * (s["phi_w"] - s["phi_c"]) ** 2
-        + kt_x * ((s["x_w"] - s["x_c"]) - (d * s["phi_w"] + l * s["phi_c"])) ** 2
+        + kt_x * ((s["x_w"] - s["x_c"]) - (d * s["phi_w"] + ell * s["phi_c"])) ** 2
     )
 
 
