@@ -13,25 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mvtest.model import COUPLED_DOF, SeismicMass, WheelParams, coupled_matrices
+from _wheels import wheel
+from mvtest.model import COUPLED_DOF, coupled_matrices
 
-P = WheelParams(
-    Mw=0.9,
-    Ir=2.1e-3,
-    Iz=4.0e-3,
-    d=0.021,
-    kt_x=3.1e4,
-    kt_y=2.9e4,
-    kr_x=110.0,
-    kr_y=95.0,
-    kz=7.5e4,
-    ct_x=3.0,
-    ct_y=2.5,
-    cr_x=0.02,
-    cr_y=0.015,
-    cz=4.0,
-    seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045),
-)
+P = wheel()
 OMEGA = 420.0  # rad/s
 INDEX = {name: i for i, name in enumerate(COUPLED_DOF)}
 

@@ -5,37 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from _wheels import wheel
 from mvtest.errors import ConfigError
 from mvtest.model import (
     COUPLED_DOF,
     GROUNDED_DOF,
-    SeismicMass,
-    WheelParams,
     coupled_matrices,
     grounded_matrices,
 )
-
-
-def wheel(**kw) -> WheelParams:
-    base = dict(
-        Mw=0.9,
-        Ir=2.1e-3,
-        Iz=4.0e-3,
-        d=0.021,
-        kt_x=3.1e4,
-        kt_y=2.9e4,
-        kr_x=110.0,
-        kr_y=95.0,
-        kz=7.5e4,
-        ct_x=3.0,
-        ct_y=2.5,
-        cr_x=0.02,
-        cr_y=0.015,
-        cz=4.0,
-        seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045),
-    )
-    base.update(kw)
-    return WheelParams(**base)
 
 
 def test_grounded_matches_eq14_reordered():

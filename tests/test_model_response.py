@@ -5,38 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from _wheels import IMBALANCE
+from _wheels import wheel as _wheel
 from mvtest.errors import ConfigError
-from mvtest.model import SeismicMass, WheelParams, imbalance_response
+from mvtest.model import WheelParams, imbalance_response
 from mvtest.units import rpm_to_rad_s
 
 
 def wheel(**kw) -> WheelParams:
-    base = dict(
-        Mw=0.9,
-        Ir=2.1e-3,
-        Iz=4.0e-3,
-        d=0.021,
-        kt_x=3.1e4,
-        kt_y=2.9e4,
-        kr_x=110.0,
-        kr_y=95.0,
-        kz=7.5e4,
-        ct_x=3.0,
-        ct_y=2.5,
-        cr_x=0.02,
-        cr_y=0.015,
-        cz=4.0,
-        ms=1.0e-4,
-        rs=0.05,
-        md=2.0e-5,
-        rd=0.05,
-        h=0.012,
-        me=5e-5,
-        re=0.04,
-        seismic=SeismicMass(Mc=24.0, Icxx=0.31, Icyy=0.36, l=0.045),
-    )
-    base.update(kw)
-    return WheelParams(**base)
+    return _wheel(**{**IMBALANCE, **kw})
 
 
 def test_static_force_grows_as_omega_squared_well_below_resonance():
