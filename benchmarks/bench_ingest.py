@@ -9,7 +9,10 @@ directory and prints, in one run on the same files:
 
 * bare readers: ``pandas.read_csv`` (C engine) and ``nptdms.TdmsFile.read``, MB/s of source;
 * ``mvtest ingest`` (hash + read + calibrate + validate + HDF5 write), MB/s and the ratio to the
-  bare reader (the target is ≤ 1.5×), and the cost of each stage per run;
+  bare reader (the target is ≤ 1.5×), and the cost of each stage per run, each timed alone.
+  Serial ingest overlaps the store write of run k (in a writer thread) with ``build_run`` of
+  run k + 1, so its time per run is less than "build_run" + "store write" (it tends to the
+  larger of the two when GIL and cores allow);
 * for each candidate HDF5 codec: write and whole-run read throughput and the compression ratio.
 """
 
@@ -102,7 +105,8 @@ def stage_times(campaign, files: list[Path], store_dir: Path, repeat: int) -> di
     """Seconds for all runs, per stage of ingest, each timed alone (best of ``repeat``).
 
     ``build_run`` hashes the source in a thread while it parses, so "build_run" is less than
-    "read" + "checks" + "spin" + "hash"; "store write" is ``Store.write_run`` of built runs.
+    "read" + "checks" + "spin" + "hash"; "store write" is ``Store.write_run`` of built runs
+    (the samples' SHA-256 in a thread while HDF5 writes them, then fsync + rename + dir fsync).
     """
     specs = campaign.runs
     raws = [read_raw(s.path) for s in specs]
@@ -159,6 +163,10 @@ def main() -> None:
             f"CSV {mb(csvs):.1f} MB, TDMS {mb(tdmss):.1f} MB"
         )
         print(f"store codec: {store_mod.COMPRESSION}")
+        print(
+            "ingest (jobs=1) writes run k in a thread while it builds run k+1: its time per run "
+            "is below build_run + store write (stages timed alone), at best the larger of them"
+        )
         # warm the imports and page cache once
         ingest_campaign(csv_m, root / "warm")
         for label, manifest, files, bare in (
@@ -184,7 +192,8 @@ def main() -> None:
             print(
                 "      per run, ms (x bare): "
                 + ", ".join(f"{k} {v * per_run:.1f} ({v / t_bare:.2f}x)" for k, v in stages.items())
-                + f"; bare {t_bare * per_run:.1f}, ingest {t_ing * per_run:.1f}"
+                + f"; bare {t_bare * per_run:.1f}, ingest {t_ing * per_run:.1f} (build_run + "
+                f"store write {(stages['build_run'] + stages['store write']) * per_run:.1f})"
             )
 
         # codec comparison on the calibrated runs of the CSV campaign

@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -87,6 +88,42 @@ def test_ingest_stores_calibrated_runs_with_provenance(campaign: Path, tmp_path:
         camp = s.campaign()
     assert camp["name"] == "gen" and camp["manifest_sha256"] == prov["manifest_sha256"]
     assert camp["rig"]["seismic"]["Ms_kg"] == 31.2 and camp["rig"]["seismic"]["d3_m"] == 0.15
+
+
+def test_serial_ingest_writes_in_one_thread_and_reports_a_run_only_once_committed(
+    campaign: Path, tmp_path: Path, monkeypatch
+):
+    # jobs=1 overlaps the write of run k with reading run k+1: the writes run in the writer
+    # thread, one at a time, and "ingested" is reported only when the run's final file exists
+    # (a crash after the report cannot lose it) and no temp file of it is left.
+    store = tmp_path / "store"
+    writes: list[str] = []
+    in_flight = [0, 0]  # now, max
+    real_write = Store.write_run
+
+    def write_run(self, run, **kw):
+        writes.append(threading.current_thread().name)
+        in_flight[0] += 1
+        in_flight[1] = max(in_flight)
+        try:
+            return real_write(self, run, **kw)
+        finally:
+            in_flight[0] -= 1
+
+    monkeypatch.setattr(Store, "write_run", write_run)
+    seen = []
+
+    def progress(done, total, rid, status):
+        if status == "ingested":
+            names = [p.name for p in (store / "runs").iterdir()]
+            seen.append((rid, f"{rid}.h5" in names, any(".tmp-" in n for n in names)))
+
+    summary = ingest_campaign(campaign, store, progress=progress)
+    ids = ["run-00", "run-01", "run-02"]
+    assert summary.ingested == ids
+    assert seen == [(rid, True, False) for rid in ids]
+    assert len(writes) == 3 and all(w.startswith("mvtest-write") for w in writes)
+    assert in_flight[1] == 1
 
 
 def test_reingesting_an_unchanged_campaign_skips_everything_and_touches_nothing(

@@ -267,6 +267,22 @@ def test_fingerprint_follows_data_and_metadata_not_ingest_time(tmp_path: Path):
     assert len({fps[k] for k in ("base", "data", "meta", "warn")}) == 4
 
 
+@pytest.mark.parametrize("n", [5000, 40_000])
+def test_data_sha256_is_the_samples_bytes_hashed_inline_or_in_a_thread(store: Store, n: int):
+    # 4 x 5000 float64 = 160 kB is hashed inline, 4 x 40 000 = 1.28 MB in a thread during the
+    # HDF5 write: both must store sha256 of the samples' C-order float64 bytes (hashlib here).
+    run = make_run(n=n)
+    in_thread = run.data.nbytes >= store_mod._HASH_IN_THREAD_BYTES
+    assert in_thread == (n == 40_000)
+    store.write_run(run)
+    with h5py.File(store.root / "runs" / f"{run.run_id}.h5", "r") as f:
+        a = dict(f.attrs)
+    expect = hashlib.sha256(np.ascontiguousarray(run.data, dtype=np.float64).tobytes()).hexdigest()
+    assert a["data_sha256"] == expect
+    fp = hashlib.sha256((a["meta_sha256"] + expect).encode()).hexdigest()
+    assert a["fingerprint"] == fp == store.fingerprint(run.run_id)
+
+
 def test_meta_and_entry_hashes_are_order_independent():
     assert entry_sha256({"a": 1, "b": [1, 2]}) == entry_sha256({"b": [1, 2], "a": 1})
     assert entry_sha256({"a": 1}) != entry_sha256({"a": 2})

@@ -2,9 +2,10 @@
 
 :func:`ingest_campaign` is what ``mvtest ingest`` calls. It loads the manifest first (a bad
 manifest fails before anything is written), takes the store's writer lock, then handles one run
-at a time so memory stays bounded by the largest run: a run whose source and manifest entry are
-unchanged is skipped without parsing its file, a bad run fails alone (its one-line message is
-kept) and the others go on. The library never prints; progress goes to a callback.
+at a time, writing the previous run in a thread meanwhile, so memory stays bounded by two runs: a
+run whose source and manifest entry are unchanged is skipped without parsing its file, a bad
+run fails alone (its one-line message is kept) and the others go on. The library never prints;
+progress goes to a callback.
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ from mvtest.io.store import Store, codec_of, entry_sha256
 __all__ = ["IngestSummary", "ProgressCallback", "ingest_campaign", "list_runs"]
 
 #: ``progress(done, total, run_id, status)``: called with status ``"reading"`` before a run is
-#: read and with ``"ingested"``, ``"skipped"`` or ``"failed"`` once it is settled.
+#: read and with ``"ingested"``, ``"skipped"`` or ``"failed"`` once it is settled, in manifest
+#: order (a run's ``"reading"`` may come before the previous run's settlement).
 ProgressCallback = Callable[[int, int, str, str], None]
 
 
@@ -267,7 +269,8 @@ def ingest_campaign(
         ``progress(done, total, run_id, status)``, see :data:`ProgressCallback`.
     jobs : int
         Worker processes that read and calibrate runs (the store is written by this process
-        alone). ``1`` reads in-process, one run at a time; memory grows with ``jobs``.
+        alone). ``1`` reads in-process, one run at a time, while a thread writes the previous
+        run (at most two runs in memory); memory grows with ``jobs``.
     compression : str, optional
         HDF5 filter for the samples, a name of :data:`mvtest.io.store.CODECS` (``none``,
         ``lzf``, ``lzf-shuffle``, ``gzip``); default none (docs/store.md has the measurements).
@@ -307,6 +310,15 @@ def ingest_campaign(
         if progress is not None:
             progress(done, total, rid, status if status in ("ingested", "skipped") else "failed")
 
+    def written(rid: str, run: Run, status: str) -> None:
+        # "skipped" here means the rebuilt run equals the stored one although the plan saw a
+        # changed entry: remember the new entry so the next ingest skips it without reading.
+        if status == "skipped":
+            equivalent[rid] = str(run.provenance["manifest_entry_sha256"])
+        else:
+            equivalent.pop(rid, None)
+        settle(rid, status)
+
     def write(store: Store, rid: str, run: Run | str) -> None:
         if isinstance(run, str):
             settle(rid, "failed:" + run)
@@ -316,13 +328,7 @@ def ingest_campaign(
         except StoreError as exc:
             settle(rid, f"failed:{exc}")
             return
-        # "skipped" here means the rebuilt run equals the stored one although the plan saw a
-        # changed entry: remember the new entry so the next ingest skips it without reading.
-        if status == "skipped":
-            equivalent[rid] = str(run.provenance["manifest_entry_sha256"])
-        else:
-            equivalent.pop(rid, None)
-        settle(rid, status)
+        written(rid, run, status)
 
     with Store.create_or_open(store_path) as store:
         _check_same_campaign(store, campaign)
@@ -333,13 +339,18 @@ def ingest_campaign(
             if rid in known
         )
         if jobs == 1:
-            for rid, early, job in _plan(store, campaign, replace, equivalent):
-                if job is None:
-                    settle(rid, early or "failed:")
-                    continue
-                if progress is not None:
-                    progress(done, total, rid, "reading")
-                write(store, rid, _build(campaign, job))
+            _ingest_serial(
+                store,
+                campaign,
+                replace,
+                compression,
+                progress,
+                settle,
+                written,
+                lambda: done,
+                total,
+                equivalent,
+            )
         else:
             _ingest_parallel(
                 store,
@@ -360,6 +371,62 @@ def ingest_campaign(
             if store.campaign() != info:
                 store.write_campaign(info)
     return summary
+
+
+def _ingest_serial(
+    store: Store,
+    campaign: Any,
+    replace: bool,
+    compression: str | None,
+    progress: ProgressCallback | None,
+    settle: Callable[[str, str], None],
+    written: Callable[[str, Run, str], None],
+    done: Callable[[], int],
+    total: int,
+    equivalent: dict[str, str],
+) -> None:
+    """Read runs one at a time here while one writer thread stores the previous run.
+
+    Writing run k (data hash, HDF5 write, fsync of the file and of ``runs/``) overlaps
+    reading and validating run k + 1: hashlib and fsync release the GIL. At most one write is
+    in flight, so at most two runs are in memory. Run k is settled ("ingested", with its
+    progress callback) only once its file is committed, and always before run k + 1 is
+    settled, so the callbacks keep the manifest's order and a run reported ingested survives
+    a crash. The writer is this process, under its lock; an exception other than a
+    StoreError (disk full, a bug) ends the ingest after the write in flight has finished.
+    """
+    pending: tuple[str, Run, cf.Future[str]] | None = None
+
+    def finish() -> None:
+        """Wait for the write in flight, then settle its run."""
+        nonlocal pending
+        if pending is None:
+            return
+        rid, run, fut = pending
+        pending = None
+        try:
+            status = fut.result()
+        except StoreError as exc:
+            settle(rid, f"failed:{exc}")
+            return
+        written(rid, run, status)
+
+    with cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-write") as writer:
+        for rid, early, job in _plan(store, campaign, replace, equivalent):
+            if job is None:
+                finish()
+                settle(rid, early or "failed:")
+                continue
+            if progress is not None:
+                progress(done(), total, rid, "reading")
+            run = _build(campaign, job)
+            finish()
+            if isinstance(run, str):
+                settle(rid, "failed:" + run)
+                continue
+            fut = writer.submit(store.write_run, run, replace=replace, compression=compression)
+            pending = (rid, run, fut)
+        finish()
 
 
 def _ingest_parallel(

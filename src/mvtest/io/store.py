@@ -24,6 +24,7 @@ This is the only module of mvtest that imports :mod:`h5py`.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
 import datetime as dt
 import errno
@@ -126,6 +127,16 @@ _META_FIELDS = (
     "repeat",
     "source",
 )
+
+
+#: Sample arrays at least this large (bytes) are hashed in a thread while HDF5 writes them;
+#: below it a thread costs more than it saves.
+_HASH_IN_THREAD_BYTES = 1 << 20
+
+
+def _sha256_hex(data: np.ndarray) -> str:
+    """SHA-256 of a C-contiguous array's bytes (hashlib releases the GIL on large buffers)."""
+    return hashlib.sha256(memoryview(data)).hexdigest()
 
 
 def chunk_length(n_samples: int) -> int:
@@ -758,7 +769,28 @@ class Store:
         path: Path, run: Run, meta_hash: str, codec: tuple[str | None, bool] = COMPRESSION
     ) -> None:
         data = np.ascontiguousarray(run.data, dtype=np.float64)
-        data_hash = hashlib.sha256(memoryview(data)).hexdigest()
+        with contextlib.ExitStack() as stack:
+            if data.nbytes >= _HASH_IN_THREAD_BYTES:
+                # hashlib releases the GIL, h5py's write does not: hash on another core while
+                # HDF5 copies the samples (a 6.4 MB run: ~5 ms each). Awaited before the
+                # attributes that need it are written, so the file is complete as before.
+                pool = stack.enter_context(
+                    cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-datahash")
+                )
+                hashing = pool.submit(_sha256_hex, data)
+            else:
+                hashing = None
+            Store._write_run_h5(path, run, meta_hash, codec, data, hashing)
+
+    @staticmethod
+    def _write_run_h5(
+        path: Path,
+        run: Run,
+        meta_hash: str,
+        codec: tuple[str | None, bool],
+        data: np.ndarray,
+        hashing: cf.Future[str] | None,
+    ) -> None:
         n_ch, n = data.shape
         with h5py.File(path, "w", locking=False, libver=("earliest", "v110")) as f:
             if n > 0 and n_ch > 0:
@@ -779,6 +811,7 @@ class Store:
             a["fs_hz"] = float(run.fs_hz)
             a["start_time"] = run.start_time.isoformat() if run.start_time else ""
             a["meta_sha256"] = meta_hash
+            data_hash = _sha256_hex(data) if hashing is None else hashing.result()
             a["data_sha256"] = data_hash
             a["fingerprint"] = hashlib.sha256((meta_hash + data_hash).encode()).hexdigest()
             ch = np.array(
