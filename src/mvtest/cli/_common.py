@@ -66,3 +66,40 @@ def stage_progress(enabled: bool) -> Iterator[Callable[[str, str], None] | None]
             bar.update(task, description=f"{stage}: {detail}")
 
         yield progress
+
+
+@contextlib.contextmanager
+def count_progress(label: str, enabled: bool) -> Iterator[Callable[[int, int, str], None] | None]:
+    """A rich ``label [bar] done/total detail`` line; yields ``update(done, total, detail)``.
+
+    Yields None when ``enabled`` is false (``--quiet``, ``--json``, or stderr not a terminal),
+    so the caller passes no callback to the library at all.
+    """
+    if not enabled:
+        yield None
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    bar = Progress(
+        TextColumn(label),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.description}"),
+        transient=True,
+    )
+    task: list[Any] = []
+
+    def update(done: int, total: int, detail: str) -> None:
+        if not task:
+            task.append(bar.add_task("", total=total))
+        bar.update(task[0], completed=done, description=detail)
+
+    with bar:
+        yield update
+
+
+def failure_line(run_id: str, message: str) -> str:
+    """``run X: message``, unless the message already starts by naming the run."""
+    if message.startswith((f"run {run_id} ", f"run {run_id}:")):
+        return message
+    return f"run {run_id}: {message}"

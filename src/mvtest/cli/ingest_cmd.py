@@ -4,18 +4,11 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from mvtest.cli._common import echo_json, friendly
-
-
-def _failure_line(run_id: str, message: str) -> str:
-    # Reader/validation messages already start "run X in manifest.toml: ..."; don't say it twice.
-    if message.startswith((f"run {run_id} ", f"run {run_id}:")):
-        return message
-    return f"run {run_id}: {message}"
+from mvtest.cli._common import count_progress, echo_json, failure_line, friendly
 
 
 @friendly
@@ -55,36 +48,20 @@ def ingest(
     """
     from mvtest.ingest import ingest_campaign
 
-    show_bar = not quiet and not json_out and sys.stderr.isatty()
-    if show_bar:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+    with count_progress("ingest", not quiet and not json_out and sys.stderr.isatty()) as bar:
+        progress = None
+        if bar is not None:
 
-        bar = Progress(
-            TextColumn("ingest"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.description}"),
-            transient=True,
-        )
-        task: list[Any] = []
+            def progress(done: int, total: int, run_id: str, status: str) -> None:
+                bar(done, total, f"{run_id} {status}")
 
-        def progress(done: int, total: int, run_id: str, status: str) -> None:
-            if not task:
-                task.append(bar.add_task("", total=total))
-            bar.update(task[0], completed=done, description=f"{run_id} {status}")
-
-        with bar:
-            summary = ingest_campaign(
-                manifest,
-                store,
-                replace=replace,
-                progress=progress,
-                jobs=jobs,
-                compression=compression,
-            )
-    else:
         summary = ingest_campaign(
-            manifest, store, replace=replace, jobs=jobs, compression=compression
+            manifest,
+            store,
+            replace=replace,
+            progress=progress,
+            jobs=jobs,
+            compression=compression,
         )
 
     if json_out:
@@ -96,7 +73,7 @@ def ingest(
                 f"(unchanged), {len(summary.failed)} failed; store {summary.store}"
             )
         for run_id, message in summary.failed:
-            typer.echo(_failure_line(run_id, message), err=True)
+            typer.echo(failure_line(run_id, message), err=True)
     if summary.failed:
         raise typer.Exit(code=1)
 

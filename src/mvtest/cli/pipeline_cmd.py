@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from mvtest.cli._common import echo_json, friendly, stage_progress
+from mvtest.cli._common import echo_json, failure_line, friendly, stage_progress
 
 
 @friendly
@@ -61,8 +61,7 @@ def pipeline(
         )
         typer.echo(f"report: {summary.report.html}")
     for stage, run_id, message in summary.failed:
-        line = message if message.startswith(f"run {run_id}") else f"run {run_id}: {message}"
-        typer.echo(f"{stage}: {line}", err=True)
+        typer.echo(f"{stage}: {failure_line(run_id, message)}", err=True)
     if not summary.ok:
         raise typer.Exit(code=1)
 

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from mvtest.cli._common import echo_json, friendly
+from mvtest.cli._common import count_progress, echo_json, failure_line, friendly
 
 
 def _settings(
@@ -145,27 +145,14 @@ def reduce(
         scheduler=scheduler,
         chunk_samples=chunk_samples,
     )
-    if not quiet and not json_out and sys.stderr.isatty():
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+    with count_progress("reduce", not quiet and not json_out and sys.stderr.isatty()) as bar:
+        progress = None
+        if bar is not None:
 
-        bar = Progress(
-            TextColumn("reduce"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.description}"),
-            transient=True,
-        )
-        task: list[Any] = []
+            def progress(event: str, done: int, total: int, run_id: str) -> None:
+                bar(done, total, f"{run_id} {event}")
 
-        def progress(event: str, done: int, total: int, run_id: str) -> None:
-            if not task:
-                task.append(bar.add_task("", total=total))
-            bar.update(task[0], completed=done, description=f"{run_id} {event}")
-
-        with bar:
-            summary = reduce_store(store, progress=progress, **kwargs)
-    else:
-        summary = reduce_store(store, **kwargs)
+        summary = reduce_store(store, progress=progress, **kwargs)
     if json_out:
         echo_json(summary.to_json())
     elif not quiet:
@@ -175,9 +162,7 @@ def reduce(
             + ("" if summary.tables_rebuilt else " (nothing changed)")
         )
     for run_id, message in summary.failed:
-        typer.echo(
-            message if message.startswith(f"run {run_id}") else f"run {run_id}: {message}", err=True
-        )
+        typer.echo(failure_line(run_id, message), err=True)
     if summary.failed:
         raise typer.Exit(code=1)
 
