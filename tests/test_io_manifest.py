@@ -183,7 +183,7 @@ RUN_ERRORS = [
     (
         RUN.replace('"noise"', '"spinning"'),
         r"\(run noise-1\): unknown kind 'spinning' \(did you mean 'spin'\?\) "
-        r"\(known: spin, noise, standstill\)",
+        r"\(known: spin, noise, standstill, sweep\)",
     ),
     (
         RUN.replace('system = "seismic"', 'system = "seismik"'),

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 #: Run kinds a manifest may declare.
-RUN_KINDS = ("spin", "noise", "standstill")
+RUN_KINDS = ("spin", "noise", "standstill", "sweep")
 #: Measurement systems.
 SYSTEMS = ("seismic", "kistler")
 #: Lateral planes: the wheel is turned 90° about its axis to measure the other plane.
@@ -104,7 +104,8 @@ class RunMeta:
     system : str
         ``seismic`` (four accelerometers on a seismic mass) or ``kistler`` (dynamometer).
     speed_rpm : float
-        Nominal spin speed, rpm (0 for noise and standstill runs).
+        Nominal spin speed, rpm (0 for noise and standstill runs; for a sweep, 0 — its speeds
+        are ``speed_start_rpm`` → ``speed_end_rpm``).
     plane : str
         ``xz`` or ``yz`` (which lateral plane the accelerometers measure), or ``""``.
     configuration : str
@@ -119,6 +120,11 @@ class RunMeta:
         Path of the raw file, as written in the manifest (relative to the manifest).
     extra : Mapping[str, Any]
         Any further columns of the run table, kept verbatim.
+    speed_start_rpm : float
+        A ``sweep`` run's nominal speed at the start of the record, rpm (0 otherwise).
+    speed_end_rpm : float
+        A ``sweep`` run's nominal speed at the end of the record, rpm (0 otherwise); below
+        ``speed_start_rpm`` for a coast-down, above it for a run-up.
     """
 
     run_id: str
@@ -132,6 +138,8 @@ class RunMeta:
     repeat: int = 1
     source: str = ""
     extra: Mapping[str, Any] = field(default_factory=dict)
+    speed_start_rpm: float = 0.0
+    speed_end_rpm: float = 0.0
 
     @property
     def speed_hz(self) -> float:
