@@ -263,3 +263,25 @@ def test_pipeline_identify_step(sample, tmp_path):
     assert skipped["status"] == "skipped" and none is None and not out.exists()
     bad, none = _identify(tmp_path, None, A_PRIORI, True, FLEX, lambda s, d: None)
     assert bad["status"] == "failed" and "no reduced results" in bad["message"]
+
+
+def test_identification_waits_for_no_reduce_it_reads_under_the_shared_results_lock(sample):
+    """A reduce rewriting reduced/ (exclusive results lock) keeps identify out (exit 3 class),
+    and while identify reads, no reduce can start (its shared lock is held)."""
+    from mvtest.errors import StoreLockedError
+    from mvtest.io.store import Store
+
+    store, _ = sample
+    p = load_wheel_config(A_PRIORI)
+    with Store.open(store, results="exclusive"):
+        with pytest.raises(StoreLockedError, match=r"reduced results .* \(pid \d+, a reduce\)"):
+            measured_from_reduced(store, p)
+    got = measured_from_reduced(store, p)  # free again: it reads
+    assert got.counts["response"] > 0
+    from mvtest.identify import _reading_results
+
+    with _reading_results(store):
+        with pytest.raises(StoreLockedError, match=r"reading them \(a report\)"):
+            Store.open(store, results="exclusive")
+    # a bare reduced/ folder (no store around it) is still readable without a lock
+    assert measured_from_reduced(store / "reduced", p).counts == got.counts

@@ -25,16 +25,18 @@ unless ``system_inertia="use"``.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mvtest.errors import ConfigError, StoreError
+from mvtest.errors import ConfigError, StoreError, StoreLockedError
 
 __all__ = [
     "IDENTIFIED_CONFIG_NAME",
@@ -78,6 +80,29 @@ class _Collected:
     counts: dict[str, int]
     notes: list[str] = field(default_factory=list)
     load_methods: list[str] = field(default_factory=list)
+
+
+@contextlib.contextmanager
+def _reading_results(store: str | os.PathLike[str]) -> Iterator[None]:
+    """Hold the store's shared locks while the reduced tables are read.
+
+    A reduce running meanwhile would rewrite them under us; with the shared results lock it
+    waits (exit 3) instead, as it does for a report. A bare ``reduced/`` folder (no store
+    around it) is read without a lock.
+    """
+    from mvtest.io.store import Store
+
+    try:
+        held = Store.open(store, mode="r", shared=True, results="shared")
+    except StoreLockedError:
+        raise
+    except StoreError:  # not a store: the tables' own checks say what is wrong
+        yield
+        return
+    try:
+        yield
+    finally:
+        held.close()
 
 
 def measured_from_reduced(
@@ -124,11 +149,36 @@ def measured_from_reduced(
     ConfigError
         Nothing of the configurations to fit, or a bad option.
     """
+    if system_inertia not in ("skip", "use"):
+        raise ConfigError(f"system_inertia must be 'skip' or 'use', got {system_inertia!r}")
+    with _reading_results(store):
+        return _measured(
+            store,
+            a_priori,
+            configurations=configurations,
+            min_snr_db=min_snr_db,
+            rel_floor=rel_floor,
+            campbell_match_rel=campbell_match_rel,
+            campbell_rel_sigma=campbell_rel_sigma,
+            system_inertia=system_inertia,
+        )
+
+
+def _measured(
+    store: str | os.PathLike[str],
+    a_priori: Any,
+    *,
+    configurations: tuple[str, ...],
+    min_snr_db: float,
+    rel_floor: float,
+    campbell_match_rel: float,
+    campbell_rel_sigma: float,
+    system_inertia: str,
+) -> _Collected:
+    """:func:`measured_from_reduced` with the locks held."""
     from mvtest.model import campbell
     from mvtest.model.fit import measured_from_dict
 
-    if system_inertia not in ("skip", "use"):
-        raise ConfigError(f"system_inertia must be 'skip' or 'use', got {system_inertia!r}")
     red = _reduced_dir(store)
     cfgs = set(configurations)
     per: dict[str, dict[str, list]] = {}
