@@ -1,5 +1,5 @@
 """Ingest's memory: raw channels freed as they are calibrated, checks without whole-record
-temporaries, and the block-wise spin check equal to the whole-record estimate."""
+temporaries, and the spin check on a bounded excerpt of the record."""
 
 from __future__ import annotations
 
@@ -11,17 +11,20 @@ import numpy as np
 import pytest
 
 from _campaign_factory import RIG
-from mvtest.dsp.spin import estimate_spin
 from mvtest.errors import ValidationError
+from mvtest.io import validate
 from mvtest.io.build import build_run
 from mvtest.io.calibrate import calibrate
 from mvtest.io.manifest import ChannelSpec, load_manifest
-from mvtest.io.run import RawRecording
+from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
 from mvtest.io.validate import (
     CHECK_BLOCK,
+    SPIN_EXCERPT_REVOLUTIONS,
+    SPIN_EXCERPT_SAMPLES,
     _longest_run,
-    _spin_in_blocks,
     check_recording,
+    spin_excerpt,
+    spin_warnings,
 )
 from mvtest.simulate.writers import write_tdms
 
@@ -90,28 +93,45 @@ def test_nan_count_across_blocks_and_a_sum_that_overflows():
     assert fs_got == fs
 
 
-def test_spin_in_blocks_equals_the_whole_record_estimate():
-    fs, n = 1000.0, 5 * CHECK_BLOCK + 123  # several blocks and a short last one
+def test_spin_excerpt_is_the_bounded_middle_of_the_record():
+    fs = 10_000.0
+    # 64 revolutions at 20 Hz are 32,000 samples, under the 32,768-sample floor
+    assert spin_excerpt(6_000_000, fs, 20.0) == slice(2_983_616, 3_016_384)
+    # at 2 Hz the 64 revolutions (320,000 samples) decide
+    assert spin_excerpt(6_000_000, fs, 2.0) == slice(2_840_000, 3_160_000)
+    assert spin_excerpt(10_000, fs, 20.0) == slice(0, 10_000)  # shorter: the whole record
+    # bounded: the length does not grow with the record
+    for n in (100_000, 1_000_000, 50_000_000):
+        part = spin_excerpt(n, fs, 20.0)
+        assert part.stop - part.start == SPIN_EXCERPT_SAMPLES
+    assert SPIN_EXCERPT_REVOLUTIONS >= 8 * 8  # far above the estimator's 8 revolutions
+
+
+def test_spin_check_on_a_long_record_is_the_excerpt_s_and_finds_the_spin(monkeypatch):
+    """A steady off-nominal spin over 40 excerpts' worth of record: the warning is the one of
+    the middle excerpt alone (same computation: equal strings), it names the true speed (to the
+    rpm printed; the fit's error here is ~1e-5 Hz), and the estimator saw only the excerpt."""
+    fs, f, nominal_rpm = 2000.0, 21.37, 1200.0  # 6.8 % fast
+    n = 40 * SPIN_EXCERPT_SAMPLES
     t = np.arange(n) / fs
-    rng = np.random.default_rng(11)
-    f = 20.37
+    rng = np.random.default_rng(4)
     lines = np.sin(2 * np.pi * f * t) + 0.3 * np.sin(2 * np.pi * 3 * f * t + 1.0)
-    data = np.vstack(
-        [
-            lines + 0.1 * rng.standard_normal(n),
-            np.sign(np.sin(2 * np.pi * f * t)),  # a "tacho" row between the measured ones
-            0.5 * lines + 0.1 * rng.standard_normal(n),
-        ]
-    )
-    rows = [0, 2]
-    whole = estimate_spin(data[rows], fs, 20.0, (0.5, 1.0, 2.0, 3.0), search=0.25).spin_hz
-    got = _spin_in_blocks(data, rows, fs, 20.0, (0.5, 1.0, 2.0, 3.0), 0.25)
-    # one computation summed in another order: the grid values agree to ~1e-13 relative, the
-    # fitted frequency far inside 1e-9 (the spin check prints it to 1e-3 Hz)
-    assert got == pytest.approx(whole, rel=1e-9)
-    assert got == pytest.approx(f, rel=1e-4)  # and it is the spin (noise: ~1e-5 Hz here)
-    contiguous = _spin_in_blocks(data[[0, 2]], [0, 1], fs, 20.0, (0.5, 1.0, 2.0, 3.0), 0.25)
-    assert contiguous == pytest.approx(whole, rel=1e-9)
+    data = np.vstack([lines + 0.1 * rng.standard_normal(n), -0.5 * lines])
+    chans = [ChannelInfo(name=c, quantity="acceleration", unit="m/s^2") for c in ("a1", "a2")]
+    meta = RunMeta(run_id="r", kind="spin", system="seismic", speed_rpm=nominal_rpm)
+    seen = []
+    real = validate.estimate_spin
+
+    def spy(x, *args, **kwargs):
+        seen.append(np.shape(x))
+        return real(x, *args, **kwargs)
+
+    monkeypatch.setattr(validate, "estimate_spin", spy)
+    (msg,) = spin_warnings(data, chans, fs, meta, tolerance=0.05)
+    assert f"spin peak at {f * 60:.0f} rpm ({f:.3f} Hz)" in msg
+    assert seen == [(2, SPIN_EXCERPT_SAMPLES)]
+    part = spin_excerpt(n, fs, nominal_rpm / 60)
+    assert spin_warnings(data[:, part], chans, fs, meta, tolerance=0.05) == [msg]
 
 
 def test_build_run_holds_one_calibrated_record_and_half_a_raw_one(tmp_path):

@@ -12,13 +12,14 @@ stuck at a channel's extreme) and a spin peak far from the nominal speed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mvtest.dsp.harmonics import tacho_reference
-from mvtest.dsp.spin import DEFAULT_SPIN_ORDERS, StreamingSpin
+from mvtest.dsp.spin import DEFAULT_SPIN_ORDERS, estimate_spin
 from mvtest.errors import ValidationError
 from mvtest.io.calibrate import find_source
 from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
@@ -37,11 +38,16 @@ TIME_STEP_TOLERANCE = 1e-2
 CLIP_FRACTION = 0.005
 #: ... or this many consecutive samples there.
 CLIP_RUN = 10
-#: Samples per channel in one block of the chunked checks (the spin estimate's chunks): the
-#: checks' temporaries stay a few MB whatever the record length.
+#: Samples per channel in one block of the chunked checks: the checks' temporaries stay small
+#: whatever the record length.
 CHECK_BLOCK = 1 << 15
-#: Budget of the spin estimate's per-block FFT buffers (bytes).
-SPIN_BLOCK_BYTES = 64 << 20
+#: The spin check looks at this many revolutions at the nominal speed (:func:`spin_excerpt`):
+#: one record bin is then 1/64 of the spin (1.6 %), and the fit resolves the line far inside a
+#: bin (``sigma_hz``), while the warnings are about deviations of a few percent.
+SPIN_EXCERPT_REVOLUTIONS = 64
+#: ... and at least this many samples (3.3 s at 10 kHz): at high speeds 64 revolutions are a
+#: short excerpt whose lines would stand little above the noise floor.
+SPIN_EXCERPT_SAMPLES = 1 << 15
 
 
 def _where(run_id: str, manifest: str, raw_name: str) -> str:
@@ -280,12 +286,13 @@ def spin_warnings(
 
     The spin is measured as reduce measures it: from the tacho when the run has a usable one
     (:func:`mvtest.dsp.harmonics.tacho_reference`), else with the estimator of
-    :func:`mvtest.dsp.spin.estimate_spin` (a harmonic comb over ``orders`` and a joint fit; fed
-    in blocks, see :func:`_spin_in_blocks`) on every measured channel but the tacho — so a
-    strong non-harmonic line near the nominal speed is no spin, and ingest and reduce do not
-    contradict each other. The search band is wider than reduce's
-    (``min(max(3 × tolerance, 0.25), 0.3)``), so that a speed outside the tolerance is found and
-    reported rather than clamped to the band's edge.
+    :func:`mvtest.dsp.spin.estimate_spin` (a harmonic comb over ``orders`` and a joint fit) on
+    every measured channel but the tacho — so a strong non-harmonic line near the nominal speed
+    is no spin, and ingest and reduce do not contradict each other. Unlike reduce, the check
+    looks at the middle :func:`spin_excerpt` of the record only (bounded work per run,
+    whatever its length: a steady run's spin is the same there). The search band is wider than
+    reduce's (``min(max(3 × tolerance, 0.25), 0.3)``), so that a speed outside the tolerance is
+    found and reported rather than clamped to the band's edge.
     """
     if meta.kind != "spin" or meta.speed_rpm <= 0:
         return []
@@ -298,17 +305,22 @@ def spin_warnings(
         ]
     rows = [i for i, c in enumerate(channels) if c.quantity != "tacho"]
     tacho = [i for i, c in enumerate(channels) if c.quantity == "tacho"]
+    part = spin_excerpt(data.shape[1], fs_hz, nominal)
     measured = None
     if tacho:
         try:
-            measured = tacho_reference(data[tacho[0]], fs_hz).spin_hz
+            measured = tacho_reference(data[tacho[0], part], fs_hz).spin_hz
         except ValueError:  # dsp's DspError: no usable pulses; the spectrum decides
             measured = None
     if measured is None:
         if not rows:
             return []
+        # slices, not a fancy index, when the rows are contiguous: no copy of the channels
+        take = slice(rows[0], rows[-1] + 1) if rows == list(range(rows[0], rows[-1] + 1)) else rows
         try:
-            measured = _spin_in_blocks(data, rows, fs_hz, nominal, orders, search)
+            measured = estimate_spin(
+                data[take, part], fs_hz, nominal, orders, search=search
+            ).spin_hz
         except ValueError as exc:  # dsp's DspError: too short, no line above the floor …
             return [f"cannot check the spin speed: {exc}"]
     off = abs(measured - nominal) / nominal
@@ -321,40 +333,18 @@ def spin_warnings(
     return []
 
 
-def _spin_in_blocks(
-    data: np.ndarray,
-    rows: Sequence[int],
-    fs_hz: float,
-    nominal_hz: float,
-    orders: Sequence[float],
-    search: float,
-) -> float:
-    """:func:`~mvtest.dsp.spin.estimate_spin` of ``data[rows]``, fed block by block.
+def spin_excerpt(n_samples: int, fs_hz: float, nominal_hz: float) -> slice:
+    """The samples the spin check looks at: the middle of the record, of bounded length.
 
-    :class:`~mvtest.dsp.spin.StreamingSpin` sums the same transform over contiguous blocks as
-    over the whole record (one computation), but a block's temporaries are a few MB where the
-    whole record's are ~10 × its size (complex FFT buffers per channel). A block costs one
-    FFT of its length plus its longest contiguous band (``k`` grid points), so blocks are at
-    least :data:`CHECK_BLOCK` samples and grow with the grid (the power of two ≥ k, measured
-    the fastest: 0.16 s for a 20 s, 4-channel, 10 kHz record against 0.41 s in one piece),
-    within :data:`SPIN_BLOCK_BYTES`.
+    :data:`SPIN_EXCERPT_REVOLUTIONS` revolutions at the nominal speed, at least
+    :data:`SPIN_EXCERPT_SAMPLES` samples, the whole record when it is shorter. The work and the
+    temporaries of the check are then fixed for a given speed and rate whatever the record's
+    length (a 600 s record costs what a 20 s one does), and it runs as one real FFT per channel
+    in numpy (:func:`~mvtest.dsp.spin.estimate_spin`'s whole-record path), no chunked transform.
+    The middle, not the start: a run's first seconds may still carry the wheel settling.
     """
-    est = StreamingSpin(fs_hz, data.shape[1], nominal_hz, orders, search=search)
-    k = max((e - s for s, e in _contiguous(est.idx)), default=1)
-    # ~4 complex buffers of (block + k) per channel: keep them within SPIN_BLOCK_BYTES
-    cap = SPIN_BLOCK_BYTES // (4 * 16 * len(rows)) - k
-    block = max(CHECK_BLOCK, min(1 << int(k - 1).bit_length(), cap))
-    sel = list(rows)
-    # slices, not a fancy index, when the rows are contiguous: no copy of the channels at all
-    take = slice(sel[0], sel[-1] + 1) if sel == list(range(sel[0], sel[-1] + 1)) else sel
-    for a in range(0, data.shape[1], block):
-        est.update(data[take, a : a + block])
-    return est.result().spin_hz
-
-
-def _contiguous(idx: np.ndarray) -> list[tuple[int, int]]:
-    """``(start, end)`` positions of the runs of consecutive values in sorted ``idx``."""
-    breaks = np.flatnonzero(np.diff(idx) != 1) + 1
-    starts = [0, *breaks.tolist()]
-    ends = [*breaks.tolist(), int(idx.size)]
-    return list(zip(starts, ends, strict=True))
+    want = max(SPIN_EXCERPT_SAMPLES, math.ceil(SPIN_EXCERPT_REVOLUTIONS * fs_hz / nominal_hz))
+    if want >= n_samples:
+        return slice(0, n_samples)
+    start = (n_samples - want) // 2
+    return slice(start, start + want)
