@@ -120,13 +120,13 @@ def test_spin_check_on_a_long_record_is_the_excerpt_s_and_finds_the_spin(monkeyp
     chans = [ChannelInfo(name=c, quantity="acceleration", unit="m/s^2") for c in ("a1", "a2")]
     meta = RunMeta(run_id="r", kind="spin", system="seismic", speed_rpm=nominal_rpm)
     seen = []
-    real = validate.estimate_spin
 
-    def spy(x, *args, **kwargs):
-        seen.append(np.shape(x))
-        return real(x, *args, **kwargs)
+    class Spy(validate.StreamingSpin):
+        def update(self, chunk):
+            seen.append(np.shape(chunk))
+            super().update(chunk)
 
-    monkeypatch.setattr(validate, "estimate_spin", spy)
+    monkeypatch.setattr(validate, "StreamingSpin", Spy)
     (msg,) = spin_warnings(data, chans, fs, meta, tolerance=0.05)
     assert f"spin peak at {f * 60:.0f} rpm ({f:.3f} Hz)" in msg
     assert seen == [(2, SPIN_EXCERPT_SAMPLES)]
@@ -191,3 +191,48 @@ def test_run_file_paths_resolve_as_path_resolve(tmp_path):
     ):
         for _ in range(2):  # the second time from the folder cache
             assert ctx._resolve(rel) == (tmp_path / rel).resolve(), rel
+
+
+def test_spin_screen_gives_the_warnings_of_the_whole_estimate(monkeypatch):
+    """The comb screen (:func:`validate._surely_within`) against the estimate with its fit, on
+    random runs: spin 0–3 % or 0–12 % off nominal, noise, random order amplitudes, half of them with a
+    strong non-harmonic line in the search band. The warnings must be the same strings."""
+    fs, n = 2000.0, 6000
+    chans = [ChannelInfo(name=c, quantity="acceleration", unit="m/s^2") for c in ("a1", "a2")]
+    meta = RunMeta(run_id="r", kind="spin", system="seismic", speed_rpm=1200.0)
+    rng = np.random.default_rng(2024)
+    t = np.arange(n) / fs
+    real = validate._surely_within
+    screened = warned = 0
+    took: list[bool] = []
+
+    def spy(*args):
+        took.append(real(*args))
+        return took[-1]
+
+    for case in range(60):
+        # half the runs near nominal (the screen's side), half anywhere up to 12 % off
+        off = 0.03 if case % 4 < 2 else 0.12
+        f = 20.0 * (1 + rng.uniform(-off, off))
+        amps = rng.uniform(0.05, 1.0, size=4) * (rng.random(4) < 0.8)
+        amps[rng.integers(0, 4)] = 1.0  # at least one order carries a line
+        lines = sum(
+            a * np.cos(2 * np.pi * o * f * t + rng.uniform(0, 6.3))
+            for o, a in zip((0.5, 1.0, 2.0, 3.0), amps, strict=True)
+        )
+        if case % 2:
+            lines = lines + 2.0 * np.cos(2 * np.pi * 20.0 * rng.uniform(0.8, 1.2) * t)
+        noise = 10.0 ** rng.uniform(-3, -0.5)
+        data = np.vstack(
+            [lines + noise * rng.standard_normal(n), -0.6 * lines + noise * rng.standard_normal(n)]
+        )
+        took.clear()
+        monkeypatch.setattr(validate, "_surely_within", spy)
+        got = spin_warnings(data, chans, fs, meta, tolerance=0.05)
+        monkeypatch.setattr(validate, "_surely_within", lambda *a: False)
+        want = spin_warnings(data, chans, fs, meta, tolerance=0.05)
+        assert got == want, (case, f)
+        screened += bool(took and took[0])
+        warned += bool(want)
+    # both sides of the decision are exercised
+    assert screened >= 15 and warned >= 10, (screened, warned)

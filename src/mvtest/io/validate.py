@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mvtest.dsp.harmonics import tacho_reference
-from mvtest.dsp.spin import DEFAULT_SPIN_ORDERS, estimate_spin
+from mvtest.dsp.spin import DEFAULT_SPIN_ORDERS, StreamingSpin
 from mvtest.errors import ValidationError
 from mvtest.io.calibrate import find_source
 from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
@@ -48,6 +48,9 @@ SPIN_EXCERPT_REVOLUTIONS = 64
 #: ... and at least this many samples (3.3 s at 10 kHz): at high speeds 64 revolutions are a
 #: short excerpt whose lines would stand little above the noise floor.
 SPIN_EXCERPT_SAMPLES = 1 << 15
+#: The spin check skips the estimate's fit when the comb's pick is this many record bins (of the
+#: excerpt) inside the tolerance (:func:`_surely_within`).
+SCREEN_BINS = 2.0
 
 
 def _where(run_id: str, manifest: str, raw_name: str) -> str:
@@ -318,9 +321,11 @@ def spin_warnings(
         # slices, not a fancy index, when the rows are contiguous: no copy of the channels
         take = slice(rows[0], rows[-1] + 1) if rows == list(range(rows[0], rows[-1] + 1)) else rows
         try:
-            measured = estimate_spin(
-                data[take, part], fs_hz, nominal, orders, search=search
-            ).spin_hz
+            est = StreamingSpin(fs_hz, part.stop - part.start, nominal, orders, search=search)
+            est.update(data[take, part])
+            if _surely_within(est, nominal, tolerance):
+                return []
+            measured = est.result().spin_hz
         except ValueError as exc:  # dsp's DspError: too short, no line above the floor …
             return [f"cannot check the spin speed: {exc}"]
     off = abs(measured - nominal) / nominal
@@ -331,6 +336,28 @@ def spin_warnings(
             f"(tolerance {100 * tolerance:g} %)"
         ]
     return []
+
+
+def _surely_within(est: StreamingSpin, nominal_hz: float, tolerance: float) -> bool:
+    """Whether the estimate's harmonic comb alone shows the spin is within ``tolerance``.
+
+    The estimate's fit starts at the comb's fundamental and moves it by a fraction of a
+    record bin (its windows are ±6 bins around the comb's lines): a comb pick more than
+    :data:`SCREEN_BINS` bins inside the tolerance cannot give a warning, so the fit (most of the
+    estimate's cost, a fixed ~30 ms a run) is made only near or beyond the tolerance, or when
+    the comb fails (the fit then gives the same message). ``tests/test_ingest_memory.py``
+    checks the screen against the whole estimate over random runs.
+    """
+    try:
+        f0 = est._comb()
+    except ValueError:  # no line: the whole estimate says why
+        return False
+    # the estimate's own guard against a constant signal comes before its comb
+    mean = est._sum / est.n_total
+    var = est._sum2 / est.n_total - mean**2
+    if np.all(var <= 1e-24 * np.maximum(mean**2, 1e-300)):
+        return False
+    return abs(f0 - nominal_hz) <= tolerance * nominal_hz - SCREEN_BINS * est.df
 
 
 def spin_excerpt(n_samples: int, fs_hz: float, nominal_hz: float) -> slice:
