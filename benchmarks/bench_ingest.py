@@ -16,11 +16,12 @@ TDMS run (``--long-s`` seconds, 10 kHz, 4 channels), then times, alternately and
   durable the cheapest way (one fsync per file and one of the directory, at the end);
 * ``mvtest ingest MANIFEST --store S --quiet``: the console command (``python -m mvtest``).
 
-Both times include interpreter start-up and imports. Printed per case: source MB/s of each, the
-ratio mvtest / baseline (issue 9 target ≤ 1.5×), and each process' peak RSS (``os.wait4``) against
-the calibrated size of the largest run (target ≤ 1.5× one run's calibrated data). Finally the
-imports of a real ``mvtest ingest`` (``-X importtime``): the cumulative time of the heavy modules
-it pulled in, and of ``mvtest ingest --help``.
+Both times include interpreter start-up and imports (from compiled bytecode, as installed
+packages are: ``use_bytecode_cache``; one untimed warm-up run of each first). Printed per case:
+source MB/s of each, the ratio mvtest / baseline (issue 9 target ≤ 1.5×), and each process' peak
+RSS (``os.wait4``) against the calibrated size of the largest run (target ≤ 1.5× one run's
+calibrated data). Finally the imports of a real ``mvtest ingest`` (``-X importtime``): the
+cumulative time of the heavy modules it pulled in, and of ``mvtest ingest --help``.
 """
 
 from __future__ import annotations
@@ -177,8 +178,38 @@ _HWM = (
 _MVTEST = _HWM + "import runpy\nrunpy.run_module('mvtest', run_name='__main__', alter_sys=True)\n"
 
 
+#: Environment of every measured process, set by :func:`use_bytecode_cache`.
+ENV: dict[str, str] | None = None
+
+
+def use_bytecode_cache(root: Path) -> None:
+    """Let the measured processes read compiled bytecode, as an installed mvtest does.
+
+    With ``PYTHONDONTWRITEBYTECODE`` set (as in some CI and sandbox shells) nothing under
+    ``src/`` is ever compiled to ``.pyc``: each ``mvtest`` process would compile every module it
+    imports (~0.15 s) while numpy, h5py and the format libraries, installed with their bytecode,
+    do not — an overhead of the benchmark's setup, not of mvtest. Bytecode goes to a cache
+    under ``root`` (``PYTHONPYCACHEPREFIX``), never into the source tree; warmed up before any
+    timing by :func:`warm_up`.
+    """
+    global ENV
+    ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    ENV["PYTHONPYCACHEPREFIX"] = str(root / "pycache")
+
+
+def warm_up(root: Path, manifest: Path, files: list[Path], fmt: str) -> None:
+    """One untimed run of each process of a case: compiles what it imports into the cache."""
+    out = root / f"warm-bare-{fmt}"
+    out.mkdir()
+    timed([sys.executable, "-c", BASELINE, fmt, str(out), *map(str, files[:1])])
+    timed([*mvtest_cmd(), "ingest", str(manifest), "--store", str(root / f"warm-{fmt}"), "-q"])
+    shutil.rmtree(out)
+    shutil.rmtree(root / f"warm-{fmt}")
+
+
 def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
-    """(wall s, peak RSS MB, stderr) of one process."""
+    """(wall s, peak RSS MB, stderr) of one process (in :data:`ENV` by default)."""
+    env = ENV if env is None else env
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     assert proc.stderr is not None
@@ -199,6 +230,7 @@ def mvtest_cmd() -> list[str]:
 
 def bench_case(root: Path, fmt: str, manifest: Path, files: list[Path], n: int, repeat: int):
     lib_fmt = "tdms" if fmt == "long" else fmt
+    warm_up(root, manifest, files, lib_fmt)
     base_t, base_rss, ing_t, ing_rss = [], [], [], []
     for k in range(repeat):
         out = root / f"bare-{fmt}-{k}"
@@ -266,6 +298,7 @@ def main() -> None:
     ap.add_argument("--formats", default="tdms,csv,uff,mat,long")
     args = ap.parse_args()
     root = Path(tempfile.mkdtemp(prefix="mvtest-bench-ingest-"))
+    use_bytecode_cache(root)
     try:
         n = int(args.seconds * FS_HZ)
         print(

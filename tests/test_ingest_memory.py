@@ -95,15 +95,18 @@ def test_nan_count_across_blocks_and_a_sum_that_overflows():
 
 def test_spin_excerpt_is_the_bounded_middle_of_the_record():
     fs = 10_000.0
-    # 64 revolutions at 20 Hz are 32,000 samples, under the 32,768-sample floor
+    # 64 revolutions at 20 Hz are 32,000 samples: 32,768 (a power of two) the next fast length
     assert spin_excerpt(6_000_000, fs, 20.0) == slice(2_983_616, 3_016_384)
-    # at 2 Hz the 64 revolutions (320,000 samples) decide
-    assert spin_excerpt(6_000_000, fs, 2.0) == slice(2_840_000, 3_160_000)
+    # at 2 Hz 320,000 samples: 327,680 = 5/4 × 2^18
+    assert spin_excerpt(6_000_000, fs, 2.0) == slice(2_836_160, 3_163_840)
+    # at 200 Hz 64 revolutions are 3,200 samples: the floor decides
+    assert spin_excerpt(6_000_000, fs, 200.0) == slice(2_991_808, 3_008_192)
+    assert SPIN_EXCERPT_SAMPLES == 1 << 14
     assert spin_excerpt(10_000, fs, 20.0) == slice(0, 10_000)  # shorter: the whole record
     # bounded: the length does not grow with the record
     for n in (100_000, 1_000_000, 50_000_000):
         part = spin_excerpt(n, fs, 20.0)
-        assert part.stop - part.start == SPIN_EXCERPT_SAMPLES
+        assert part.stop - part.start == 32_768
     assert SPIN_EXCERPT_REVOLUTIONS >= 8 * 8  # far above the estimator's 8 revolutions
 
 
@@ -129,7 +132,7 @@ def test_spin_check_on_a_long_record_is_the_excerpt_s_and_finds_the_spin(monkeyp
     monkeypatch.setattr(validate, "StreamingSpin", Spy)
     (msg,) = spin_warnings(data, chans, fs, meta, tolerance=0.05)
     assert f"spin peak at {f * 60:.0f} rpm ({f:.3f} Hz)" in msg
-    assert seen == [(2, SPIN_EXCERPT_SAMPLES)]
+    assert seen == [(2, SPIN_EXCERPT_SAMPLES)]  # 64 revolutions: 6,400 samples, under the floor
     part = spin_excerpt(n, fs, nominal_rpm / 60)
     assert spin_warnings(data[:, part], chans, fs, meta, tolerance=0.05) == [msg]
 
@@ -195,8 +198,8 @@ def test_run_file_paths_resolve_as_path_resolve(tmp_path):
 
 def test_spin_screen_gives_the_warnings_of_the_whole_estimate(monkeypatch):
     """The comb screen (:func:`validate._surely_within`) against the estimate with its fit, on
-    random runs: spin 0–3 % or 0–12 % off nominal, noise, random order amplitudes, half of them with a
-    strong non-harmonic line in the search band. The warnings must be the same strings."""
+    random runs: spin 0–3 % or 0–12 % off nominal, noise, random order amplitudes, half of them
+    with a strong non-harmonic line in the search band. The warnings must be the same strings."""
     fs, n = 2000.0, 6000
     chans = [ChannelInfo(name=c, quantity="acceleration", unit="m/s^2") for c in ("a1", "a2")]
     meta = RunMeta(run_id="r", kind="spin", system="seismic", speed_rpm=1200.0)

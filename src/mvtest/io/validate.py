@@ -45,9 +45,9 @@ CHECK_BLOCK = 1 << 15
 #: one record bin is then 1/64 of the spin (1.6 %), and the fit resolves the line far inside a
 #: bin (``sigma_hz``), while the warnings are about deviations of a few percent.
 SPIN_EXCERPT_REVOLUTIONS = 64
-#: ... and at least this many samples (3.3 s at 10 kHz): at high speeds 64 revolutions are a
+#: ... and at least this many samples (1.6 s at 10 kHz): at high speeds 64 revolutions are a
 #: short excerpt whose lines would stand little above the noise floor.
-SPIN_EXCERPT_SAMPLES = 1 << 15
+SPIN_EXCERPT_SAMPLES = 1 << 14
 #: The spin check skips the estimate's fit when the comb's pick is this many record bins (of the
 #: excerpt) inside the tolerance (:func:`_surely_within`).
 SCREEN_BINS = 2.0
@@ -364,13 +364,17 @@ def spin_excerpt(n_samples: int, fs_hz: float, nominal_hz: float) -> slice:
     """The samples the spin check looks at: the middle of the record, of bounded length.
 
     :data:`SPIN_EXCERPT_REVOLUTIONS` revolutions at the nominal speed, at least
-    :data:`SPIN_EXCERPT_SAMPLES` samples, the whole record when it is shorter. The work and the
+    :data:`SPIN_EXCERPT_SAMPLES` samples (rounded up to a fast FFT length), the whole record
+    when it is shorter. The work and the
     temporaries of the check are then fixed for a given speed and rate whatever the record's
     length (a 600 s record costs what a 20 s one does), and it runs as one real FFT per channel
     in numpy (:func:`~mvtest.dsp.spin.estimate_spin`'s whole-record path), no chunked transform.
     The middle, not the start: a run's first seconds may still carry the wheel settling.
     """
     want = max(SPIN_EXCERPT_SAMPLES, math.ceil(SPIN_EXCERPT_REVOLUTIONS * fs_hz / nominal_hz))
+    # up to a length whose FFT is fast (2^k × 1, 5/4, 3/2, 7/4 or 2): at most 1.25 × longer
+    top = 1 << (want.bit_length() - 1)
+    want = next(c * top // 4 for c in range(4, 9) if c * top // 4 >= want)
     if want >= n_samples:
         return slice(0, n_samples)
     start = (n_samples - want) // 2
