@@ -16,7 +16,6 @@ import dataclasses
 import datetime as dt
 import hashlib
 import json
-import multiprocessing as mp
 import os
 import re
 import signal
@@ -602,6 +601,8 @@ def _ingest_parallel(
     total: int,
 ) -> None:
     """Read runs in ``jobs`` worker processes, at most ``jobs`` in flight; write them here."""
+    import multiprocessing as mp  # here: a serial ingest does not pay for its import
+
     # fork: workers start without re-importing scipy & co and get the campaign without pickling.
     with cf.ProcessPoolExecutor(
         max_workers=jobs,

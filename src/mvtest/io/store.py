@@ -1048,6 +1048,12 @@ class Store:
             self._index = None  # re-read (and re-checked) next time
 
     def _rewrite_index(self, index: Mapping[str, tuple[list[int], dict[str, Any]]]) -> None:
+        """Write the index anew: renamed into place (readers see the old or the new one whole).
+
+        Not fsync'ed, like the appends: the index is a cache checked against the run files, so
+        one lost, empty or torn by a crash only makes the next reader open those files (a bad
+        header is a fresh index, a bad line is ignored) — two fsyncs less per ingest.
+        """
         path = self.root / _INDEX
         tmp = _tmp_name(path)
         try:
@@ -1057,7 +1063,7 @@ class Store:
                     k, r = index[name]
                     line = json.dumps({"file": name, "stat": k, "run": r}, sort_keys=True)
                     fh.write(line.encode() + b"\n")
-            _commit(tmp, path)
+            os.replace(tmp, path)
         except BaseException:
             with contextlib.suppress(OSError):
                 tmp.unlink()
