@@ -16,6 +16,7 @@ from mvtest.io import validate
 from mvtest.io.build import build_run
 from mvtest.io.calibrate import calibrate
 from mvtest.io.manifest import ChannelSpec, load_manifest
+from mvtest.io.readers import tdms_reader
 from mvtest.io.run import ChannelInfo, RawRecording, RunMeta
 from mvtest.io.validate import (
     CHECK_BLOCK,
@@ -55,6 +56,51 @@ def test_calibrate_release_gives_the_same_rows_and_empties_the_recording():
     # the same multiplication either way: bit for bit
     assert data.tobytes() == keep.tobytes()
     np.testing.assert_array_equal(data[2], data[0])
+
+
+def test_calibrate_scales_a_reader_block_in_place_to_the_same_bits():
+    """Rows of one float64 block (the TDMS reader's), in another order than the map's and with
+    an unused row: the same SI rows as from separate arrays, bit for bit, in the block itself."""
+    rng = np.random.default_rng(8)
+    block = rng.standard_normal((4, 5000))
+    chans = {"x": block[0], "a2": block[1], "a1": block[2], "a3": block[3]}  # x unused
+    specs = {"a1": _spec("a1"), "a2": _spec("a2", sign=-1), "a3": _spec("a3")}
+    copies = {k: v.copy() for k, v in chans.items()}
+    want, _ = calibrate(RawRecording(Path("r.tdms"), copies), specs, run_id="r", manifest="m")
+    raw = RawRecording(Path("r.tdms"), dict(chans))
+    data, infos = calibrate(raw, specs, run_id="r", manifest="m", release=True)
+    assert [i.name for i in infos] == ["a1", "a2", "a3"]
+    assert data.tobytes() == want.tobytes()
+    assert np.shares_memory(data, block) and data.flags.c_contiguous  # no second record
+    assert raw.channels == {}
+    # a column used twice cannot be scaled in place twice: the copying path, same result
+    block = rng.standard_normal((2, 300))
+    specs2 = {"a1": _spec("a1"), "a3": _spec("a3", source="a1"), "a2": _spec("a2")}
+    chans = {"a1": block[0], "a2": block[1]}
+    want, _ = calibrate(
+        RawRecording(Path("r.tdms"), {k: v.copy() for k, v in chans.items()}),
+        specs2,
+        run_id="r",
+        manifest="m",
+    )
+    data, _ = calibrate(
+        RawRecording(Path("r.tdms"), dict(chans)), specs2, run_id="r", manifest="m", release=True
+    )
+    assert data.tobytes() == want.tobytes() and not np.shares_memory(data, block)
+
+
+def test_tdms_reader_reads_equal_channels_into_one_block(tmp_path):
+    """The values as written (the writer stores float32; the block holds them as float64,
+    exactly), every channel a row of one array."""
+    rng = np.random.default_rng(9)
+    x = {k: rng.standard_normal(4321) for k in ("a1", "a2", "a3")}
+    start = dt.datetime(2024, 1, 1, tzinfo=dt.UTC)
+    write_tdms(tmp_path / "r.tdms", "seismic", x, dict.fromkeys(x, "V"), 2048.0, start, {})
+    raw = tdms_reader.read(tmp_path / "r.tdms")
+    rows = list(raw.channels.values())
+    assert rows[0].base is not None and all(r.base is rows[0].base for r in rows)
+    for k, v in x.items():
+        np.testing.assert_array_equal(raw.channels[f"seismic/{k}"], v.astype(np.float32))
 
 
 def test_longest_run_from_indices_matches_a_mask_scan():
@@ -137,13 +183,16 @@ def test_spin_check_on_a_long_record_is_the_excerpt_s_and_finds_the_spin(monkeyp
     assert spin_warnings(data[:, part], chans, fs, meta, tolerance=0.05) == [msg]
 
 
-def test_build_run_holds_one_calibrated_record_and_half_a_raw_one(tmp_path):
-    """Peak traced memory of build_run: float32 raw (½) + calibrated float64 (1) at most.
+@pytest.mark.parametrize("kind", ["noise", "spin"])
+def test_build_run_holds_one_calibrated_record_and_one_raw_channel(tmp_path, kind):
+    """Peak traced memory of build_run: the float64 block, scaled in place (1), plus one raw
+    channel as npTDMS reads it (float32, 1/8) and its read buffers (~1/8), at most.
 
-    Before, the raw record stayed whole until calibration ended and Run copied the calibrated
-    array (2.0×). tracemalloc counts numpy's buffers when allocated (the calibrated array
-    whole at once), so 1.5× is the exact expectation; 1.6× leaves room for the checks' blocks
-    and the hash thread's 1 MiB reads.
+    Before, the raw record (float32, ½) and the calibrated array (1) were both allocated (1.5×;
+    2.0× before that, when Run copied), and the spin check's transforms over the whole record
+    took it to 3.6×. tracemalloc counts numpy's buffers when allocated, so 1.25× is the
+    expectation; 1.4× leaves room for the checks' blocks (the spin excerpt's FFT: 16,384
+    samples) and the hash thread's 1 MiB reads.
     """
     n = 1 << 20
     rng = np.random.default_rng(5)
@@ -151,9 +200,10 @@ def test_build_run_holds_one_calibrated_record_and_half_a_raw_one(tmp_path):
     units = dict.fromkeys(x, "V")
     start = dt.datetime(2024, 1, 1, tzinfo=dt.UTC)
     write_tdms(tmp_path / "r.tdms", "seismic", x, units, 2048.0, start, {})
+    speed = "speed_rpm = 1200\n" if kind == "spin" else ""
     (tmp_path / "m.toml").write_text(
         f'[campaign]\nname = "mem"\n\n{RIG}\n[[runs]]\nid = "r"\nfile = "r.tdms"\n'
-        'kind = "noise"\nsystem = "seismic"\nplane = "yz"\n'
+        f'kind = "{kind}"\nsystem = "seismic"\nplane = "yz"\n{speed}'
     )
     campaign = load_manifest(tmp_path / "m.toml")
     spec = campaign.runs[0]
@@ -166,7 +216,7 @@ def test_build_run_holds_one_calibrated_record_and_half_a_raw_one(tmp_path):
         tracemalloc.stop()
     calibrated = run.data.nbytes
     assert calibrated == 4 * n * 8
-    assert peak <= 1.6 * calibrated, f"peak {peak / calibrated:.2f}x the calibrated record"
+    assert peak <= 1.4 * calibrated, f"peak {peak / calibrated:.2f}x the calibrated record"
     assert not run.data.flags.writeable
 
 

@@ -173,6 +173,72 @@ def find_source(raw: RawRecording, source: str) -> str | None:
     return key if key in raw.channels else None
 
 
+#: Samples per piece when two rows of a block are swapped (a small buffer, not a whole row).
+_SWAP_CHUNK = 1 << 16
+
+
+def _block_rows(raw: RawRecording, keys: list[str]) -> tuple[np.ndarray, list[int]] | None:
+    """``(block, rows)`` if every ``keys`` channel is a whole row of one float64 block.
+
+    The block: a writeable, C-contiguous, float64 2-D array (the TDMS reader's); ``rows`` the
+    row of each key. Anything else (separate arrays, a column used twice, read-only pandas
+    columns): None.
+    """
+    if len(set(keys)) != len(keys):
+        return None
+    first = raw.channels[keys[0]]
+    base = first.base if isinstance(first, np.ndarray) else None
+    if not (
+        isinstance(base, np.ndarray)
+        and base.ndim == 2
+        and base.dtype == np.float64
+        and base.flags.c_contiguous
+        and base.flags.writeable
+        and base.shape[1] > 0
+    ):
+        return None
+    rows = []
+    for key in keys:
+        x = raw.channels[key]
+        if not (
+            isinstance(x, np.ndarray)
+            and x.base is base
+            and x.dtype == np.float64
+            and x.shape == (base.shape[1],)
+            and x.strides == (8,)
+        ):
+            return None
+        row, rem = divmod(x.ctypes.data - base.ctypes.data, base.strides[0])
+        if rem or not 0 <= row < base.shape[0]:
+            return None
+        rows.append(row)
+    return base, rows
+
+
+def _gather_rows(block: np.ndarray, rows: list[int]) -> np.ndarray:
+    """Move rows ``rows`` of ``block`` to its first rows, in that order (swaps, in place).
+
+    Returns the view ``block[:len(rows)]``. Swapping moves each sample's bits unchanged; the
+    rows left behind are the unused ones.
+    """
+    at = list(range(block.shape[0]))  # position -> the original row held there
+    pos = list(range(block.shape[0]))  # original row -> its position
+    buf = np.empty(min(_SWAP_CHUNK, block.shape[1]))
+    for j, r in enumerate(rows):
+        p = pos[r]
+        if p == j:
+            continue
+        for a in range(0, block.shape[1], buf.size):
+            m = min(buf.size, block.shape[1] - a)
+            buf[:m] = block[j, a : a + m]
+            block[j, a : a + m] = block[p, a : a + m]
+            block[p, a : a + m] = buf[:m]
+        other = at[j]
+        at[j], at[p] = r, other
+        pos[r], pos[other] = j, p
+    return block[: len(rows)]
+
+
 def calibrate(
     raw: RawRecording,
     specs: Mapping[str, ChannelSpec],
@@ -196,7 +262,10 @@ def calibrate(
     release : bool
         Hand the raw samples over: ``raw.channels`` (a mutable mapping) is emptied, each
         channel dropped as soon as its row is scaled, so the raw and the calibrated record are
-        never both whole in memory (peak: the calibrated array plus one raw channel).
+        never both whole in memory (peak: the calibrated array plus one raw channel). When the
+        channels the map uses are rows of one writeable float64 block (the TDMS reader reads
+        them so), they are moved to its first rows in the map's order and scaled in place, and
+        ``data`` is a view of those rows: no second record at all.
 
     Returns
     -------
@@ -263,6 +332,16 @@ def calibrate(
         desc = ", ".join(f"{k} {v}" for k, v in lengths.items())
         raise ValidationError(f"{where}: channels differ in length (samples: {desc})")
     n = next(iter(lengths.values()), 0)
+    found = _block_rows(raw, [key for key, _ in rows]) if release and rows else None
+    if found is not None:
+        # The reader's own block (the TDMS reader's rows), handed over: put in the map's order
+        # and scaled where it lies. The same multiplication as below (float64 × factor), so
+        # the same bits.
+        raw.channels.clear()  # type: ignore[attr-defined]
+        data = _gather_rows(*found)
+        for (_key, factor), x in zip(rows, data, strict=True):
+            np.multiply(x, factor, out=x)
+        return data, tuple(infos)
     last_use = {key: i for i, (key, _) in enumerate(rows)}
     if release:  # the channels the map does not use go at once
         for key in [k for k in raw.channels if k not in last_use]:

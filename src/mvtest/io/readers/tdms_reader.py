@@ -4,8 +4,9 @@ Every channel is named ``group/channel``; a channel name that is unique across g
 accepted alone (``metadata["aliases"]``). The sample rate comes from the waveform property
 ``wf_increment`` (s), the start time from ``wf_start_time``, units from ``unit_string``. A channel
 named ``time``/``t``/``time_s`` without ``wf_increment`` is taken as the time axis. The file is
-read channel by channel (streaming mode): each channel is an array of its own, which calibration
-frees as soon as it has scaled it.
+read channel by channel (streaming mode), into the rows of one float64 block when the channels
+have one length (calibration scales them in place), else each into an array of its own (which
+calibration frees as soon as it has scaled it).
 """
 
 from __future__ import annotations
@@ -94,13 +95,41 @@ def _increment(path: Path, key: str, value: object) -> float:
     return inc
 
 
+def _read_one(ch: Any, key: str, path: Path, offset: int = 0, length: int | None = None) -> Any:
+    """``ch.read_data(offset, length)``, a failure as a one-line ReaderError naming the channel."""
+    try:
+        return ch.read_data(offset, length)  # a fresh array: ours alone, freed when we drop it
+    except Exception as exc:  # npTDMS: ValueError/EOFError/struct.error on cut bytes
+        raise ReaderError(
+            f"{path}: channel {shown(key)}: cannot read its samples "
+            f"(corrupt or truncated: {type(exc).__name__})"
+        ) from None
+
+
+def _into_row(ch: Any, key: str, path: Path, row: np.ndarray) -> bool:
+    """Read a channel into ``row`` (float64); False, leaving it, if it is not that long.
+
+    One ``read_data`` of the whole channel (npTDMS reads a segment's whole channel for any
+    slice of it: pieces would cost a read each), copied into the row and dropped: memory is
+    the block plus one channel in the file's type. The float64 cast is the one calibration
+    would make (``np.multiply(..., dtype=float64)``): the same samples either way.
+    """
+    data = _read_one(ch, key, path)
+    if data.shape != row.shape:
+        return False  # fewer samples than the header says: kept as read
+    row[:] = data
+    return True
+
+
 def _read_channels(tdms: Any, path: Path) -> tuple[Any, ...]:
     """The numeric channels of an open TDMS file, each read on its own, and their properties.
 
-    Streaming mode (``TdmsFile.open``, one ``read_data`` per channel), not ``TdmsFile.read``:
-    that one keeps every channel in the file object, whose reference cycles hold all the
-    samples until the garbage collector runs, so calibration could not free a raw channel as
-    soon as it is scaled (and it reads the channels the map does not use just the same).
+    Streaming mode (``TdmsFile.open``, ``read_data`` per channel), not ``TdmsFile.read``: that
+    one keeps every channel in the file object, whose reference cycles hold all the samples
+    until the garbage collector runs. When the sample channels all have one length, they are
+    read into the rows of one float64 block (:func:`_into_row`): calibration then
+    scales them in place (:func:`mvtest.io.calibrate.calibrate`, ``release=True``) instead of
+    copying them into a new array — one record in memory, not a raw and a calibrated one.
     """
     channels: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
@@ -109,34 +138,40 @@ def _read_channels(tdms: Any, path: Path) -> tuple[Any, ...]:
     plain: dict[str, list[str]] = {}
     time_s = None
     props_kept: dict[str, dict[str, str]] = {}
+    found = []  # (channel, key, properties) of the numeric channels, in file order
     for group in tdms.groups():
         for ch in group.channels():
-            key = f"{group.name}/{ch.name}"
-            props = dict(ch.properties)
             if ch.dtype is None or np.dtype(ch.dtype).kind not in "fiu":
                 continue  # strings, timestamps: not samples (and not read)
-            try:
-                data = ch.read_data()  # a fresh array: ours alone, freed when we drop it
-            except Exception as exc:  # npTDMS: ValueError/EOFError/struct.error on cut bytes
-                raise ReaderError(
-                    f"{path}: channel {shown(key)}: cannot read its samples "
-                    f"(corrupt or truncated: {type(exc).__name__})"
-                ) from None
-            if is_time_name(ch.name):
-                time_s = np.asarray(data, dtype=np.float64)
-                continue
-            channels[key] = np.asarray(data)
-            units[key] = str(props.get("unit_string", ""))
-            if "wf_increment" in props:
-                increments[key] = _increment(path, key, props["wf_increment"])
-            if "wf_start_time" in props:
-                starts.append(to_datetime(props["wf_start_time"]))
-            plain.setdefault(ch.name, []).append(key)
-            props_kept[key] = {
-                k: str(v)
-                for k, v in props.items()
-                if k not in ("wf_increment", "wf_start_time", "unit_string")
-            }
+            found.append((ch, f"{group.name}/{ch.name}", dict(ch.properties)))
+    samples = [ch for ch, _, _ in found if not is_time_name(ch.name)]
+    lengths = {len(ch) for ch in samples}
+    block = None
+    if len(lengths) == 1 and (n := lengths.pop()) > 0:
+        block = np.empty((len(samples), n))  # pages are touched as rows are filled
+    row = 0
+    for ch, key, props in found:
+        if is_time_name(ch.name):
+            time_s = np.asarray(_read_one(ch, key, path), dtype=np.float64)
+            continue
+        if block is not None and _into_row(ch, key, path, block[row]):
+            data = block[row]
+            row += 1
+        else:
+            block = None  # this one and the rest each in an array of its own, as read
+            data = np.asarray(_read_one(ch, key, path))
+        channels[key] = data
+        units[key] = str(props.get("unit_string", ""))
+        if "wf_increment" in props:
+            increments[key] = _increment(path, key, props["wf_increment"])
+        if "wf_start_time" in props:
+            starts.append(to_datetime(props["wf_start_time"]))
+        plain.setdefault(ch.name, []).append(key)
+        props_kept[key] = {
+            k: str(v)
+            for k, v in props.items()
+            if k not in ("wf_increment", "wf_start_time", "unit_string")
+        }
     return channels, units, increments, starts, plain, time_s, props_kept
 
 
