@@ -18,9 +18,10 @@ TDMS run (``--long-s`` seconds, 10 kHz, 4 channels), then times, alternately and
 
 Both times include interpreter start-up and imports (from compiled bytecode, as installed
 packages are: ``use_bytecode_cache``; one untimed warm-up run of each first). Printed per case:
-source MB/s of each, the ratio mvtest / baseline (issue 9 target ≤ 1.5×), and each process' peak
+source MB/s of each, the ratio mvtest / baseline (issue 9 target ≤ 1.5×), each process' peak
 RSS (``os.wait4``) against the calibrated size of the largest run (target ≤ 1.5× one run's
-calibrated data). Finally the imports of a real ``mvtest ingest`` (``-X importtime``): the
+calibrated data), and the CPU seconds of each (user + system, best of the repeats: steadier
+than the wall time on a loaded machine; threads count, so CPU can exceed wall). Finally the imports of a real ``mvtest ingest`` (``-X importtime``): the
 cumulative time of the heavy modules it pulled in, and of ``mvtest ingest --help``.
 """
 
@@ -207,6 +208,11 @@ def warm_up(root: Path, manifest: Path, files: list[Path], fmt: str) -> None:
     shutil.rmtree(root / f"warm-{fmt}")
 
 
+#: CPU seconds (user + system) of the last :func:`timed` process: steadier than its wall time
+#: on a loaded machine, where the wall time is mostly waiting for a core.
+LAST_CPU = [0.0]
+
+
 def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
     """(wall s, peak RSS MB, stderr) of one process (in :data:`ENV` by default)."""
     env = ENV if env is None else env
@@ -216,6 +222,7 @@ def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, flo
     err = proc.stderr.read().decode()
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
+    LAST_CPU[0] = usage.ru_utime + usage.ru_stime
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
         raise RuntimeError(f"{cmd[:4]} failed ({proc.returncode}): {err[-2000:]}")
@@ -231,7 +238,7 @@ def mvtest_cmd() -> list[str]:
 def bench_case(root: Path, fmt: str, manifest: Path, files: list[Path], n: int, repeat: int):
     lib_fmt = "tdms" if fmt == "long" else fmt
     warm_up(root, manifest, files, lib_fmt)
-    base_t, base_rss, ing_t, ing_rss = [], [], [], []
+    base_t, base_rss, ing_t, ing_rss, base_cpu, ing_cpu = [], [], [], [], [], []
     for k in range(repeat):
         out = root / f"bare-{fmt}-{k}"
         out.mkdir()
@@ -240,10 +247,12 @@ def bench_case(root: Path, fmt: str, manifest: Path, files: list[Path], n: int, 
         )
         base_t.append(w)
         base_rss.append(r)
+        base_cpu.append(LAST_CPU[0])
         store = root / f"store-{fmt}-{k}"
         w, r, _ = timed([*mvtest_cmd(), "ingest", str(manifest), "--store", str(store), "-q"])
         ing_t.append(w)
         ing_rss.append(r)
+        ing_cpu.append(LAST_CPU[0])
         shutil.rmtree(out)
         if k < repeat - 1:
             shutil.rmtree(store)
@@ -258,7 +267,8 @@ def bench_case(root: Path, fmt: str, manifest: Path, files: list[Path], n: int, 
         f"{tb:6.2f} s | mvtest {size / ti:7.1f} MB/s {ti:6.2f} s | mvtest/bare {ti / tb:5.2f}x | "
         f"peak RSS bare {min(base_rss):4.0f} MB, mvtest {min(ing_rss):4.0f} MB, mvtest over idle "
         f"{min(ing_rss) - idle:4.0f} MB = {(min(ing_rss) - idle) / calibrated:4.2f}x one run's "
-        f"calibrated {calibrated:.1f} MB"
+        f"calibrated {calibrated:.1f} MB | CPU s bare {min(base_cpu):.2f}, mvtest "
+        f"{min(ing_cpu):.2f} = {min(ing_cpu) / min(base_cpu):.2f}x"
     )
     return ti / tb
 

@@ -91,7 +91,7 @@ def read(path: Path) -> RawRecording:
             and value.size > 1
         ):
             if is_time_name(name):
-                time_s = value.astype(np.float64)
+                time_s = np.asarray(value, dtype=np.float64)  # no copy of a float64 one
             else:
                 channels[name] = value
         elif isinstance(value, str):
