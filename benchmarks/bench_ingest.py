@@ -21,8 +21,9 @@ packages are: ``use_bytecode_cache``; one untimed warm-up run of each first). Pr
 source MB/s of each, the ratio mvtest / baseline (issue 9 target ≤ 1.5×), each process' peak
 RSS (``os.wait4``) against the calibrated size of the largest run (target ≤ 1.5× one run's
 calibrated data), and the CPU seconds of each (user + system, best of the repeats: steadier
-than the wall time on a loaded machine; threads count, so CPU can exceed wall). Finally the imports of a real ``mvtest ingest`` (``-X importtime``): the
-cumulative time of the heavy modules it pulled in, and of ``mvtest ingest --help``.
+than the wall time on a loaded machine; threads count, so CPU can exceed wall). Finally the
+imports of a real ``mvtest ingest`` (``-X importtime``): the cumulative time of the heavy
+modules it pulled in, and of ``mvtest ingest --help``.
 """
 
 from __future__ import annotations
