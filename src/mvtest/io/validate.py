@@ -12,6 +12,7 @@ stuck at a channel's extreme) and a spin peak far from the nominal speed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
@@ -37,11 +38,19 @@ TIME_STEP_TOLERANCE = 1e-2
 CLIP_FRACTION = 0.005
 #: ... or this many consecutive samples there.
 CLIP_RUN = 10
-#: Samples per channel in one block of the chunked checks (the spin estimate's chunks): the
-#: checks' temporaries stay a few MB whatever the record length.
+#: Samples per channel in one block of the chunked checks: the checks' temporaries stay small
+#: whatever the record length.
 CHECK_BLOCK = 1 << 15
-#: Budget of the spin estimate's per-block FFT buffers (bytes).
-SPIN_BLOCK_BYTES = 64 << 20
+#: The spin check looks at this many revolutions at the nominal speed (:func:`spin_excerpt`):
+#: one record bin is then 1/64 of the spin (1.6 %), and the fit resolves the line far inside a
+#: bin (``sigma_hz``), while the warnings are about deviations of a few percent.
+SPIN_EXCERPT_REVOLUTIONS = 64
+#: ... and at least this many samples (1.6 s at 10 kHz): at high speeds 64 revolutions are a
+#: short excerpt whose lines would stand little above the noise floor.
+SPIN_EXCERPT_SAMPLES = 1 << 14
+#: The spin check skips the estimate's fit when the comb's pick is this many record bins (of the
+#: excerpt) inside the tolerance (:func:`_surely_within`).
+SCREEN_BINS = 2.0
 
 
 def _where(run_id: str, manifest: str, raw_name: str) -> str:
@@ -280,12 +289,13 @@ def spin_warnings(
 
     The spin is measured as reduce measures it: from the tacho when the run has a usable one
     (:func:`mvtest.dsp.harmonics.tacho_reference`), else with the estimator of
-    :func:`mvtest.dsp.spin.estimate_spin` (a harmonic comb over ``orders`` and a joint fit; fed
-    in blocks, see :func:`_spin_in_blocks`) on every measured channel but the tacho — so a
-    strong non-harmonic line near the nominal speed is no spin, and ingest and reduce do not
-    contradict each other. The search band is wider than reduce's
-    (``min(max(3 × tolerance, 0.25), 0.3)``), so that a speed outside the tolerance is found and
-    reported rather than clamped to the band's edge.
+    :func:`mvtest.dsp.spin.estimate_spin` (a harmonic comb over ``orders`` and a joint fit) on
+    every measured channel but the tacho — so a strong non-harmonic line near the nominal speed
+    is no spin, and ingest and reduce do not contradict each other. Unlike reduce, the check
+    looks at the middle :func:`spin_excerpt` of the record only (bounded work per run,
+    whatever its length: a steady run's spin is the same there). The search band is wider than
+    reduce's (``min(max(3 × tolerance, 0.25), 0.3)``), so that a speed outside the tolerance is
+    found and reported rather than clamped to the band's edge.
     """
     if meta.kind != "spin" or meta.speed_rpm <= 0:
         return []
@@ -298,17 +308,24 @@ def spin_warnings(
         ]
     rows = [i for i, c in enumerate(channels) if c.quantity != "tacho"]
     tacho = [i for i, c in enumerate(channels) if c.quantity == "tacho"]
+    part = spin_excerpt(data.shape[1], fs_hz, nominal)
     measured = None
     if tacho:
         try:
-            measured = tacho_reference(data[tacho[0]], fs_hz).spin_hz
+            measured = tacho_reference(data[tacho[0], part], fs_hz).spin_hz
         except ValueError:  # dsp's DspError: no usable pulses; the spectrum decides
             measured = None
     if measured is None:
         if not rows:
             return []
+        # slices, not a fancy index, when the rows are contiguous: no copy of the channels
+        take = slice(rows[0], rows[-1] + 1) if rows == list(range(rows[0], rows[-1] + 1)) else rows
         try:
-            measured = _spin_in_blocks(data, rows, fs_hz, nominal, orders, search)
+            est = StreamingSpin(fs_hz, part.stop - part.start, nominal, orders, search=search)
+            est.update(data[take, part])
+            if _surely_within(est, nominal, tolerance):
+                return []
+            measured = est.result().spin_hz
         except ValueError as exc:  # dsp's DspError: too short, no line above the floor …
             return [f"cannot check the spin speed: {exc}"]
     off = abs(measured - nominal) / nominal
@@ -321,40 +338,44 @@ def spin_warnings(
     return []
 
 
-def _spin_in_blocks(
-    data: np.ndarray,
-    rows: Sequence[int],
-    fs_hz: float,
-    nominal_hz: float,
-    orders: Sequence[float],
-    search: float,
-) -> float:
-    """:func:`~mvtest.dsp.spin.estimate_spin` of ``data[rows]``, fed block by block.
+def _surely_within(est: StreamingSpin, nominal_hz: float, tolerance: float) -> bool:
+    """Whether the estimate's harmonic comb alone shows the spin is within ``tolerance``.
 
-    :class:`~mvtest.dsp.spin.StreamingSpin` sums the same transform over contiguous blocks as
-    over the whole record (one computation), but a block's temporaries are a few MB where the
-    whole record's are ~10 × its size (complex FFT buffers per channel). A block costs one
-    FFT of its length plus its longest contiguous band (``k`` grid points), so blocks are at
-    least :data:`CHECK_BLOCK` samples and grow with the grid (the power of two ≥ k, measured
-    the fastest: 0.16 s for a 20 s, 4-channel, 10 kHz record against 0.41 s in one piece),
-    within :data:`SPIN_BLOCK_BYTES`.
+    The estimate's fit starts at the comb's fundamental and moves it by a fraction of a
+    record bin (its windows are ±6 bins around the comb's lines): a comb pick more than
+    :data:`SCREEN_BINS` bins inside the tolerance cannot give a warning, so the fit (most of the
+    estimate's cost, a fixed ~30 ms a run) is made only near or beyond the tolerance, or when
+    the comb fails (the fit then gives the same message). ``tests/test_ingest_memory.py``
+    checks the screen against the whole estimate over random runs.
     """
-    est = StreamingSpin(fs_hz, data.shape[1], nominal_hz, orders, search=search)
-    k = max((e - s for s, e in _contiguous(est.idx)), default=1)
-    # ~4 complex buffers of (block + k) per channel: keep them within SPIN_BLOCK_BYTES
-    cap = SPIN_BLOCK_BYTES // (4 * 16 * len(rows)) - k
-    block = max(CHECK_BLOCK, min(1 << int(k - 1).bit_length(), cap))
-    sel = list(rows)
-    # slices, not a fancy index, when the rows are contiguous: no copy of the channels at all
-    take = slice(sel[0], sel[-1] + 1) if sel == list(range(sel[0], sel[-1] + 1)) else sel
-    for a in range(0, data.shape[1], block):
-        est.update(data[take, a : a + block])
-    return est.result().spin_hz
+    try:
+        f0 = est._comb()
+    except ValueError:  # no line: the whole estimate says why
+        return False
+    # the estimate's own guard against a constant signal comes before its comb
+    mean = est._sum / est.n_total
+    var = est._sum2 / est.n_total - mean**2
+    if np.all(var <= 1e-24 * np.maximum(mean**2, 1e-300)):
+        return False
+    return abs(f0 - nominal_hz) <= tolerance * nominal_hz - SCREEN_BINS * est.df
 
 
-def _contiguous(idx: np.ndarray) -> list[tuple[int, int]]:
-    """``(start, end)`` positions of the runs of consecutive values in sorted ``idx``."""
-    breaks = np.flatnonzero(np.diff(idx) != 1) + 1
-    starts = [0, *breaks.tolist()]
-    ends = [*breaks.tolist(), int(idx.size)]
-    return list(zip(starts, ends, strict=True))
+def spin_excerpt(n_samples: int, fs_hz: float, nominal_hz: float) -> slice:
+    """The samples the spin check looks at: the middle of the record, of bounded length.
+
+    :data:`SPIN_EXCERPT_REVOLUTIONS` revolutions at the nominal speed, at least
+    :data:`SPIN_EXCERPT_SAMPLES` samples (rounded up to a fast FFT length), the whole record
+    when it is shorter. The work and the
+    temporaries of the check are then fixed for a given speed and rate whatever the record's
+    length (a 600 s record costs what a 20 s one does), and it runs as one real FFT per channel
+    in numpy (:func:`~mvtest.dsp.spin.estimate_spin`'s whole-record path), no chunked transform.
+    The middle, not the start: a run's first seconds may still carry the wheel settling.
+    """
+    want = max(SPIN_EXCERPT_SAMPLES, math.ceil(SPIN_EXCERPT_REVOLUTIONS * fs_hz / nominal_hz))
+    # up to a length whose FFT is fast (2^k × 1, 5/4, 3/2, 7/4 or 2): at most 1.25 × longer
+    top = 1 << (want.bit_length() - 1)
+    want = next(c * top // 4 for c in range(4, 9) if c * top // 4 >= want)
+    if want >= n_samples:
+        return slice(0, n_samples)
+    start = (n_samples - want) // 2
+    return slice(start, start + want)
