@@ -1,0 +1,844 @@
+"""Order analysis of records whose spin speed varies (run-ups and coast-downs).
+
+Everything here works on arrays with an explicit sample rate and a :class:`SpeedProfile`
+(spin angle and speed against time) — from a tacho (:func:`speed_from_tacho`) or from the
+vibration itself (:func:`speed_from_vibration`). On top of a profile:
+
+* :func:`computed_order_tracking` — resample the record to uniform spin-angle increments
+  (numpy linear interpolation), Fourier-transform blocks of whole revolutions: order amplitude
+  and phase per block against speed, and the rpm–order map (mean-square per order bin and speed
+  bin). Chunked: the record may be any sliceable ``(channels, n)`` object (array, memmap,
+  HDF5 dataset) and only a chunk is in memory at a time.
+* :func:`vold_kalman_order` — 2nd-generation Vold–Kalman extraction of one order's complex
+  envelope, phase-referenced to the profile's angle (banded least squares,
+  :func:`scipy.linalg.solveh_banded`).
+* :func:`rpm_frequency_map` — short-time PSDs binned by speed (a cascade from one record).
+
+Conventions: the spin angle θ is 0 at the tacho's rising edge (a profile from the vibration
+has an arbitrary origin: the reference order's own phase); an order ``o`` of a channel is
+``A cos(o θ(t) + φ)``, amplitude ``A`` (peak, signal unit) and phase ``φ`` (deg). docs/sweeps.md
+describes the methods, their smoothing, their uncertainties and their accuracy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
+from mvtest.dsp.harmonics import StreamingTacho
+
+#: Profile sources (``SpeedProfile.source``).
+SOURCE_TACHO = "tacho"
+SOURCE_VIBRATION = "vibration"
+
+_TWO_PI = 2.0 * math.pi
+
+
+# ---------------------------------------------------------------------------------------------
+# the speed profile
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Spin angle and speed against time, at knots, with a smooth interpolant between them.
+
+    Parameters
+    ----------
+    time_s : numpy.ndarray
+        Knot times (s), increasing (tacho: the pulse times; vibration: frame centres).
+    angle_rad : numpy.ndarray
+        Smoothed spin angle at the knots (rad), increasing.
+    speed_hz : numpy.ndarray
+        Smoothed spin frequency at the knots (Hz, > 0): the slope of the angle / 2π.
+    speed_sigma_hz : numpy.ndarray
+        1σ of ``speed_hz`` from the scatter of the angle samples about the local fit (Hz).
+    source : str
+        :data:`SOURCE_TACHO` or :data:`SOURCE_VIBRATION`.
+
+    Notes
+    -----
+    Between knots the angle is the cubic Hermite interpolant of (angle, 2π·speed), the speed
+    the linear interpolant of the knots' speeds; outside the knots both are extended at the
+    end speed.
+    """
+
+    time_s: np.ndarray
+    angle_rad: np.ndarray
+    speed_hz: np.ndarray
+    speed_sigma_hz: np.ndarray
+    source: str
+
+    def _locate(self, t):
+        t = np.asarray(t, dtype=float)
+        tk = self.time_s
+        i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, tk.size - 2)
+        h = tk[i + 1] - tk[i]
+        s = (t - tk[i]) / h
+        return t, i, h, s
+
+    def angle_at(self, t) -> np.ndarray:
+        """Spin angle (rad) at times ``t`` (s)."""
+        t, i, h, s = self._locate(t)
+        y0, y1 = self.angle_rad[i], self.angle_rad[i + 1]
+        m0 = _TWO_PI * self.speed_hz[i] * h
+        m1 = _TWO_PI * self.speed_hz[i + 1] * h
+        s2 = s * s
+        s3 = s2 * s
+        out = (2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * y1
+        out += (s3 - s2) * m1
+        lo, hi = t < self.time_s[0], t > self.time_s[-1]
+        if np.any(lo) or np.any(hi):
+            out = np.where(
+                lo, self.angle_rad[0] + _TWO_PI * self.speed_hz[0] * (t - self.time_s[0]), out
+            )
+            out = np.where(
+                hi, self.angle_rad[-1] + _TWO_PI * self.speed_hz[-1] * (t - self.time_s[-1]), out
+            )
+        return out
+
+    def speed_at(self, t) -> np.ndarray:
+        """Spin frequency (Hz) at times ``t`` (s): the knots' speeds, linearly interpolated.
+
+        (Not the derivative of :meth:`angle_at`: the knots' angles come from separate local
+        fits, and their differences over one knot interval are noisier than the fitted slopes.)
+        """
+        return np.interp(np.asarray(t, dtype=float), self.time_s, self.speed_hz)
+
+    def sigma_at(self, t) -> np.ndarray:
+        """1σ of the speed (Hz) at times ``t``, interpolated linearly between knots."""
+        return np.interp(t, self.time_s, self.speed_sigma_hz)
+
+    @property
+    def rate_hz_s(self) -> float:
+        """Mean sweep rate dΩ/dt / 2π (Hz/s): least-squares slope of speed against time."""
+        t = self.time_s - self.time_s.mean()
+        return float(np.sum(t * (self.speed_hz - self.speed_hz.mean())) / np.sum(t * t))
+
+
+def _local_quadratic(t: np.ndarray, y: np.ndarray, width: int):
+    """Local least-squares quadratic of ``y(t)`` at every knot over ``width`` neighbours.
+
+    Returns the fitted value, slope and the slope's 1σ (from the window's residuals) at each
+    knot; windows are centred, shifted inwards at the ends.
+    """
+    n = t.size
+    w = min(int(width), n)
+    half = w // 2
+    start = np.clip(np.arange(n) - half, 0, n - w)
+    win_t = np.lib.stride_tricks.sliding_window_view(t, w)[start]
+    win_y = np.lib.stride_tricks.sliding_window_view(y, w)[start]
+    scale = (win_t[:, -1] - win_t[:, 0])[:, None]
+    u = (win_t - t[:, None]) / scale  # conditioned abscissa, O(1)
+    y0 = y[:, None]
+    v = win_y - y0
+    powers = np.stack([np.ones_like(u), u, u * u], axis=-1)  # (n, w, 3)
+    a = np.einsum("nwi,nwj->nij", powers, powers)
+    b = np.einsum("nwi,nw->ni", powers, v)
+    coef = np.linalg.solve(a, b[..., None])[..., 0]
+    res = v - np.einsum("nwi,ni->nw", powers, coef)
+    dof = max(w - 3, 1)
+    s2 = np.sum(res * res, axis=1) / dof
+    cov11 = np.linalg.inv(a)[:, 1, 1]
+    sc = scale[:, 0]
+    return y + coef[:, 0], coef[:, 1] / sc, np.sqrt(s2 * cov11) / sc
+
+
+def _profile_from_angles(t, angle, width: int, source: str) -> SpeedProfile:
+    value, slope, sigma = _local_quadratic(t, angle, width)
+    speed = slope / _TWO_PI
+    if not np.all(speed > 0):
+        raise DspError(
+            f"{source} speed profile is not positive everywhere (min {speed.min():.4g} Hz): "
+            "the spin angle must increase through the record"
+        )
+    return SpeedProfile(t, value, speed, sigma / _TWO_PI, source)
+
+
+def speed_from_tacho(
+    tacho,
+    fs_hz: float,
+    *,
+    pulses_per_rev: int = 1,
+    smoothing_pulses: int = 33,
+    threshold: float | None = None,
+    chunk_samples: int = 1 << 20,
+) -> SpeedProfile:
+    """Speed profile from a once-per-rev (or ``pulses_per_rev``) tacho.
+
+    Parameters
+    ----------
+    tacho : array_like or sliceable
+        Tacho samples, shape (n,) (any object with ``len`` and slicing: read in chunks).
+    fs_hz : float
+        Sample rate (Hz).
+    pulses_per_rev : int
+        Pulses per revolution (equally spaced in angle).
+    smoothing_pulses : int
+        Pulses in each local quadratic fit of angle against time (odd; ≥ 5).
+    threshold : float, optional
+        Crossing level; default halfway between the channel's extremes (a first pass).
+    chunk_samples : int
+        Samples read at a time.
+
+    Returns
+    -------
+    SpeedProfile
+        Knots at the pulse times; angle 0 at the first rising edge.
+
+    Raises
+    ------
+    DspError
+        Fewer than ``smoothing_pulses`` pulses, a pulse interval more than 40 % off its
+        neighbours' (a missed or spurious pulse), or bad parameters.
+
+    Notes
+    -----
+    Each rising edge is timed where the signal crosses ``threshold`` (linear interpolation
+    between the two samples around it; a Schmitt trigger rearmed 20 % of the range below,
+    :class:`~mvtest.dsp.harmonics.StreamingTacho`). Pulse ``k`` is at angle ``2πk/p``; at each
+    pulse a quadratic of angle against time is fitted to the ``smoothing_pulses`` around it:
+    its slope is the speed, exact for a constant-rate sweep and averaging the edges' timing
+    jitter; its 1σ is the slope's standard error from that window's residuals.
+    """
+    fs = check_fs(fs_hz)
+    if not (isinstance(pulses_per_rev, int | np.integer) and pulses_per_rev >= 1):
+        raise DspError(f"pulses_per_rev must be an integer >= 1, got {pulses_per_rev!r}")
+    if not (isinstance(smoothing_pulses, int | np.integer) and smoothing_pulses >= 5):
+        raise DspError(f"smoothing_pulses must be an integer >= 5, got {smoothing_pulses!r}")
+    n = len(tacho)
+    if threshold is None:
+        lo_v, hi_v = math.inf, -math.inf
+        for a in range(0, n, chunk_samples):
+            c = np.asarray(tacho[a : a + chunk_samples], dtype=float)
+            lo_v, hi_v = min(lo_v, float(c.min())), max(hi_v, float(c.max()))
+        if not hi_v > lo_v:
+            raise DspError("tacho channel is constant: no pulses")
+        thr, rearm = 0.5 * (lo_v + hi_v), 0.5 * (lo_v + hi_v) - 0.2 * (hi_v - lo_v)
+    else:
+        thr = float(threshold)
+        c = np.asarray(tacho[: min(n, chunk_samples)], dtype=float)
+        rearm = thr - 0.2 * (float(c.max()) - float(c.min()))
+    det = StreamingTacho(fs, thr, rearm)
+    for a in range(0, n, chunk_samples):
+        det.update(np.asarray(tacho[a : a + chunk_samples], dtype=float))
+    times = det.pulse_times_s
+    if times.size < smoothing_pulses:
+        raise DspError(
+            f"tacho has {times.size} pulses; the speed fit needs at least {smoothing_pulses}"
+        )
+    dt = np.diff(times)
+    ref = np.convolve(np.pad(dt, 2, mode="edge"), np.ones(5) / 5.0, mode="valid")
+    bad = np.flatnonzero(np.abs(dt / ref - 1.0) > 0.4)
+    if bad.size:
+        raise DspError(
+            f"tacho pulse interval at t = {times[bad[0]]:.6g} s is {dt[bad[0]]:.4g} s, "
+            f"{dt[bad[0]] / ref[bad[0]]:.2f}× its neighbours' (missed or spurious pulse)"
+        )
+    angle = _TWO_PI * np.arange(times.size) / pulses_per_rev
+    prof = _profile_from_angles(times, angle, smoothing_pulses, SOURCE_TACHO)
+    # floor: edges timed to ±half a sample, independent, σ_t = 1/(fs √12), through the
+    # slope of a w-point fit (σ_f / f = σ_t f √(12 / (w (w² − 1))) for one pulse per rev)
+    w = min(smoothing_pulses, times.size)
+    floor = prof.speed_hz**2 / (fs * math.sqrt(12.0)) * math.sqrt(12.0 / (w * (w * w - 1.0)))
+    floor *= pulses_per_rev
+    sigma = np.hypot(prof.speed_sigma_hz, floor)
+    return SpeedProfile(prof.time_s, prof.angle_rad, prof.speed_hz, sigma, SOURCE_TACHO)
+
+
+def _hann(m: int) -> np.ndarray:
+    return 0.5 - 0.5 * np.cos(_TWO_PI * np.arange(m) / m)
+
+
+def speed_from_vibration(
+    x,
+    fs_hz: float,
+    *,
+    order: float = 1.0,
+    speed_range_hz: tuple[float, float],
+    frame_revs: float = 8.0,
+    smoothing_frames: int = 9,
+) -> SpeedProfile:
+    """Speed profile from the vibration alone: the ridge of one order, refined by its phase.
+
+    Parameters
+    ----------
+    x : array_like
+        One channel, shape (n,), in which the order ``order`` is the strongest line in
+        ``order × speed_range_hz`` through the record.
+    fs_hz : float
+        Sample rate (Hz).
+    order : float
+        The order followed (1: the imbalance line).
+    speed_range_hz : (float, float)
+        Lowest and highest spin frequency of the record (Hz).
+    frame_revs : float
+        Frame length in revolutions at the lowest speed (frequency resolution of the ridge and
+        length of each phase estimate).
+    smoothing_frames : int
+        Phase estimates in each local quadratic fit (odd, ≥ 5).
+
+    Returns
+    -------
+    SpeedProfile
+        Knots at the frame centres (frames overlap by half); the angle's origin is the
+        order's own phase (angle = order phase / order).
+
+    Raises
+    ------
+    DspError
+        Bad range, a record shorter than ``smoothing_frames`` frames, or a ridge that leaves
+        the range.
+
+    Notes
+    -----
+    1. Ridge: Hann-windowed short-time spectra; in each frame the largest bin within the
+       order's band, refined by a parabola through the log magnitudes, gives a coarse speed.
+    2. Phase: the record is demodulated by the coarse phase ``exp(−i o φ_c(t))``
+       (``φ_c`` the integral of the coarse speed) and each Hann frame's mean gives the
+       residual phase; coarse phase + unwrapped residual = the order's phase at the frame
+       centre. This is done twice, the second time about the refined speed.
+    3. Smoothing: a local quadratic of angle against time over ``smoothing_frames`` frames
+       gives speed and its 1σ (from the residuals), as for the tacho.
+    """
+    fs = check_fs(fs_hz)
+    y = as_signal(x, "x")
+    if y.ndim != 1:
+        raise DspError(f"x must be one channel (n,), got shape {y.shape}")
+    o = check_positive("order", order)
+    lo = check_positive("speed_range_hz[0]", speed_range_hz[0])
+    hi = check_positive("speed_range_hz[1]", speed_range_hz[1])
+    if not hi > lo:
+        raise DspError(f"speed_range_hz must be (low, high) with low < high, got {speed_range_hz}")
+    if o * hi >= fs / 2:
+        raise DspError(f"order {o:g} at {hi:g} Hz is above the Nyquist frequency {fs / 2:g} Hz")
+    if not (isinstance(smoothing_frames, int | np.integer) and smoothing_frames >= 5):
+        raise DspError(f"smoothing_frames must be an integer >= 5, got {smoothing_frames!r}")
+    m = int(2 ** math.ceil(math.log2(check_positive("frame_revs", frame_revs) * fs / lo)))
+    hop = m // 2
+    n = y.size
+    n_frames = (n - m) // hop + 1
+    if n_frames < smoothing_frames:
+        raise DspError(
+            f"record of {n} samples has {max(n_frames, 0)} frames of {m} samples; the speed "
+            f"fit needs {smoothing_frames} (shorten frame_revs or record longer)"
+        )
+    win = _hann(m)
+    centres = (np.arange(n_frames) * hop + m / 2) / fs
+    freqs = np.fft.rfftfreq(m, 1.0 / fs)
+    df = fs / m  # two bins beyond each end: a ridge on a bin there has left the range
+    band = np.flatnonzero((freqs >= o * lo - 2 * df) & (freqs <= o * hi + 2 * df))
+    coarse = np.empty(n_frames)
+    frames = np.lib.stride_tricks.sliding_window_view(y, m)[::hop][:n_frames]
+    for a in range(0, n_frames, 256):
+        spec = np.abs(np.fft.rfft(frames[a : a + 256] * win, axis=1))[:, band]
+        k = np.argmax(spec, axis=1)
+        edge = np.flatnonzero((k == 0) | (k == band.size - 1))
+        if edge.size:
+            f_edge = (band[0] + k[edge[0]]) * fs / m / o
+            raise DspError(
+                f"the order-{o:g} ridge leaves the speed range {lo:g}-{hi:g} Hz at "
+                f"t = {centres[a + edge[0]]:.4g} s (peak at the range's edge, {f_edge:.4g} Hz)"
+            )
+        lg = np.log(np.maximum(spec, 1e-300))
+        km, kp = np.clip(k - 1, 0, band.size - 1), np.clip(k + 1, 0, band.size - 1)
+        r = np.arange(k.size)
+        den = lg[r, km] - 2 * lg[r, k] + lg[r, kp]
+        delta = np.where(den < 0, 0.5 * (lg[r, km] - lg[r, kp]) / np.where(den < 0, den, 1), 0)
+        coarse[a : a + 256] = (band[0] + k + delta) * fs / m / o
+    coarse = _median5(coarse)
+    if coarse.min() < lo * 0.98 or coarse.max() > hi * 1.02:
+        raise DspError(
+            f"the order-{o:g} ridge leaves the speed range {lo:g}-{hi:g} Hz "
+            f"({coarse.min():.4g}-{coarse.max():.4g} Hz)"
+        )
+    speed_c = coarse
+    t_all = None
+    for _ in range(2):
+        # coarse phase of the order at every sample: trapezoid integral of the speed
+        t_all = np.arange(n) / fs if t_all is None else t_all
+        f_s = np.interp(t_all, centres, speed_c) * o
+        phase_c = _TWO_PI * np.concatenate([[0.0], np.cumsum(0.5 * (f_s[1:] + f_s[:-1]) / fs)])
+        resid = np.empty(n_frames)
+        for a in range(0, n_frames, 256):
+            idx = (np.arange(a, min(a + 256, n_frames)) * hop)[:, None] + np.arange(m)
+            z = np.sum(y[idx] * win * np.exp(-1j * phase_c[idx]), axis=1)
+            resid[a : a + 256] = np.angle(z)
+        phase = np.interp(centres, t_all, phase_c) + np.unwrap(resid)
+        prof = _profile_from_angles(centres, phase / o, smoothing_frames, SOURCE_VIBRATION)
+        speed_c = prof.speed_hz
+    return prof
+
+
+def _median5(v: np.ndarray) -> np.ndarray:
+    if v.size < 5:
+        return v
+    p = np.pad(v, 2, mode="edge")
+    return np.median(np.lib.stride_tricks.sliding_window_view(p, 5), axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# computed order tracking
+
+
+@dataclass(frozen=True)
+class OrderTracks:
+    """Order amplitudes and phases per block of revolutions, and the rpm–order map.
+
+    Parameters
+    ----------
+    time_s : numpy.ndarray
+        Block centre times (s), shape (b,).
+    speed_hz : numpy.ndarray
+        Spin frequency at each block centre (Hz), shape (b,).
+    speed_sigma_hz : numpy.ndarray
+        Its 1σ from the profile (Hz).
+    orders : numpy.ndarray
+        The tracked orders, shape (k,).
+    amplitude : numpy.ndarray
+        Peak amplitude, shape (channels, k, b), signal unit.
+    phase_deg : numpy.ndarray
+        Phase (deg, in (−180, 180]) of ``A cos(o θ + φ)``, shape (channels, k, b).
+    map_orders : numpy.ndarray
+        Order axis of the map (``0, 1/B, 2/B …``), shape (q,).
+    map_speed_edges_hz : numpy.ndarray
+        Speed bin edges of the map (Hz), shape (s + 1,).
+    map_mean_square : numpy.ndarray
+        Mean over the blocks of each speed bin of each order bin's mean square (signal unit²;
+        the bins of one block sum to its mean square, Parseval), shape (channels, s, q); NaN
+        where a speed bin has no block.
+    map_count : numpy.ndarray
+        Blocks in each speed bin, shape (s,).
+    revs_per_block : int
+    samples_per_rev : int
+    """
+
+    time_s: np.ndarray
+    speed_hz: np.ndarray
+    speed_sigma_hz: np.ndarray
+    orders: np.ndarray
+    amplitude: np.ndarray
+    phase_deg: np.ndarray
+    map_orders: np.ndarray
+    map_speed_edges_hz: np.ndarray
+    map_mean_square: np.ndarray
+    map_count: np.ndarray
+    revs_per_block: int
+    samples_per_rev: int
+
+
+def _order_bins(orders, revs_per_block: int, samples_per_rev: int) -> np.ndarray:
+    o = np.atleast_1d(np.asarray(orders, dtype=float))
+    if o.size == 0 or not np.all(np.isfinite(o)) or np.any(o <= 0):
+        raise DspError(f"orders must be positive numbers, got {orders!r}")
+    k = np.rint(o * revs_per_block).astype(int)
+    if np.any(np.abs(k - o * revs_per_block) > 1e-9):
+        raise DspError(
+            f"orders {orders!r} must be multiples of 1/revs_per_block = 1/{revs_per_block}"
+        )
+    if np.any(o >= samples_per_rev / 2):
+        raise DspError(
+            f"order {o.max():g} needs samples_per_rev > {2 * o.max():g}, got {samples_per_rev}"
+        )
+    return k
+
+
+def computed_order_tracking(
+    x,
+    fs_hz: float,
+    profile: SpeedProfile,
+    orders: Sequence[float],
+    *,
+    revs_per_block: int = 8,
+    samples_per_rev: int = 64,
+    speed_edges_hz=None,
+    chunk_samples: int = 1 << 19,
+) -> OrderTracks:
+    """Computed order tracking: angle-domain resampling, then one FFT per block of revolutions.
+
+    Parameters
+    ----------
+    x : array_like or sliceable
+        ``(channels, n)`` or ``(n,)`` samples (read ``chunk_samples`` at a time).
+    fs_hz : float
+        Sample rate (Hz).
+    profile : SpeedProfile
+        Spin angle against time of this record (time 0 = first sample).
+    orders : sequence of float
+        Orders to track; multiples of ``1/revs_per_block``, below ``samples_per_rev/2``.
+    revs_per_block : int
+        Whole revolutions per block (order resolution ``1/revs_per_block``).
+    samples_per_rev : int
+        Angle-domain samples per revolution (the highest order resolved is half of it).
+    speed_edges_hz : array_like, optional
+        Speed bins of the rpm–order map (Hz); default 50 bins over the blocks' speed range.
+    chunk_samples : int
+        Samples read at a time (memory bound).
+
+    Returns
+    -------
+    OrderTracks
+
+    Notes
+    -----
+    Blocks start at whole revolutions (θ = 2πj·B), so an order's phase refers to the
+    profile's angle origin. Each channel is interpolated linearly at the uniform angles
+    ``θ_m = 2π m / S`` (``numpy.interp`` of the samples against the sample times' angles);
+    for a line at ``f`` Hz this attenuates by at most ``(π f / fs)² / 6`` in mean. The
+    rectangular window of a block of whole revolutions puts every order on a bin with no
+    leakage while the speed is steady within the block; ``A = 2|X_k|/N``. Content above
+    ``S/2`` orders (e.g. structural modes at low speed) aliases into the order axis:
+    choose ``samples_per_rev`` for the highest frequency of the record at the lowest speed
+    when it matters.
+    """
+    fs = check_fs(fs_hz)
+    B, S = int(revs_per_block), int(samples_per_rev)
+    if B < 1 or S < 4:
+        raise DspError(f"revs_per_block must be >= 1 and samples_per_rev >= 4, got {B}, {S}")
+    kbins = _order_bins(orders, B, S)
+    one = np.ndim(x) == 1
+    n = int(np.shape(x)[-1])
+    nch = 1 if one else int(np.shape(x)[0])
+    N = B * S
+    rev0 = math.ceil(float(profile.angle_at(0.0)) / _TWO_PI)
+    t_list, amp_list, ph_list, blocks_ms = [], [], [], []
+    next_rev = rev0  # first revolution of the next block
+    a = 0
+    span = max(int(chunk_samples), 2)
+    while a < n - 1:
+        b = min(n, a + span)
+        t = np.arange(a, b) / fs
+        theta = profile.angle_at(t)
+        rev_hi = theta[-1] / _TWO_PI
+        nb = int(math.floor((rev_hi - next_rev) / B))
+        if nb <= 0 and b < n:
+            span *= 2  # a block longer than the chunk: read more
+            continue
+        span = max(int(chunk_samples), 2)
+        if nb > 0:
+            grid = _TWO_PI * (next_rev + np.arange(nb * N) / S)
+            chunk = np.asarray(x[..., a:b], dtype=float)
+            chunk = chunk[None, :] if one else chunk
+            ang = np.empty((nch, nb * N))
+            for c in range(nch):
+                ang[c] = np.interp(grid, theta, chunk[c])
+            spec = np.fft.rfft(ang.reshape(nch, nb, N), axis=-1)
+            sel = spec[:, :, kbins]  # (ch, nb, k)
+            start = next_rev + B * np.arange(nb)
+            # phase of order o referred to θ = 0: remove the block start's 2π o r_b
+            corr = np.exp(-1j * _TWO_PI * np.outer(start, kbins / B))
+            sel = sel * corr[None]
+            amp_list.append(np.abs(sel) * (2.0 / N))
+            ph_list.append(np.angle(sel, deg=True))
+            centre = _TWO_PI * (start + B / 2.0)
+            t_list.append(np.interp(centre, theta, t))
+            p = np.abs(spec) ** 2 / (N * N)
+            p[..., 1:] *= 2.0
+            if N % 2 == 0:
+                p[..., -1] /= 2.0
+            blocks_ms.append(p)
+            next_rev += nb * B
+        if b >= n:
+            break
+        # restart at the sample just before the next block's first angle
+        a_next = int(np.searchsorted(theta, _TWO_PI * next_rev, side="right")) - 2 + a
+        a = max(a + 1, a_next)
+    if not t_list:
+        raise DspError(f"record of {n} samples spans fewer than {B} revolutions: no order block")
+    tc = np.concatenate(t_list)
+    amp = np.concatenate(amp_list, axis=1).transpose(0, 2, 1)
+    ph = np.concatenate(ph_list, axis=1).transpose(0, 2, 1)
+    spd = profile.speed_at(tc)
+    ms = np.concatenate(blocks_ms, axis=1)  # (ch, blocks, q)
+    edges = _speed_edges(spd, speed_edges_hz)
+    mmap, count = _bin_by_speed(spd, ms, edges)
+    return OrderTracks(
+        tc,
+        spd,
+        profile.sigma_at(tc),
+        np.asarray(orders, dtype=float).reshape(-1),
+        amp,
+        ph,
+        np.arange(N // 2 + 1) / B,
+        edges,
+        mmap,
+        count,
+        B,
+        S,
+    )
+
+
+def _speed_edges(speeds: np.ndarray, edges) -> np.ndarray:
+    if edges is not None:
+        e = np.asarray(edges, dtype=float)
+        if e.ndim != 1 or e.size < 2 or np.any(np.diff(e) <= 0):
+            raise DspError("speed_edges_hz must be an increasing 1-D array of >= 2 edges")
+        return e
+    lo, hi = float(speeds.min()), float(speeds.max())
+    if hi <= lo:
+        hi = lo * (1 + 1e-6) + 1e-9
+    return np.linspace(lo, hi * (1 + 1e-12), 51)
+
+
+def _bin_by_speed(speeds: np.ndarray, values: np.ndarray, edges: np.ndarray):
+    """Mean of ``values[..., i, :]`` over the blocks/frames ``i`` in each speed bin."""
+    idx = np.searchsorted(edges, speeds, side="right") - 1
+    ok = (idx >= 0) & (idx < edges.size - 1)
+    nb = edges.size - 1
+    count = np.bincount(idx[ok], minlength=nb)
+    out = np.zeros(values.shape[:-2] + (nb, values.shape[-1]))
+    for j in np.flatnonzero(count):
+        out[..., j, :] = values[..., idx == j, :].mean(axis=-2)
+    out[..., count == 0, :] = np.nan
+    return out, count
+
+
+# ---------------------------------------------------------------------------------------------
+# Vold–Kalman
+
+
+def vold_kalman_weight(bandwidth_hz: float, fs_hz: float, difference_order: int) -> float:
+    """Smoothness weight ``r²`` giving a −3 dB half-bandwidth of ``bandwidth_hz`` at rate ``fs_hz``.
+
+    The filter's response to a line ``Δf`` from the order (long record, interior) is
+    ``H = 1 / (1 + r² (2 sin(π Δf/fs))^(2p))``; ``|H(B)| = 1/√2`` gives
+    ``r² = (√2 − 1) / (2 sin(π B/fs))^(2p)``.
+    """
+    fs = check_fs(fs_hz)
+    bw = check_positive("bandwidth_hz", bandwidth_hz)
+    if bw >= fs / 4:
+        raise DspError(f"bandwidth_hz {bw:g} must be below a quarter of the rate {fs:g} Hz")
+    return (math.sqrt(2.0) - 1.0) / (2.0 * math.sin(math.pi * bw / fs)) ** (2 * difference_order)
+
+
+#: Envelope samples per bandwidth after decimation: the envelope rate is ``≥ 40 × bandwidth``.
+_VK_RATE_PER_BW = 40.0
+#: Boxcar stages of the decimator (a CIC filter): aliases into the passband are ≤ −90 dB.
+_VK_CIC_STAGES = 3
+
+
+def _vk_decimation(fs: float, bandwidth_hz: float) -> int:
+    return max(1, int(fs // (_VK_RATE_PER_BW * bandwidth_hz)))
+
+
+def vold_kalman_response(delta_hz, bandwidth_hz: float, fs_hz: float, difference_order: int = 2):
+    """Amplitude response of :func:`vold_kalman_order` to a line ``delta_hz`` off the order.
+
+    The product of the decimator's (``sinc^3`` of the boxcar of ``q`` samples) and the banded
+    filter's at the envelope rate ``fs/q`` (:func:`vold_kalman_weight`).
+    """
+    fs = check_fs(fs_hz)
+    q = _vk_decimation(fs, bandwidth_hz)
+    fd = fs / q
+    r2 = vold_kalman_weight(bandwidth_hz, fd, difference_order)
+    d = np.asarray(delta_hz, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cic = (
+            np.where(d == 0, 1.0, np.sin(np.pi * d * q / fs) / (q * np.sin(np.pi * d / fs)))
+            ** _VK_CIC_STAGES
+        )
+    return np.abs(cic) / (1.0 + r2 * (2.0 * np.sin(np.pi * d / fd)) ** (2 * difference_order))
+
+
+@dataclass(frozen=True)
+class OrderEnvelope:
+    """One order's complex envelope from :func:`vold_kalman_order`.
+
+    Parameters
+    ----------
+    time_s : numpy.ndarray
+        Envelope times (s), uniform at ``fs_hz``.
+    envelope : numpy.ndarray
+        Complex envelope ``a``: the order is ``|a| cos(o θ(t) + arg a)`` (peak amplitude,
+        phase referred to the profile's angle).
+    fs_hz : float
+        Envelope rate (Hz): the record's rate over the decimation factor.
+    bandwidth_hz : float
+        −3 dB half-bandwidth (Hz).
+    """
+
+    time_s: np.ndarray
+    envelope: np.ndarray
+    fs_hz: float
+    bandwidth_hz: float
+
+    def at(self, t) -> np.ndarray:
+        """Envelope at times ``t`` (s), linear interpolation of its real and imaginary parts."""
+        return np.interp(t, self.time_s, self.envelope.real) + 1j * np.interp(
+            t, self.time_s, self.envelope.imag
+        )
+
+
+def vold_kalman_order(
+    x,
+    fs_hz: float,
+    profile: SpeedProfile,
+    order: float,
+    *,
+    bandwidth_hz: float = 1.0,
+    difference_order: int = 2,
+) -> OrderEnvelope:
+    """Complex envelope of one order by 2nd-generation Vold–Kalman filtering.
+
+    Parameters
+    ----------
+    x : array_like
+        One channel, shape (n,).
+    fs_hz : float
+        Sample rate (Hz).
+    profile : SpeedProfile
+        Spin angle against time (time 0 = first sample): the phase reference.
+    order : float
+        The order extracted.
+    bandwidth_hz : float
+        −3 dB half-bandwidth of the filter about the order (Hz): lines farther than this from
+        the order are attenuated; the envelope follows amplitude changes slower than it.
+    difference_order : int
+        2 or 3: the envelope's ``p``-th differences are penalised (a steeper roll-off with 3).
+
+    Returns
+    -------
+    OrderEnvelope
+
+    Notes
+    -----
+    With ``x ≈ Re(a e^{i o θ}) = ½ a e^{i o θ} + c.c.``, the envelope minimises
+    ``‖y − a/2‖² + r² ‖D_p a/2‖²`` (the data and structural equations of the 2nd-generation
+    filter, single order — not coupled with other orders), ``y = x e^{−i o θ}`` the record
+    demodulated by the profile's angle and ``D_p`` the p-th difference. The conjugate term
+    (at ``−2 o`` × speed) and the other orders are rejected by the smoothness. Before the
+    solve ``y`` is decimated to ``fs/q ≥ 40 × bandwidth`` by a 3-stage boxcar (CIC: its
+    nulls fall on every alias of the passband): at the full rate the weight ``r²`` would reach
+    10¹²–10¹⁹ and the banded Cholesky lose all digits. The normal equations
+    ``(I + r² D_pᵀ D_p) (a/2) = y`` are banded (half-bandwidth ``p``), solved by
+    :func:`scipy.linalg.solveh_banded`; ``r²`` from ``bandwidth_hz`` at the envelope rate,
+    :func:`vold_kalman_weight`. Response to a line ``Δf`` off the order:
+    :func:`vold_kalman_response`.
+    """
+    from scipy.linalg import solveh_banded  # the sweep path only
+
+    fs = check_fs(fs_hz)
+    y = as_signal(x, "x")
+    if y.ndim != 1:
+        raise DspError(f"x must be one channel (n,), got shape {y.shape}")
+    o = check_positive("order", order)
+    bw = check_positive("bandwidth_hz", bandwidth_hz)
+    if difference_order not in (2, 3):
+        raise DspError(f"difference_order must be 2 or 3, got {difference_order!r}")
+    p = int(difference_order)
+    q = _vk_decimation(fs, bw)
+    n = y.size
+    nd = (n - _VK_CIC_STAGES * (q - 1)) // q
+    if nd <= 4 * p:
+        raise DspError(
+            f"x has {n} samples; Vold-Kalman at {bw:g} Hz needs more than "
+            f"{4 * p * q + _VK_CIC_STAGES * (q - 1)}"
+        )
+    theta = profile.angle_at(np.arange(n) / fs)
+    z = y * np.exp(-1j * o * theta)
+    for _ in range(_VK_CIC_STAGES if q > 1 else 0):  # moving means of q samples (valid part)
+        c = np.concatenate([[0.0], np.cumsum(z)])
+        z = (c[q:] - c[:-q]) / q
+    z = z[::q][:nd]
+    t = (np.arange(nd) * q + (_VK_CIC_STAGES * (q - 1) / 2.0 if q > 1 else 0.0)) / fs
+    r2 = vold_kalman_weight(bw, fs / q, p)
+    # DᵀD of the p-th difference operator ((nd − p) × nd), upper banded form for solveh_banded
+    coef = np.array([1.0, -2.0, 1.0]) if p == 2 else np.array([-1.0, 3.0, -3.0, 1.0])
+    ab = np.zeros((p + 1, nd))
+    rows = nd - p
+    for i in range(p + 1):  # diagonal offset i: Σ_j c_j c_{j+i} over the rows touching both
+        s = np.zeros(nd - i)
+        for j in range(p + 1 - i):
+            s[j : j + rows] += coef[j] * coef[j + i]
+        ab[p - i, i:] = r2 * s
+    ab[p] += 1.0
+    half = solveh_banded(ab, np.stack([z.real, z.imag], axis=1), check_finite=False)
+    return OrderEnvelope(t, 2.0 * (half[:, 0] + 1j * half[:, 1]), fs / q, bw)
+
+
+# ---------------------------------------------------------------------------------------------
+# rpm–frequency map
+
+
+@dataclass(frozen=True)
+class SpeedFrequencyMap:
+    """Short-time PSDs of one record averaged in speed bins (a cascade from one record).
+
+    Parameters
+    ----------
+    frequency_hz : numpy.ndarray
+        Frequency axis (Hz), shape (f,).
+    speed_edges_hz : numpy.ndarray
+        Speed bin edges (Hz), shape (s + 1,).
+    psd : numpy.ndarray
+        One-sided PSD (signal unit²/Hz), mean over the frames of each speed bin, shape
+        (channels, s, f); NaN where a bin has no frame.
+    count : numpy.ndarray
+        Frames per speed bin, shape (s,).
+    nperseg : int
+        Frame length (samples), Hann window, half overlap.
+    """
+
+    frequency_hz: np.ndarray
+    speed_edges_hz: np.ndarray
+    psd: np.ndarray
+    count: np.ndarray
+    nperseg: int
+
+
+def rpm_frequency_map(
+    x,
+    fs_hz: float,
+    profile: SpeedProfile,
+    *,
+    nperseg: int = 4096,
+    speed_edges_hz=None,
+    chunk_frames: int = 128,
+) -> SpeedFrequencyMap:
+    """rpm–frequency map: Hann-windowed short-time PSDs binned by the frame's speed.
+
+    Each frame's PSD is ``2 |X_k|² / (fs Σw²)`` (DC and Nyquist not doubled), so that
+    ``Σ_k PSD_k Δf = Σ (w x)² / Σ w²`` — the frame's window-weighted mean square (Parseval).
+    The frame's speed is the profile's at the frame centre.
+    """
+    fs = check_fs(fs_hz)
+    m = int(nperseg)
+    if m < 8:
+        raise DspError(f"nperseg must be >= 8, got {nperseg!r}")
+    one = np.ndim(x) == 1
+    n = int(np.shape(x)[-1])
+    if n < m:
+        raise DspError(f"record of {n} samples is shorter than one frame ({m})")
+    hop = m // 2
+    nf = (n - m) // hop + 1
+    win = _hann(m)
+    scale = 2.0 / (fs * float(np.sum(win * win)))
+    centres = (np.arange(nf) * hop + m / 2.0) / fs
+    spd = profile.speed_at(centres)
+    edges = _speed_edges(spd, speed_edges_hz)
+    idx = np.searchsorted(edges, spd, side="right") - 1
+    nb = edges.size - 1
+    nch = 1 if one else int(np.shape(x)[0])
+    acc = np.zeros((nch, nb, m // 2 + 1))
+    count = np.zeros(nb, dtype=int)
+    for a in range(0, nf, chunk_frames):
+        f_hi = min(nf, a + chunk_frames)
+        s0, s1 = a * hop, (f_hi - 1) * hop + m
+        blk = np.asarray(x[..., s0:s1], dtype=float)
+        blk = blk[None, :] if one else blk
+        fr = np.lib.stride_tricks.sliding_window_view(blk, m, axis=-1)[:, ::hop][:, : f_hi - a]
+        p = np.abs(np.fft.rfft(fr * win, axis=-1)) ** 2 * scale
+        p[..., 0] /= 2.0
+        if m % 2 == 0:
+            p[..., -1] /= 2.0
+        for j in range(a, f_hi):
+            if 0 <= idx[j] < nb:
+                acc[:, idx[j]] += p[:, j - a]
+                count[idx[j]] += 1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        psd = acc / count[None, :, None]
+    psd[:, count == 0] = np.nan
+    return SpeedFrequencyMap(np.fft.rfftfreq(m, 1.0 / fs), edges, psd, count, m)

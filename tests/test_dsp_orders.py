@@ -1,0 +1,268 @@
+"""Order analysis of sweeps (mvtest.dsp.orders) against closed forms and synthetic chirps.
+
+The reference record is a coast-down with a known phase law: the spin decays exponentially,
+``f(t) = f0 e^{−t/τ}``, so ``θ(t) = 2π f0 τ (1 − e^{−t/τ})`` in closed form; its orders are
+``A cos(o θ + φ)`` with known A and φ. The issue's targets are the tolerances: order amplitude
+within 1 %, phase within 1°, speed within 0.05 % (tacho) and 0.1 % (vibration).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mvtest.dsp import orders as O
+from mvtest.dsp._common import DspError
+
+FS = 10_000.0
+F0 = 110.0  # Hz (6600 rpm)
+TAU = 60.0  # s
+T = 40.0  # s: 110 → 56 Hz
+
+
+def _theta(t):
+    return 2 * np.pi * F0 * TAU * (1 - np.exp(-t / TAU))
+
+
+def _speed(t):
+    return F0 * np.exp(-t / TAU)
+
+
+def _tacho(theta, rise_rev=0.004):
+    """Pulse 0.3 rev wide; rising edge (50 % level) at θ = 0 mod 2π; tanh edges."""
+    ph = (theta / (2 * np.pi) + 0.5) % 1.0 - 0.5
+
+    def sig(u):
+        return 0.5 * (1 + np.tanh(u))
+
+    return sig(ph / rise_rev) - sig((ph - 0.3) / rise_rev)
+
+
+@pytest.fixture(scope="module")
+def record():
+    t = np.arange(int(FS * T)) / FS
+    th = _theta(t)
+    rng = np.random.default_rng(12)
+    x = np.vstack(
+        [
+            2.0 * np.cos(th + 0.3)
+            + 0.5 * np.cos(3 * th - 1.0)
+            + 0.02 * rng.standard_normal(t.size),
+            1.0 * np.cos(2 * th + 2.0) + 0.02 * rng.standard_normal(t.size),
+        ]
+    )
+    return t, th, x
+
+
+def _exact_profile():
+    tk = np.arange(0.0, T + 0.01, 0.01)
+    return O.SpeedProfile(tk, _theta(tk), _speed(tk), np.zeros(tk.size), "exact")
+
+
+def _wrap_deg(d):
+    return (np.asarray(d) + 180.0) % 360.0 - 180.0
+
+
+def test_profile_hermite_reproduces_the_closed_form_phase_law():
+    # knots every 10 ms on an exponential: cubic Hermite error ~ h⁴ θ''''/384 ≪ 1e-6 rad
+    p = _exact_profile()
+    t = np.linspace(0.0, T, 10_001)
+    assert np.max(np.abs(p.angle_at(t) - _theta(t))) < 1e-6
+    assert np.max(np.abs(p.speed_at(t) / _speed(t) - 1)) < 1e-7
+    # mean rate = least-squares slope of the knots' speeds (closed form checked by polyfit)
+    assert p.rate_hz_s == pytest.approx(np.polyfit(p.time_s, p.speed_hz, 1)[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("rise_rev", [0.0005, 0.004])
+def test_speed_from_tacho_within_0_05_percent(record, rise_rev):
+    # 0.0005 rev: edges far sharper than a sample (worst case: ±½-sample timing of each edge)
+    t, th, _ = record
+    prof = O.speed_from_tacho(_tacho(th, rise_rev), FS)
+    tt = np.linspace(1.0, T - 1.0, 2000)
+    err = prof.speed_at(tt) / _speed(tt) - 1
+    assert np.max(np.abs(err)) < 5e-4  # the issue's tacho target
+    assert prof.source == "tacho"
+    # angle origin: the first detected rising edge is at a whole revolution of the truth
+    d = prof.angle_at(tt) - _theta(tt)
+    assert np.max(np.abs(d - 2 * np.pi * np.round(np.median(d) / (2 * np.pi)))) < math.radians(1)
+    # the quoted 1σ is the right size: the errors are within 5σ nearly everywhere
+    sig = prof.sigma_at(tt)
+    assert np.mean(np.abs(err * _speed(tt)) < 5 * sig) > 0.95
+
+
+def test_speed_from_tacho_two_pulses_per_rev(record):
+    t, th, _ = record
+    tacho = np.maximum(_tacho(th), _tacho(th + np.pi))  # edges at 0 and π
+    prof = O.speed_from_tacho(tacho, FS, pulses_per_rev=2)
+    tt = np.linspace(1.0, T - 1.0, 500)
+    assert np.max(np.abs(prof.speed_at(tt) / _speed(tt) - 1)) < 5e-4
+
+
+def test_speed_from_tacho_chunked_equals_whole(record):
+    t, th, _ = record
+    tacho = _tacho(th)
+    a = O.speed_from_tacho(tacho, FS)
+    b = O.speed_from_tacho(tacho, FS, chunk_samples=7919)
+    np.testing.assert_allclose(a.speed_hz, b.speed_hz, rtol=1e-12)
+
+
+def test_speed_from_tacho_refuses_a_missed_pulse(record):
+    t, th, _ = record
+    tacho = _tacho(th)
+    k = int(20.0 * FS)
+    tacho[k : k + int(FS / _speed(20.0))] = 0.0  # one revolution without its pulse
+    with pytest.raises(DspError, match="missed or spurious pulse"):
+        O.speed_from_tacho(tacho, FS)
+
+
+def test_speed_from_tacho_bad_input():
+    with pytest.raises(DspError, match="constant"):
+        O.speed_from_tacho(np.zeros(1000), FS)
+    with pytest.raises(DspError, match="pulses; the speed fit needs"):
+        O.speed_from_tacho(_tacho(_theta(np.arange(2000) / FS)), FS)
+    with pytest.raises(DspError, match="pulses_per_rev"):
+        O.speed_from_tacho(np.zeros(10), FS, pulses_per_rev=0)
+    with pytest.raises(DspError, match="smoothing_pulses"):
+        O.speed_from_tacho(np.zeros(10), FS, smoothing_pulses=3)
+
+
+def test_speed_from_vibration_within_0_1_percent(record):
+    # the 1× line (2.0) is the strongest; 2× and 3× and noise are present on the channel
+    t, th, x = record
+    y = x[0] + 0.8 * np.cos(2 * th + 1.0)
+    prof = O.speed_from_vibration(y, FS, order=1, speed_range_hz=(40.0, 120.0))
+    tt = np.linspace(2.0, T - 2.0, 1000)
+    err = prof.speed_at(tt) / _speed(tt) - 1
+    assert np.max(np.abs(err)) < 1e-3  # the issue's vibration-only target
+    assert prof.source == "vibration"
+    # following the 2× line gives the same spin
+    p2 = O.speed_from_vibration(x[1], FS, order=2, speed_range_hz=(40.0, 120.0))
+    assert np.max(np.abs(p2.speed_at(tt) / _speed(tt) - 1)) < 1e-3
+
+
+def test_speed_from_vibration_bad_input(record):
+    t, th, x = record
+    with pytest.raises(DspError, match="low < high"):
+        O.speed_from_vibration(x[0], FS, speed_range_hz=(50.0, 40.0))
+    with pytest.raises(DspError, match="Nyquist"):
+        O.speed_from_vibration(x[0], FS, order=100, speed_range_hz=(40.0, 120.0))
+    with pytest.raises(DspError, match="leaves the speed range"):
+        O.speed_from_vibration(x[0], FS, speed_range_hz=(80.0, 120.0))
+    with pytest.raises(DspError, match="frames of"):
+        O.speed_from_vibration(x[0, :8000], FS, speed_range_hz=(40.0, 120.0))
+
+
+def test_cot_amplitude_and_phase_of_a_known_chirp(record):
+    t, th, x = record
+    prof = O.speed_from_tacho(_tacho(th), FS)
+    tr = O.computed_order_tracking(x, FS, prof, [1, 2, 3])
+    keep = (tr.time_s > 1) & (tr.time_s < T - 1)
+    # amplitude: 1 % (issue); phase: 1° (issue) for 1× and 2×; the tacho's angle error
+    # (≈0.3° at 110 Hz from ±½-sample edges) grows with the order: 3× within 1.5°
+    for ch, k, amp, ph, tol in (
+        (0, 0, 2.0, 0.3, 1.0),
+        (1, 1, 1.0, 2.0, 1.0),
+        (0, 2, 0.5, -1.0, 1.5),
+    ):
+        a = tr.amplitude[ch, k, keep]
+        assert np.max(np.abs(a / amp - 1)) < 0.01
+        assert np.max(np.abs(_wrap_deg(tr.phase_deg[ch, k, keep] - math.degrees(ph)))) < tol
+    # block speed: the profile at the block centre
+    np.testing.assert_allclose(tr.speed_hz[keep], _speed(tr.time_s[keep]), rtol=5e-4)
+    # an order absent from a channel reads ~ noise only
+    assert np.max(tr.amplitude[1, 0, keep]) < 0.01
+
+
+def test_cot_chunking_does_not_change_results(record):
+    t, th, x = record
+    p = _exact_profile()
+    a = O.computed_order_tracking(x, FS, p, [1, 3])
+    b = O.computed_order_tracking(x, FS, p, [1, 3], chunk_samples=3001)
+    np.testing.assert_allclose(a.amplitude, b.amplitude, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.time_s, b.time_s, rtol=1e-12)
+
+
+def test_order_map_parseval(record):
+    # noise-free orders: each block's order bins sum to the block's mean square, Σ A²/2
+    t, th, _ = record
+    x = 2.0 * np.cos(th + 0.3) + 0.5 * np.cos(3 * th - 1.0)
+    tr = O.computed_order_tracking(x, FS, _exact_profile(), [1])
+    total = np.nansum(tr.map_mean_square[0], axis=-1)[tr.map_count > 0]
+    # linear interpolation loses ≤ (π f/fs)²/3 of the power of a line at f (≤ 1.3e-3 at 330 Hz)
+    np.testing.assert_allclose(total, 2.0**2 / 2 + 0.5**2 / 2, rtol=2e-3)
+    assert tr.map_orders[8] == 1.0 and tr.map_count.sum() == tr.time_s.size
+
+
+def test_cot_bad_orders(record):
+    t, th, x = record
+    p = _exact_profile()
+    with pytest.raises(DspError, match="multiples of 1/revs_per_block"):
+        O.computed_order_tracking(x, FS, p, [1.1])
+    with pytest.raises(DspError, match="samples_per_rev"):
+        O.computed_order_tracking(x, FS, p, [40])
+    with pytest.raises(DspError, match="positive numbers"):
+        O.computed_order_tracking(x, FS, p, [-1])
+    with pytest.raises(DspError, match="fewer than 8 revolutions"):
+        O.computed_order_tracking(x[:, :100], FS, p, [1])
+
+
+def test_rpm_frequency_map_parseval(record):
+    # Σ PSD Δf of each bin = mean over its frames of Σ(w x)²/Σw² (computed here frame by frame)
+    t, th, x = record
+    p = _exact_profile()
+    m = O.rpm_frequency_map(x[0], FS, p, nperseg=2048, chunk_frames=7)
+    df = m.frequency_hz[1]
+    hop, w = 1024, O._hann(2048)
+    starts = np.arange((x.shape[1] - 2048) // hop + 1) * hop
+    spd = p.speed_at((starts + 1024) / FS)
+    idx = np.searchsorted(m.speed_edges_hz, spd, side="right") - 1
+    ms = np.array([np.sum((w * x[0, s : s + 2048]) ** 2) / np.sum(w * w) for s in starts])
+    for j in np.flatnonzero(m.count)[:10]:
+        assert np.sum(m.psd[0, j]) * df == pytest.approx(ms[idx == j].mean(), rel=1e-10)
+    assert m.count.sum() == starts.size
+
+
+def test_vold_kalman_response_closed_form():
+    # constant speed: a line Δ off the order comes out scaled by vold_kalman_response(Δ)
+    fs, f, bw = 2000.0, 30.0, 0.5
+    t = np.arange(int(fs * 200)) / fs
+    tk = np.array([0.0, 100.0, 200.0])
+    prof = O.SpeedProfile(tk, 2 * np.pi * f * tk, np.full(3, f), np.zeros(3), "exact")
+    for p in (2, 3):
+        for delta in (0.0, 0.25, 0.5, 1.0):
+            x = np.cos(2 * np.pi * (f + delta) * t)
+            env = O.vold_kalman_order(x, fs, prof, 1.0, bandwidth_hz=bw, difference_order=p)
+            mid = (env.time_s > 50) & (env.time_s < 150)
+            want = float(O.vold_kalman_response(delta, bw, fs, p))
+            assert np.median(np.abs(env.envelope[mid])) == pytest.approx(want, abs=2e-3)
+    # the bandwidth is the −3 dB point of the banded part; the decimator (3 boxcars at
+    # fs/q = 40 B) adds a droop of 3 (π/40)²/6 = 0.31 % there
+    assert float(O.vold_kalman_response(bw, bw, fs)) == pytest.approx(2**-0.5, rel=5e-3)
+
+
+def test_vold_kalman_amplitude_and_phase_of_a_known_chirp(record):
+    t, th, x = record
+    prof = O.speed_from_tacho(_tacho(th, 0.002), FS)
+    for ch, o, amp, ph in ((0, 1.0, 2.0, 0.3), (1, 2.0, 1.0, 2.0), (0, 3.0, 0.5, -1.0)):
+        for p in (2, 3):
+            env = O.vold_kalman_order(x[ch], FS, prof, o, bandwidth_hz=1.0, difference_order=p)
+            e = env.at(np.linspace(2.0, T - 2.0, 500))
+            assert np.max(np.abs(np.abs(e) / amp - 1)) < 0.01
+            assert np.max(np.abs(_wrap_deg(np.degrees(np.angle(e)) - math.degrees(ph)))) < 1.0
+
+
+def test_vold_kalman_bad_input(record):
+    t, th, x = record
+    p = _exact_profile()
+    with pytest.raises(DspError, match="difference_order"):
+        O.vold_kalman_order(x[0], FS, p, 1.0, difference_order=4)
+    with pytest.raises(DspError, match="bandwidth_hz"):
+        O.vold_kalman_order(x[0], FS, p, 1.0, bandwidth_hz=-1)
+    with pytest.raises(DspError, match="Vold-Kalman at"):
+        O.vold_kalman_order(x[0, :1000], FS, p, 1.0)
+    with pytest.raises(DspError, match="one channel"):
+        O.vold_kalman_order(x, FS, p, 1.0)
+    with pytest.raises(DspError, match="quarter of the rate"):
+        O.vold_kalman_weight(300.0, 1000.0, 2)
