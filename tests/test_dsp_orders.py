@@ -266,3 +266,92 @@ def test_vold_kalman_bad_input(record):
         O.vold_kalman_order(x, FS, p, 1.0)
     with pytest.raises(DspError, match="quarter of the rate"):
         O.vold_kalman_weight(300.0, 1000.0, 2)
+
+
+# -- the sweep rate's effect on a resonance ----------------------------------------------------
+
+FN, ZETA, C_IMB = 50.0, 0.03, 1e-3  # mode at 3000 rpm, 3 % damping; force C f² (N, f in Hz)
+
+
+def _sdof_sweep(f_start, f_end, duration, fs=10_000.0):
+    """1× track of an SDOF mount's transmitted force through a linear sweep, time-stepped.
+
+    Independent of the FFT convolution under test: the transmissibility is discretised by the
+    bilinear transform (scipy.signal, test-only) and run as a recursive filter on the real
+    forcing ``C f² cos θ``, after 5 s at the start speed. At 10 kHz the bilinear warping moves
+    the 50 Hz mode by (π fn/fs)²/3 = 8e-5 (0.25 rpm), far inside the 10 rpm target.
+    """
+    from scipy import signal
+
+    al = (f_end - f_start) / duration
+    t = np.arange(int(fs * duration)) / fs
+    th = 2 * np.pi * (f_start * t + 0.5 * al * t * t)
+    wn = 2 * np.pi * FN
+    b, a = signal.bilinear([2 * ZETA * wn, wn * wn], [1, 2 * ZETA * wn, wn * wn], fs)
+    tp = np.arange(int(fs * 5)) / fs - 5
+    u = np.concatenate(
+        [
+            C_IMB * f_start**2 * np.cos(2 * np.pi * f_start * tp),
+            C_IMB * (f_start + al * t) ** 2 * np.cos(th),
+        ]
+    )
+    y = signal.lfilter(b, a, u)[tp.size :]
+    tk = np.arange(0.0, duration + 0.005, 0.005)
+    prof = O.SpeedProfile(
+        tk,
+        2 * np.pi * (f_start * tk + 0.5 * al * tk * tk),
+        f_start + al * tk,
+        np.zeros(tk.size),
+        "x",
+    )
+    tr = O.computed_order_tracking(y, fs, prof, [1])
+    return prof, tr
+
+
+def _steady_peak_rpm():
+    from mvtest.dsp.campaign import _peak_ratio
+
+    # closed form: the transmitted-force curve's maximum, fn r*(ζ) (a cubic's root)
+    return 60.0 * FN * _peak_ratio(ZETA)
+
+
+@pytest.mark.parametrize(
+    ("f_start", "f_end", "duration", "min_shift_rpm"),
+    [(80.0, 20.0, 120.0, 0.0), (80.0, 20.0, 8.0, 30.0), (20.0, 80.0, 8.0, 30.0)],
+)
+def test_sweep_critical_speed_corrected_within_10_rpm(f_start, f_end, duration, min_shift_rpm):
+    prof, tr = _sdof_sweep(f_start, f_end, duration)
+    r = O.sweep_critical_speed(prof, tr.time_s, tr.speed_hz, tr.amplitude[0, 0], 8)
+    truth = _steady_peak_rpm()
+    assert abs(60 * r.speed_hz - truth) < 10.0  # the issue's target
+    assert r.reliable and r.note == ""
+    shift = 60 * r.uncompensated_hz - truth
+    assert abs(shift) >= min_shift_rpm  # a fast sweep moves the peak …
+    if min_shift_rpm:
+        # … late: below the critical speed coasting down, above it running up; and lower
+        assert np.sign(shift) == np.sign(f_end - f_start)
+        assert r.shift_hz == pytest.approx(r.uncompensated_hz - r.speed_hz)
+        assert r.peak_ratio < 0.97
+    # the corrected value's 1σ covers the error (with the model term, 10 % of the shift)
+    assert abs(60 * r.speed_hz - truth) < 3 * 60 * r.speed_sigma_hz + 1.0
+    assert r.damping_ratio == pytest.approx(ZETA, rel=0.05)
+
+
+def test_sweep_critical_speed_flags_a_too_fast_sweep():
+    prof, tr = _sdof_sweep(80.0, 20.0, 2.0)
+    r = O.sweep_critical_speed(prof, tr.time_s, tr.speed_hz, tr.amplitude[0, 0], 8)
+    assert not r.reliable
+    assert r.rate_parameter > O.SWEEP_RATE_LIMIT
+    assert "sweep too fast for a reliable correction" in r.note
+
+
+def test_imbalance_sweep_track_is_the_steady_curve_when_slow():
+    # closed form: at a very slow sweep the tracked amplitude is C f² |H(f)|
+    from mvtest.dsp.campaign import transmitted_imbalance_response
+
+    tk = np.arange(0.0, 2000.0, 1.0)
+    prof = O.SpeedProfile(tk, 2 * np.pi * (80 * tk - 0.015 * tk * tk), 80 - 0.03 * tk, 0 * tk, "x")
+    tc = np.linspace(10.0, 1900.0, 300)
+    got = O.imbalance_sweep_track(prof, tc, 8, C_IMB, FN, ZETA)
+    want = transmitted_imbalance_response(prof.speed_at(tc), C_IMB, FN, ZETA)
+    np.testing.assert_allclose(got, want, rtol=5e-3)

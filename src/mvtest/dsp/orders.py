@@ -842,3 +842,246 @@ def rpm_frequency_map(
         psd = acc / count[None, :, None]
     psd[:, count == 0] = np.nan
     return SpeedFrequencyMap(np.fft.rfftfreq(m, 1.0 / fs), edges, psd, count, m)
+
+
+# ---------------------------------------------------------------------------------------------
+# the sweep rate's effect on a resonance peak
+
+
+#: Above this sweep-rate parameter γ = |dΩ/dt| / (ζ ωn)² the correction is flagged unreliable:
+#: the mode then rings for longer than the sweep takes to cross its half-power band, the peak
+#: is lowered by more than ~10 % and its shift depends on the damping model beyond the
+#: single-mode fit's reach (docs/sweeps.md).
+SWEEP_RATE_LIMIT = 1.0
+#: Single-mode model error assumed in the correction, as a fraction of the shift (1σ).
+CORRECTION_MODEL_FRACTION = 0.1
+
+
+def imbalance_sweep_track(
+    profile: SpeedProfile,
+    time_s,
+    block_revs: float,
+    coefficient: float,
+    natural_hz: float,
+    damping_ratio: float,
+) -> np.ndarray:
+    """1× amplitude of the force a single-mode mount transmits during a sweep (time domain).
+
+    Parameters
+    ----------
+    profile : SpeedProfile
+        The sweep's spin angle against time.
+    time_s : array_like
+        Block centre times (s) at which the tracked amplitude is wanted.
+    block_revs : float
+        Revolutions per block (the tracked amplitude is the mean 1× envelope over a block).
+    coefficient, natural_hz, damping_ratio : float
+        The mode: ``C`` (signal unit per Hz²), ``fn`` (Hz), ``ζ`` — as fitted by
+        :func:`mvtest.dsp.campaign.critical_speed_from_fit` on speeds in Hz.
+
+    Returns
+    -------
+    numpy.ndarray
+        Amplitude at ``time_s`` (signal unit).
+
+    Notes
+    -----
+    The imbalance force ``C f(t)² e^{iθ(t)}`` (a rotating vector: one lateral axis is its real
+    part) drives the transmissibility ``H(ν) = (1 + 2iζν/fn) / (1 − (ν/fn)² + 2iζν/fn)``; the
+    response is the exact convolution of the two (an LTI system), computed by FFT on a grid of
+    ``≥ 16`` samples per period of the highest frequency, after ``10/(ζ ωn)`` s at the
+    initial speed (the steady state the sweep starts from) and with as much zero padding (no
+    wrap-around). The 1× envelope ``F e^{−iθ}`` is averaged over each block.
+    """
+    from scipy import fft as sfft  # the sweep path only
+
+    c = float(coefficient)
+    fn = check_positive("natural_hz", natural_hz)
+    z = check_positive("damping_ratio", damping_ratio)
+    tc = np.asarray(time_s, dtype=float)
+    f_top = float(max(np.max(profile.speed_hz), fn))
+    fs = 16.0 * f_top
+    settle = 10.0 / (z * _TWO_PI * fn)
+    t0, t1 = (
+        float(profile.time_s[0]) - settle,
+        float(tc.max()) + 2.0 * block_revs / float(np.min(profile.speed_hz)),
+    )
+    n = int(math.ceil((t1 - t0) * fs))
+    t = t0 + np.arange(n) / fs
+    spd = profile.speed_at(t)
+    th = profile.angle_at(t)
+    force = c * spd**2 * np.exp(1j * th)
+    m = sfft.next_fast_len(n + int(settle * fs))
+    nu = sfft.fftfreq(m, 1.0 / fs)
+    r = nu / fn
+    h = (1.0 + 2j * z * r) / (1.0 - r * r + 2j * z * r)
+    resp = sfft.ifft(sfft.fft(force, m) * h)[:n]
+    env = resp * np.exp(-1j * th)
+    cs = np.concatenate([[0.0], np.cumsum(env)])
+    half = 0.5 * block_revs / profile.speed_at(tc)
+    i0 = np.clip(np.rint((tc - half - t0) * fs).astype(int), 0, n)
+    i1 = np.clip(np.rint((tc + half - t0) * fs).astype(int), 1, n)
+    return np.abs((cs[i1] - cs[i0]) / np.maximum(i1 - i0, 1))
+
+
+@dataclass(frozen=True)
+class SweepCriticalSpeed:
+    """Critical speed from one sweep's 1× track, before and after the sweep-rate correction.
+
+    All speeds in Hz (spin frequency); sigmas 1σ.
+
+    Parameters
+    ----------
+    speed_hz, speed_sigma_hz : float
+        Corrected critical speed: the steady-state peak of the mode whose simulated sweep
+        reproduces the measured track's fit.
+    uncompensated_hz, uncompensated_sigma_hz : float
+        Peak of the single-mode fit to the sweep's track as measured.
+    shift_hz : float
+        ``uncompensated_hz − speed_hz`` (negative for a coast-down: the peak lags).
+    peak_ratio : float
+        Sweep peak over steady-state peak of the corrected mode (< 1: the sweep lowers it).
+    natural_hz, damping_ratio, coefficient : float
+        The corrected mode.
+    rate_hz_s : float
+        Sweep rate at the critical speed (Hz/s; negative for a coast-down).
+    rate_parameter : float
+        γ = |dΩ/dt| / (ζ ωn)² (dimensionless; ≪ 1 quasi-steady).
+    reliable : bool
+        False when γ > :data:`SWEEP_RATE_LIMIT`, the iteration did not converge or the fit
+        fell back to a parabola; ``note`` says why.
+    iterations : int
+    note : str
+    fit : ResonanceFit
+        The fit of the measured track (uncompensated).
+    """
+
+    speed_hz: float
+    speed_sigma_hz: float
+    uncompensated_hz: float
+    uncompensated_sigma_hz: float
+    shift_hz: float
+    peak_ratio: float
+    natural_hz: float
+    damping_ratio: float
+    coefficient: float
+    rate_hz_s: float
+    rate_parameter: float
+    reliable: bool
+    iterations: int
+    note: str
+    fit: object
+
+
+def sweep_critical_speed(
+    profile: SpeedProfile,
+    time_s,
+    speed_hz,
+    amplitude,
+    block_revs: float,
+    *,
+    max_iter: int = 16,
+) -> SweepCriticalSpeed:
+    """Critical speed of a sweep's 1× track, corrected for the sweep rate with a single-mode model.
+
+    Parameters
+    ----------
+    profile : SpeedProfile
+        The sweep's speed profile.
+    time_s, speed_hz, amplitude : array_like
+        The 1× track: block centre times (s), speeds (Hz), amplitudes (signal unit).
+    block_revs : float
+        Revolutions per block of the track.
+    max_iter : int
+        Fixed-point iterations of the correction.
+
+    Returns
+    -------
+    SweepCriticalSpeed
+
+    Raises
+    ------
+    DspError
+        As :func:`mvtest.dsp.campaign.critical_speed_from_fit` (no peak inside the track …).
+
+    Notes
+    -----
+    A mode crossed at a finite rate has no time to reach its steady amplitude: the tracked peak
+    is lower and comes late (below the steady-state critical speed in a coast-down, above it
+    in a run-up) — the classic passage-through-resonance result (F. M. Lewis 1932; ISO 7626-2
+    on swept-sine rates), governed by γ = |dΩ/dt| / (ζ ωn)². The correction is model based:
+    the single-mode fit of the measured track gives ``(C, fn, ζ)``; the same sweep is
+    simulated for a mode (:func:`imbalance_sweep_track`, exact convolution) and the simulated
+    track fitted the same way; ``fn``, ``ζ``, ``C`` are updated until the simulated fit
+    reproduces the measured one (``fn += fn_meas − fn_sim``, ``ζ *= ζ_meas/ζ_sim``,
+    ``C *= C_meas/C_sim``). The corrected critical speed is that mode's steady-state peak,
+    ``fn r*(ζ)``. Its 1σ: the measured fit's, the last iteration's residual and
+    :data:`CORRECTION_MODEL_FRACTION` of the shift (the single-mode model's error), in
+    quadrature.
+    """
+    from mvtest.dsp.campaign import METHOD_SDOF_FIT, _peak_ratio, critical_speed_from_fit
+
+    tc = np.asarray(time_s, dtype=float)
+    sp = np.asarray(speed_hz, dtype=float)
+    amp = np.asarray(amplitude, dtype=float)
+    meas = critical_speed_from_fit(sp, amp)
+    nan = math.nan
+    k = int(np.argmin(np.abs(profile.speed_hz - meas.speed)))
+    lo, hi = max(k - 8, 0), min(k + 9, profile.speed_hz.size)
+    tk = profile.time_s[lo:hi]
+    rate = float(np.polyfit(tk - tk.mean(), profile.speed_hz[lo:hi], 1)[0])
+    if meas.method != METHOD_SDOF_FIT:
+        return SweepCriticalSpeed(
+            meas.speed, nan, meas.speed, nan, nan, nan, nan, nan, nan, rate, nan, False, 0,
+            f"no correction: {meas.note}", meas,
+        )  # fmt: skip
+    c, fn, z = meas.coefficient, meas.natural_speed, meas.damping_ratio
+    converged, iterations, resid = False, 0, nan
+    last = fn * _peak_ratio(z)
+    note = ""
+    for it in range(1, max_iter + 1):
+        iterations = it
+        sim = imbalance_sweep_track(profile, tc, block_revs, c, fn, z)
+        try:
+            f = critical_speed_from_fit(sp, sim)
+        except DspError as exc:
+            note = f"simulated sweep has no peak ({exc})"
+            break
+        if f.method != METHOD_SDOF_FIT:
+            note = f"simulated sweep could not be fitted ({f.note})"
+            break
+        resid = abs(f.speed - meas.speed)
+        dfn, rz = meas.natural_speed - f.natural_speed, meas.damping_ratio / f.damping_ratio
+        fn, z, c = fn + dfn, z * rz, c * meas.coefficient / f.coefficient
+        now = fn * _peak_ratio(z)
+        # converged: the corrected peak moves by < 2e-5 of itself (0.06 rpm at 3000 rpm)
+        if abs(now - last) < 2e-5 * now and abs(dfn) < 1e-4 * fn:
+            converged = True
+            break
+        last = now
+    # γ of the corrected mode (the measured fit's ζ is widened by the sweep itself)
+    gamma = abs(rate) / (_TWO_PI * (z * fn) ** 2)
+    rp = _peak_ratio(z)
+    corrected = fn * rp
+    shift = meas.speed - corrected
+    steady = float(
+        np.max(np.abs(c * corrected**2 * (1 + 2j * z * rp) / (1 - rp * rp + 2j * z * rp)))
+    )
+    ratio = meas.amplitude / steady if steady > 0 else nan
+    sigma = math.sqrt(
+        meas.speed_sigma**2
+        + (resid if math.isfinite(resid) else 0.0) ** 2
+        + (CORRECTION_MODEL_FRACTION * shift) ** 2
+    )
+    reasons = [note] if note else []
+    if not converged and not note:
+        reasons.append(f"correction did not converge in {max_iter} iterations")
+    if gamma > SWEEP_RATE_LIMIT:
+        reasons.append(
+            f"sweep too fast for a reliable correction: rate parameter {gamma:.3g} > "
+            f"{SWEEP_RATE_LIMIT:g}"
+        )
+    return SweepCriticalSpeed(
+        corrected, sigma, meas.speed, meas.speed_sigma, shift, ratio, fn, z, c, rate, gamma,
+        not reasons, iterations, "; ".join(reasons), meas,
+    )  # fmt: skip
