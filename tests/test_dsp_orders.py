@@ -31,7 +31,11 @@ def _speed(t):
 
 
 def _tacho(theta, rise_rev=0.004):
-    """Pulse 0.3 rev wide; rising edge (50 % level) at θ = 0 mod 2π; tanh edges."""
+    """Pulse 0.3 rev wide; rising edge (50 % level) at θ = 0 mod 2π; tanh edges.
+
+    (SNR of the record: lines of 0.5-2 against white noise of 0.01 rms; in a Hann block of
+    N = 512 samples the noise on an amplitude is 0.01 √(3/N) ≈ 8e-4, 0.15 % of the 3× line.)
+    """
     ph = (theta / (2 * np.pi) + 0.5) % 1.0 - 0.5
 
     def sig(u):
@@ -49,8 +53,8 @@ def record():
         [
             2.0 * np.cos(th + 0.3)
             + 0.5 * np.cos(3 * th - 1.0)
-            + 0.02 * rng.standard_normal(t.size),
-            1.0 * np.cos(2 * th + 2.0) + 0.02 * rng.standard_normal(t.size),
+            + 0.01 * rng.standard_normal(t.size),
+            1.0 * np.cos(2 * th + 2.0) + 0.01 * rng.standard_normal(t.size),
         ]
     )
     return t, th, x
@@ -190,8 +194,9 @@ def test_order_map_parseval(record):
     x = 2.0 * np.cos(th + 0.3) + 0.5 * np.cos(3 * th - 1.0)
     tr = O.computed_order_tracking(x, FS, _exact_profile(), [1])
     total = np.nansum(tr.map_mean_square[0], axis=-1)[tr.map_count > 0]
-    # linear interpolation loses ≤ (π f/fs)²/3 of the power of a line at f (≤ 1.3e-3 at 330 Hz)
-    np.testing.assert_allclose(total, 2.0**2 / 2 + 0.5**2 / 2, rtol=2e-3)
+    # (linear interpolation's sinc² loss undone; what is left: its images, ≤ (f/fs)⁴-small,
+    # and the Hann-weighted mean square of a block of a slowly chirping line)
+    np.testing.assert_allclose(total, 2.0**2 / 2 + 0.5**2 / 2, rtol=2e-4)
     assert tr.map_orders[8] == 1.0 and tr.map_count.sum() == tr.time_s.size
 
 

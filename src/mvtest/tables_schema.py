@@ -113,6 +113,8 @@ _SPEED = _f("speed_rpm", "rpm", True)
 _SPIN = _f("spin_hz", "Hz", True)
 _BAND_LO = _f("band_lo_hz", "Hz", True)
 _BAND_HI = _f("band_hi_hz", "Hz", True)
+#: Issue 12: which runs a campaign row comes from, ``ladder`` (spin runs) or ``sweep``.
+_SOURCE = _s("source")
 
 #: Every reduced table, in the order reduce writes and the report loads them.
 SCHEMAS: dict[str, TableSchema] = {
@@ -158,6 +160,7 @@ SCHEMAS: dict[str, TableSchema] = {
                 _f("phase_deg", "deg"),
                 _f("snr_db", "dB"),
             ),
+            (_SOURCE,),
             sort_keys=("run_id",),
         ),
         TableSchema(
@@ -174,6 +177,7 @@ SCHEMAS: dict[str, TableSchema] = {
                 _s("method"),
                 _f("critical_speed_sigma_rpm", "rpm"),
             ),
+            (_SOURCE,),
             sort_keys=("system", "configuration", "quantity"),
         ),
         TableSchema(
@@ -246,6 +250,7 @@ SCHEMAS: dict[str, TableSchema] = {
                 _f("model_frequency_hz", "Hz"),
                 _f("diff_hz", "Hz"),
             ),
+            (_SOURCE,),
             sort_keys=("run_id",),
         ),
         TableSchema(
@@ -297,6 +302,46 @@ SCHEMAS: dict[str, TableSchema] = {
                 _UNIT,
             ),
             sort_keys=("system", "run_id", "quantity", "band_lo_hz"),
+        ),
+        TableSchema(
+            "order_tracks",  # issue 12: sweep runs' order amplitude and phase against speed
+            (
+                _RUN,
+                _SYSTEM,
+                _CONF,
+                _PLANE,
+                _QTY,
+                _s("method", True),
+                _f("order", "", True),
+                _f("time_s", "s"),
+                _SPEED,
+                _f("speed_sigma_rpm", "rpm"),
+                _f("frequency_hz", "Hz"),
+                _f("amplitude", ROW_UNIT, True),
+                _UNIT,
+                _f("phase_deg", "deg"),
+            ),
+            (_SOURCE,),
+            sort_keys=("run_id",),
+        ),
+        TableSchema(
+            "sweep_maps",  # issue 12: the rpm-order map of each sweep run, at half orders
+            (
+                _RUN,
+                _SYSTEM,
+                _CONF,
+                _PLANE,
+                _QTY,
+                _SPEED,
+                _f("speed_lo_rpm", "rpm"),
+                _f("speed_hi_rpm", "rpm"),
+                _f("order", "", True),
+                _f("amplitude", ROW_UNIT, True),
+                _UNIT,
+                _i("n_blocks"),
+            ),
+            (_SOURCE,),
+            sort_keys=("run_id",),
         ),
     )
 }

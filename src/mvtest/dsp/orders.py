@@ -408,7 +408,8 @@ class OrderTracks:
         Speed bin edges of the map (Hz), shape (s + 1,).
     map_mean_square : numpy.ndarray
         Mean over the blocks of each speed bin of each order bin's mean square (signal unit²;
-        the bins of one block sum to its mean square, Parseval), shape (channels, s, q); NaN
+        the bins of one block sum to its Hann-weighted mean square, Parseval), shape
+        (channels, s, q); NaN
         where a speed bin has no block.
     map_count : numpy.ndarray
         Blocks in each speed bin, shape (s,).
@@ -486,10 +487,15 @@ def computed_order_tracking(
     -----
     Blocks start at whole revolutions (θ = 2πj·B), so an order's phase refers to the
     profile's angle origin. Each channel is interpolated linearly at the uniform angles
-    ``θ_m = 2π m / S`` (``numpy.interp`` of the samples against the sample times' angles);
-    for a line at ``f`` Hz this attenuates by at most ``(π f / fs)² / 6`` in mean. The
-    rectangular window of a block of whole revolutions puts every order on a bin with no
-    leakage while the speed is steady within the block; ``A = 2|X_k|/N``. Content above
+    ``θ_m = 2π m / S`` (``numpy.interp`` of the samples against the sample times' angles):
+    a triangle kernel, which scales a line at ``f`` by ``sinc²(f/fs)`` — the amplitudes and
+    the map are divided by it at each block's ``order × speed`` (2 % at fs/13). A block
+    of whole revolutions puts every order on a bin; the block is Hann-windowed
+    (``A = 2|X_k|/Σw``: exact for an order of steady amplitude, which leaks only into the
+    bins ±1/B beside it), because near a resonance the 1× amplitude changes within a block
+    and a rectangular window would spread it, falling only as 1/k, over the other orders.
+    Orders at least ``2/B`` apart are resolved. The map's bins are ``2|X_k|²/(N Σw²)``
+    (DC not doubled): they sum to the block's Hann-weighted mean square. Content above
     ``S/2`` orders (e.g. structural modes at low speed) aliases into the order axis:
     choose ``samples_per_rev`` for the highest frequency of the record at the lowest speed
     when it matters.
@@ -503,6 +509,8 @@ def computed_order_tracking(
     n = int(np.shape(x)[-1])
     nch = 1 if one else int(np.shape(x)[0])
     N = B * S
+    win = _hann(N)
+    wsum, wsq = float(np.sum(win)), float(np.sum(win * win))
     rev0 = math.ceil(float(profile.angle_at(0.0)) / _TWO_PI)
     t_list, amp_list, ph_list, blocks_ms = [], [], [], []
     next_rev = rev0  # first revolution of the next block
@@ -525,17 +533,17 @@ def computed_order_tracking(
             ang = np.empty((nch, nb * N))
             for c in range(nch):
                 ang[c] = np.interp(grid, theta, chunk[c])
-            spec = np.fft.rfft(ang.reshape(nch, nb, N), axis=-1)
+            spec = np.fft.rfft(ang.reshape(nch, nb, N) * win, axis=-1)
             sel = spec[:, :, kbins]  # (ch, nb, k)
             start = next_rev + B * np.arange(nb)
             # phase of order o referred to θ = 0: remove the block start's 2π o r_b
             corr = np.exp(-1j * _TWO_PI * np.outer(start, kbins / B))
             sel = sel * corr[None]
-            amp_list.append(np.abs(sel) * (2.0 / N))
+            amp_list.append(np.abs(sel) * (2.0 / wsum))
             ph_list.append(np.angle(sel, deg=True))
             centre = _TWO_PI * (start + B / 2.0)
             t_list.append(np.interp(centre, theta, t))
-            p = np.abs(spec) ** 2 / (N * N)
+            p = np.abs(spec) ** 2 / (N * wsq)
             p[..., 1:] *= 2.0
             if N % 2 == 0:
                 p[..., -1] /= 2.0
@@ -549,10 +557,26 @@ def computed_order_tracking(
     if not t_list:
         raise DspError(f"record of {n} samples spans fewer than {B} revolutions: no order block")
     tc = np.concatenate(t_list)
-    amp = np.concatenate(amp_list, axis=1).transpose(0, 2, 1)
-    ph = np.concatenate(ph_list, axis=1).transpose(0, 2, 1)
+    # blocks centred outside the profile's knots have an extrapolated speed: dropped
+    inside = (tc >= profile.time_s[0]) & (tc <= profile.time_s[-1])
+    if not np.any(inside):
+        raise DspError("no order block lies within the speed profile's time span")
+    tc = tc[inside]
+    amp_list = [np.concatenate(amp_list, axis=1)[:, inside]]
+    ph_list = [np.concatenate(ph_list, axis=1)[:, inside]]
+    blocks_ms = [np.concatenate(blocks_ms, axis=1)[:, inside]]
     spd = profile.speed_at(tc)
+    # linear interpolation is a triangle kernel: a line at f comes out × sinc²(f/fs); undone
+    # (closed form; the phase is untouched, the kernel being symmetric)
+    o_req = kbins / B
+    gain = np.sinc(np.outer(spd, o_req) / fs) ** 2  # (blocks, k)
+    amp = (np.concatenate(amp_list, axis=1) / gain[None]).transpose(0, 2, 1)
+    ph = np.concatenate(ph_list, axis=1).transpose(0, 2, 1)
     ms = np.concatenate(blocks_ms, axis=1)  # (ch, blocks, q)
+    f_bins = np.outer(spd, np.arange(N // 2 + 1) / B)
+    # (the map's bins: only below fs/4, where the gain is ≥ 0.81; above, aliases of the
+    # interpolation's images are in the same bins and are left as they are)
+    ms = ms / np.where(f_bins < fs / 4, np.sinc(f_bins / fs) ** 4, 1.0)[None]
     edges = _speed_edges(spd, speed_edges_hz)
     mmap, count = _bin_by_speed(spd, ms, edges)
     return OrderTracks(

@@ -29,6 +29,7 @@ from mvtest.dsp import campaign as dsp_camp
 from mvtest.dsp import spectra as dsp_spec
 from mvtest.dsp._common import DspError
 from mvtest.errors import ReduceError
+from mvtest.reduce import sweeps
 from mvtest.reduce.loads import PLANE_OF, UNITS
 from mvtest.reduce.per_run import RunResult, choose_nperseg
 from mvtest.reduce.settings import ReduceSettings
@@ -858,8 +859,9 @@ def campbell_points(
     s = settings or ReduceSettings()
     rows = []
     for r in results:
-        spin = r.row["spin_hz"]
         for p in r.peaks:
+            # a sweep's points each have their own speed (its resonance crossings)
+            spin = p.get("spin_hz", r.row["spin_hz"])
             order = math.nan
             if math.isfinite(spin) and spin > 0:
                 h = p["frequency_hz"] / spin
@@ -875,7 +877,7 @@ def campbell_points(
                     "configuration": r.row["configuration"],
                     "plane": plane_of(p["quantity"], r.row["plane"]),
                     "system": r.row["system"],
-                    "speed_rpm": r.row["speed_rpm"],
+                    "speed_rpm": p.get("speed_rpm", r.row["speed_rpm"]),
                     "frequency_hz": p["frequency_hz"],
                     "amplitude": p["amplitude"],
                     "quantity": p["quantity"],
@@ -1027,6 +1029,7 @@ def build_tables(
     out.arrays.update(noise_arrays)
     out.arrays.update(cascades(results, ladders, spectra))
     out.arrays.update(compare_arrays)
+    sweeps.add_to_tables(t, results)  # issue 12: source column; the sweeps' rows and tables
     return out
 
 

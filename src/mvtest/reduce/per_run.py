@@ -62,6 +62,9 @@ class RunResult:
         ``window, nperseg, noverlap, enbw_hz, fs_hz, units`` … (docs/reduced.md).
     record_rms : dict of float
         Quantity → the record's rms (mean removed, time domain, whole record), in its unit.
+    sweep : dict
+        A sweep run's order analysis rows (:func:`mvtest.reduce.sweeps.reduce_sweep`); empty
+        for other kinds.
     """
 
     run_id: str
@@ -73,16 +76,20 @@ class RunResult:
     spectra: dict[str, np.ndarray] = field(default_factory=dict)
     spectra_attrs: dict[str, Any] = field(default_factory=dict)
     record_rms: dict[str, float] = field(default_factory=dict)
+    sweep: dict[str, Any] = field(default_factory=dict)
 
     def tables(self) -> dict[str, Any]:
         """The rows as one JSON-able dict (what the cache stores beside the arrays)."""
-        return {
+        out = {
             "row": self.row,
             "harmonics": self.harmonics,
             "band_rms": self.band_rms,
             "peaks": self.peaks,
             "record_rms": self.record_rms,
         }
+        if self.sweep:
+            out["sweep"] = self.sweep
+        return out
 
     @classmethod
     def from_cache(
@@ -104,6 +111,7 @@ class RunResult:
             spectra or {},
             spectra_attrs or {},
             dict(tables.get("record_rms", {})),
+            dict(tables.get("sweep", {})),
         )
 
 
@@ -311,7 +319,12 @@ def reduce_run(
         if str(exc).startswith(f"run {run_id}"):
             raise
         raise ReduceError(f"run {run_id}: {exc}") from None
-    return _assemble(run_id, info, recipe, settings, nperseg, *core)
+    res = _assemble(run_id, info, recipe, settings, nperseg, *core)
+    if info["kind"] == "sweep":  # issue 12: order analysis (mvtest.reduce.sweeps)
+        from mvtest.reduce import sweeps
+
+        sweeps.attach(res, run if run is not None else store.read_run(run_id), rig, settings)
+    return res
 
 
 def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: str):
