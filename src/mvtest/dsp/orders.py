@@ -475,7 +475,7 @@ def computed_order_tracking(
     samples_per_rev : int
         Angle-domain samples per revolution (the highest order resolved is half of it).
     speed_edges_hz : array_like, optional
-        Speed bins of the rpm–order map (Hz); default 50 bins over the blocks' speed range.
+        Speed bins of the rpm–order map (Hz); default 50 bins over the profile's speed range.
     chunk_samples : int
         Samples read at a time (memory bound).
 
@@ -512,7 +512,14 @@ def computed_order_tracking(
     win = _hann(N)
     wsum, wsq = float(np.sum(win)), float(np.sum(win * win))
     rev0 = math.ceil(float(profile.angle_at(0.0)) / _TWO_PI)
-    t_list, amp_list, ph_list, blocks_ms = [], [], [], []
+    # the map's speed bins from the profile (known before any block: memory stays flat)
+    edges = _speed_edges(profile.speed_hz, speed_edges_hz)
+    n_bins = edges.size - 1
+    q_axis = np.arange(N // 2 + 1) / B
+    ms_sum = np.zeros((nch, n_bins, q_axis.size))
+    count = np.zeros(n_bins, dtype=np.int64)
+    t_list, amp_list, ph_list = [], [], []
+    t_lo, t_hi = float(profile.time_s[0]), float(profile.time_s[-1])
     next_rev = rev0  # first revolution of the next block
     a = 0
     span = max(int(chunk_samples), 2)
@@ -527,27 +534,44 @@ def computed_order_tracking(
             continue
         span = max(int(chunk_samples), 2)
         if nb > 0:
-            grid = _TWO_PI * (next_rev + np.arange(nb * N) / S)
-            chunk = np.asarray(x[..., a:b], dtype=float)
-            chunk = chunk[None, :] if one else chunk
-            ang = np.empty((nch, nb * N))
-            for c in range(nch):
-                ang[c] = np.interp(grid, theta, chunk[c])
-            spec = np.fft.rfft(ang.reshape(nch, nb, N) * win, axis=-1)
-            sel = spec[:, :, kbins]  # (ch, nb, k)
             start = next_rev + B * np.arange(nb)
-            # phase of order o referred to θ = 0: remove the block start's 2π o r_b
-            corr = np.exp(-1j * _TWO_PI * np.outer(start, kbins / B))
-            sel = sel * corr[None]
-            amp_list.append(np.abs(sel) * (2.0 / wsum))
-            ph_list.append(np.angle(sel, deg=True))
-            centre = _TWO_PI * (start + B / 2.0)
-            t_list.append(np.interp(centre, theta, t))
-            p = np.abs(spec) ** 2 / (N * wsq)
-            p[..., 1:] *= 2.0
-            if N % 2 == 0:
-                p[..., -1] /= 2.0
-            blocks_ms.append(p)
+            tc = np.interp(_TWO_PI * (start + B / 2.0), theta, t)
+            # blocks centred outside the profile's knots have an extrapolated speed: dropped
+            keep = (tc >= t_lo) & (tc <= t_hi)
+            if np.any(keep):
+                start, tc = start[keep], tc[keep]
+                grid = (_TWO_PI * (start[:, None] + np.arange(N)[None, :] / S)).reshape(-1)
+                chunk = np.asarray(x[..., a:b], dtype=float)
+                chunk = chunk[None, :] if one else chunk
+                ang = np.empty((nch, grid.size))
+                for c in range(nch):
+                    ang[c] = np.interp(grid, theta, chunk[c])
+                spec = np.fft.rfft(ang.reshape(nch, start.size, N) * win, axis=-1)
+                spd = profile.speed_at(tc)
+                # linear interpolation is a triangle kernel: a line at f comes out
+                # × sinc²(f/fs); undone (the phase is untouched: the kernel is symmetric)
+                gain = np.sinc(np.outer(spd, kbins / B) / fs) ** 2  # (blocks, k)
+                # phase of order o referred to θ = 0: remove the block start's 2π o r_b
+                corr = np.exp(-1j * _TWO_PI * np.outer(start, kbins / B))
+                sel = spec[:, :, kbins] * corr[None]  # (ch, blocks, k)
+                amp_list.append(np.abs(sel) * (2.0 / wsum) / gain[None])
+                ph_list.append(np.angle(sel, deg=True))
+                t_list.append(tc)
+                p = spec.real**2 + spec.imag**2
+                p *= 2.0 / (N * wsq)
+                p[..., 0] /= 2.0
+                if N % 2 == 0:
+                    p[..., -1] /= 2.0
+                # (the map's bins below fs/4 only, where the gain is ≥ 0.81; above, the
+                # interpolation's images alias into the same bins and are left as they are)
+                f_bins = np.outer(spd, q_axis)
+                p /= np.where(f_bins < fs / 4, np.sinc(f_bins / fs) ** 4, 1.0)[None]
+                idx = np.searchsorted(edges, spd, side="right") - 1
+                ok = (idx >= 0) & (idx < n_bins)
+                for j in np.unique(idx[ok]):
+                    sel_j = idx == j
+                    ms_sum[:, j] += p[:, sel_j].sum(axis=1)
+                    count[j] += int(np.count_nonzero(sel_j))
             next_rev += nb * B
         if b >= n:
             break
@@ -555,38 +579,24 @@ def computed_order_tracking(
         a_next = int(np.searchsorted(theta, _TWO_PI * next_rev, side="right")) - 2 + a
         a = max(a + 1, a_next)
     if not t_list:
-        raise DspError(f"record of {n} samples spans fewer than {B} revolutions: no order block")
+        raise DspError(
+            f"record of {n} samples spans fewer than {B} revolutions within the speed "
+            "profile: no order block"
+        )
     tc = np.concatenate(t_list)
-    # blocks centred outside the profile's knots have an extrapolated speed: dropped
-    inside = (tc >= profile.time_s[0]) & (tc <= profile.time_s[-1])
-    if not np.any(inside):
-        raise DspError("no order block lies within the speed profile's time span")
-    tc = tc[inside]
-    amp_list = [np.concatenate(amp_list, axis=1)[:, inside]]
-    ph_list = [np.concatenate(ph_list, axis=1)[:, inside]]
-    blocks_ms = [np.concatenate(blocks_ms, axis=1)[:, inside]]
-    spd = profile.speed_at(tc)
-    # linear interpolation is a triangle kernel: a line at f comes out × sinc²(f/fs); undone
-    # (closed form; the phase is untouched, the kernel being symmetric)
-    o_req = kbins / B
-    gain = np.sinc(np.outer(spd, o_req) / fs) ** 2  # (blocks, k)
-    amp = (np.concatenate(amp_list, axis=1) / gain[None]).transpose(0, 2, 1)
+    amp = np.concatenate(amp_list, axis=1).transpose(0, 2, 1)
     ph = np.concatenate(ph_list, axis=1).transpose(0, 2, 1)
-    ms = np.concatenate(blocks_ms, axis=1)  # (ch, blocks, q)
-    f_bins = np.outer(spd, np.arange(N // 2 + 1) / B)
-    # (the map's bins: only below fs/4, where the gain is ≥ 0.81; above, aliases of the
-    # interpolation's images are in the same bins and are left as they are)
-    ms = ms / np.where(f_bins < fs / 4, np.sinc(f_bins / fs) ** 4, 1.0)[None]
-    edges = _speed_edges(spd, speed_edges_hz)
-    mmap, count = _bin_by_speed(spd, ms, edges)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mmap = ms_sum / count[None, :, None]
+    mmap[:, count == 0] = np.nan
     return OrderTracks(
         tc,
-        spd,
+        profile.speed_at(tc),
         profile.sigma_at(tc),
         np.asarray(orders, dtype=float).reshape(-1),
         amp,
         ph,
-        np.arange(N // 2 + 1) / B,
+        q_axis,
         edges,
         mmap,
         count,
@@ -605,19 +615,6 @@ def _speed_edges(speeds: np.ndarray, edges) -> np.ndarray:
     if hi <= lo:
         hi = lo * (1 + 1e-6) + 1e-9
     return np.linspace(lo, hi * (1 + 1e-12), 51)
-
-
-def _bin_by_speed(speeds: np.ndarray, values: np.ndarray, edges: np.ndarray):
-    """Mean of ``values[..., i, :]`` over the blocks/frames ``i`` in each speed bin."""
-    idx = np.searchsorted(edges, speeds, side="right") - 1
-    ok = (idx >= 0) & (idx < edges.size - 1)
-    nb = edges.size - 1
-    count = np.bincount(idx[ok], minlength=nb)
-    out = np.zeros(values.shape[:-2] + (nb, values.shape[-1]))
-    for j in np.flatnonzero(count):
-        out[..., j, :] = values[..., idx == j, :].mean(axis=-2)
-    out[..., count == 0, :] = np.nan
-    return out, count
 
 
 # ---------------------------------------------------------------------------------------------
