@@ -112,6 +112,22 @@ def test_speed_from_tacho_chunked_equals_whole(record):
     np.testing.assert_allclose(a.speed_hz, b.speed_hz, rtol=1e-12)
 
 
+def test_rising_edges_equal_the_streaming_schmitt_trigger(record):
+    # the vectorised trigger against mvtest.dsp.harmonics' pulse-by-pulse one, on a noisy
+    # tacho whose edges chatter about the threshold (the hysteresis must drop the chatter)
+    from mvtest.dsp.harmonics import StreamingTacho
+
+    t, th, _ = record
+    rng = np.random.default_rng(5)
+    tacho = _tacho(th, 0.02) + 0.03 * rng.standard_normal(t.size)
+    det = StreamingTacho(FS, 0.5, 0.3)
+    det.update(tacho)
+    for chunk in (1 << 20, 4099, 97):
+        got = O._rising_edges(tacho, FS, 0.5, 0.3, chunk)
+        np.testing.assert_array_equal(got, det.pulse_times_s)
+    assert det.pulse_times_s.size == pytest.approx(_theta(T) / (2 * np.pi), abs=2)
+
+
 def test_speed_from_tacho_refuses_a_missed_pulse(record):
     t, th, _ = record
     tacho = _tacho(th)

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
-from mvtest.dsp.harmonics import StreamingTacho
 
 #: Profile sources (``SpeedProfile.source``).
 SOURCE_TACHO = "tacho"
@@ -72,26 +71,37 @@ class SpeedProfile:
     speed_sigma_hz: np.ndarray
     source: str
 
-    def _locate(self, t):
-        t = np.asarray(t, dtype=float)
-        tk = self.time_s
-        i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, tk.size - 2)
-        h = tk[i + 1] - tk[i]
-        s = (t - tk[i]) / h
-        return t, i, h, s
+    def _cubic(self):
+        """Per-interval coefficients of the Hermite cubic in ``s ∈ [0, 1]`` (cached)."""
+        c = self.__dict__.get("_coef")
+        if c is None:
+            tk, y = self.time_s, self.angle_rad
+            h = np.diff(tk)
+            m0 = _TWO_PI * self.speed_hz[:-1] * h
+            m1 = _TWO_PI * self.speed_hz[1:] * h
+            d = np.diff(y)
+            # y(s) = y0 + m0 s + (3d − 2m0 − m1) s² + (m0 + m1 − 2d) s³
+            c = (y[:-1], m0, 3 * d - 2 * m0 - m1, m0 + m1 - 2 * d, np.arange(tk.size, dtype=float))
+            object.__setattr__(self, "_coef", c)
+        return c
 
     def angle_at(self, t) -> np.ndarray:
         """Spin angle (rad) at times ``t`` (s)."""
-        t, i, h, s = self._locate(t)
-        y0, y1 = self.angle_rad[i], self.angle_rad[i + 1]
-        m0 = _TWO_PI * self.speed_hz[i] * h
-        m1 = _TWO_PI * self.speed_hz[i + 1] * h
-        s2 = s * s
-        s3 = s2 * s
-        out = (2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * y1
-        out += (s3 - s2) * m1
-        lo, hi = t < self.time_s[0], t > self.time_s[-1]
-        if np.any(lo) or np.any(hi):
+        t = np.asarray(t, dtype=float)
+        c0, c1, c2, c3, knots = self._cubic()
+        # the knot index and the fraction of its interval in one pass: the index interpolated
+        u = np.interp(t, self.time_s, knots)
+        i = np.minimum(u.astype(np.intp), c0.size - 1)
+        s = u - i
+        out = c3[i]
+        out *= s
+        out += c2[i]
+        out *= s
+        out += c1[i]
+        out *= s
+        out += c0[i]
+        if t.size and (np.min(t) < self.time_s[0] or np.max(t) > self.time_s[-1]):
+            lo, hi = t < self.time_s[0], t > self.time_s[-1]
             out = np.where(
                 lo, self.angle_rad[0] + _TWO_PI * self.speed_hz[0] * (t - self.time_s[0]), out
             )
@@ -119,36 +129,45 @@ class SpeedProfile:
         return float(np.sum(t * (self.speed_hz - self.speed_hz.mean())) / np.sum(t * t))
 
 
-def _local_quadratic(t: np.ndarray, y: np.ndarray, width: int):
-    """Local least-squares quadratic of ``y(t)`` at every knot over ``width`` neighbours.
+def _local_quadratic(t: np.ndarray, y: np.ndarray, width: int, at: np.ndarray):
+    """Local least-squares quadratic of ``y(t)`` at the points ``at`` over ``width`` neighbours.
 
     Returns the fitted value, slope and the slope's 1σ (from the window's residuals) at each
-    knot; windows are centred, shifted inwards at the ends.
+    of those points; windows are centred, shifted inwards at the ends.
     """
     n = t.size
     w = min(int(width), n)
     half = w // 2
-    start = np.clip(np.arange(n) - half, 0, n - w)
+    start = np.clip(at - half, 0, n - w)
     win_t = np.lib.stride_tricks.sliding_window_view(t, w)[start]
     win_y = np.lib.stride_tricks.sliding_window_view(y, w)[start]
-    scale = (win_t[:, -1] - win_t[:, 0])[:, None]
-    u = (win_t - t[:, None]) / scale  # conditioned abscissa, O(1)
-    y0 = y[:, None]
-    v = win_y - y0
-    powers = np.stack([np.ones_like(u), u, u * u], axis=-1)  # (n, w, 3)
-    a = np.einsum("nwi,nwj->nij", powers, powers)
-    b = np.einsum("nwi,nw->ni", powers, v)
-    coef = np.linalg.solve(a, b[..., None])[..., 0]
-    res = v - np.einsum("nwi,ni->nw", powers, coef)
+    scale = win_t[:, -1] - win_t[:, 0]
+    u = (win_t - t[at][:, None]) / scale[:, None]  # conditioned abscissa, O(1)
+    v = win_y - y[at][:, None]
+    n = at.size
+    u2 = u * u
+    s1, s2, s3, s4 = u.sum(1), u2.sum(1), (u2 * u).sum(1), (u2 * u2).sum(1)
+    a = np.empty((n, 3, 3))
+    a[:, 0, 0] = w
+    a[:, 0, 1] = a[:, 1, 0] = s1
+    a[:, 0, 2] = a[:, 2, 0] = a[:, 1, 1] = s2
+    a[:, 1, 2] = a[:, 2, 1] = s3
+    a[:, 2, 2] = s4
+    b = np.stack([v.sum(1), (u * v).sum(1), (u2 * v).sum(1)], axis=1)
+    inv = np.linalg.inv(a)
+    coef = np.einsum("nij,nj->ni", inv, b)
+    res = v - coef[:, :1] - coef[:, 1:2] * u - coef[:, 2:3] * u2
     dof = max(w - 3, 1)
-    s2 = np.sum(res * res, axis=1) / dof
-    cov11 = np.linalg.inv(a)[:, 1, 1]
-    sc = scale[:, 0]
-    return y + coef[:, 0], coef[:, 1] / sc, np.sqrt(s2 * cov11) / sc
+    var = np.sum(res * res, axis=1) / dof
+    return y[at] + coef[:, 0], coef[:, 1] / scale, np.sqrt(var * inv[:, 1, 1]) / scale
 
 
-def _profile_from_angles(t, angle, width: int, source: str) -> SpeedProfile:
-    value, slope, sigma = _local_quadratic(t, angle, width)
+def _profile_from_angles(t, angle, width: int, source: str, step: int = 1) -> SpeedProfile:
+    at = np.arange(0, t.size, step)
+    if at[-1] != t.size - 1:
+        at = np.append(at, t.size - 1)  # the last pulse is a knot too
+    value, slope, sigma = _local_quadratic(t, angle, width, at)
+    t = t[at]
     speed = slope / _TWO_PI
     if not np.all(speed > 0):
         raise DspError(
@@ -198,11 +217,12 @@ def speed_from_tacho(
     Notes
     -----
     Each rising edge is timed where the signal crosses ``threshold`` (linear interpolation
-    between the two samples around it; a Schmitt trigger rearmed 20 % of the range below,
-    :class:`~mvtest.dsp.harmonics.StreamingTacho`). Pulse ``k`` is at angle ``2πk/p``; at each
-    pulse a quadratic of angle against time is fitted to the ``smoothing_pulses`` around it:
-    its slope is the speed, exact for a constant-rate sweep and averaging the edges' timing
-    jitter; its 1σ is the slope's standard error from that window's residuals.
+    between the two samples around it; a Schmitt trigger rearmed 20 % of the range below:
+    :class:`~mvtest.dsp.harmonics.StreamingTacho`'s rule, vectorised). Pulse ``k`` is at
+    angle ``2πk/p``; at each pulse a quadratic of angle against time is fitted to the
+    ``smoothing_pulses`` around it: its slope is the speed, exact for a constant-rate sweep
+    and averaging the edges' timing jitter; its 1σ is the slope's standard error from that
+    window's residuals, with a floor for edges timed to ±½ sample.
     """
     fs = check_fs(fs_hz)
     if not (isinstance(pulses_per_rev, int | np.integer) and pulses_per_rev >= 1):
@@ -222,10 +242,7 @@ def speed_from_tacho(
         thr = float(threshold)
         c = np.asarray(tacho[: min(n, chunk_samples)], dtype=float)
         rearm = thr - 0.2 * (float(c.max()) - float(c.min()))
-    det = StreamingTacho(fs, thr, rearm)
-    for a in range(0, n, chunk_samples):
-        det.update(np.asarray(tacho[a : a + chunk_samples], dtype=float))
-    times = det.pulse_times_s
+    times = _rising_edges(tacho, fs, thr, rearm, chunk_samples)
     if times.size < smoothing_pulses:
         raise DspError(
             f"tacho has {times.size} pulses; the speed fit needs at least {smoothing_pulses}"
@@ -239,7 +256,10 @@ def speed_from_tacho(
             f"{dt[bad[0]] / ref[bad[0]]:.2f}× its neighbours' (missed or spurious pulse)"
         )
     angle = _TWO_PI * np.arange(times.size) / pulses_per_rev
-    prof = _profile_from_angles(times, angle, smoothing_pulses, SOURCE_TACHO)
+    # knots at every few pulses (each fit still uses all the pulses of its window): the
+    # Hermite between knots 4 pulses apart errs by ~h⁴θ''''/384, far below the edges' jitter
+    step = max(1, smoothing_pulses // 8)
+    prof = _profile_from_angles(times, angle, smoothing_pulses, SOURCE_TACHO, step)
     # floor: edges timed to ±half a sample, independent, σ_t = 1/(fs √12), through the
     # slope of a w-point fit (σ_f / f = σ_t f √(12 / (w (w² − 1))) for one pulse per rev)
     w = min(smoothing_pulses, times.size)
@@ -247,6 +267,39 @@ def speed_from_tacho(
     floor *= pulses_per_rev
     sigma = np.hypot(prof.speed_sigma_hz, floor)
     return SpeedProfile(prof.time_s, prof.angle_rad, prof.speed_hz, sigma, SOURCE_TACHO)
+
+
+def _rising_edges(tacho, fs: float, thr: float, rearm: float, chunk: int) -> np.ndarray:
+    """Pulse times (s): :class:`~mvtest.dsp.harmonics.StreamingTacho`'s rule, vectorised.
+
+    A crossing of ``thr`` counts when a sample below ``rearm`` lies between it and the
+    previous crossing (whether that one counted or not: if it did not, no sample was below
+    ``rearm`` since the last that did) — so each chunk is decided at once, with no loop over
+    pulses; the state carried is the last sample and whether the trigger is armed.
+    """
+    n = len(tacho)
+    out: list[np.ndarray] = []
+    prev: float | None = None
+    armed = False
+    for a in range(0, n, chunk):
+        y = as_signal(np.asarray(tacho[a : a + chunk], dtype=float), "tacho")
+        x = y if prev is None else np.concatenate([[prev], y])
+        base = a - (0 if prev is None else 1)  # record index of x[0]
+        up = np.flatnonzero((x[:-1] < thr) & (x[1:] >= thr)) + 1
+        below = np.flatnonzero(x < rearm)
+        if up.size:
+            before = np.searchsorted(below, up)  # below samples ahead of each crossing
+            ok = np.empty(up.size, dtype=bool)
+            ok[0] = armed or before[0] > 0
+            ok[1:] = np.diff(before) > 0
+            i = up[ok]
+            frac = (thr - x[i - 1]) / (x[i] - x[i - 1])
+            out.append((base + i - 1 + frac) / fs)
+            armed = bool(below.size and below[-1] > up[-1])
+        else:
+            armed = armed or bool(below.size)
+        prev = float(x[-1])
+    return np.concatenate(out) if out else np.zeros(0)
 
 
 def _hann(m: int) -> np.ndarray:
@@ -518,6 +571,7 @@ def computed_order_tracking(
     q_axis = np.arange(N // 2 + 1) / B
     ms_sum = np.zeros((nch, n_bins, q_axis.size))
     count = np.zeros(n_bins, dtype=np.int64)
+    speed_sum = np.zeros(n_bins)
     t_list, amp_list, ph_list = [], [], []
     t_lo, t_hi = float(profile.time_s[0]), float(profile.time_s[-1])
     next_rev = rev0  # first revolution of the next block
@@ -525,8 +579,8 @@ def computed_order_tracking(
     span = max(int(chunk_samples), 2)
     while a < n - 1:
         b = min(n, a + span)
-        t = np.arange(a, b) / fs
-        theta = profile.angle_at(t)
+        samples = np.arange(a, b, dtype=float)
+        theta = _angle_fine(profile, samples, fs)
         rev_hi = theta[-1] / _TWO_PI
         nb = int(math.floor((rev_hi - next_rev) / B))
         if nb <= 0 and b < n:
@@ -535,7 +589,7 @@ def computed_order_tracking(
         span = max(int(chunk_samples), 2)
         if nb > 0:
             start = next_rev + B * np.arange(nb)
-            tc = np.interp(_TWO_PI * (start + B / 2.0), theta, t)
+            tc = np.interp(_TWO_PI * (start + B / 2.0), theta, samples) / fs
             # blocks centred outside the profile's knots have an extrapolated speed: dropped
             keep = (tc >= t_lo) & (tc <= t_hi)
             if np.any(keep):
@@ -557,21 +611,20 @@ def computed_order_tracking(
                 amp_list.append(np.abs(sel) * (2.0 / wsum) / gain[None])
                 ph_list.append(np.angle(sel, deg=True))
                 t_list.append(tc)
-                p = spec.real**2 + spec.imag**2
-                p *= 2.0 / (N * wsq)
-                p[..., 0] /= 2.0
-                if N % 2 == 0:
-                    p[..., -1] /= 2.0
-                # (the map's bins below fs/4 only, where the gain is ≥ 0.81; above, the
-                # interpolation's images alias into the same bins and are left as they are)
-                f_bins = np.outer(spd, q_axis)
-                p /= np.where(f_bins < fs / 4, np.sinc(f_bins / fs) ** 4, 1.0)[None]
+                p = np.square(spec.real)
+                p += np.square(spec.imag)
+                # the map: the blocks' power summed per speed bin, by runs of consecutive
+                # blocks in the same bin (a sweep's blocks come bin after bin)
                 idx = np.searchsorted(edges, spd, side="right") - 1
-                ok = (idx >= 0) & (idx < n_bins)
-                for j in np.unique(idx[ok]):
-                    sel_j = idx == j
-                    ms_sum[:, j] += p[:, sel_j].sum(axis=1)
-                    count[j] += int(np.count_nonzero(sel_j))
+                runs = np.concatenate([[0], np.flatnonzero(np.diff(idx)) + 1])
+                sums = np.add.reduceat(p, runs, axis=1)  # (ch, runs, q)
+                lens = np.diff(np.append(runs, idx.size))
+                spd_sums = np.add.reduceat(spd, runs)
+                for r, j in enumerate(idx[runs]):
+                    if 0 <= j < n_bins:
+                        ms_sum[:, j] += sums[:, r]
+                        count[j] += int(lens[r])
+                        speed_sum[j] += spd_sums[r]
             next_rev += nb * B
         if b >= n:
             break
@@ -587,7 +640,16 @@ def computed_order_tracking(
     amp = np.concatenate(amp_list, axis=1).transpose(0, 2, 1)
     ph = np.concatenate(ph_list, axis=1).transpose(0, 2, 1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mmap = ms_sum / count[None, :, None]
+        mmap = ms_sum * (2.0 / (N * wsq)) / count[None, :, None]
+        bin_speed = speed_sum / count
+    mmap[..., 0] /= 2.0
+    if N % 2 == 0:
+        mmap[..., -1] /= 2.0
+    # linear interpolation's sinc⁴ on the power, at each bin's mean block speed (its spread of
+    # speeds within a bin changes the factor by < 1e-4); only below fs/4, where the gain is
+    # ≥ 0.81 — above, the interpolation's images alias into the same bins: left as they are
+    f_bins = np.outer(np.nan_to_num(bin_speed), q_axis)
+    mmap /= np.where(f_bins < fs / 4, np.sinc(f_bins / fs) ** 4, 1.0)[None]
     mmap[:, count == 0] = np.nan
     return OrderTracks(
         tc,
@@ -603,6 +665,25 @@ def computed_order_tracking(
         B,
         S,
     )
+
+
+#: Samples between the points where :func:`_angle_fine` evaluates the Hermite angle.
+_ANGLE_STEP = 16
+
+
+def _angle_fine(profile: SpeedProfile, samples: np.ndarray, fs: float) -> np.ndarray:
+    """The profile's angle at consecutive ``samples`` (indices): Hermite every 16th, linear between.
+
+    Linear interpolation over ``h = 16/fs`` errs by at most ``|θ''| h² / 8`` — 2e-4 rad
+    (0.01°) at 10 kHz for a sweep of 100 Hz/s — and costs what ``numpy.interp`` costs, where
+    the Hermite at every sample costs four times as much. The coarse points are every 16th
+    sample of the record (not of the chunk), so chunking does not change a value.
+    """
+    a, last = int(samples[0]), int(samples[-1])
+    k0 = (a // _ANGLE_STEP) * _ANGLE_STEP
+    k1 = -(-last // _ANGLE_STEP) * _ANGLE_STEP
+    kc = np.arange(k0, k1 + 1, _ANGLE_STEP, dtype=float)
+    return np.interp(samples, kc, profile.angle_at(kc / fs))
 
 
 def _speed_edges(speeds: np.ndarray, edges) -> np.ndarray:
