@@ -307,3 +307,52 @@ def test_sweep_without_tacho_speed_from_the_vibration():
     off = np.abs(sp - 3000.0) > 600.0
     assert np.max(np.abs(amp[off] / TWO[0] - 1)) < 0.01
     assert np.max(np.abs(amp / TWO[0] - 1)) < 0.05
+
+
+def test_tables_rebuilt_from_the_cache_are_identical(reduced, tmp_path):
+    # a campaign-level setting rebuilds the tables from the cached per-run rows (the sweep
+    # payload travels in the cache): the sweep tables come out byte-identical
+    import shutil
+
+    root, _ = reduced
+    copy = tmp_path / "store"
+    shutil.copytree(root, copy)
+    before = {
+        n: (copy / "reduced" / f"{n}.csv").read_text() for n in ("order_tracks", "sweep_maps")
+    }
+    again = reduce_store(
+        copy, settings=ReduceSettings(inertia="system", orders=(1.0, 2.0), detect_snr_db=7.0)
+    )
+    assert again.runs_reduced == 0 and again.tables_rebuilt
+    for name, text in before.items():
+        assert (copy / "reduced" / f"{name}.csv").read_text() == text
+    crit = [r for r in _rows(copy / "reduced" / "critical_speeds.csv") if r["source"] == "sweep"]
+    assert crit and abs(float(crit[0]["critical_speed_rpm"]) - _truth_rpm()) < 10.0
+
+
+def test_kistler_sweep_gives_both_planes():
+    # a Kistler coast-down: Eq. 20 and the moment equations first; Fx and Fy both see the mode
+    from mvtest.reduce import sweeps
+
+    n = int(DURATION * FS)
+    t = np.arange(n) / FS
+    th, _ = _theta(t)
+    f = _sdof_force(t)
+    loads = {"Fx": f, "Fy": 0.5 * f, "Fz": 0 * f, "Mx": 0.02 * f, "My": 0.01 * f, "Mz": 0 * f}
+    k = RIG["kistler"]
+    ch = dsp_loads.kistler_channels_from_interface(
+        *(loads[q] for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")), k["a_m"], k["b_m"], k["az0_m"]
+    )
+    names = ("fx12", "fx34", "fy14", "fy23", "fz1", "fz2", "fz3", "fz4")
+    data = np.vstack([np.asarray(ch[c], dtype=float) for c in names] + [_tacho(th)])
+    chans = tuple(ChannelInfo(c, "force", "N", c[1]) for c in names) + (
+        ChannelInfo("tacho", "tacho", "V"),
+    )
+    meta = RunMeta("k-coast", "sweep", "kistler", 0.0, "", "grounded")
+    run = Run(meta, data, FS, chans, provenance={"source_sha256": "k"})
+    payload, _ = sweeps.reduce_sweep(run, RIG, SET)
+    crit = {r["quantity"]: r for r in payload["critical_speeds"]}
+    assert set(crit) == {"Fx", "Fy", "Mx", "My"}
+    for q in ("Fx", "Fy"):
+        assert abs(crit[q]["critical_speed_rpm"] - _truth_rpm()) < 10.0, q
+    assert {r["plane"] for r in payload["critical_speeds"]} == {"xz", "yz"}

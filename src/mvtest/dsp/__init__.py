@@ -4,7 +4,9 @@ Sub-modules: :mod:`~mvtest.dsp.spectra` (Welch PSD, amplitude spectrum, rms, str
 :mod:`~mvtest.dsp.harmonics` (tacho, lines at exact orders, streaming sums),
 :mod:`~mvtest.dsp.spin` (spin frequency from the vibration: harmonic comb and joint fit),
 :mod:`~mvtest.dsp.loads` (Eq. 28 seismic-mass loads, Kistler 9253B12 equations) and
-:mod:`~mvtest.dsp.campaign` (orbits, critical speed, detectability, harmonic model, cascades).
+:mod:`~mvtest.dsp.campaign` (orbits, critical speed, detectability, harmonic model, cascades)
+and :mod:`~mvtest.dsp.orders` (sweeps: speed profiles, order tracking, Vold–Kalman, rpm maps,
+the sweep-rate correction of a critical speed; imported by name, not re-exported here).
 Nothing here knows of files or runs; errors are :class:`DspError` (a ReduceError and ValueError).
 """
 
