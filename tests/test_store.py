@@ -498,6 +498,10 @@ def test_a_store_written_by_0_1_reads_as_it_did(tmp_path: Path):
 
     shutil.copytree(V1_STORE, root)
     expected = json.loads(V1_EXPECTED.read_text())
+    # the sweep speeds came later (issue 12): a 0.1 run is no sweep, it reads them as 0
+    for info in expected["run_info"].values():
+        assert "speed_start_rpm" not in info
+        info.update(speed_start_rpm=0.0, speed_end_rpm=0.0)
     with Store.open(root) as s:
         assert json.loads((root / "mvtest-store.json").read_text())["version"] == 1
         for rid, info in expected["run_info"].items():
@@ -526,7 +530,7 @@ def test_the_json_layout_keeps_every_field_of_the_0_1_layout(store: Store):
     store.write_run(run)
     info = store.run_info(run.run_id)
     expected = json.loads(V1_EXPECTED.read_text())["run_info"]["run-00"]
-    assert set(info) == set(expected)
+    assert set(info) == set(expected) | {"speed_start_rpm", "speed_end_rpm"}
     prov = {**run.provenance, "h5py_version": h5py.version.version}
     prov["hdf5_version"] = h5py.version.hdf5_version
     assert info["provenance"] == prov  # content kept, layout changed

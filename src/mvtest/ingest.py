@@ -127,6 +127,8 @@ def _run_entry(meta: Any) -> dict[str, Any]:
         "plane": meta.plane,
         "speed_rpm": float(meta.speed_rpm),
         "added_mass_kg": float(meta.added_mass_kg),
+        "speed_start_rpm": float(meta.speed_start_rpm),
+        "speed_end_rpm": float(meta.speed_end_rpm),
     }
 
 
@@ -662,7 +664,8 @@ def list_runs(
         ``run_id, kind, system, speed_rpm, plane, configuration, added_mass_kg, repeat,
         fs_hz`` (Hz), ``duration_s`` (s), ``n_samples``, ``n_channels``, ``channels`` (names),
         ``warnings`` (list of str), ``source`` (as in the manifest), ``source_sha256``,
-        ``ingested_at``.
+        ``ingested_at``, ``speed_start_rpm``, ``speed_end_rpm`` (a sweep's speeds, 0 for
+        other kinds).
 
     A damaged entry of ``runs/`` (a stray file, a broken symlink, a file that is not an
     mvtest run) is not listed; with ``damaged`` (a dict), each is put into it: name -> its
@@ -691,6 +694,8 @@ def list_runs(
         "source",
         "source_sha256",
         "ingested_at",
+        "speed_start_rpm",
+        "speed_end_rpm",
     )
     with Store.open(store_path, mode="r") as store:
         # The index (checked against every run file's stat), not 10,000 HDF5 opens.

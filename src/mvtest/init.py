@@ -7,7 +7,9 @@ manifest does not. :func:`scan_folder` reads each file through the ingest reader
 
 * a run per file, its id the file's stem; ``kind``, ``speed_rpm``, ``plane``, ``repeat`` and
   ``configuration`` guessed from the file name (``1500rpm`` or a bare number token is the
-  speed, ``xz``/``yz`` the plane, ``r2`` the repeat, ``noise``/``standstill`` the kind, the
+  speed, ``xz``/``yz`` the plane, ``r2`` the repeat, ``noise``/``standstill`` the kind
+  (``coastdown``/``runup``/``sweep``: a sweep, its two numbers ``speed_start_rpm`` and
+  ``speed_end_rpm`` in the name's order, ``7000-0rpm``: 7000 → 0), the
   first other word the configuration), ``system`` from the channels (a1..a4: seismic; fx12,
   fy14, fz1 ...: kistler), ``fs_hz`` from the file;
 * ``[channels.<system>]`` mapping every recognised sensor to the file's channel name, the
@@ -70,6 +72,9 @@ _REPEAT = re.compile(r"(?:r|rep|repeat|run)(\d+)", re.IGNORECASE)
 _NUMBER = re.compile(r"\d+(?:\.\d+)?")
 _KIND_WORDS = {"noise": "noise", "background": "noise", "standstill": "standstill"}
 _KIND_WORDS |= {"stand": "standstill", "tap": "standstill", "hammer": "standstill"}
+#: words naming a sweep run (speed varying within the record)
+_SWEEP_WORDS = {"sweep", "coastdown", "coast", "rundown", "runup", "rampup", "ramp", "spinup"}
+_KIND_WORDS |= {w: "sweep" for w in _SWEEP_WORDS}
 _SYSTEM_WORDS = {"kistler", "seismic", "dyn", "dynamometer"}
 
 
@@ -218,6 +223,13 @@ def _guess_run(info: FileInfo) -> dict[str, Any]:
         if len(numbers) == 1:
             speed = float(numbers[0])
             used.add(numbers[0])
+    sweep_speeds: list[Any] = ["", ""]
+    if kind == "sweep":
+        # a sweep's two speeds, in the order of the name ("coastdown-7000-0rpm": 7000 -> 0)
+        tokens = [t for w in lower for t in re.findall(r"\d+(?:\.\d+)?", w) if "r" + t != w]
+        sweep_speeds = [float(t) for t in tokens] if len(tokens) == 2 else [TODO, TODO]
+        speed = ""
+        used.update(w for w in lower if re.search(r"\d", w))
     if kind in ("noise", "standstill") and speed == TODO:
         speed = 0.0
     if not kind:
@@ -245,6 +257,8 @@ def _guess_run(info: FileInfo) -> dict[str, Any]:
         "added_mass_radius_m": 0.0,
         "repeat": repeat,
         "fs_hz": info.fs_hz if info.fs_hz is not None else TODO,
+        "speed_start_rpm": sweep_speeds[0],
+        "speed_end_rpm": sweep_speeds[1],
     }
 
 

@@ -145,6 +145,8 @@ def _show_runs(store: Path, runs: list[dict], json_out: bool, quiet: bool = Fals
             "n_channels",
             "warnings",
             "source_sha256",
+            "speed_start_rpm",
+            "speed_end_rpm",
         )
         echo_json([{k: r[k] for k in keys} for r in runs])
         return
@@ -173,7 +175,7 @@ def _show_runs(store: Path, runs: list[dict], json_out: bool, quiet: bool = Fals
             r["run_id"],
             r["kind"],
             r["system"],
-            f"{r['speed_rpm']:g}",
+            _speed_cell(r),
             r["plane"],
             r["configuration"],
             f"{r['fs_hz']:g}",
@@ -190,6 +192,13 @@ def _show_runs(store: Path, runs: list[dict], json_out: bool, quiet: bool = Fals
             n_warn += 1
             console.print(f"warning: run {r['run_id']}: {w}", highlight=False, markup=False)
     echo(f"{plural(len(runs), 'run')}, {plural(n_warn, 'warning')}")
+
+
+def _speed_cell(r: dict) -> str:
+    """The speed column: a sweep's start..end speeds (e.g. ``4500..2500``), else its speed."""
+    if r["kind"] == "sweep":
+        return f"{r['speed_start_rpm']:g}..{r['speed_end_rpm']:g}"
+    return f"{r['speed_rpm']:g}"
 
 
 #: command name -> command function (registered on the app by :mod:`mvtest.cli`)

@@ -42,6 +42,23 @@ def simulate(
         Path | None,
         typer.Option("--rig", help="Rig description (default: configs/rig-paper.toml)."),
     ] = None,
+    sweep: Annotated[
+        str,
+        typer.Option(
+            "--sweep",
+            metavar="coast-down|run-up|none",
+            help="Speed sweep runs (one per plane, flexible wheel, seismic): their direction, "
+            "or none.",
+        ),
+    ] = "coast-down",
+    sweep_rate_rpm_s: Annotated[
+        float | None,
+        typer.Option(
+            "--sweep-rate-rpm-s",
+            help="Sweep rate, rpm/s (default: the preset's: small 4500->2500 rpm at 125 rpm/s, "
+            "full 7000->0 rpm at 20 rpm/s).",
+        ),
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
@@ -58,7 +75,14 @@ def simulate(
             echo(f"\r{done}/{total} {run_id:<28}", err=True, nl=done == total)
 
     s = simulate_campaign(
-        out_dir, seed=seed, preset=preset, model_config=model, rig_config=rig, progress=progress
+        out_dir,
+        seed=seed,
+        preset=preset,
+        model_config=model,
+        rig_config=rig,
+        progress=progress,
+        sweep=sweep,
+        sweep_rate_rpm_s=sweep_rate_rpm_s,
     )
     if json_out:
         echo_json(

@@ -75,6 +75,7 @@ def build_run(campaign: Campaign, spec: RunSpec, *, provenance: Mapping[str, Any
         check_recording,
         clipping_warnings,
         spin_warnings,
+        sweep_warnings,
     )
 
     manifest = str(campaign.path.name)
@@ -112,6 +113,9 @@ def build_run(campaign: Campaign, spec: RunSpec, *, provenance: Mapping[str, Any
         )
         warnings += clipping_warnings(data, channels)
         warnings += spin_warnings(
+            data, channels, fs_hz, spec.meta, tolerance=campaign.spin_tolerance
+        )
+        warnings += sweep_warnings(
             data, channels, fs_hz, spec.meta, tolerance=campaign.spin_tolerance
         )
         try:

@@ -70,6 +70,8 @@ PLAUSIBLE: dict[str, tuple[float, float, str]] = {
     "sensitivity": (1e-6, 1e6, ""),  # |sensitivity|, in its sensitivity_unit (_channel)
     "amplifier_N_per_V": (1e-6, 1e6, "N/V"),
     "speed_rpm": (0.0, 1e5, "rpm"),
+    "speed_start_rpm": (0.0, 1e5, "rpm"),
+    "speed_end_rpm": (0.0, 1e5, "rpm"),
     "added_mass_kg": (0.0, 1e3, "kg"),
     "added_mass_radius_m": (0.0, 10.0, "m"),
     "repeat": (1.0, 1e6, ""),
@@ -596,7 +598,11 @@ RUN_KEYS = (
     "added_mass_radius_m",
     "repeat",
     "fs_hz",
+    "speed_start_rpm",
+    "speed_end_rpm",
 )
+#: The run keys only a ``sweep`` run carries (its nominal speeds at the record's start and end).
+SWEEP_KEYS = ("speed_start_rpm", "speed_end_rpm")
 _RUN_REQUIRED = ("id", "file", "kind", "system")
 
 
@@ -645,6 +651,7 @@ def _run_from_fields(
     speed = num("speed_rpm", 0.0, nonnegative=True)
     if kind == "spin" and speed <= 0:
         raise ctx.fail(where, "a spin run needs speed_rpm > 0")
+    start_rpm, end_rpm = _sweep_speeds(ctx, where, kind, speed, values, num)
     repeat_f = num("repeat", 1.0, positive=True)
     if repeat_f != int(repeat_f):
         raise ctx.fail(where, f"repeat must be a whole number, got {repeat_f:g}")
@@ -664,8 +671,52 @@ def _run_from_fields(
         repeat=int(repeat_f),
         source=file_rel,
         extra=MappingProxyType(dict(extra)),
+        speed_start_rpm=start_rpm,
+        speed_end_rpm=end_rpm,
     )
     return RunSpec(meta=meta, path=path, fs_hz=fs_hz)
+
+
+def _sweep_speeds(
+    ctx: _Ctx,
+    where: str,
+    kind: str,
+    speed: float,
+    values: Mapping[str, Any],
+    num: Any,
+) -> tuple[float, float]:
+    """A sweep's (speed_start_rpm, speed_end_rpm), checked; (0, 0) for the other kinds.
+
+    A sweep's speed varies within the record, so its one nominal ``speed_rpm`` must be absent
+    (or 0); the other kinds must not carry sweep speeds (a typo of kind would go unnoticed).
+    """
+    given = [k for k in SWEEP_KEYS if values.get(k, "") not in ("", None)]
+    if kind != "sweep":
+        if given:
+            raise ctx.fail(
+                where, f"{given[0]} is only for a sweep run (this run's kind is {kind!r})"
+            )
+        return 0.0, 0.0
+    missing = [k for k in SWEEP_KEYS if k not in given]
+    if missing:
+        raise ctx.fail(
+            where, f"a sweep run needs {missing[0]} (speed_start_rpm and speed_end_rpm, rpm)"
+        )
+    if speed != 0:
+        raise ctx.fail(
+            where,
+            f"a sweep run has no single speed_rpm (got {speed:g}): give speed_start_rpm and "
+            "speed_end_rpm only",
+        )
+    start = num("speed_start_rpm", 0.0, nonnegative=True)
+    end = num("speed_end_rpm", 0.0, nonnegative=True)
+    if start == end:
+        raise ctx.fail(
+            where,
+            f"a sweep run needs speed_start_rpm != speed_end_rpm (both {start:g}): a constant "
+            "speed is a spin run",
+        )
+    return start, end
 
 
 def _run_label(run_id: Any) -> str:

@@ -147,30 +147,45 @@ _META_FIELDS = (
     "added_mass_radius_m",
     "repeat",
     "source",
+    "speed_start_rpm",
+    "speed_end_rpm",
 )
+#: Fields added to the run metadata after run format 2 was first written: a run file (or an
+#: index line) without them reads them as these defaults (a run that is not a sweep).
+_META_DEFAULTS: dict[str, Any] = {"speed_start_rpm": 0.0, "speed_end_rpm": 0.0}
+#: The run metadata fields of the first stores (:data:`SUMMARY_KEYS` keeps their positions).
+_META_FIELDS_0 = tuple(k for k in _META_FIELDS if k not in _META_DEFAULTS)
 
 
 #: What :meth:`Store.run_summaries` gives per run (and ``index.jsonl`` keeps): what ``mvtest ls``
 #: shows, what a re-ingest compares, and the fingerprint reduce keys its results by.
-SUMMARY_KEYS = _META_FIELDS + (
-    "fs_hz",
-    "duration_s",
-    "n_samples",
-    "n_channels",
-    "channels",
-    "warnings",
-    "source_sha256",
-    "manifest_entry_sha256",
-    "ingested_at",
-    "meta_sha256",
-    "fingerprint",
+#: The sweep speeds were added after the others (at the end, so existing columns keep their
+#: positions).
+SUMMARY_KEYS = (
+    _META_FIELDS_0
+    + (
+        "fs_hz",
+        "duration_s",
+        "n_samples",
+        "n_channels",
+        "channels",
+        "warnings",
+        "source_sha256",
+        "manifest_entry_sha256",
+        "ingested_at",
+        "meta_sha256",
+        "fingerprint",
+    )
+    + tuple(_META_DEFAULTS)
 )
+#: The summary keys taken from :meth:`Store.run_info` as they are.
+_INFO_SUMMARY_KEYS = (*_META_FIELDS[1:], "fs_hz", "duration_s", "n_samples", "n_channels")
 
 
 def _summary(run_id: str, info: Mapping[str, Any]) -> dict[str, Any]:
     """The :data:`SUMMARY_KEYS` of a run from its :meth:`Store.run_info`."""
     prov = info["provenance"]
-    out = {k: info[k] for k in SUMMARY_KEYS[1:14]}
+    out = {k: info[k] for k in _INFO_SUMMARY_KEYS}
     out["run_id"] = run_id
     out["channels"] = [c["name"] for c in info["channels"]]
     out["warnings"] = list(info["warnings"])
@@ -430,6 +445,9 @@ def meta_sha256(run: Run) -> str:
         64 hex digits.
     """
     meta = {f: getattr(run.meta, f) for f in _META_FIELDS}
+    for f, default in _META_DEFAULTS.items():  # a field at its default is hashed as before it
+        if meta[f] == default:  # existed: a store of older runs needs no re-ingest
+            del meta[f]
     meta["extra"] = dict(run.meta.extra)
     return _sha256_json(
         {
@@ -931,7 +949,7 @@ class Store:
         fmt = int(a.get("mvtest_run_format", 1))
         if fmt == RUN_FORMAT:
             rec = _run_record(f)
-            info = {k: rec[k] for k in _META_FIELDS}
+            info = {k: rec.get(k, _META_DEFAULTS.get(k)) for k in _META_FIELDS}
             info["extra"] = rec["extra"]
             info["fs_hz"] = float(rec["fs_hz"])
             info["n_samples"] = int(n)
@@ -949,7 +967,8 @@ class Store:
                 f"({__version__}) reads (1, {RUN_FORMAT})"
             )
         # The 0.1 layout: one attribute per field, a channels table, a provenance group.
-        info = {k: _attr_value(a[k]) for k in _META_FIELDS}
+        info = {k: _attr_value(a[k]) for k in _META_FIELDS_0}
+        info.update(_META_DEFAULTS)  # the 0.1 layout predates sweep runs
         info["extra"] = json.loads(_to_str(a["extra"]))
         info["fs_hz"] = float(a["fs_hz"])
         info["n_samples"] = int(n)
@@ -1096,6 +1115,8 @@ class Store:
             held = index.get(de.name)
             if held is not None and held[0] == key:
                 out[rid] = held[1]
+                if _META_DEFAULTS.keys() - held[1].keys():  # a line of an older mvtest
+                    out[rid] = {**_META_DEFAULTS, **held[1]}
                 continue
             try:
                 key, summary = self._summary_from_file(rid, key)

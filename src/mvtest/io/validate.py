@@ -7,7 +7,8 @@ NaN/Inf samples (count and first time), and a record too short for the campaign'
 ``min_resolution_hz``. Unknown units are caught by :mod:`mvtest.io.calibrate`.
 
 Warnings (plain strings): channels in the file that the map does not use, clipping (samples
-stuck at a channel's extreme) and a spin peak far from the nominal speed.
+stuck at a channel's extreme), a spin peak far from the nominal speed and a sweep whose
+tacho starts or ends far from its nominal speeds.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mvtest.dsp.harmonics import tacho_reference
+from mvtest.dsp.harmonics import tacho_pulse_times, tacho_reference
 from mvtest.dsp.spin import DEFAULT_SPIN_ORDERS, StreamingSpin
 from mvtest.errors import ValidationError
 from mvtest.io.calibrate import find_source
@@ -319,6 +320,79 @@ def spin_warnings(
             f"(tolerance {100 * tolerance:g} %)"
         ]
     return []
+
+
+def sweep_warnings(
+    data: np.ndarray,
+    channels: Sequence[ChannelInfo],
+    fs_hz: float,
+    meta: RunMeta,
+    *,
+    tolerance: float,
+) -> list[str]:
+    """Warn when a sweep's tacho does not start and end near its nominal speeds.
+
+    A sweep's speed law need not be linear (a coast-down slows under friction), so only its
+    ends are checked: the mean speed over the first and over the last (up to 10) pulse
+    intervals, rpm, against the linear law between ``speed_start_rpm`` and ``speed_end_rpm``
+    there, as a fraction of the larger of the two. Without a tacho nothing is checked here
+    (reduce finds the profile from the vibration). The spin-speed check
+    (:func:`spin_warnings`) does not apply to a sweep: there is no one speed to find.
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        (channels, samples) SI samples.
+    channels : sequence of ChannelInfo
+        One per row of ``data``.
+    fs_hz : float
+        Sample rate, Hz.
+    meta : RunMeta
+        The run's metadata (only a ``sweep`` is checked).
+    tolerance : float
+        Largest accepted deviation, fraction of the sweep's top speed.
+
+    Returns
+    -------
+    list of str
+        Warnings (empty when the ends agree or nothing can be checked).
+    """
+    if meta.kind != "sweep":
+        return []
+    tacho = [i for i, c in enumerate(channels) if c.quantity == "tacho"]
+    if not tacho:
+        return []
+    try:
+        times = tacho_pulse_times(data[tacho[0]], fs_hz)
+    except ValueError as exc:  # dsp's DspError: a flat channel …
+        return [f"cannot check the sweep's speeds from the tacho: {exc}"]
+    if times.size < 3:
+        return [
+            f"cannot check the sweep's speeds: the tacho has {times.size} once-per-rev "
+            "pulse(s), need at least 3"
+        ]
+    top = max(meta.speed_start_rpm, meta.speed_end_rpm)
+    duration = data.shape[1] / fs_hz
+    out = []
+    # the mean speed over m revolutions at each end (a square tacho's edges are quantised to
+    # a sample: one interval of 14 samples is off by up to 7 %, m of them by 7/m %); for a
+    # linear law it is the speed at the middle of those revolutions' time span
+    m = min(10, (times.size - 1) // 2)
+    for label, k in (("start", 0), ("end", times.size - 1 - m)):
+        measured = 60.0 * m / (times[k + m] - times[k])
+        # nominal there: the linear law between the nominal ends
+        mid = 0.5 * (times[k] + times[k + m])
+        nominal = meta.speed_start_rpm + (meta.speed_end_rpm - meta.speed_start_rpm) * (
+            mid / duration
+        )
+        if abs(measured - nominal) > tolerance * top:
+            out.append(
+                f"sweep tacho at the {label} reads {measured:.0f} rpm at {mid:.2f} s, "
+                f"{100 * abs(measured - nominal) / top:.1f} % of {top:g} rpm from the "
+                f"{nominal:.0f} rpm of the nominal {meta.speed_start_rpm:g} -> "
+                f"{meta.speed_end_rpm:g} rpm sweep (tolerance {100 * tolerance:g} %)"
+            )
+    return out
 
 
 def _spin_in_blocks(

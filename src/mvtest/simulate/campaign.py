@@ -30,7 +30,7 @@ import numpy as np
 
 import mvtest
 from mvtest.errors import ConfigError
-from mvtest.io.manifest import RUN_KEYS as _TABLE_COLUMNS
+from mvtest.io.manifest import RUN_KEYS, SWEEP_KEYS
 from mvtest.model import WheelParams, harmonic_response, imbalance_response, load_wheel_config
 from mvtest.simulate import physics as ph
 from mvtest.simulate.plan import RunPlan, campaign_plan
@@ -44,6 +44,10 @@ TRUTH_FORMAT = "mvtest-simulate-truth/1"
 #: Significant digits of the floats in truth.json and campaign.toml (stable under last-bit
 #: differences of the linear algebra, far finer than any check needs).
 _DIGITS = 12
+
+#: runs.csv columns: the run keys but a sweep's (sweeps are [[runs]] blocks), so the table of a
+#: campaign without sweeps is what it was before sweep runs existed
+_TABLE_COLUMNS = tuple(k for k in RUN_KEYS if k not in SWEEP_KEYS)
 
 _KISTLER_SOURCES = {
     "fx12": "Fx12",
@@ -253,12 +257,17 @@ def _run_rng(seed: int, run_id: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(run_id.encode())]))
 
 
-def _spin_hz(plan: RunPlan, rig: RigConfig, rng: np.random.Generator) -> float:
-    eps = float(
+def _speed_error(rig: RigConfig, rng: np.random.Generator) -> float:
+    """The drive's relative speed error: true speed = nominal × (1 + eps)."""
+    return float(
         np.clip(
             rng.standard_normal() * rig.speed_error_sd, -rig.speed_error_max, rig.speed_error_max
         )
     )
+
+
+def _spin_hz(plan: RunPlan, rig: RigConfig, rng: np.random.Generator) -> float:
+    eps = _speed_error(rig, rng)
     return plan.speed_rpm / 60.0 * (1.0 + eps) if plan.kind == "spin" else 0.0
 
 
@@ -382,6 +391,107 @@ def _run_truth(
     return entry
 
 
+# ---- sweep runs ----------------------------------------------------------------------------
+
+#: Speed step of the steady-state 1× table in a sweep's truth, rpm.
+_SWEEP_TRUTH_STEP_RPM = 50.0
+
+
+def _simulate_sweep(
+    plan: RunPlan,
+    wheel: WheelParams,
+    rig: RigConfig,
+    geom: ph.Geometry | None,
+    rng: np.random.Generator,
+) -> ph.SweepSignals:
+    """One sweep run; the drive's speed error scales the whole profile (as a spin run's)."""
+    eps = _speed_error(rig, rng)  # drawn first, as a spin run's
+    return ph.synthesize_sweep(
+        wheel,
+        "coupled" if plan.system == "seismic" else "grounded",
+        plan.plane,
+        plan.speed_start_rpm / 60.0 * (1.0 + eps),
+        plan.speed_end_rpm / 60.0 * (1.0 + eps),
+        rig,
+        "flexible" if plan.configuration == "flexible" else "rigid",
+        geom,
+        plan.duration_s,
+        rng,
+    )
+
+
+def _sweep_truth(
+    plan: RunPlan,
+    sig: ph.SweepSignals,
+    wheel: WheelParams,
+    rig: RigConfig,
+    geom: ph.Geometry,
+) -> dict[str, Any]:
+    """A sweep run's truth: its speed law, the tacho and the steady-state 1× at each speed."""
+    n = int(round(plan.duration_s * rig.fs_hz))
+    seismic = plan.system == "seismic"
+    system = "coupled" if seismic else "grounded"
+    lo, hi = sorted((sig.speed_start_hz * 60.0, sig.speed_end_hz * 60.0))
+    step = _SWEEP_TRUTH_STEP_RPM
+    grid = np.arange(math.ceil(lo / step) * step, hi + 1e-9, step)
+    grid = grid[grid > 0]
+    resp = imbalance_response(wheel, grid, system=system, imbalance="both")
+    loads = np.concatenate([resp.interface_force, resp.interface_moment], axis=1)
+    steady: dict[str, Any] = {
+        "speeds_rpm": [_r(v) for v in grid],
+        "loads": {nm: [_c(v) for v in loads[:, k]] for k, nm in enumerate(ph.LOAD_NAMES)},
+    }
+    if seismic:
+        acc = ph.accel_from_body(
+            -((2 * np.pi * grid / 60.0) ** 2)[:, None] * resp.dof[:, 5:10], plan.plane, geom
+        )
+        eq = _eq28_expected(acc.T, plan.plane, geom)
+        steady["eq28"] = {
+            variant: {"F": [_c(v) for v in F], "M": [_c(v) for v in M]}
+            for variant, (F, M) in eq.items()
+        }
+    crit = dict(zip(("xz", "yz"), _critical_speeds(wheel, system), strict=True))
+    span = (n - 1) / rig.fs_hz
+    return {
+        "kind": plan.kind,
+        "system": plan.system,
+        "configuration": plan.configuration,
+        "plane": plan.plane,
+        "speed_rpm": plan.speed_rpm,
+        "speed_start_rpm": plan.speed_start_rpm,
+        "speed_end_rpm": plan.speed_end_rpm,
+        "sweep_rate_rpm_s": _r(plan.sweep_rate_rpm_s),
+        "file": plan.file,
+        "format": plan.fmt,
+        "fs_hz": rig.fs_hz,
+        "n_samples": n,
+        "duration_s": plan.duration_s,
+        "added_mass_kg": plan.added_mass_kg,
+        "added_mass_radius_m": plan.added_mass_radius_m,
+        "speed_law": "linear: spin_hz(t) = true_start_hz + accel_hz_s * t, t = i / fs_hz; the "
+        "last sample (t = (n_samples - 1) / fs_hz) at true_end_hz",
+        "true_start_hz": _r(sig.speed_start_hz),
+        "true_end_hz": _r(sig.speed_end_hz),
+        "true_start_rpm": _r(sig.speed_start_hz * 60.0),
+        "true_end_rpm": _r(sig.speed_end_hz * 60.0),
+        "accel_hz_s": _r(sig.accel_hz_s),
+        "accel_rpm_s": _r(sig.accel_hz_s * 60.0),
+        "record_span_s": _r(span),
+        "spin_angle_at_t0_rad": _r(sig.psi0),
+        "spin_angle_law": "psi(t) = psi0 + 2 pi (true_start_hz t + accel_hz_s t^2 / 2)",
+        "first_tacho_edge_s": _r(sig.pulse_times_s[0]) if sig.pulse_times_s.size else None,
+        "n_tacho_pulses": int(sig.pulse_times_s.size),
+        "integration": {
+            "method": "RK4 on the first-order form of the wheel model, Omega(t) exact at each "
+            "stage, started from the steady state at the first speed "
+            "(mvtest.model.transient.sweep_response)",
+            "substeps_per_sample": sig.substeps,
+        },
+        "steady_critical_speed_rpm": {k: _opt(v) for k, v in crit.items()},
+        "steady_state_1x": steady,
+    }
+
+
 # ---- manifest ------------------------------------------------------------------------------
 
 
@@ -481,8 +591,14 @@ def _manifest(
             f"file = {_toml_value(p.file)}",
             f"kind = {_toml_value(p.kind)}",
             f"system = {_toml_value(p.system)}",
-            f"speed_rpm = {_toml_value(p.speed_rpm)}",
         ]
+        if p.kind == "sweep":  # no single speed: the record's start and end speeds
+            L += [
+                f"speed_start_rpm = {_toml_value(p.speed_start_rpm)}",
+                f"speed_end_rpm = {_toml_value(p.speed_end_rpm)}",
+            ]
+        else:
+            L.append(f"speed_rpm = {_toml_value(p.speed_rpm)}")
         if p.plane:
             L.append(f"plane = {_toml_value(p.plane)}")
         L += [
@@ -562,6 +678,8 @@ def simulate_campaign(
     rig_config: str | Path | None = None,
     only: Sequence[str] | None = None,
     progress: Callable[[int, int, str], None] | None = None,
+    sweep: str = "coast-down",
+    sweep_rate_rpm_s: float | None = None,
 ) -> SimulationSummary:
     """Simulate a campaign into ``out_dir``.
 
@@ -582,6 +700,11 @@ def simulate_campaign(
         Simulate only these run ids of the preset (tests); the manifest lists only them.
     progress : callable, optional
         ``progress(done, total, run_id)`` after each run.
+    sweep : {'coast-down', 'run-up', 'none'}
+        The speed sweeps' direction (one per plane, flexible wheel on the seismic mass), or no
+        sweep runs (:func:`mvtest.simulate.plan.campaign_plan`).
+    sweep_rate_rpm_s : float, optional
+        Their rate, rpm/s (default: the preset's).
 
     Returns
     -------
@@ -608,6 +731,8 @@ def simulate_campaign(
         mdf_radius_m=rig.mdf_sweep.radius_m,
         accel_mass_kg=rig.accel_sweep.added_mass_kg,
         accel_radius_m=rig.accel_sweep.radius_m,
+        sweep=sweep,
+        sweep_rate_rpm_s=sweep_rate_rpm_s,
     )
     if only is not None:
         known = {p.run_id for p in plans}
@@ -624,8 +749,19 @@ def simulate_campaign(
     kinds: dict[str, int] = {}
     for i, plan in enumerate(plans):
         rng = _run_rng(seed, plan.run_id)
-        spin = _spin_hz(plan, rig, rng)
         seismic = plan.system == "seismic"
+        start = t_start + dt.timedelta(seconds=plan.index * rig.run_interval_s)
+        if plan.kind == "sweep":
+            wheel = wheels[plan.configuration]
+            sw = _simulate_sweep(plan, wheel, rig, geom if seismic else None, rng)
+            _write_run(out, plan, sw, rig, start, seed)
+            truth_runs[plan.run_id] = _sweep_truth(plan, sw, wheel, rig, geom)
+            key = f"{plan.kind}/{plan.system}/{plan.configuration}"
+            kinds[key] = kinds.get(key, 0) + 1
+            if progress is not None:
+                progress(i + 1, len(plans), plan.run_id)
+            continue
+        spin = _spin_hz(plan, rig, rng)
         sig = ph.synthesize_run(
             wheels[plan.configuration],
             "coupled" if seismic else "grounded",
@@ -638,7 +774,6 @@ def simulate_campaign(
             plan.duration_s,
             rng,
         )
-        start = t_start + dt.timedelta(seconds=plan.index * rig.run_interval_s)
         _write_run(out, plan, sig, rig, start, seed)
         truth_runs[plan.run_id] = _run_truth(plan, sig, rig, geom if seismic else None)
         key = f"{plan.kind}/{plan.system}/{plan.configuration}"

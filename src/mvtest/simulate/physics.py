@@ -47,6 +47,9 @@ __all__ = [
     "kistler_channels",
     "rig_geometry",
     "synthesize_run",
+    "synthesize_sweep",
+    "sweep_pulse_times",
+    "SweepSignals",
     "LOAD_NAMES",
     "ACCEL_NAMES",
     "KISTLER_NAMES",
@@ -501,3 +504,181 @@ def synthesize_run(
 def volts_from_accel(a: np.ndarray, sensitivity_mV_per_g: float, sign: int) -> np.ndarray:
     """Accelerometer output, V, for acceleration ``a`` (m/s²)."""
     return sign * a / STANDARD_GRAVITY * (sensitivity_mV_per_g * 1e-3)
+
+
+# ---- sweep runs (speed varying within the record) -----------------------------------------
+
+
+@dataclass(frozen=True)
+class SweepSignals:
+    """What a simulated sweep run produced.
+
+    Attributes
+    ----------
+    channels : dict
+        Sensor name → samples in SI (as :class:`RunSignals`).
+    speed_start_hz, speed_end_hz : float
+        True spin frequency at the first and at the last sample, Hz (linear in between).
+    accel_hz_s : float
+        dΩ/dt / 2π, Hz/s (negative: coast-down).
+    psi0 : float
+        Spin angle at t = 0, rad, in (−2π, 0].
+    pulse_times_s : numpy.ndarray
+        Times of the tacho's rising edges (spin angle a multiple of 2π), s.
+    substeps : int
+        RK4 sub-steps per sample of the integration.
+    """
+
+    channels: dict[str, np.ndarray]
+    speed_start_hz: float
+    speed_end_hz: float
+    accel_hz_s: float
+    psi0: float
+    pulse_times_s: np.ndarray
+    substeps: int
+
+
+def sweep_pulse_times(f0_hz: float, rate_hz_s: float, psi0: float, duration_s: float) -> np.ndarray:
+    """Times (s) in [0, duration] at which ψ(t) = ψ₀ + 2π(f₀ t + ½ r t²) is a multiple of 2π.
+
+    ψ is monotonic while the speed stays ≥ 0; each edge is the root of a quadratic.
+    """
+    revs0 = psi0 / (2 * math.pi)
+    f1 = f0_hz + rate_hz_s * duration_s
+    revs1 = revs0 + 0.5 * (f0_hz + f1) * duration_s
+    k = np.arange(math.ceil(revs0 - 1e-12), math.floor(revs1) + 1, dtype=float)
+    c = revs0 - k  # f0 t + ½ r t² + c = 0, c ≤ 0
+    # the first root t ≥ 0, (−f0 + √(f0² − 2rc))/r, in the form without cancellation (and
+    # continuous as r → 0): −2c / (f0 + √(f0² − 2rc))
+    den = f0_hz + np.sqrt(np.maximum(f0_hz**2 - 2.0 * rate_hz_s * c, 0.0))
+    t = np.where(den > 0, -2.0 * c / np.where(den > 0, den, 1.0), 0.0)
+    return t[(t >= 0) & (t <= duration_s)]
+
+
+def _sweep_tacho(t: np.ndarray, edges: np.ndarray, fs: float, high: float) -> np.ndarray:
+    """Once-per-rev pulses at ``edges``: each a 5 % duty pulse of its own revolution.
+
+    Linear edges 2 samples long centred on the edge times (the 50 % crossing of the rise is at
+    spin angle 0, as :func:`_tacho`); the width is 5 % of the interval to the next edge (of the
+    previous interval for the last), at least 6 samples, at most half the interval.
+    """
+    out = np.zeros_like(t)
+    if edges.size == 0:
+        return out
+    gaps = np.diff(edges)
+    rev = np.append(gaps, gaps[-1] if gaps.size else t[-1] - edges[0] + 1.0)
+    width = np.minimum(np.maximum(0.05 * rev, 6.0 / fs), 0.5 * rev)
+    ramp = 2.0 / fs
+    k = np.searchsorted(edges, t + ramp / 2, side="right") - 1  # the latest edge (its ramp begun)
+    has = k >= 0
+    tau = np.where(has, t - edges[np.maximum(k, 0)], -np.inf)
+    wk = width[np.maximum(k, 0)]
+    rise = np.clip((tau + ramp / 2) / ramp, 0.0, 1.0)
+    fall = np.clip((wk - tau + ramp / 2) / ramp, 0.0, 1.0)
+    out = np.where(has, high * np.minimum(rise, fall), 0.0)
+    return out
+
+
+def synthesize_sweep(
+    p: WheelParams,
+    system: str,
+    plane: str,
+    speed_start_hz: float,
+    speed_end_hz: float,
+    rig: RigConfig,
+    harmonics_key: str,
+    geom: Geometry | None,
+    duration_s: float,
+    rng: np.random.Generator,
+) -> SweepSignals:
+    """Simulate a sweep run (run-up or coast-down) by time integration of the wheel model.
+
+    The spin speed goes linearly from ``speed_start_hz`` to ``speed_end_hz`` over the record;
+    the wheel's response to the imbalance (with its Ω̇ term), the motor/bearing harmonics and
+    the broadband force (speed-scaled like a spin run's, at the instantaneous speed) is
+    :func:`mvtest.model.transient.sweep_response` (RK4, started from the steady state at the
+    first speed). Seismic runs: accelerometers a1..a4 from the seismic body's accelerations
+    (:func:`accel_from_body`, the kinematics Eq. 28 inverts) plus the ladder's accelerometer
+    noise, and a tacho; Kistler runs: the interface loads on the 8 channels plus their noise
+    (``Mz = 0``, as for a spin run: the drive torque is not modelled).
+
+    Parameters
+    ----------
+    p, system, plane, rig, harmonics_key, geom, duration_s, rng
+        As :func:`synthesize_run` (``rng`` draws: spin angle, broadband, sensor noise).
+    speed_start_hz, speed_end_hz : float
+        True spin frequency at the start and at the end of the record, Hz (≥ 0, different).
+    """
+    from mvtest.model.transient import sweep_response
+
+    fs = rig.fs_hz
+    n = int(round(duration_s * fs))
+    t = np.arange(n) / fs
+    span = (n - 1) / fs  # the last sample is at the end speed
+    rate = (speed_end_hz - speed_start_hz) / span  # Hz/s
+    psi0 = -2 * math.pi * float(rng.random())
+    seismic = system == "coupled"
+    aa_edge = AA_FRACTION * fs
+    ndof = 10 if seismic else 5
+    speed_rpm = 60.0 * (speed_start_hz + rate * t)
+
+    # broadband flywheel force (as a spin run's, its level following the instantaneous speed)
+    f = np.fft.rfftfreq(n, 1 / fs)
+    bb = rig.broadband
+    band = (f >= bb.f_lo_hz) & (f < aa_edge)
+    r = f / bb.corner_hz
+    shape = np.where(band, bb.force_asd_N_rtHz * r / np.sqrt(1.0 + r**2), 0.0)
+    X = _colored(rng, shape, n, fs, 5)  # Fx, Fy, Fz, Mθ, Mφ sources at the reference speed
+    X[2] *= bb.axial_fraction
+    X[3:5] *= bb.moment_arm_m
+    src = np.fft.irfft(X, n, axis=-1).T
+    src *= ((speed_rpm / bb.ref_speed_rpm) ** bb.speed_exponent)[:, None]
+    force = np.zeros((n, ndof))
+    force[:, :5] = src
+
+    hs = rig.harmonics[harmonics_key]
+    harm = [
+        (h, C, math.radians(ph))
+        for h, C, ph in zip(hs.orders, hs.C_N_s2, hs.phase_deg, strict=True)
+    ]
+    resp = sweep_response(
+        p,
+        system,
+        t,
+        2 * math.pi * speed_start_hz,
+        2 * math.pi * rate,
+        psi0=psi0,
+        imbalance="both",
+        harmonics=harm,
+        force=force,
+        cutoff_hz=aa_edge,
+    )
+    edges = sweep_pulse_times(speed_start_hz, rate, psi0, (n - 1) / fs)
+
+    channels: dict[str, np.ndarray] = {}
+    nz = rig.noise
+    if seismic:
+        acc = accel_from_body(resp.qdd[:, 5:10], plane, geom)
+        asd = accel_asd(f, nz.accel_asd_m_s2_rtHz, nz.corner_hz, nz.highpass_hz)
+        noise = np.fft.irfft(_colored(rng, asd, n, fs, 4), n, axis=-1).T
+        sig = acc + noise
+        for k, name in enumerate(ACCEL_NAMES):
+            channels[name] = sig[:, k]
+        tach = _sweep_tacho(t, edges, fs, rig.tacho_high_V)
+        channels["tacho"] = tach + nz.tacho_rms_V * rng.standard_normal(n)
+    else:
+        six = np.concatenate([resp.interface_loads, np.zeros((n, 1))], axis=1)  # Mz = 0
+        ch = kistler_channels(six, rig.kistler.a_m, rig.kistler.b_m, rig.kistler.az0_m)
+        white = np.where(f > 0, nz.kistler_asd_N_rtHz, 0.0)
+        ch = ch + np.fft.irfft(_colored(rng, white, n, fs, 8), n, axis=-1).T
+        for k, name in enumerate(KISTLER_NAMES):
+            channels[name] = ch[:, k]
+    return SweepSignals(
+        channels=channels,
+        speed_start_hz=speed_start_hz,
+        speed_end_hz=speed_end_hz,
+        accel_hz_s=rate,
+        psi0=psi0,
+        pulse_times_s=edges,
+        substeps=resp.substeps,
+    )

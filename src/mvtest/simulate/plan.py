@@ -13,7 +13,12 @@ rigid spin ladder             seismic     UFF58 bin.  ``runs.csv`` (``[[run_tabl
 background noise              seismic     CSV+time    ``[[runs]]``
 standstill                    seismic     CSV, no t   ``[[runs]]`` (with ``fs_hz``)
 Kistler ladder/noise/stand.   kistler     TDMS/CSV    ``[[runs]]``
+coast-down / run-up (speed)   seismic     TDMS        ``[[runs]]``
 ============================  ==========  ==========  ===============================
+
+The speed sweeps (kind ``sweep``: one per plane, flexible wheel) come last in acquisition
+order, so that adding or dropping them leaves every other run's bytes (its start time) as they
+were. Their range and rate are the preset's (:data:`SWEEP_PRESETS`) unless given.
 """
 
 from __future__ import annotations
@@ -26,6 +31,13 @@ __all__ = ["PRESETS", "RunPlan", "campaign_plan"]
 
 #: Preset names.
 PRESETS = ("small", "full")
+#: Speed-sweep directions of ``campaign_plan(sweep=...)`` (``none``: no sweep runs).
+SWEEP_MODES = ("coast-down", "run-up", "none")
+#: Per preset: (high speed rpm, low speed rpm, rate rpm/s) of the speed sweeps. ``small``: 16 s
+#: through both critical speeds (about 3560 and 3700 rpm), a fast rate whose peak shift the
+#: wheel model corrects, small enough for sample_data (< 1 MB for the two); ``full``: the
+#: whole range at a slow rate (350 s).
+SWEEP_PRESETS = {"small": (4500.0, 2500.0, 125.0), "full": (7000.0, 0.0, 20.0)}
 
 
 @dataclass(frozen=True)
@@ -60,6 +72,8 @@ class RunPlan:
         Repeat number.
     index : int
         Position in the preset's full plan (sets the acquisition start time).
+    speed_start_rpm, speed_end_rpm : float
+        A sweep's nominal speeds at the start and end of the record (0 for other kinds).
     """
 
     run_id: str
@@ -76,6 +90,15 @@ class RunPlan:
     added_mass_radius_m: float = 0.0
     repeat: int = 1
     index: int = 0
+    speed_start_rpm: float = 0.0
+    speed_end_rpm: float = 0.0
+
+    @property
+    def sweep_rate_rpm_s(self) -> float:
+        """A sweep's nominal rate |dn/dt|, rpm/s (0 for other kinds)."""
+        if self.kind != "sweep":
+            return 0.0
+        return abs(self.speed_end_rpm - self.speed_start_rpm) / self.duration_s
 
 
 def _ladder(lo: int, hi: int, step: int) -> list[int]:
@@ -89,6 +112,8 @@ def campaign_plan(
     mdf_radius_m: float,
     accel_mass_kg: float,
     accel_radius_m: float,
+    sweep: str = "coast-down",
+    sweep_rate_rpm_s: float | None = None,
 ) -> list[RunPlan]:
     """The runs of a preset, in acquisition order.
 
@@ -99,17 +124,28 @@ def campaign_plan(
         paper's 0–7000 rpm ladder in 100 rpm steps for both configurations and planes.
     mdf_mass_kg, mdf_radius_m, accel_mass_kg, accel_radius_m : float
         Point masses of the two sweeps (from the rig description).
+    sweep : {'coast-down', 'run-up', 'none'}
+        The speed sweeps' direction (one per plane, flexible wheel, seismic), or none.
+    sweep_rate_rpm_s : float, optional
+        Their rate, rpm/s (default: the preset's, :data:`SWEEP_PRESETS`).
 
     Raises
     ------
     ConfigError
-        Unknown preset.
+        Unknown preset or sweep mode, a rate that is not > 0.
     """
     if preset not in PRESETS:
         raise ConfigError(
             f"unknown preset {preset!r} (known: {', '.join(PRESETS)})"
             f"{did_you_mean(preset, PRESETS)}"
         )
+    if sweep not in SWEEP_MODES:
+        raise ConfigError(
+            f"unknown sweep {sweep!r} (known: {', '.join(SWEEP_MODES)})"
+            f"{did_you_mean(sweep, SWEEP_MODES)}"
+        )
+    if sweep_rate_rpm_s is not None and not (0 < sweep_rate_rpm_s < float("inf")):
+        raise ConfigError(f"sweep rate must be > 0 rpm/s, got {sweep_rate_rpm_s:g}")
     if preset == "small":
         flex_speeds, rigid_speeds, kistler_speeds = (
             _ladder(500, 7000, 500),
@@ -268,4 +304,24 @@ def campaign_plan(
             form="block",
             duration_s=spin_s,
         )
+    if sweep != "none":
+        high, low, rate = SWEEP_PRESETS[preset]
+        rate = rate if sweep_rate_rpm_s is None else float(sweep_rate_rpm_s)
+        start, end = (high, low) if sweep == "coast-down" else (low, high)
+        word = sweep.replace("-", "")
+        for plane in ("yz", "xz"):
+            add(
+                run_id=f"{word}-flex-{plane}-r1",
+                kind="sweep",
+                system="seismic",
+                configuration="flexible",
+                plane=plane,
+                speed_rpm=0.0,
+                fmt="tdms",
+                file=f"raw/{word}-flex-{plane}-{start:g}-{end:g}rpm-r1.tdms",
+                form="block",
+                duration_s=(high - low) / rate,
+                speed_start_rpm=start,
+                speed_end_rpm=end,
+            )
     return runs
