@@ -57,6 +57,15 @@ def test_init_guesses_every_run_of_a_simulated_campaign_from_its_file_names(simu
     assert sorted(r["file"] for r in rows) == sorted(truth)  # one run per file, none missed
     for r in rows:
         m = truth[r["file"]]
+        if m.kind == "sweep":  # no single speed: its two, from the name
+            got = (
+                r["kind"],
+                r["speed_rpm"],
+                float(r["speed_start_rpm"]),
+                float(r["speed_end_rpm"]),
+            )
+            assert got == (m.kind, "", m.speed_start_rpm, m.speed_end_rpm), r["file"]
+            r["speed_rpm"] = "0"
         got = (r["kind"], r["system"], r["plane"], float(r["speed_rpm"]), int(r["repeat"]))
         want = (m.kind, m.system, m.plane or "", m.speed_rpm, m.repeat)
         assert got == want, r["file"]

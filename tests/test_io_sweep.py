@@ -285,12 +285,12 @@ def test_ls_shows_a_sweeps_speeds_and_reduce_skips_it_with_one_warning(sweep_sto
     shutil.copytree(sweep_store, root)
     res = runner.invoke(app, ["ls", str(root)])
     assert res.exit_code == 0, res.output
-    assert "4500..2500" in res.stdout and "3500" in res.stdout
+    assert "5000..2000" in res.stdout and "3500" in res.stdout
     assert "0 warnings" in res.stdout  # the simulated tacho agrees with the nominal speeds
     res = runner.invoke(app, ["ls", str(root), "--json"])
     rows = {r["run_id"]: r for r in json.loads(res.stdout)}
     cd = rows["coastdown-flex-yz-r1"]
-    assert (cd["kind"], cd["speed_start_rpm"], cd["speed_end_rpm"]) == ("sweep", 4500.0, 2500.0)
+    assert (cd["kind"], cd["speed_start_rpm"], cd["speed_end_rpm"]) == ("sweep", 5000.0, 2000.0)
     from mvtest.reduce import reduce_store
 
     summary = reduce_store(root)

@@ -113,7 +113,14 @@ def test_small_preset_covers_every_run_kind_format_and_manifest_form(rig):
     combos = {(p.kind, p.system) for p in plans}
     assert combos == {
         (k, s) for k in ("spin", "noise", "standstill") for s in ("seismic", "kistler")
-    }
+    } | {("sweep", "seismic")}
+    # one coast-down per plane, the flexible wheel on the seismic mass, last in the night
+    sweeps = [p for p in plans if p.kind == "sweep"]
+    assert sorted(p.plane for p in sweeps) == ["xz", "yz"]
+    assert all(
+        p.speed_start_rpm > p.speed_end_rpm and p.configuration == "flexible" for p in sweeps
+    )
+    assert [p.index for p in plans[-2:]] == [p.index for p in sweeps]
     assert {p.configuration for p in plans if p.system == "seismic"} == {
         "flexible",
         "rigid",

@@ -55,7 +55,7 @@ def simulate(
         float | None,
         typer.Option(
             "--sweep-rate-rpm-s",
-            help="Sweep rate, rpm/s (default: the preset's: small 4500->2500 rpm at 125 rpm/s, "
+            help="Sweep rate, rpm/s (default: the preset's: small 5000->2000 rpm at 300 rpm/s, "
             "full 7000->0 rpm at 20 rpm/s).",
         ),
     ] = None,

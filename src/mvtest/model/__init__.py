@@ -39,6 +39,7 @@ from mvtest.model.response import (
     imbalance_response,
 )
 from mvtest.model.summary import model_summary
+from mvtest.model.transient import TransientResponse, sweep_response
 
 __all__ = [
     "MODE_NAMES",
@@ -71,4 +72,6 @@ __all__ = [
     "system_matrices",
     "wheel_config_toml",
     "wheel_params_from_dict",
+    "TransientResponse",
+    "sweep_response",
 ]

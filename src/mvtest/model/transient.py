@@ -115,7 +115,7 @@ def sweep_response(
     force: np.ndarray | None = None,
     cutoff_hz: float | None = None,
     substeps: int | None = None,
-    initial: str = "steady",
+    initial: str | np.ndarray = "steady",
 ) -> TransientResponse:
     """Integrate the wheel model through a linear speed sweep.
 
@@ -144,8 +144,9 @@ def sweep_response(
         instant (the DAQ's anti-alias filter would remove its response).
     substeps : int, optional
         RK4 sub-steps per sample (default: the least with ``|λ|_max h ≤`` :data:`MAX_LAMBDA_H`).
-    initial : {'steady', 'rest'}
-        Start from the steady-state response at Ω₀ (no start transient) or at rest.
+    initial : {'steady', 'rest'} or numpy.ndarray
+        Start from the steady-state response at Ω₀ (no start transient), at rest, or from the
+        given state ``(q, q̇)`` (2·ndof,).
 
     Returns
     -------
@@ -162,7 +163,8 @@ def sweep_response(
     h = float(t[1] - t[0])
     if not h > 0 or not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12 * abs(t[-1])):
         raise ConfigError("sweep_response: t_s must be increasing and uniformly spaced")
-    if initial not in ("steady", "rest"):
+    state0 = None if isinstance(initial, str) else np.asarray(initial, dtype=float)
+    if state0 is None and initial not in ("steady", "rest"):
         raise ConfigError(f"sweep_response: initial must be 'steady' or 'rest', got {initial!r}")
     dur = t[-1] - t[0]
     om0, alpha = float(speed_start_rad_s), float(accel_rad_s2)
@@ -213,7 +215,13 @@ def sweep_response(
     b[:, ndof:] = g @ Minv.T
 
     x = np.zeros(2 * ndof)
-    if initial == "steady" and om0 > 0:
+    if state0 is not None:
+        if state0.shape != x.shape:
+            raise ConfigError(
+                f"sweep_response: an initial state must be ({x.size},), got {state0.shape}"
+            )
+        x = state0.copy()
+    elif initial == "steady" and om0 > 0:
         for order, a, _ in terms:
             if cutoff_hz is not None and order * om0 / (2 * math.pi) >= cutoff_hz:
                 continue

@@ -935,6 +935,7 @@ def _truth(
             "standard_gravity_m_s2": STANDARD_GRAVITY,
         },
         "models": models,
+        "speed_sweeps": _sweeps_summary(runs),
         "noise": noise,
         "min_detectable_sweep": {
             "configuration": "rigid-mdf",
@@ -955,6 +956,31 @@ def _truth(
             "residual_imbalance_kg_m": 0.0,
         },
         "runs": runs,
+    }
+
+
+def _sweeps_summary(runs: dict[str, Any]) -> dict[str, Any]:
+    """The sweep runs in one place: ids, speed law, rates and the steady-state critical speeds."""
+    sweeps = {rid: r for rid, r in runs.items() if r["kind"] == "sweep"}
+    return {
+        "runs": sorted(sweeps),
+        "speed_law": "linear in speed (constant rate); per run: speed_law, true_start_hz, "
+        "accel_hz_s, spin_angle_at_t0_rad",
+        "response": "transient, by time integration of the wheel model (RK4; "
+        "mvtest.model.transient.sweep_response), imbalance with its dOmega/dt term; "
+        "steady_state_1x per run: the steady-state 1x at the run's speeds (the quasi-steady "
+        "reference; a fast sweep's peak comes later and lower)",
+        "per_run": {
+            rid: {
+                "plane": r["plane"],
+                "configuration": r["configuration"],
+                "speed_start_rpm": r["speed_start_rpm"],
+                "speed_end_rpm": r["speed_end_rpm"],
+                "sweep_rate_rpm_s": r["sweep_rate_rpm_s"],
+                "steady_critical_speed_rpm": r["steady_critical_speed_rpm"],
+            }
+            for rid, r in sorted(sweeps.items())
+        },
     }
 
 

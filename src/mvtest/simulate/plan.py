@@ -33,11 +33,11 @@ __all__ = ["PRESETS", "RunPlan", "campaign_plan"]
 PRESETS = ("small", "full")
 #: Speed-sweep directions of ``campaign_plan(sweep=...)`` (``none``: no sweep runs).
 SWEEP_MODES = ("coast-down", "run-up", "none")
-#: Per preset: (high speed rpm, low speed rpm, rate rpm/s) of the speed sweeps. ``small``: 16 s
-#: through both critical speeds (about 3560 and 3700 rpm), a fast rate whose peak shift the
-#: wheel model corrects, small enough for sample_data (< 1 MB for the two); ``full``: the
-#: whole range at a slow rate (350 s).
-SWEEP_PRESETS = {"small": (4500.0, 2500.0, 125.0), "full": (7000.0, 0.0, 20.0)}
+#: Per preset: (high speed rpm, low speed rpm, rate rpm/s) of the speed sweeps. ``small``: 10 s
+#: through both critical speeds (about 3560 and 3700 rpm) at a fast rate: the 1× peak comes
+#: about 10 rpm late (docs/simulator.md), which the wheel model corrects; 0.4 MB for the two,
+#: so sample_data stays small. ``full``: the whole range at a slow rate (350 s).
+SWEEP_PRESETS = {"small": (5000.0, 2000.0, 300.0), "full": (7000.0, 0.0, 20.0)}
 
 
 @dataclass(frozen=True)
