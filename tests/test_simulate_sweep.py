@@ -195,3 +195,18 @@ def test_the_sample_campaigns_sweep_truth():
         grid = r["steady_state_1x"]["speeds_rpm"]
         assert grid[0] >= r["true_end_rpm"] and grid[-1] <= r["true_start_rpm"]
         assert len(r["steady_state_1x"]["loads"]["Fy"]) == len(grid)
+
+
+@pytest.mark.parametrize(("start", "end"), [(7000.0, 0.0), (0.0, 3000.0)])
+def test_a_sweep_to_or_from_rest_is_finite_and_counts_its_turns(rig, start, end):
+    flex = load_wheel_config(rig.flexible_wheel)
+    geom = ph.rig_geometry(flex, rig)
+    p = _wheels(flex, rig)["flexible"]
+    sw = ph.synthesize_sweep(
+        p, "coupled", "xz", start / 60, end / 60, rig, "flexible", geom, 5.0,
+        np.random.default_rng(1),
+    )  # fmt: skip
+    assert all(np.all(np.isfinite(v)) for v in sw.channels.values())
+    span = (5 * 1024 - 1) / 1024
+    turns = sw.psi0 / (2 * math.pi) + 0.5 * (start + end) / 60 * span
+    assert sw.pulse_times_s.size == math.floor(turns) - math.ceil(sw.psi0 / (2 * math.pi)) + 1

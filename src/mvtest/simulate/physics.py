@@ -620,7 +620,7 @@ def synthesize_sweep(
     seismic = system == "coupled"
     aa_edge = AA_FRACTION * fs
     ndof = 10 if seismic else 5
-    speed_rpm = 60.0 * (speed_start_hz + rate * t)
+    speed_rpm = np.maximum(60.0 * (speed_start_hz + rate * t), 0.0)  # a coast-down to 0: no −0
 
     # broadband flywheel force (as a spin run's, its level following the instantaneous speed)
     f = np.fft.rfftfreq(n, 1 / fs)
