@@ -106,6 +106,8 @@ SAMPLES: dict[str, list[list[str]]] = {
         ["camp"],
         ["camp", "--seed", "7", "--preset", "full", "--model", "m.toml", "--rig", "r.toml"],
         ["--seed=0", "camp", "-q", "--json"],
+        ["camp", "--sweep", "run-up", "--sweep-rate-rpm-s", "250"],
+        ["camp", "--sweep=none", "--sweep-rate-rpm-s=12.5"],
     ],
     "ingest": [
         ["m.toml", "--store", "s"],
@@ -209,9 +211,9 @@ def _runs(n: int) -> list[dict[str, Any]]:
     return [
         {
             "run_id": f"run-{i:02d}",
-            "kind": "spin",
+            "kind": "sweep" if i == 2 else "spin",
             "system": "seismic",
-            "speed_rpm": 600.0 + 120 * i,
+            "speed_rpm": 0.0 if i == 2 else 600.0 + 120 * i,
             "plane": "yz",
             "configuration": "flexible",
             "fs_hz": 2048.0,
@@ -219,6 +221,8 @@ def _runs(n: int) -> list[dict[str, Any]]:
             "n_channels": 4,
             "warnings": ["clipped at 1 sample"] if i == 1 else [],
             "source_sha256": "ab" * 32,
+            "speed_start_rpm": 5000.0 if i == 2 else 0.0,  # run-02: a coast-down
+            "speed_end_rpm": 2000.0 if i == 2 else 0.0,
         }
         for i in range(n)
     ]
