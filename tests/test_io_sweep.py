@@ -316,3 +316,36 @@ def test_a_store_of_only_sweeps_says_why_it_has_nothing_to_reduce(tmp_path):
         st.write_run(_sweep_run())
     with pytest.raises(ReduceError, match=r"holds no runs .*; 1 sweep run\(s\) skipped"):
         reduce_store(root)
+
+
+@pytest.mark.parametrize("fmt", ["tdms", "uff", "mat", "csv"])
+def test_every_reader_reads_a_sweep_length_record(tmp_path, fmt):
+    """Readers know no kinds: a minute of a simulated coast-down reads back as written."""
+    import datetime as dt
+
+    from mvtest.io.readers import read_raw
+    from mvtest.simulate import writers
+
+    fs, n = 1024.0, 60 * 1024
+    t = np.arange(n) / fs
+    f = 75.0 - 0.5 * t  # a coast-down's 1×, Hz
+    psi = 2 * math.pi * np.cumsum(f) / fs
+    chans = {"a1": 0.1 * np.sin(psi), "a2": 0.05 * np.cos(psi), "tacho": 5.0 * (np.sin(psi) > 0.9)}
+    units = dict.fromkeys(chans, "V")
+    path = tmp_path / f"cd.{fmt}"
+    start = dt.datetime(2024, 3, 4, 20, 0, 0)
+    if fmt == "tdms":
+        writers.write_tdms(path, "seismic", chans, units, fs, start, {"name": "cd"})
+    elif fmt == "uff":
+        writers.write_uff58(path, chans, units, dict.fromkeys(chans, "y"), fs, start, "cd", "t")
+    elif fmt == "mat":
+        writers.write_mat(path, chans, fs, {"run_id": "cd"})
+    else:
+        writers.write_csv(path, chans, units, fs, time_column=True, header_fs=False)
+    raw = read_raw(path)
+    names = {k.split("/")[-1]: k for k in raw.channels}
+    for k, x in chans.items():
+        got = np.asarray(raw.channels[names[k]])
+        assert got.size == n
+        # the writers store float32: 6e-8 relative of each channel's range
+        assert np.max(np.abs(got - x)) <= 1e-6 * max(1.0, np.max(np.abs(x)))
