@@ -324,7 +324,10 @@ def test_cli_ingest_summary_json_and_ls(campaign: Path, tmp_path: Path):
         "n_channels",
         "warnings",
         "source_sha256",
+        "speed_start_rpm",  # a sweep's speeds (issue 12), 0 for the other kinds
+        "speed_end_rpm",
     }
+    assert (rows[1]["speed_start_rpm"], rows[1]["speed_end_rpm"]) == (0.0, 0.0)
     assert rows[1]["speed_rpm"] == 720.0 and rows[1]["fs_hz"] == 2048.0
     assert rows[1]["duration_s"] == 2.0 and rows[1]["n_channels"] == 4  # 4096 / 2048 Hz
     res = runner.invoke(app, ["ls", str(store)])
