@@ -203,7 +203,7 @@ def test_a_fast_coast_down_shows_the_peak_delayed_and_lowered(wheel):
     r = sweep_response(p, "coupled", np.arange(n) / fs, 4000 * RPM, -200.0 * RPM)
     sp, a = _envelope(r, 1, fs)
     k = int(np.argmax(a))
-    # 200 rpm/s through a resonance of ζ ≈ 1.5 %: measured 53 rpm late and 10 % low (a
+    # 200 rpm/s through a resonance of ζ ≈ 1.5 %: measured 51 rpm late and 10 % low (a
     # coast-down meets the resonance at a lower speed, with the peak lowered)
     assert crit - sp[k] > 30
     assert 0.8 < a[k] / top < 0.95
