@@ -586,6 +586,8 @@ def _list_runs_from_files(store: Path) -> list[dict]:
             row["source"] = info["source"]
             row["source_sha256"] = prov.get("source_sha256", "")
             row["ingested_at"] = prov.get("ingested_at", "")
+            row["speed_start_rpm"] = info["speed_start_rpm"]  # added after 0.1 (sweep runs)
+            row["speed_end_rpm"] = info["speed_end_rpm"]
             out.append(row)
     return out
 
@@ -604,6 +606,7 @@ def test_ls_from_the_index_is_what_opening_every_run_gives(big_campaign, tmp_pat
     res = runner.invoke(app, ["ls", str(store), "--json"])
     keys = ("run_id", "kind", "system", "speed_rpm", "plane", "configuration", "fs_hz")
     keys += ("duration_s", "n_channels", "warnings", "source_sha256")
+    keys += ("speed_start_rpm", "speed_end_rpm")  # added last (sweep runs)
     assert res.exit_code == 0 and json.loads(res.stdout) == [
         {k: r[k] for k in keys} for r in expected
     ]
