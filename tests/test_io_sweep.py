@@ -1,5 +1,5 @@
 """Sweep runs (kind ``sweep``: speed varying within the record) in the manifest, store, ls,
-init, validation and reduce (skipped with one warning until the order analysis lands)."""
+init, validation and reduce (order analysis: tests/test_reduce_sweeps.py)."""
 
 from __future__ import annotations
 
@@ -278,7 +278,7 @@ def sweep_store(tmp_path_factory: pytest.TempPathFactory):
     return root / "st"
 
 
-def test_ls_shows_a_sweeps_speeds_and_reduce_skips_it_with_one_warning(sweep_store, tmp_path):
+def test_ls_shows_a_sweeps_speeds_and_reduce_reduces_it(sweep_store, tmp_path):
     import shutil
 
     root = tmp_path / "st"
@@ -294,28 +294,16 @@ def test_ls_shows_a_sweeps_speeds_and_reduce_skips_it_with_one_warning(sweep_sto
     from mvtest.reduce import reduce_store
 
     summary = reduce_store(root)
-    assert summary.skipped == ["coastdown-flex-yz-r1"] and summary.failed == []
-    assert summary.skipped_warning() == (
-        "1 sweep run(s) skipped (reduce does not reduce sweep runs yet): coastdown-flex-yz-r1"
-    )
+    assert summary.failed == [] and summary.runs_reduced == len(rows)
     runs_csv = (root / "reduced" / "runs.csv").read_text()
-    assert "flex-yz-3500-r1" in runs_csv and "coastdown" not in runs_csv
+    assert "flex-yz-3500-r1" in runs_csv and "coastdown-flex-yz-r1" in runs_csv
+    tracks = (root / "reduced" / "order_tracks.csv").read_text().splitlines()
+    assert len(tracks) > 1 and all("coastdown-flex-yz-r1" in t for t in tracks[1:])
     res = runner.invoke(app, ["reduce", str(root)])
-    assert res.exit_code == 0, res.output  # a skipped sweep is no failure
-    assert res.output.count("sweep run(s) skipped") == 1
+    assert res.exit_code == 0, res.output
+    assert "skipped" not in res.output
     got = json.loads(runner.invoke(app, ["reduce", str(root), "--json"]).stdout)
-    assert got["skipped"] == ["coastdown-flex-yz-r1"]
-
-
-def test_a_store_of_only_sweeps_says_why_it_has_nothing_to_reduce(tmp_path):
-    from mvtest.errors import ReduceError
-    from mvtest.reduce import reduce_store
-
-    root = tmp_path / "st"
-    with Store.create_or_open(root) as st:
-        st.write_run(_sweep_run())
-    with pytest.raises(ReduceError, match=r"holds no runs .*; 1 sweep run\(s\) skipped"):
-        reduce_store(root)
+    assert "skipped" not in got and got["failed"] == []
 
 
 @pytest.mark.parametrize("fmt", ["tdms", "uff", "mat", "csv"])

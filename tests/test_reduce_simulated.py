@@ -37,10 +37,9 @@ def _rows(root, name):
 def test_every_run_reduced(sim):
     root, truth, reduced = sim
     assert not reduced.failed
-    # every run but the sweeps, which this reduce skips (their order analysis is separate)
-    sweeps = sorted(r for r, t in truth["runs"].items() if t["kind"] == "sweep")
-    assert reduced.skipped == sweeps and len(sweeps) == 2
-    assert reduced.runs_reduced == len(truth["runs"]) - len(sweeps)
+    # every run, the coast-downs included (order analysis, mvtest.reduce.sweeps)
+    assert sum(t["kind"] == "sweep" for t in truth["runs"].values()) == 2
+    assert reduced.runs_reduced == len(truth["runs"])
 
 
 def test_fundamental_matches_truth_eq28_system(sim):

@@ -276,8 +276,6 @@ def pipeline(
         if getattr(r, "inertia_note", ""):
             echo(f"reduce: {r.inertia_note}")
         echo(f"report: {summary.report.html}")
-    if getattr(summary.reduce, "skipped", None):
-        echo(f"reduce: warning: {summary.reduce.skipped_warning()}", err=True)  # exit code kept
     for stage, run_id, message in summary.failed:
         echo(f"{stage}: {failure_line(run_id, message)}", err=True)
     if not summary.ok:

@@ -195,8 +195,6 @@ def reduce(
         )
         if summary.inertia_note:
             echo(summary.inertia_note)
-    if getattr(summary, "skipped", None):
-        echo(f"warning: {summary.skipped_warning()}", err=True)  # not a failure: exit 0
     for run_id, message in summary.failed:
         echo(failure_line(run_id, message), err=True)
     if summary.failed:

@@ -95,8 +95,6 @@ class ReduceSummary:
     inertia_note : str
         One sentence saying which variant produced the seismic loads and why (empty for a
         campaign without a seismic rig).
-    skipped : list of str
-        Runs left out: sweep runs (not reduced by this version; not a failure).
     """
 
     runs_reduced: int
@@ -109,16 +107,6 @@ class ReduceSummary:
     reduced_ids: list[str] = field(default_factory=list)
     inertia: str = ""
     inertia_note: str = ""
-    skipped: list[str] = field(default_factory=list)
-
-    def skipped_warning(self) -> str:
-        """One line naming the runs reduce left out (sweeps, not reduced yet), or ``""``."""
-        if not self.skipped:
-            return ""
-        return (
-            f"{len(self.skipped)} sweep run(s) skipped (reduce does not reduce sweep runs "
-            f"yet): {', '.join(self.skipped)}"
-        )
 
     def to_json(self) -> dict[str, Any]:
         """The ``mvtest reduce --json`` object (docs/reduced.md)."""
@@ -154,7 +142,6 @@ class ReduceSummary:
             "inertia": self.inertia,
             "inertia_note": self.inertia_note,
             "warnings": [{"run_id": r, "warning": w} for r, w in self.warnings(t)],
-            "skipped": list(self.skipped),
         }
 
     def warnings(
@@ -513,14 +500,10 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     run_ids = sorted(fingerprints)
     # a run the index could not summarise but whose file reads: its summary from the file
     infos = {rid: summaries[rid] if rid in summaries else store.run_info(rid) for rid in run_ids}
-    # sweep runs are not reduced here yet (their order analysis replaces this hook): skipped
-    skipped = [rid for rid in run_ids if infos[rid]["kind"] == "sweep"]
-    run_ids = [rid for rid in run_ids if rid not in set(skipped)]
     chunks = {rid: _chunk_for(infos[rid], chunk_samples) for rid in run_ids}
     if not run_ids:
         raise ReduceError(
             f"store {store.root} holds no runs (run `mvtest ingest` first)"
-            + (f"; {len(skipped)} sweep run(s) skipped" if skipped else "")
             if not damaged
             else f"store {store.root} holds no readable run; first: {next(iter(damaged.values()))}"
         )
@@ -589,7 +572,6 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
             run_hash,
             inertia=settings.inertia,
             inertia_note=note,
-            skipped=skipped,
         )
     model = model_matcher(str(model_config)) if model_config else None
 
@@ -629,7 +611,6 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         reduced,
         inertia=settings.inertia,
         inertia_note=note,
-        skipped=skipped,
     )
 
 
