@@ -135,3 +135,79 @@ def test_errors():
         acc.update(np.vstack([x, x]))
     with pytest.raises(DspError, match=f"spin estimate has seen 100 of n_total={N} samples"):
         acc.result()
+
+
+# --- long records: the core fit refined by the lines' phases across segments ----------------
+LONG_N = 1 << 18  # 256 s at 1024 Hz
+LONG_CORE = 1 << 15  # the core fit on the first 32 s; segments of 8 s (lines 16 bins apart)
+
+
+def _long_estimate(x, chunk=None, core=LONG_CORE):
+    acc = StreamingSpin(FS, LONG_N, 5.0, ORDERS, core_samples=core)
+    # the refinement is what is under test (not the exact whole-record fit)
+    assert (acc._long is not None) == (core < LONG_N)
+    for s in range(0, LONG_N, chunk or LONG_N):
+        acc.update(x[..., s : s + (chunk or LONG_N)])
+    return acc.result()
+
+
+def test_long_record_refinement_is_exact_for_noise_free_lines():
+    # the segment phasors' model is exact but for Hann leakage between lines >= 16 segment
+    # bins apart (below -80 dB): 1e-8 relative (measured 8e-10), the issue's target being 1e-7
+    x = np.vstack([_signal(SPIN, LINES, n=LONG_N), -0.6 * _signal(SPIN, LINES, n=LONG_N)])
+    est = _long_estimate(x)
+    assert est.spin_hz == pytest.approx(SPIN, rel=1e-8)
+    assert est.extra_lines_hz == () and est.sigma_hz < 1e-7
+    assert est.n_revolutions == pytest.approx(5.0 * LONG_N / FS)
+
+
+@pytest.mark.parametrize("chunk", [777, 65536])
+def test_long_record_streaming_equals_whole(chunk):
+    rng = np.random.default_rng(3)
+    x = _signal(SPIN, LINES, n=LONG_N) + 0.5 * rng.normal(size=LONG_N)
+    ref, got = _long_estimate(x), _long_estimate(x, chunk)
+    # the same half-segment products whatever the chunking: rounding only
+    assert got.spin_hz == pytest.approx(ref.spin_hz, rel=1e-12)
+    assert got.sigma_hz == pytest.approx(ref.sigma_hz, rel=1e-6)
+
+
+def test_long_record_uncertainty_matches_scatter_and_beats_the_whole_record_fit():
+    # white noise 10x the 1x line: over 20 seeds the stated sigma matches the rms error
+    # (0.6-1.6: the rms of 20 draws scatters by +-16 %, 1 sigma), and the error is no larger
+    # than the exact fit's on the whole record (one Hann window over it wastes its ends;
+    # half-overlapping segments do not): accuracy does not regress (measured 0.44x)
+    rng = np.random.default_rng(11)
+    clean = _signal(SPIN, LINES, n=LONG_N)
+    err, sig, err_exact = [], [], []
+    for _ in range(20):
+        x = np.vstack([clean, 0.5 * clean]) + 3.0 * rng.standard_normal((2, LONG_N))
+        est = _long_estimate(x)
+        err.append(est.spin_hz - SPIN)
+        sig.append(est.sigma_hz)
+        err_exact.append(_long_estimate(x, core=1 << 30).spin_hz - SPIN)
+    rms = np.sqrt(np.mean(np.square(err)))
+    assert 0.6 < rms / np.mean(sig) < 1.6, rms / np.mean(sig)
+    assert rms < 1.2 * np.sqrt(np.mean(np.square(err_exact)))
+
+
+@pytest.mark.parametrize("side", [1.5, -1.5])
+def test_long_record_motor_line_near_the_1x_is_a_nuisance_line(side):
+    # a motor line as strong as the 1x, 1.5 core bins away (inside one segment's main lobe):
+    # the core resolves it, the refinement fits it beside the 1x, the amplitudes stay exact
+    motor = SPIN + side * FS / LONG_CORE
+    t = np.arange(LONG_N) / FS
+    lines = ((1.0, 1.0, 0.3), (2.0, 0.5, 0.0), (3.0, 0.3, 2.0))
+    x = _signal(SPIN, lines, n=LONG_N) + np.cos(2 * np.pi * motor * t + 1.1)
+    est = _long_estimate(x)
+    assert est.spin_hz == pytest.approx(SPIN, rel=1e-8)  # measured 5e-11
+    assert est.extra_lines_hz == pytest.approx((motor,), rel=1e-8)
+    h1 = harmonic_amplitudes(x, FS, est.spin_hz, ORDERS, extra_hz=est.extra_lines_hz)[1]
+    assert h1.amplitude == pytest.approx(1.0, rel=1e-6)
+
+
+def test_long_record_errors_come_from_the_core():
+    noise = np.random.default_rng(0).normal(size=LONG_N)
+    with pytest.raises(DspError, match="no line of orders 0.5, 1, 2, 3, 5.4 stands 15 dB"):
+        _long_estimate(noise)
+    with pytest.raises(DspError, match="identically constant"):
+        _long_estimate(np.full(LONG_N, 2.0))

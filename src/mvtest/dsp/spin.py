@@ -29,6 +29,13 @@ The uncertainty ``sigma_hz`` is the first-order (sandwich) covariance of that le
 for white noise at each band's floor (median power over the band, lines excluded), with the
 exact correlation of Hann-windowed DTFT values (the DTFT of w²).
 
+A record longer than :data:`CORE_SAMPLES` is one fixed-size problem instead (its grid would
+grow with the record): the steps above on its first ``CORE_SAMPLES`` samples give the spin f0
+and the lines; the windowed DFT of every half-overlapping segment of the whole record at each
+line ``o × f0`` then gives the lines' phases, whose drift across the record is the correction
+to f0 (one parameter, least squares over orders and channels; ``sigma_hz`` from the phases'
+scatter).
+
 Pure numpy; nothing of scipy.signal.
 """
 
@@ -64,6 +71,11 @@ _FIT_BINS = 6  # fit window half width around each line (record bins)
 _FLOOR_EXCLUDE_BINS = 3  # points this close to a fitted line are not floor
 _RFFT_MAX = 1 << 24  # a whole record up to 2^23 samples takes the one-FFT path (≤ 128 MiB/row)
 _MIN_BLOCK = 1 << 16  # streaming: samples per transformed block, at least
+#: A longer record is estimated from a fixed-size problem (:class:`_PhaseRefinement`): the
+#: joint fit on its first ``CORE_SAMPLES`` samples, refined by the lines' phases across
+#: segments of the whole record, so the cost per sample does not grow with the record.
+CORE_SAMPLES = 1 << 20
+_SEGMENT_SEPARATION_BINS = 16  # refinement segments: lines at least this many segment bins apart
 
 
 @dataclass(frozen=True)
@@ -193,6 +205,12 @@ class StreamingSpin:
     search : float
         Half-width of the search band for f, as a fraction of the nominal (0 < search < 1/3:
         a wider band would admit f/2 or 2f).
+    core_samples : int, optional
+        A record longer than this (default :data:`CORE_SAMPLES`) is estimated as a fixed-size
+        problem: the fit on its first ``core_samples`` samples, refined by the lines' phases
+        across half-overlapping segments of the whole record (see :class:`_PhaseRefinement`).
+        The exact whole-record fit is kept for shorter records, and for spins too slow for
+        segments of at most ``core_samples / 4`` samples to separate the lines.
 
     Raises
     ------
@@ -208,7 +226,10 @@ class StreamingSpin:
     costs one real FFT of 2N points per channel (the grid is that DFT's bins); streamed chunks
     are gathered into blocks of at least twice the grid's span, each costing two FFTs of
     (block + span) points per channel (Bluestein), so the time is linear in the record length
-    and the memory bounded by a few blocks.
+    and the memory bounded by a few blocks — but the grid, and so each block, grows with the
+    record: above ``core_samples`` the fixed-size problem takes over (the core's samples kept
+    once, a few values per segment; one small matrix product per sample and channel). On a
+    stationary record its error is at most that of the whole-record fit (tests/test_dsp_spin.py).
     """
 
     def __init__(
@@ -219,6 +240,7 @@ class StreamingSpin:
         orders: Sequence[float] = DEFAULT_SPIN_ORDERS,
         *,
         search: float = 0.1,
+        core_samples: int | None = None,
     ) -> None:
         fs = check_fs(fs_hz)
         nominal = check_positive("nominal_hz", nominal_hz)
@@ -276,6 +298,8 @@ class StreamingSpin:
         self._plans: dict[int, _Czt] = {}
         self._buf: np.ndarray | None = None
         self._filled = 0
+        core = CORE_SAMPLES if core_samples is None else int(core_samples)
+        self._long = _PhaseRefinement.plan(self, core)
 
     def update(self, chunk) -> None:
         """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
@@ -296,6 +320,9 @@ class StreamingSpin:
         self._sum += x.sum(axis=1)
         self._sum2 += np.sum(x * x, axis=1)
         self.n_samples += m
+        if self._long is not None:
+            self._long.update(x)
+            return
         if self._filled == 0 and (m >= self._block or self.n_samples == self.n_total):
             self._transform(x, self.n_samples - m)
             return
@@ -367,6 +394,8 @@ class StreamingSpin:
         var = self._sum2 / self.n_total - mean**2
         if np.all(var <= 1e-24 * np.maximum(mean**2, 1e-300)):
             raise DspError("signal is identically constant: no spin line to measure")
+        if self._long is not None:
+            return self._in_band(self._long.result())
         f0 = self._comb()
         # an order whose window a single line cannot explain carries something the harmonic
         # model lacks (a close non-harmonic line): fit f on the other orders' windows first, so
@@ -386,20 +415,26 @@ class StreamingSpin:
             if not trial.ok:
                 break
             fit = trial
+        return self._in_band(
+            SpinEstimate(
+                float(fit.f),
+                float(fit.sigma()),
+                self.orders,
+                tuple(float(g) for g in fit.extra),
+                float(self.n_revolutions),
+            )
+        )
+
+    def _in_band(self, est: SpinEstimate) -> SpinEstimate:
+        """``est``, unless the fitted spin left the search band (then a DspError)."""
         lo = self.nominal_hz * (1 - self.search) - self.df
         hi = self.nominal_hz * (1 + self.search) + self.df
-        if not lo <= fit.f <= hi:
+        if not lo <= est.spin_hz <= hi:
             raise DspError(
-                f"the fitted spin {fit.f:.6g} Hz left the search band {lo:.4g}–{hi:.4g} Hz "
-                f"(nominal {self.nominal_hz:.4g} Hz ± {self.search:.0%})"
+                f"the fitted spin {est.spin_hz:.6g} Hz left the search band {lo:.4g}–{hi:.4g} "
+                f"Hz (nominal {self.nominal_hz:.4g} Hz ± {self.search:.0%})"
             )
-        return SpinEstimate(
-            float(fit.f),
-            float(fit.sigma()),
-            self.orders,
-            tuple(float(g) for g in fit.extra),
-            float(self.n_revolutions),
-        )
+        return est
 
     def _band_floor(self, power: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
         """Median of ``power`` (..., points) over each order's band → (..., orders)."""
@@ -436,6 +471,195 @@ class StreamingSpin:
             )
         top = np.flatnonzero(score == best)
         return float(cand[top[top.size // 2]])  # the middle of the flat top
+
+
+class _PhaseRefinement:
+    """The spin of a long record as a fixed-size problem: a core fit refined by line phases.
+
+    1. The first ``core`` samples are kept and, complete, given to an exact
+       :class:`StreamingSpin` of that length (one real FFT per channel): its comb and joint fit
+       give f0, the orders that carry a line and the non-harmonic lines.
+    2. The whole record is cut into periodic-Hann segments of ``seg`` samples overlapping by
+       half. For every segment (first sample a), channel and order o with a line, the windowed
+       DFT at that line's frequency F = o f0,
+       ``Z = Σ_k w_k x[a + k] e^{−2πi F (a + k) / fs}``, is the sum of two half-segment
+       products: each half of ``seg / 2`` samples is multiplied once by a precomputed
+       (half × 4 lines) matrix of window × phasor values (its first-half and second-half
+       weights), and the phase of the absolute start is taken modulo one cycle. The work is
+       one small matrix product per sample and channel: linear in the record; the memory a
+       few values per segment.
+    3. A line at o f, f = f0 + Δ, gives ``Z = β e^{2πi o Δ a / fs}`` in every segment (the
+       window's response at o Δ is the same in all and joins β); a non-harmonic line within
+       8 segment bins of F joins as a column of its own known frequency. Δ is the one-parameter
+       variable-projection least squares over all orders and channels (Gauss–Newton from 0:
+       the core's f0 is far closer to f than the ``fs / (2 o seg)`` the segments can alias).
+       The lines are at least ``_SEGMENT_SEPARATION_BINS`` segment bins from each other and from
+       DC, where the Hann leakage is below −80 dB.
+
+    ``sigma_hz`` is the sandwich variance of that fit for each (order, channel)'s residual
+    power, with the exact correlation of half-overlapping Hann segments (ρ = 1/6 between
+    neighbours, none further): phase noise across the record, not a white-noise model.
+    """
+
+    def __init__(self, est: StreamingSpin, core: int, seg: int):
+        self.e, self.core, self.seg, self.hop = est, core, seg, seg // 2
+        k = np.arange(seg)
+        self._w = 0.5 - 0.5 * np.cos(2.0 * np.pi * k / seg)
+        self._core_buf: np.ndarray | None = None
+        self._core_filled = 0
+        self._core_est: SpinEstimate | None = None
+        self._err: DspError | None = None
+        self._pending: np.ndarray | None = None  # samples after the last whole half-segment
+        self._done = 0  # samples split into half-segments so far
+        self._halves: list[np.ndarray] = []  # (halves, channels, 2 × lines) complex blocks
+
+    @classmethod
+    def plan(cls, est: StreamingSpin, core: int) -> _PhaseRefinement | None:
+        """The refinement for ``est``, or None where the exact fit is used (short, slow)."""
+        if est.n_total <= core:
+            return None
+        o = np.array(est.orders)
+        gap = float(np.diff(np.concatenate([[0.0], o])).min())  # orders apart, and from DC
+        sep_hz = gap * est.nominal_hz * (1.0 - est.search)
+        seg = 1 << max(4, math.ceil(math.log2(_SEGMENT_SEPARATION_BINS * est.fs_hz / sep_hz)))
+        revolutions = est.nominal_hz * core / est.fs_hz
+        if seg > core // 4 or revolutions < 4 * MIN_REVOLUTIONS:
+            return None  # too slow a spin for segments that separate its lines: exact fit
+        return cls(est, core, seg)
+
+    def update(self, x: np.ndarray) -> None:
+        m, pos = x.shape[1], 0
+        if self._core_est is None and self._err is None:
+            if self._core_buf is None:
+                self._core_buf = np.empty((x.shape[0], self.core))
+            take = min(m, self.core - self._core_filled)
+            self._core_buf[:, self._core_filled : self._core_filled + take] = x[:, :take]
+            self._core_filled += take
+            pos = take
+            if self._core_filled < self.core:
+                return
+            self._fit_core()
+            if self._err is None:
+                self._split(self._core_buf)
+            self._core_buf = None
+        if pos < m and self._err is None:
+            self._split(x[:, pos:])
+
+    def _fit_core(self) -> None:
+        e = self.e
+        est = StreamingSpin(
+            e.fs_hz, self.core, e.nominal_hz, e.orders, search=e.search, core_samples=self.core
+        )
+        try:
+            est.update(self._core_buf)
+            self._core_est = core = est.result()
+        except DspError as exc:
+            self._err = exc
+            return
+        self.o = np.array([o for o, ok in zip(e.orders, est._has_line, strict=True) if ok])
+        self.f0 = core.spin_hz
+        lines = self.o * self.f0 / e.fs_hz  # cycles per sample
+        k = np.arange(self.hop)
+        cols = []
+        for first in (0, self.hop):  # first and second half of a segment
+            ph = np.exp(-2j * np.pi * ((np.outer(k + first, lines)) % 1.0))
+            cols.append(self._w[first : first + self.hop, None] * ph)
+        p = np.concatenate(cols, axis=1)  # (hop, 2 × lines)
+        self._p = np.concatenate([p.real, p.imag], axis=1)  # real matrix: one BLAS product
+
+    def _split(self, x: np.ndarray) -> None:
+        """Half-segment products of the samples ``x`` (contiguous with what came before)."""
+        buf = x if self._pending is None else np.concatenate([self._pending, x], axis=1)
+        nh = buf.shape[1] // self.hop
+        if nh:
+            whole = np.ascontiguousarray(buf[:, : nh * self.hop]).reshape(
+                buf.shape[0], nh, self.hop
+            )
+            r = whole @ self._p  # (channels, halves, 4 × lines)
+            nl = self.o.size
+            z = r[..., : 2 * nl] + 1j * r[..., 2 * nl :]
+            self._halves.append(np.swapaxes(z, 0, 1))  # (halves, channels, 2 × lines)
+            self._done += nh * self.hop
+        self._pending = buf[:, nh * self.hop :].copy()
+
+    def result(self) -> SpinEstimate:
+        if self._err is not None:
+            raise self._err
+        e, core = self.e, self._core_est
+        halves = np.concatenate(self._halves, axis=0)
+        nl = self.o.size
+        fs = e.fs_hz
+        a = self.hop * np.arange(halves.shape[0] - 1)  # segment starts (samples)
+        t = a / fs
+        big_f = self.o * self.f0
+        rot = np.exp(-2j * np.pi * ((np.outer(a, big_f / fs)) % 1.0))  # (segments, lines)
+        z = (halves[:-1, :, :nl] + halves[1:, :, nl:]) * rot[:, None, :]  # (K, channels, lines)
+        n_seg = z.shape[0]
+        # nuisance columns: the non-harmonic lines close to each order's line
+        nuis = []
+        for j in range(nl):
+            nu = np.array([g - big_f[j] for g in core.extra_lines_hz])
+            nu = nu[np.abs(nu) * self.seg / fs < 8.0]
+            nuis.append(np.exp(2j * np.pi * np.outer(t, nu)))
+
+        def project(delta: float):
+            """Residuals, their Δ-derivatives (Kaufman) and the cost at f0 + Δ."""
+            res, jac, cost = [], [], 0.0
+            for j in range(nl):
+                own = np.exp(2j * np.pi * self.o[j] * delta * t)[:, None]
+                basis = np.concatenate([own, nuis[j]], axis=1)
+                q, _ = np.linalg.qr(basis)
+                zj = z[:, :, j]
+                coef, *_ = np.linalg.lstsq(basis, zj, rcond=None)
+                r = zj - q @ (q.conj().T @ zj)
+                d_own = (2j * np.pi * self.o[j] * t)[:, None] * own * coef[0][None, :]
+                jj = -(d_own - q @ (q.conj().T @ d_own))
+                res.append(r)
+                jac.append(jj)
+                cost += float(np.sum(np.abs(r) ** 2))
+            return res, jac, cost
+
+        delta = 0.0
+        res, jac, cost = project(delta)
+        for _ in range(30):
+            g = sum(float(np.real(np.vdot(jj, r))) for jj, r in zip(jac, res, strict=True))
+            h = sum(float(np.real(np.vdot(jj, jj))) for jj in jac)
+            if not h > 0:
+                break
+            step = -g / h
+            for _ in range(20):
+                trial = project(delta + step)
+                if trial[2] <= cost:
+                    break
+                step *= 0.5
+            else:
+                break
+            delta += step
+            res, jac, cost = trial
+            if abs(step) <= 1e-13 * self.f0:
+                break
+        # sandwich variance: each (order, channel)'s residual power per segment, neighbours
+        # correlated by ρ (half-overlapping windows), the Jacobian of the fit
+        w = self._w
+        rho = float(np.dot(w[: self.hop], w[self.hop :]) / np.dot(w, w))
+        num, den = 0.0, 0.0
+        for j in range(nl):
+            dof = max(n_seg - 1 - nuis[j].shape[1], 1)
+            v = np.sum(np.abs(res[j]) ** 2, axis=0) / dof  # (channels,)
+            jj = jac[j]
+            cjj = np.sum(np.abs(jj) ** 2, axis=0) + 2.0 * rho * np.real(
+                np.sum(np.conj(jj[:-1]) * jj[1:], axis=0)
+            )
+            num += float(np.sum(0.5 * v * cjj))
+            den += float(np.sum(np.abs(jj) ** 2))
+        sigma = math.sqrt(num) / den if den > 0 else math.inf
+        return SpinEstimate(
+            float(self.f0 + delta),
+            float(sigma),
+            e.orders,
+            core.extra_lines_hz,
+            float(e.n_revolutions),
+        )
 
 
 class _Fit:
