@@ -24,6 +24,7 @@ from mvtest.dsp import harmonics as dsp_harm
 from mvtest.dsp import loads as dsp_loads
 from mvtest.dsp import spectra as dsp_spec
 from mvtest.dsp import spin as dsp_spin
+from mvtest.dsp import streaming as dsp_stream
 from mvtest.errors import MvtestError, ReduceError
 from mvtest.reduce.loads import (
     PLANE_OF,
@@ -498,7 +499,8 @@ def _reduce_streaming(
     # pass 3: harmonic least-squares sums at the exact line frequencies
     try:
         orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
-        sh = dsp_harm.StreamingHarmonics(
+        # the same least-squares sums with the design from rotated phasors (long records)
+        sh = dsp_stream.PhasorHarmonics(
             fs,
             spin_hz,
             orders,
