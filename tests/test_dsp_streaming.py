@@ -47,3 +47,16 @@ def test_phasor_harmonics_recover_exact_lines():
     for h, (o, a, p) in zip(hs, LINES, strict=True):
         assert h.order == o and h.amplitude == pytest.approx(a, rel=1e-9)
         assert abs((h.phase_deg - np.rad2deg(p) + 180) % 360 - 180) < 1e-6
+
+
+def test_phasor_harmonics_table_grows_with_the_chunks():
+    # a small first chunk keeps a small phase-0 table; a longer one later rebuilds it
+    x = _signal(200_000, 0.0, 0.5, 3)
+    ref = _fit(StreamingHarmonics, x, 200_000)
+    acc = PhasorHarmonics(FS, SPIN, ORDERS, extra_hz=(SPIN * 1.03,))
+    for a, b in ((0, 500), (500, 1200), (1200, 150_000), (150_000, 200_000)):
+        acc.update(x[a:b])
+    assert acc._a0.shape[0] == PhasorHarmonics._BLOCK
+    for r, g in zip(ref, acc.result(), strict=True):
+        assert g.amplitude == pytest.approx(r.amplitude, rel=1e-8)
+        assert abs(g.phase_deg - r.phase_deg) < 1e-6

@@ -21,8 +21,8 @@ from mvtest.dsp.harmonics import StreamingHarmonics
 class PhasorHarmonics(StreamingHarmonics):
     """:class:`~mvtest.dsp.harmonics.StreamingHarmonics` with the design from rotated phasors.
 
-    Same parameters, results and errors; memory: one block's design (``_BLOCK`` × (1 + 2
-    lines) floats, 6.8 MiB for six lines).
+    Same parameters, results and errors; memory: one block's design (the chunk length, at
+    most ``_BLOCK``, × (1 + 2 lines) floats: 6.8 MiB for six lines).
     """
 
     def __init__(self, *args, **kwargs) -> None:
@@ -66,18 +66,22 @@ class PhasorHarmonics(StreamingHarmonics):
         elif one_d != self._one_d or arr2.shape[0] != self._b.shape[1]:
             raise DspError(f"chunk has shape {arr.shape}, unlike the earlier chunks")
         self._welch.update(arr)
-        if self._a0 is None:  # the design of a block starting at phase 0, once
+        m = arr2.shape[1]
+        block = min(self._BLOCK, m)
+        if self._a0 is None or self._a0.shape[0] < block:
+            # the design of a block starting at phase 0, once (as long as the chunks, at most
+            # _BLOCK: small chunks keep a small table)
             t0, self.t0_s = self.t0_s, 0.0
             try:
-                self._a0 = StreamingHarmonics._design(self, 0, self._BLOCK)
+                self._a0 = StreamingHarmonics._design(self, 0, block)
             finally:
                 self.t0_s = t0
             self._g0 = self._a0.T @ self._a0
-        m = arr2.shape[1]
-        for s in range(0, m, self._BLOCK):
-            e = min(m, s + self._BLOCK)
+        block = self._a0.shape[0]
+        for s in range(0, m, block):
+            e = min(m, s + block)
             a0 = self._a0[: e - s]
-            g0 = self._g0 if e - s == self._BLOCK else a0.T @ a0
+            g0 = self._g0 if e - s == block else a0.T @ a0
             rot = self._rotation(self.n_samples + s)
             self._G += rot.T @ g0 @ rot
             self._b += rot.T @ (a0.T @ arr2[:, s:e].T)
