@@ -695,8 +695,63 @@ def _spectrum(
     return p if kind == "psd" else p.amplitude()
 
 
+class _CascadeRows:
+    """A cascade's amplitude rows added speed by speed (ascending), straight into its matrix.
+
+    While every spectrum shares the first one's grid (the rule) each row is copied into a
+    matrix allocated once for ``capacity`` speeds, so the rows are never held twice; a
+    spectrum on another grid keeps the rows as spectra for
+    :func:`mvtest.dsp.campaign.cascade_matrix` (common grid, interpolation). Either way the
+    matrix is the one ``cascade_matrix`` returns for the same spectra.
+    """
+
+    def __init__(self, capacity: int):
+        self.speeds: list[float] = []
+        self.matrix: np.ndarray | None = None
+        self.first: dsp_spec.Spectrum | None = None
+        self.specs: list[dsp_spec.Spectrum] | None = None  # the general case
+        self.capacity = capacity
+
+    def add(self, speed: float, amp: dsp_spec.Spectrum) -> None:
+        k = len(self.speeds)
+        self.speeds.append(float(speed))
+        if self.specs is not None:
+            self.specs.append(amp)
+            return
+        if self.first is None:
+            self.first = amp
+            self.matrix = np.empty((self.capacity, np.asarray(amp.values).size))
+        same = (
+            amp.values.ndim == 1
+            and amp.kind == self.first.kind
+            and amp.unit == self.first.unit
+            and amp.frequency_hz.shape == self.first.frequency_hz.shape
+            and np.array_equal(amp.frequency_hz, self.first.frequency_hz)
+        )
+        if not same:  # rebuild the spectra seen so far: the general path decides
+            f = self.first
+            self.specs = [f._replace(self.matrix[i], f.kind) for i in range(k)] + [amp]
+            self.matrix = None
+            return
+        self.matrix[k] = amp.values
+
+    def cascade(self) -> dsp_camp.Cascade:
+        speeds = np.array(self.speeds)
+        if self.specs is not None:
+            return dsp_camp.cascade_matrix(speeds, self.specs)
+        f = self.first
+        n = len(self.speeds)
+        values = self.matrix if n == self.capacity else self.matrix[:n].copy()
+        return dsp_camp.Cascade(speeds, np.array(f.frequency_hz), values, f.kind, f.unit)
+
+
 def cascades(results, ladders, spectra) -> dict[str, Any]:
-    """``cascade/<configuration>/<plane>/<Q>`` arrays from the main ladders' spectra."""
+    """``cascade/<configuration>/<plane>/<Q>`` arrays from the main ladders' spectra.
+
+    Read one speed at a time (its runs' spectra, power-averaged when repeated, then the
+    amplitude row), so what is held is the cascade matrices themselves and not every run's
+    spectra: the memory of a campaign's reduction does not grow by its runs' spectra.
+    """
     out = {}
     by_ladder: dict[tuple, list[RunResult]] = defaultdict(list)
     for r in results:
@@ -706,23 +761,24 @@ def cascades(results, ladders, spectra) -> dict[str, Any]:
         lad = ladders.get(lk)
         if lad is None or not lad.main:
             continue
-        per_q: dict[str, dict[float, list[dsp_spec.Spectrum]]] = defaultdict(
-            lambda: defaultdict(list)
-        )
+        by_speed: dict[float, list[RunResult]] = defaultdict(list)
         for r in rs:
-            arrays, attrs = spectra(r.run_id)
-            for q in CASCADE_QUANTITIES:
-                if f"psd_{q}" in arrays:
-                    per_q[q][float(r.row["speed_rpm"])].append(_spectrum(arrays, attrs, q, "psd"))
-        for q, by_speed in per_q.items():
-            speeds = sorted(by_speed)
-            specs = []
-            for sp in speeds:
-                group = by_speed[sp]
-                base = group[0]
-                if len(group) > 1:  # power-average repeats on the first one's grid
+            by_speed[float(r.row["speed_rpm"])].append(r)
+        # quantity → its rows, in speed order
+        per_q: dict[str, _CascadeRows] = {}
+        for sp in sorted(by_speed):
+            group: dict[str, list[dsp_spec.Spectrum]] = defaultdict(list)
+            for r in by_speed[sp]:
+                arrays, attrs = spectra(r.run_id)
+                for q in CASCADE_QUANTITIES:
+                    if f"psd_{q}" in arrays:
+                        group[q].append(_spectrum(arrays, attrs, q, "psd"))
+                del arrays
+            for q, specs in group.items():
+                base = specs[0]
+                if len(specs) > 1:  # power-average repeats on the first one's grid
                     vals = np.mean(
-                        [np.interp(base.frequency_hz, g.frequency_hz, g.values) for g in group],
+                        [np.interp(base.frequency_hz, g.frequency_hz, g.values) for g in specs],
                         axis=0,
                     )
                     base = dsp_spec.Spectrum(
@@ -739,8 +795,11 @@ def cascades(results, ladders, spectra) -> dict[str, Any]:
                         base.n_segments,
                         base.detrend,
                     )
-                specs.append(base.amplitude())
-            cas = dsp_camp.cascade_matrix(np.array(speeds), specs)
+                if q not in per_q:
+                    per_q[q] = _CascadeRows(len(by_speed))
+                per_q[q].add(sp, base.amplitude())
+        for q in sorted(per_q, key=lambda k: CASCADE_QUANTITIES.index(k)):
+            cas = per_q.pop(q).cascade()
             plane = plane_of(q, rs[0].row["plane"])
             key = f"cascade/{key_segment(lk[1])}/{key_segment(plane)}/{q}"
             if lk[0] != "seismic":

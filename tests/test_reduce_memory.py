@@ -1,0 +1,34 @@
+"""Reduce's memory: cascades built speed by speed equal the stacked ones (issue 9)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mvtest.dsp import campaign as dsp_camp
+from mvtest.dsp.spectra import welch_psd
+from mvtest.reduce.campaign import _CascadeRows
+
+
+def _amp(seed: int, fs: float, n: int, nperseg: int):
+    x = np.random.default_rng(seed).standard_normal(n)
+    return welch_psd(x, fs, nperseg=nperseg, unit="N").amplitude()
+
+
+@pytest.mark.parametrize("mixed", [False, True])
+def test_cascade_rows_equal_cascade_matrix(mixed):
+    # the rows copied into a matrix allocated once are cascade_matrix's stacked rows exactly;
+    # a spectrum on another grid (here the 5th, 2x the resolution) falls back to the general
+    # path (common grid, interpolation) with the rows seen so far: again exactly its result
+    specs = [_amp(k, 256.0, 4096, 1024 if (mixed and k == 4) else 512) for k in range(7)]
+    speeds = [600.0 + 100.0 * k for k in range(7)]
+    rows = _CascadeRows(capacity=8)  # one speed without this quantity: the matrix is trimmed
+    for sp, a in zip(speeds, specs, strict=True):
+        rows.add(sp, a)
+    got = rows.cascade()
+    ref = dsp_camp.cascade_matrix(np.array(speeds), specs)
+    assert (rows.specs is not None) == mixed
+    np.testing.assert_array_equal(got.values, ref.values)
+    np.testing.assert_array_equal(got.frequency_hz, ref.frequency_hz)
+    np.testing.assert_array_equal(got.speed, ref.speed)
+    assert (got.kind, got.unit) == (ref.kind, ref.unit)
