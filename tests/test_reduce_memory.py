@@ -32,3 +32,15 @@ def test_cascade_rows_equal_cascade_matrix(mixed):
     np.testing.assert_array_equal(got.frequency_hz, ref.frequency_hz)
     np.testing.assert_array_equal(got.speed, ref.speed)
     assert (got.kind, got.unit) == (ref.kind, ref.unit)
+
+
+def test_runs_travel_in_batches_that_cover_them_once_in_order():
+    from mvtest.reduce.pipeline import MAX_BATCH_RUNS, _batches
+
+    runs = [f"r{i:03d}" for i in range(301)]
+    for workers in (1, 2, 8):
+        b = _batches(runs, workers)
+        assert [r for x in b for r in x] == runs
+        assert max(map(len, b)) <= MAX_BATCH_RUNS
+        assert len(b) >= min(len(runs), 4 * workers)
+    assert _batches(runs[:3], 2) == [["r000"], ["r001"], ["r002"]]  # few runs: one per task

@@ -272,6 +272,37 @@ def _task(
     return res
 
 
+def _task_batch(
+    root: str,
+    items: list[tuple[str, int | None, str | None]],
+    settings: ReduceSettings,
+    rig: Mapping[str, Any],
+    run_hash: str | None = None,
+) -> list[RunResult | tuple[str, str]]:
+    """:func:`_task` for several runs ``(run_id, chunk_samples, fingerprint)``: one round trip.
+
+    A pool future or a Dask task costs a fixed few hundred microseconds to a few milliseconds
+    of (mostly serial) scheduling, pickling and messaging; a short run's reduction is of the
+    same order, so runs travel in small batches (:func:`_batches`). Each run's result file is
+    still written as soon as that run is reduced.
+    """
+    return [_task(root, rid, settings, rig, ch, fp, run_hash) for rid, ch, fp in items]
+
+
+#: At most this many runs per pool or Dask task; fewer when there are few runs per worker.
+MAX_BATCH_RUNS = 8
+
+
+def _batches(todo: list[str], workers: int) -> list[list[str]]:
+    """``todo`` cut into consecutive batches of runs for ``workers`` workers.
+
+    At least 4 batches per worker (load balance) and at most :data:`MAX_BATCH_RUNS` runs in
+    each (an interrupt cancels the batches still queued; a batch under way finishes its run).
+    """
+    size = max(1, min(MAX_BATCH_RUNS, len(todo) // (4 * max(1, workers))))
+    return [todo[i : i + size] for i in range(0, len(todo), size)]
+
+
 def _cached(
     store: Store, run_id: str, fingerprint: str, run_hash: str, have: set[str]
 ) -> RunResult | None:
@@ -335,23 +366,22 @@ def _execute(
         except (OSError, TimeoutError) as exc:
             raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
         try:
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
             futures = [
                 client.submit(
-                    _task,
+                    _task_batch,
                     str(root),
-                    rid,
+                    [(rid, chunks[rid], fps[rid]) for rid in batch],
                     settings,
                     dict(rig),
-                    chunks[rid],
-                    fps[rid],
                     run_hash,
-                    key=f"mvtest-reduce-{rid}-{os.getpid()}",
+                    key=f"mvtest-reduce-{batch[0]}-{len(batch)}-{os.getpid()}",
                     pure=False,
                 )
-                for rid in todo
+                for batch in _batches(todo, n_workers)
             ]
             for fut in dask_completed(futures):
-                yield fut.result()
+                yield from fut.result()
         finally:
             client.close()
         return
@@ -364,16 +394,24 @@ def _execute(
                 st.close()
             _WORKER_STORES.clear()
         return
+    workers = min(jobs, len(todo))
     pool = ProcessPoolExecutor(
-        max_workers=min(jobs, len(todo)), initializer=_worker_init, initargs=(os.getpid(),)
+        max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),)
     )
     try:
         futs = [
-            pool.submit(_task, str(root), rid, settings, dict(rig), chunks[rid], fps[rid], run_hash)
-            for rid in todo
+            pool.submit(
+                _task_batch,
+                str(root),
+                [(rid, chunks[rid], fps[rid]) for rid in batch],
+                settings,
+                dict(rig),
+                run_hash,
+            )
+            for batch in _batches(todo, workers)
         ]
         for fut in as_completed(futs):
-            yield fut.result()
+            yield from fut.result()
     finally:
         # an error or an interrupt: drop the queued runs instead of reducing them all first
         pool.shutdown(wait=True, cancel_futures=True)
