@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -44,3 +46,26 @@ def test_runs_travel_in_batches_that_cover_them_once_in_order():
         assert max(map(len, b)) <= MAX_BATCH_RUNS
         assert len(b) >= min(len(runs), 4 * workers)
     assert _batches(runs[:3], 2) == [["r000"], ["r001"], ["r002"]]  # few runs: one per task
+
+
+@pytest.mark.parametrize("n_rows", [0, 1, 1999, 2000, 4001])
+def test_csv_written_block_by_block_is_csv_text(tmp_path, n_rows):
+    # the block writer's bytes are csv_text's in one piece (header once, the columns of all
+    # rows: a key only the last block has still gets its column); a second write of the same
+    # rows leaves the file alone, a change replaces it
+    from mvtest.reduce.pipeline import _write_csv_if_changed, csv_text
+
+    rows = [
+        {"run_id": f"r{i}", "a": i * 0.1, "b": "x;y" if i % 7 else math.nan} for i in range(n_rows)
+    ]
+    if rows:
+        rows[-1]["late"] = 1.5
+    path = tmp_path / "t.csv"
+    assert _write_csv_if_changed(path, rows, ("run_id", "a"), ("b",))
+    assert path.read_text(encoding="utf-8") == csv_text(rows, ("run_id", "a"), ("b",))
+    assert not _write_csv_if_changed(path, rows, ("run_id", "a"), ("b",))
+    if rows:
+        rows[0]["a"] = -1.0
+        assert _write_csv_if_changed(path, rows, ("run_id", "a"), ("b",))
+        assert path.read_text(encoding="utf-8") == csv_text(rows, ("run_id", "a"), ("b",))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]  # no temp file left

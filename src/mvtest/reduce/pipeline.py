@@ -322,6 +322,25 @@ def _cached(
     return RunResult.from_cache(run_id, fingerprint, tables)
 
 
+def _share_strings(res: RunResult, strings: dict[str, str]) -> RunResult:
+    """``res`` with every string value of its rows replaced by one shared object per value.
+
+    The rows are what reduce holds of every run until the tables are written; decoded from
+    JSON or unpickled, each row carries its own copies of the run id, system, configuration,
+    plane, quantity, unit … (about 40 % of a seismic spin run's ~60 KiB of rows). The values,
+    and so the tables, are unchanged.
+    """
+
+    def share(d: dict[str, Any]) -> dict[str, Any]:
+        return {k: strings.setdefault(v, v) if type(v) is str else v for k, v in d.items()}
+
+    res.row = share(res.row)
+    res.harmonics = [share(h) for h in res.harmonics]
+    res.band_rms = [share(b) for b in res.band_rms]
+    res.peaks = [share(p) for p in res.peaks]
+    return res
+
+
 def _save(store: Store, res: RunResult, run_hash: str) -> None:
     # One file per run, replaced atomically (a crash leaves the old result or the new one).
     # Not fsync'd: a derived result lost to a power cut is simply reduced again, and two
@@ -556,6 +575,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     run_hash = settings.run_hash()
     total = len(run_ids)
     results: dict[str, RunResult] = {}
+    strings: dict[str, str] = {}  # one object per distinct string of the rows
     todo = []
     have = set(store.result_keys("spectra/"))
     for rid in run_ids:
@@ -563,7 +583,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         if cached is None:
             todo.append(rid)
         else:
-            results[rid] = cached
+            results[rid] = _share_strings(cached, strings)
             progress("cached", len(results), total, rid)
     failed: list[tuple[str, str]] = sorted(damaged.items())
     reduced: list[str] = []
@@ -580,7 +600,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
                 (res.run_id, f"run {res.run_id} changed during the reduction; reduce again")
             )
             continue
-        results[res.run_id] = res  # saved by the task, spectra dropped (flat memory)
+        # saved by the task, spectra dropped; the rows' strings shared (memory per run)
+        results[res.run_id] = _share_strings(res, strings)
         reduced.append(res.run_id)
         progress("reduced", len(results) + len(failed), total, res.run_id)
     if not results:
@@ -730,14 +751,47 @@ def csv_text(
     return buf.getvalue()
 
 
+#: Rows formatted and written at a time: the CSV text of a large table is never held whole.
+CSV_BLOCK_ROWS = 2000
+
+
 def _write_csv_if_changed(
     path: Path,
     rows: list[Mapping[str, Any]],
     columns: tuple[str, ...],
     appended: tuple[str, ...] = (),
 ) -> bool:
-    text = csv_text(rows, columns, appended)
-    if path.is_file() and path.read_text(encoding="utf-8") == text:
-        return False
-    _replace_text(path, text)
-    return True
+    """Write :func:`csv_text` of ``rows`` to ``path`` (atomically) unless it is already there.
+
+    Written and compared block by block (:data:`CSV_BLOCK_ROWS` rows): the same bytes as
+    ``csv_text(rows, …)`` in one piece, without holding a 36,000-row table's text (tens of MB
+    at a thousand runs) in memory. The columns are fixed first from all rows, as csv_text does.
+    """
+    present = {k for r in rows for k in r}
+    last = [c for c in appended if c in present and c not in columns]
+    cols = tuple(columns) + tuple(sorted(present - set(columns) - set(last))) + tuple(last)
+    # text mode both ways, as Path.write_text / read_text: the platform's line ends on disk
+    old = path.open(encoding="utf-8") if path.is_file() else None
+    same = old is not None
+    tmp = temp_name(path)
+    try:
+        with tmp.open("w", encoding="utf-8") as fh:
+            for i in range(0, max(len(rows), 1), CSV_BLOCK_ROWS):
+                text = csv_text(rows[i : i + CSV_BLOCK_ROWS], cols)
+                if i:
+                    text = text[text.index("\n") + 1 :]  # the header once
+                fh.write(text)
+                if same:
+                    same = old.read(len(text)) == text
+        if same and old.read(1) == "":
+            tmp.unlink()
+            return False
+        os.replace(tmp, path)
+        return True
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    finally:
+        if old is not None:
+            old.close()
