@@ -318,6 +318,9 @@ def case_jobs(work: Path, repeat: int) -> None:
         return
     from distributed import Client, LocalCluster
 
+    # the workers are spawned with this process' sys.path: the measured sources (--src) first,
+    # or they would run whatever mvtest this benchmark itself imported
+    sys.path.insert(0, str(SRC))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cl, Client(cl):
         addr = cl.scheduler_address
         d = best({"dask": lib_cmd(store, scheduler=addr)}, store, repeat)["dask"]
