@@ -272,6 +272,37 @@ def _task(
     return res
 
 
+def _task_batch(
+    root: str,
+    items: list[tuple[str, int | None, str | None]],
+    settings: ReduceSettings,
+    rig: Mapping[str, Any],
+    run_hash: str | None = None,
+) -> list[RunResult | tuple[str, str]]:
+    """:func:`_task` for several runs ``(run_id, chunk_samples, fingerprint)``: one round trip.
+
+    A pool future or a Dask task costs a fixed few hundred microseconds to a few milliseconds
+    of (mostly serial) scheduling, pickling and messaging; a short run's reduction is of the
+    same order, so runs travel in small batches (:func:`_batches`). Each run's result file is
+    still written as soon as that run is reduced.
+    """
+    return [_task(root, rid, settings, rig, ch, fp, run_hash) for rid, ch, fp in items]
+
+
+#: At most this many runs per pool or Dask task; fewer when there are few runs per worker.
+MAX_BATCH_RUNS = 8
+
+
+def _batches(todo: list[str], workers: int) -> list[list[str]]:
+    """``todo`` cut into consecutive batches of runs for ``workers`` workers.
+
+    At least 4 batches per worker (load balance) and at most :data:`MAX_BATCH_RUNS` runs in
+    each (an interrupt cancels the batches still queued; a batch under way finishes its run).
+    """
+    size = max(1, min(MAX_BATCH_RUNS, len(todo) // (4 * max(1, workers))))
+    return [todo[i : i + size] for i in range(0, len(todo), size)]
+
+
 def _cached(
     store: Store, run_id: str, fingerprint: str, run_hash: str, have: set[str]
 ) -> RunResult | None:
@@ -289,6 +320,25 @@ def _cached(
     except (KeyError, TypeError, ValueError):
         return None
     return RunResult.from_cache(run_id, fingerprint, tables)
+
+
+def _share_strings(res: RunResult, strings: dict[str, str]) -> RunResult:
+    """``res`` with every string value of its rows replaced by one shared object per value.
+
+    The rows are what reduce holds of every run until the tables are written; decoded from
+    JSON or unpickled, each row carries its own copies of the run id, system, configuration,
+    plane, quantity, unit … (about 40 % of a seismic spin run's ~60 KiB of rows). The values,
+    and so the tables, are unchanged.
+    """
+
+    def share(d: dict[str, Any]) -> dict[str, Any]:
+        return {k: strings.setdefault(v, v) if type(v) is str else v for k, v in d.items()}
+
+    res.row = share(res.row)
+    res.harmonics = [share(h) for h in res.harmonics]
+    res.band_rms = [share(b) for b in res.band_rms]
+    res.peaks = [share(p) for p in res.peaks]
+    return res
 
 
 def _save(store: Store, res: RunResult, run_hash: str) -> None:
@@ -335,23 +385,22 @@ def _execute(
         except (OSError, TimeoutError) as exc:
             raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
         try:
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
             futures = [
                 client.submit(
-                    _task,
+                    _task_batch,
                     str(root),
-                    rid,
+                    [(rid, chunks[rid], fps[rid]) for rid in batch],
                     settings,
                     dict(rig),
-                    chunks[rid],
-                    fps[rid],
                     run_hash,
-                    key=f"mvtest-reduce-{rid}-{os.getpid()}",
+                    key=f"mvtest-reduce-{batch[0]}-{len(batch)}-{os.getpid()}",
                     pure=False,
                 )
-                for rid in todo
+                for batch in _batches(todo, n_workers)
             ]
             for fut in dask_completed(futures):
-                yield fut.result()
+                yield from fut.result()
         finally:
             client.close()
         return
@@ -364,16 +413,24 @@ def _execute(
                 st.close()
             _WORKER_STORES.clear()
         return
+    workers = min(jobs, len(todo))
     pool = ProcessPoolExecutor(
-        max_workers=min(jobs, len(todo)), initializer=_worker_init, initargs=(os.getpid(),)
+        max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),)
     )
     try:
         futs = [
-            pool.submit(_task, str(root), rid, settings, dict(rig), chunks[rid], fps[rid], run_hash)
-            for rid in todo
+            pool.submit(
+                _task_batch,
+                str(root),
+                [(rid, chunks[rid], fps[rid]) for rid in batch],
+                settings,
+                dict(rig),
+                run_hash,
+            )
+            for batch in _batches(todo, workers)
         ]
         for fut in as_completed(futs):
-            yield fut.result()
+            yield from fut.result()
     finally:
         # an error or an interrupt: drop the queued runs instead of reducing them all first
         pool.shutdown(wait=True, cancel_futures=True)
@@ -516,6 +573,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     run_hash = settings.run_hash()
     total = len(run_ids)
     results: dict[str, RunResult] = {}
+    strings: dict[str, str] = {}  # one object per distinct string of the rows
     todo = []
     have = set(store.result_keys("spectra/"))
     for rid in run_ids:
@@ -523,7 +581,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         if cached is None:
             todo.append(rid)
         else:
-            results[rid] = cached
+            results[rid] = _share_strings(cached, strings)
             progress("cached", len(results), total, rid)
     failed: list[tuple[str, str]] = sorted(damaged.items())
     reduced: list[str] = []
@@ -540,7 +598,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
                 (res.run_id, f"run {res.run_id} changed during the reduction; reduce again")
             )
             continue
-        results[res.run_id] = res  # saved by the task, spectra dropped (flat memory)
+        # saved by the task, spectra dropped; the rows' strings shared (memory per run)
+        results[res.run_id] = _share_strings(res, strings)
         reduced.append(res.run_id)
         progress("reduced", len(results) + len(failed), total, res.run_id)
     if not results:
@@ -690,14 +749,47 @@ def csv_text(
     return buf.getvalue()
 
 
+#: Rows formatted and written at a time: the CSV text of a large table is never held whole.
+CSV_BLOCK_ROWS = 2000
+
+
 def _write_csv_if_changed(
     path: Path,
     rows: list[Mapping[str, Any]],
     columns: tuple[str, ...],
     appended: tuple[str, ...] = (),
 ) -> bool:
-    text = csv_text(rows, columns, appended)
-    if path.is_file() and path.read_text(encoding="utf-8") == text:
-        return False
-    _replace_text(path, text)
-    return True
+    """Write :func:`csv_text` of ``rows`` to ``path`` (atomically) unless it is already there.
+
+    Written and compared block by block (:data:`CSV_BLOCK_ROWS` rows): the same bytes as
+    ``csv_text(rows, …)`` in one piece, without holding a 36,000-row table's text (tens of MB
+    at a thousand runs) in memory. The columns are fixed first from all rows, as csv_text does.
+    """
+    present = {k for r in rows for k in r}
+    last = [c for c in appended if c in present and c not in columns]
+    cols = tuple(columns) + tuple(sorted(present - set(columns) - set(last))) + tuple(last)
+    # text mode both ways, as Path.write_text / read_text: the platform's line ends on disk
+    old = path.open(encoding="utf-8") if path.is_file() else None
+    same = old is not None
+    tmp = temp_name(path)
+    try:
+        with tmp.open("w", encoding="utf-8") as fh:
+            for i in range(0, max(len(rows), 1), CSV_BLOCK_ROWS):
+                text = csv_text(rows[i : i + CSV_BLOCK_ROWS], cols)
+                if i:
+                    text = text[text.index("\n") + 1 :]  # the header once
+                fh.write(text)
+                if same:
+                    same = old.read(len(text)) == text
+        if same and old.read(1) == "":
+            tmp.unlink()
+            return False
+        os.replace(tmp, path)
+        return True
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    finally:
+        if old is not None:
+            old.close()

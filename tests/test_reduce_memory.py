@@ -1,0 +1,71 @@
+"""Reduce's memory: cascades built speed by speed equal the stacked ones (issue 9)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mvtest.dsp import campaign as dsp_camp
+from mvtest.dsp.spectra import welch_psd
+from mvtest.reduce.campaign import _CascadeRows
+
+
+def _amp(seed: int, fs: float, n: int, nperseg: int):
+    x = np.random.default_rng(seed).standard_normal(n)
+    return welch_psd(x, fs, nperseg=nperseg, unit="N").amplitude()
+
+
+@pytest.mark.parametrize("mixed", [False, True])
+def test_cascade_rows_equal_cascade_matrix(mixed):
+    # the rows copied into a matrix allocated once are cascade_matrix's stacked rows exactly;
+    # a spectrum on another grid (here the 5th, 2x the resolution) falls back to the general
+    # path (common grid, interpolation) with the rows seen so far: again exactly its result
+    specs = [_amp(k, 256.0, 4096, 1024 if (mixed and k == 4) else 512) for k in range(7)]
+    speeds = [600.0 + 100.0 * k for k in range(7)]
+    rows = _CascadeRows(capacity=8)  # one speed without this quantity: the matrix is trimmed
+    for sp, a in zip(speeds, specs, strict=True):
+        rows.add(sp, a)
+    got = rows.cascade()
+    ref = dsp_camp.cascade_matrix(np.array(speeds), specs)
+    assert (rows.specs is not None) == mixed
+    np.testing.assert_array_equal(got.values, ref.values)
+    np.testing.assert_array_equal(got.frequency_hz, ref.frequency_hz)
+    np.testing.assert_array_equal(got.speed, ref.speed)
+    assert (got.kind, got.unit) == (ref.kind, ref.unit)
+
+
+def test_runs_travel_in_batches_that_cover_them_once_in_order():
+    from mvtest.reduce.pipeline import MAX_BATCH_RUNS, _batches
+
+    runs = [f"r{i:03d}" for i in range(301)]
+    for workers in (1, 2, 8):
+        b = _batches(runs, workers)
+        assert [r for x in b for r in x] == runs
+        assert max(map(len, b)) <= MAX_BATCH_RUNS
+        assert len(b) >= min(len(runs), 4 * workers)
+    assert _batches(runs[:3], 2) == [["r000"], ["r001"], ["r002"]]  # few runs: one per task
+
+
+@pytest.mark.parametrize("n_rows", [0, 1, 1999, 2000, 4001])
+def test_csv_written_block_by_block_is_csv_text(tmp_path, n_rows):
+    # the block writer's bytes are csv_text's in one piece (header once, the columns of all
+    # rows: a key only the last block has still gets its column); a second write of the same
+    # rows leaves the file alone, a change replaces it
+    from mvtest.reduce.pipeline import _write_csv_if_changed, csv_text
+
+    rows = [
+        {"run_id": f"r{i}", "a": i * 0.1, "b": "x;y" if i % 7 else math.nan} for i in range(n_rows)
+    ]
+    if rows:
+        rows[-1]["late"] = 1.5
+    path = tmp_path / "t.csv"
+    assert _write_csv_if_changed(path, rows, ("run_id", "a"), ("b",))
+    assert path.read_text(encoding="utf-8") == csv_text(rows, ("run_id", "a"), ("b",))
+    assert not _write_csv_if_changed(path, rows, ("run_id", "a"), ("b",))
+    if rows:
+        rows[0]["a"] = -1.0
+        assert _write_csv_if_changed(path, rows, ("run_id", "a"), ("b",))
+        assert path.read_text(encoding="utf-8") == csv_text(rows, ("run_id", "a"), ("b",))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]  # no temp file left
