@@ -178,7 +178,7 @@ SCHEMAS: dict[str, TableSchema] = {
                 _f("critical_speed_sigma_rpm", "rpm"),
             ),
             (_SOURCE,),
-            sort_keys=("system", "configuration", "quantity"),
+            sort_keys=("system", "configuration", "quantity", "source"),
         ),
         TableSchema(
             "min_detectable",

@@ -375,6 +375,7 @@ def add_to_tables(tables: dict[str, list[dict[str, Any]]], results: Sequence[Any
         for name in ("harmonics", "critical_speeds", "order_tracks", "sweep_maps"):
             add = [{**row, "source": SOURCE_SWEEP} for row in r.sweep.get(name, [])]
             tables[name].extend(add)
-    # harmonics by run id (stable: the ladder's rows keep their order); the sweeps' critical
-    # speeds after the ladder's
-    tables["harmonics"] = _sorted(tables["harmonics"], SCHEMAS["harmonics"].sort_keys)
+    # every table in its declared key order (stable: the ladder's rows keep their order); a
+    # sweep's critical speed comes right after the ladder's of the same load (source sorts)
+    for name in ("harmonics", "critical_speeds"):
+        tables[name] = _sorted(tables[name], SCHEMAS[name].sort_keys)
