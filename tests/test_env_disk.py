@@ -165,11 +165,6 @@ def test_report_on_a_full_disk_stops_with_one_line_and_converges(ref, tmp_path: 
         assert report_tables(out) == report_tables(ref["report"])
 
 
-@pytest.mark.xfail(
-    reason="the report is not yet written atomically (build in a temp folder, rename into "
-    "place): open in issue 10",
-    strict=False,
-)
 def test_report_on_a_full_disk_leaves_the_previous_report_intact(ref, tmp_path: Path):
     with small_disk(tmp_path / "disk", "40m") as why:
         if why is not None:

@@ -138,20 +138,38 @@ def test_killed_parallel_reduce_leaves_no_worker_behind(ref, tmp_path):
         _reap(workers)
 
 
+def _report_files(out: Path) -> list[str]:
+    return sorted(p.relative_to(out).as_posix() for p in out.rglob("*"))
+
+
+def _leftovers(parent: Path) -> list[str]:
+    """Staging folders and renamed-aside reports (``.<name>.staging-...``, ``.old-``)."""
+    return sorted(p.name for p in parent.iterdir() if ".staging-" in p.name or ".old-" in p.name)
+
+
 def test_report_killed_at_random_moments_converges_byte_for_byte(ref, tmp_path):
     out = tmp_path / "rep"
     rng = random.Random(7)
     killed = 0
-    for _trial in range(4):
+    complete = _report_files(ref["report"])
+    for trial in range(4):
         code, kids = _kill_at(
             ["report", str(ref["store"]), "--out", str(out), "--quiet"], rng.uniform(1.0, 4.0)
         )
         _reap(kids)
         killed += code == -signal.SIGKILL
         assert code in (0, -signal.SIGKILL), code
+        # the report is swapped in whole: after a kill at any moment OUT is the previous
+        # report or the new one, complete (no report at all only before the first one)
+        if out.exists() or trial > 0:
+            assert _report_files(out) == complete
+            assert report_tables(out) == report_tables(ref["report"])
+            assert temp_files(out) == []
         done = mvtest("report", ref["store"], "--out", out, "--quiet")
         assert done.returncode == 0, done.stderr
         assert report_tables(out) == report_tables(ref["report"])
+        assert _report_files(out) == complete
         assert temp_files(out) == []
+        assert _leftovers(tmp_path) == [], "the next report cleans what a killed one left"
     assert killed >= 2, "too few kills landed mid-report to mean anything"
     assert temp_files(ref["store"]) == []  # a report never writes into the store

@@ -54,6 +54,14 @@ def test_parallel_and_serial_drawing_give_the_same_report(store, tmp_path):
         tmp_path / "parallel" / "tables", "*.csv"
     )
     assert serial.pdf.read_bytes() == parallel.pdf.read_bytes()
+    # report.pdf: the figure pages drawn by the workers are the serial ones; only the pages
+    # with the date may differ: the title page and the provenance (the last page or two)
+    from test_report_pdfmerge import _pages
+
+    pa, pb = _pages(serial.document_pdf.read_bytes()), _pages(parallel.document_pdf.read_bytes())
+    assert len(pa) == len(pb) == serial.pdf_pages == parallel.pdf_pages
+    diff = [i for i, (x, y) in enumerate(zip(pa, pb, strict=True)) if x != y]
+    assert all(i == 0 or i >= len(pa) - 2 for i in diff), diff
     assert [(f.id, f.status, [Path(p).name for p in f.files]) for f in serial.figures] == [
         (f.id, f.status, [Path(p).name for p in f.files]) for f in parallel.figures
     ]

@@ -354,10 +354,12 @@ def build_report(
     if out.exists() and not out.is_dir():
         raise ReportError(f"report output {out} exists and is not a directory")
     _check_options(compare_speed_rpm, band_hz, thumbnail_width_px)
-    with _report_locks(store_path, out, opener is None):
+    real, inside = _check_out(out, thumbnails_dir)
+    with _report_locks(store_path, real, opener is None):
         return _build_report(
             store_path,
             out,
+            real,
             fmts,
             say,
             model_config=model_config,
@@ -375,6 +377,41 @@ def build_report(
             interactive=interactive,
             requirements=requirements,
         )
+
+
+def _check_out(out: Path, thumbnails_dir: Path | str | None) -> tuple[Path, set[str]]:
+    """The folder the report replaces (resolved), and the extra top-level names it may hold.
+
+    Refused before any work: ``OUT`` a file system root, the current directory or one of its
+    parents (the swap would pull the folder from under the shell), or an existing folder with
+    files a report does not write (:func:`mvtest.report.staging.check_replaceable`).
+    """
+    from mvtest.report.staging import check_replaceable, final_folder
+
+    real = final_folder(out)
+    first = real.parent
+    while not first.exists() and first != first.parent:
+        first = first.parent
+    if not first.is_dir():
+        raise ReportError(f"cannot create report directory {out}: {first} is not a directory")
+    with contextlib.suppress(OSError):
+        if Path.cwd().resolve().is_relative_to(real):
+            raise ReportError(
+                f"report output {out} is the current directory or contains it; a report "
+                "replaces its whole folder: give a folder of its own"
+            )
+    inside: set[str] = set()
+    if thumbnails_dir is not None:
+        tdir = Path(thumbnails_dir).absolute().resolve()
+        if tdir == real:
+            raise ReportError(
+                f"--thumbnails-dir {thumbnails_dir} is the report folder itself; give a "
+                "folder inside it or elsewhere"
+            )
+        if tdir.is_relative_to(real):
+            inside.add(tdir.relative_to(real).parts[0])
+    check_replaceable(real, inside)
+    return real, inside
 
 
 def _check_options(
@@ -408,13 +445,15 @@ def _report_locks(store_path: Path | str, out: Path, lock: bool) -> Iterator[Non
 
     from mvtest.errors import EnvironmentFailure, StoreError, StoreLockedError
     from mvtest.io.tempfiles import clean_stale
+    from mvtest.report.staging import clean_stale_staging
 
-    first = out.absolute()
+    first = out.absolute().parent  # the staging folder is made beside OUT
     while not first.exists() and first != first.parent:
         first = first.parent
     if not os.access(first, os.W_OK):
         ro = os.statvfs(first).f_flag & os.ST_RDONLY
         raise EnvironmentFailure(first, errno.EROFS if ro else errno.EACCES)
+    clean_stale_staging(out)
     if out.is_dir():
         clean_stale(out, recursive=True)
     if not lock:
@@ -438,6 +477,7 @@ def _report_locks(store_path: Path | str, out: Path, lock: bool) -> Iterator[Non
 def _build_report(
     store_path: Path | str,
     out: Path,
+    real: Path,
     fmts: tuple[str, ...],
     say: Callable[[str], None],
     *,
@@ -495,8 +535,9 @@ def _build_report(
         close = getattr(reduced.source, "close", None)
         if callable(close):
             close()
-    result = _write(
+    result = _write_staged(
         out,
+        real,
         reduced,
         figures,
         tables,
@@ -524,6 +565,85 @@ def _stored_requirements(r: ReducedResults) -> Requirements | None:
     return parse_requirements(stored, source, error=ReportError)
 
 
+def _write_staged(
+    out: Path,
+    real: Path,
+    reduced: ReducedResults,
+    figures: list[FigureResult],
+    tables: list[TableResult],
+    prov: dict[str, Any],
+    fmts: tuple[str, ...],
+    thumbnails: Sequence[str],
+    thumbnails_dir: Path | str | None,
+    thumb_px: int,
+    say: Callable[[str], None],
+    loads: Sequence[str],
+    jobs: int | None,
+    interactive: bool,
+    summary: dict[str, Any] | None,
+) -> ReportSummary:
+    """:func:`_write` into a staging folder beside ``OUT``, swapped into place when complete.
+
+    Every path in the summary names the final folder (``out`` as given), never the staging
+    one; an environment failure names the final path of the file it hit. Thumbnails inside
+    ``OUT`` are part of the swapped folder; a ``thumbnails_dir`` elsewhere is written after
+    the swap.
+    """
+    from mvtest.errors import EnvironmentFailure, environment_failure
+    from mvtest.report.staging import staged_output
+
+    by_id = {f.id: f for f in figures}
+    for fid in thumbnails:  # before anything is written (unknown ids: _build_report)
+        f = by_id.get(fid)
+        if f is not None and (not f.ok or f.figure is None):
+            raise ReportError(f"figure {fid} cannot be a thumbnail: {f.status}")
+    tdir_real = Path(thumbnails_dir).absolute().resolve() if thumbnails_dir is not None else None
+    outside = tdir_real is not None and not tdir_real.is_relative_to(real)
+    with staged_output(real) as stage:
+
+        def final(p: Path | str) -> Path:
+            q = Path(p)
+            return out / q.relative_to(stage) if q.is_relative_to(stage) else q
+
+        if tdir_real is None:
+            tdir_stage: Path | None = stage / "thumbnails"
+        elif outside:
+            tdir_stage = None
+        else:
+            tdir_stage = stage / tdir_real.relative_to(real)
+        try:
+            result = _write(
+                stage,
+                reduced,
+                figures,
+                tables,
+                prov,
+                fmts,
+                thumbnails if tdir_stage is not None else (),
+                tdir_stage,
+                thumb_px,
+                say,
+                loads,
+                jobs,
+                interactive,
+                summary,
+            )
+        except OSError as exc:
+            env = environment_failure(exc, stage)
+            if env is None:
+                raise
+            raise EnvironmentFailure(final(env.path), env.errno, env.detail) from None
+    result.html, result.pdf, result.out_dir = final(result.html), final(result.pdf), out
+    if result.document_pdf is not None:
+        result.document_pdf = final(result.document_pdf)
+    for item in [*result.figures, *result.tables]:
+        item.files = [str(final(p)) for p in item.files]
+    result.thumbnails = [final(p) for p in result.thumbnails]
+    if thumbnails and outside:
+        result.thumbnails = write_thumbnails(by_id, thumbnails, Path(thumbnails_dir), thumb_px)
+    return result
+
+
 def _write(
     out: Path,
     reduced: ReducedResults,
@@ -540,9 +660,16 @@ def _write(
     interactive: bool = True,
     summary: dict[str, Any] | None = None,
 ) -> ReportSummary:
+    """Write every output into ``out``.
+
+    The document is planned first (its pages counted), so the worker processes that draw
+    each figure's PNG draw its ``report.pdf`` page too, while this process writes the CSVs,
+    builds the interactive figures and draws the document's text pages
+    (:func:`mvtest.report.render.render_figures`' ``meanwhile``).
+    """
     from mvtest.report.checks import auxiliary_configurations
     from mvtest.report.html import document_plan, render_html
-    from mvtest.report.pdfdoc import write_document_pdf
+    from mvtest.report.pdfdoc import DocumentPages
     from mvtest.report.rasterpdf import write_raster_pdf
     from mvtest.report.render import render_figures
 
@@ -553,33 +680,6 @@ def _write(
     except OSError as exc:
         raise ReportError(f"cannot create report directory {out}: {exc.strerror}") from None
     pdf_path = out / "report_figures.pdf"
-    drawn = render_figures(figures, fig_dir, fmts, jobs=jobs, progress=say)
-    png_b64: dict[str, str] = {}
-    pages = []
-    for f in figures:
-        d = drawn.get(f.id)
-        if d is None:
-            continue
-        files = [Path(p) for p in d.files]
-        if f.data is not None:
-            csv = fig_dir / f"{f.id}.csv"
-            f.data.to_csv(csv, index=False)
-            files.append(csv)
-        f.files = [str(p) for p in files]
-        png_b64[f.id] = d.png_b64
-        pages.append(d.page)
-    write_raster_pdf(pdf_path, pages)
-    for t in tables:
-        if t.ok and t.data is not None:
-            csv = tab_dir / f"{t.id}.csv"
-            t.data.to_csv(csv, index=False)
-            t.files = [str(csv)]
-    specs: dict[str, str] = {}
-    if interactive:
-        from mvtest.report.interactive import build_interactive
-
-        say("interactive figures")
-        specs = build_interactive(figures)
     summary = summary if summary is not None else build_summary(reduced, None, list(loads))
     campaign = str(reduced.campaign.get("name", reduced.store_path))
     title = f"Microvibration test report — {campaign}"
@@ -593,6 +693,57 @@ def _write(
             systems_of.setdefault(c, set()).add(sys_)
         confs = sorted(systems_of)
     plan = document_plan(figures, tables, auxiliary_configurations(reduced), confs, systems_of)
+    document = DocumentPages(
+        title=title,
+        campaign=campaign,
+        summary=summary,
+        intro=list(loads),
+        plan=plan,
+        provenance=prov,
+    )
+    specs: dict[str, str] = {}
+    text_pages: dict[int, bytes] = {}
+    csvs: dict[str, Path] = {}
+
+    def meanwhile() -> None:
+        for f in figures:
+            if f.ok and f.figure is not None and f.data is not None:
+                csv = fig_dir / f"{f.id}.csv"
+                f.data.to_csv(csv, index=False)
+                csvs[f.id] = csv
+        for t in tables:
+            if t.ok and t.data is not None:
+                csv = tab_dir / f"{t.id}.csv"
+                t.data.to_csv(csv, index=False)
+                t.files = [str(csv)]
+        if interactive:
+            from mvtest.report.interactive import build_interactive
+
+            say("interactive figures")
+            specs.update(build_interactive(figures))
+        say("report.pdf")
+        for i in document.text_pages():
+            text_pages[i] = document.draw(i)
+
+    drawn = render_figures(
+        figures, fig_dir, fmts, jobs=jobs, progress=say, document=document, meanwhile=meanwhile
+    )
+    png_b64: dict[str, str] = {}
+    pages = []
+    doc_pages = dict(text_pages)
+    for f in figures:
+        d = drawn.get(f.id)
+        if d is None:
+            continue
+        files = [Path(p) for p in d.files]
+        if f.id in csvs:
+            files.append(csvs[f.id])
+        f.files = [str(p) for p in files]
+        png_b64[f.id] = d.png_b64
+        pages.append(d.page)
+        if d.doc_page is not None:
+            doc_pages[document.figure_pages[f.id]] = d.doc_page
+    write_raster_pdf(pdf_path, pages)
     html_path = out / "report.html"
     html_path.write_text(
         render_html(
@@ -612,18 +763,8 @@ def _write(
     (out / "summary.json").write_text(
         json.dumps(jsonable(summary), indent=1, ensure_ascii=False) + "\n", encoding="utf-8"
     )
-    say("report.pdf")
     doc_path = out / "report.pdf"
-    n_pages = write_document_pdf(
-        doc_path,
-        title=title,
-        campaign=campaign,
-        summary=summary,
-        intro=list(loads),
-        plan=plan,
-        pages={fid: d.page for fid, d in drawn.items()},
-        provenance=prov,
-    )
+    n_pages = document.write(doc_path, doc_pages, {fid: d.page for fid, d in drawn.items()})
     thumbs: list[Path] = []
     if thumbnails:
         tdir = Path(thumbnails_dir) if thumbnails_dir is not None else out / "thumbnails"

@@ -16,6 +16,7 @@ The file holds no date (``CreationDate`` off): the same report gives the same by
 
 from __future__ import annotations
 
+import io
 import textwrap
 import zlib
 from collections.abc import Callable, Mapping, Sequence
@@ -24,7 +25,6 @@ from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
 from mvtest.report.html import (
@@ -36,7 +36,11 @@ from mvtest.report.html import (
     summary_rows,
     verdict_sentence,
 )
+from mvtest.report.pdfmerge import merge_pdfs
 from mvtest.report.tables import display_table
+
+#: no date in the file: the same report gives the same bytes
+_METADATA = {"Creator": "mvtest report", "CreationDate": None}
 
 #: A4 portrait, inches.
 A4_IN: tuple[float, float] = (8.27, 11.69)
@@ -74,10 +78,10 @@ class _Doc:
             self.anchors.append((heading, len(self.pages) + 1))
         self.pages.append(draw)
 
-    def add_figure(self, it: Item, page: Any, heading: str | None = None) -> None:
+    def add_figure(self, it: Item, heading: str | None = None) -> None:
         if heading is not None:
             self.anchors.append((heading, len(self.pages) + 1))
-        self.pages.append(("figure", (it, page)))
+        self.pages.append(("figure", it))
 
     def foot(self, fig: Figure, i: int) -> list[Any]:
         w, h = A4_IN
@@ -224,7 +228,13 @@ def _movable(fig: Figure) -> bool:
     return not (fig.texts or fig.legends or fig.images or fig.lines or fig.patches or fig.subfigs)
 
 
-def _figure_onto_page(pdf: PdfPages, doc: _Doc, i: int, it: Item, page: Any, vector: bool) -> None:
+def _savefig_pdf(fig: Figure) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="pdf", metadata=_METADATA)
+    return buf.getvalue()
+
+
+def _figure_onto_page(doc: _Doc, i: int, it: Item, page: Any, vector: bool) -> bytes:
     """One figure page: the figure at its own size under its label, the caption below."""
     f = it.obj
     fig = f.figure
@@ -250,7 +260,7 @@ def _figure_onto_page(pdf: PdfPages, doc: _Doc, i: int, it: Item, page: Any, vec
         added = _caption_texts(fig, title, caption, top + fh * s + 0.15)
         added += doc.foot(fig, i)
         try:
-            pdf.savefig(fig)
+            return _savefig_pdf(fig)
         finally:
             for a in added:
                 a.remove()
@@ -281,7 +291,7 @@ def _figure_onto_page(pdf: PdfPages, doc: _Doc, i: int, it: Item, page: Any, vec
         note = f" (Figure as pixels, {dpi} dpi.)"
     _caption_texts(pg, title, caption + note, top + 0.15)
     doc.foot(pg, i)
-    pdf.savefig(pg)
+    return _savefig_pdf(pg)
 
 
 def _caption_texts(fig: Figure, title: str, caption: str, y_in: float) -> list[Any]:
@@ -303,6 +313,180 @@ def _caption_texts(fig: Figure, title: str, caption: str, y_in: float) -> list[A
     return out
 
 
+class DocumentPages:
+    """``report.pdf`` planned: its pages known (and counted) before any is drawn.
+
+    Each page is drawn on its own to a one-page PDF (:meth:`draw`), so the figure pages can be
+    drawn by the processes that draw the figures (:mod:`mvtest.report.render`) while this one
+    draws the text pages; :meth:`write` joins them (:mod:`mvtest.report.pdfmerge`), drawing
+    any page not drawn yet.
+
+    Parameters
+    ----------
+    title, campaign : str
+        The title page's title; the foot of every page.
+    summary : mapping
+        :func:`mvtest.report.summary.build_summary`'s dict.
+    intro : sequence of str
+        The load statement (which Eq. 28 inertia made the loads).
+    plan : sequence of Section
+        :func:`mvtest.report.html.document_plan` (the numbering).
+    provenance : mapping
+        The provenance table.
+    vector : bool
+        Figure pages as vector (default) or as their pixels.
+    """
+
+    def __init__(
+        self,
+        *,
+        title: str,
+        campaign: str,
+        summary: Mapping[str, Any],
+        intro: Sequence[str],
+        plan: Sequence[Section],
+        provenance: Mapping[str, Any],
+        vector: bool = True,
+    ) -> None:
+        self.vector = vector
+        self.doc = doc = _Doc(campaign)
+        contents_at = len(doc.pages)
+        doc.add(lambda fig: None)  # the title page, drawn last (it lists the page numbers)
+        tabs = summary_rows(summary)
+        first = [("Summary", 14.0, "bold"), (verdict_sentence(summary), 9.0, "bold")]
+        first += [(s, 8.0, "normal") for s in intro]
+        for n, (tid, ttl) in enumerate(SUMMARY_TABLES, start=1):
+            headers, rows, numeric = tabs[tid]
+            if not rows:
+                rows = [["(none)"] + [""] * (len(headers) - 1)]
+            _table_pages(
+                doc,
+                f"Table {n}",
+                ttl,
+                "",
+                headers,
+                rows,
+                numeric,
+                heading="Summary" if n == 1 else None,
+                first_lines=first if n == 1 else (),
+            )
+        part = None
+        for s in plan:
+            heading: str | None = s.heading
+            if s.part == "test-only" and part != "test-only":
+                heading = f"Test-only configurations: {s.heading}"
+            part = s.part
+            for it in s.items:
+                if not it.number:
+                    continue
+                if it.kind == "figure":
+                    doc.add_figure(it, heading)
+                else:
+                    d = display_table(it.obj.data)
+                    _table_pages(
+                        doc,
+                        it.label,
+                        it.obj.title,
+                        " ".join([it.obj.caption, *d.notes]),
+                        d.headers,
+                        d.rows,
+                        d.numeric,
+                        heading=heading,
+                    )
+                heading = None
+        prov_rows = []
+        for k, v in provenance.items():
+            if isinstance(v, Mapping):
+                v = "; ".join(f"{a} = {b}" for a, b in v.items()) or "(none)"
+            prov_rows.append([str(k), str(v)])
+        _table_pages(
+            doc,
+            "Provenance",
+            "What this report was made from",
+            "",
+            ["Item", "Value"],
+            prov_rows,
+            [False, False],
+            heading="Provenance",
+        )
+
+        def title_page(fig: Figure) -> None:
+            lines = [
+                (title, 18.0, "bold"),
+                (verdict_sentence(summary), 10.0, "bold"),
+                (f"Campaign: {campaign}", 9.0, "normal"),
+                (
+                    f"mvtest {provenance.get('mvtest version', '')}; made "
+                    f"{provenance.get('date (UTC)', '')} (UTC)",
+                    9.0,
+                    "normal",
+                ),
+                (
+                    "Results hash: "
+                    + str(
+                        provenance.get("results hash (sha256 of campaign.json and reduced/)", "")
+                    ),
+                    7.5,
+                    "normal",
+                ),
+                ("Contents", 12.0, "bold"),
+            ]
+            lines += [(f"{hd} — page {p}", 9.0, "normal") for hd, p in doc.anchors]
+            _text_lines(fig, lines, top_in=MARGIN_IN + 0.8)
+
+        doc.pages[contents_at] = title_page
+        #: figure id -> its page number (1-based)
+        self.figure_pages: dict[str, int] = {
+            p[1].id: i for i, p in enumerate(doc.pages, start=1) if isinstance(p, tuple)
+        }
+
+    @property
+    def n_pages(self) -> int:
+        """The page count."""
+        return len(self.doc.pages)
+
+    def text_pages(self) -> list[int]:
+        """The page numbers that are not figure pages."""
+        return [i for i, p in enumerate(self.doc.pages, start=1) if not isinstance(p, tuple)]
+
+    def draw(self, i: int, raster: Any = None) -> bytes:
+        """Page ``i`` (1-based) as a one-page PDF; ``raster`` is a figure page's fallback."""
+        p = self.doc.pages[i - 1]
+        if isinstance(p, tuple):
+            return _figure_onto_page(self.doc, i, p[1], raster, self.vector)
+        fig = _page()
+        p(fig)
+        self.doc.foot(fig, i)
+        return _savefig_pdf(fig)
+
+    def draw_figure(self, fid: str, raster: Any = None) -> bytes | None:
+        """The page of figure ``fid`` (None if the document has none for it)."""
+        i = self.figure_pages.get(fid)
+        return None if i is None else self.draw(i, raster)
+
+    def write(
+        self,
+        path: Path,
+        drawn: Mapping[int, bytes] | None = None,
+        rasters: Mapping[str, Any] | None = None,
+    ) -> int:
+        """Write the document to ``path``; returns its page count.
+
+        ``drawn`` holds pages already drawn (page number -> one-page PDF); the others are
+        drawn here, a figure page from its raster in ``rasters`` (figure id -> page) when it
+        cannot be vector.
+        """
+        drawn, rasters = drawn or {}, rasters or {}
+        pdfs = []
+        for i, p in enumerate(self.doc.pages, start=1):
+            got = drawn.get(i)
+            if got is None:
+                got = self.draw(i, rasters.get(p[1].id) if isinstance(p, tuple) else None)
+            pdfs.append(got)
+        Path(path).write_bytes(merge_pdfs(pdfs))
+        return self.n_pages
+
+
 def write_document_pdf(
     path: Path,
     *,
@@ -315,119 +499,18 @@ def write_document_pdf(
     provenance: Mapping[str, Any],
     vector: bool = True,
 ) -> int:
-    """Write ``report.pdf``; returns its page count.
+    """Write ``report.pdf`` in one go (:class:`DocumentPages`); returns its page count.
 
-    Parameters
-    ----------
-    path : Path
-        The file written (replaced).
-    title, campaign : str
-        The title page's title; the foot of every page.
-    summary : mapping
-        :func:`mvtest.report.summary.build_summary`'s dict.
-    intro : sequence of str
-        The load statement (which Eq. 28 inertia made the loads).
-    plan : sequence of Section
-        :func:`mvtest.report.html.document_plan` (the numbering).
-    pages : mapping
-        Figure id -> its raster page ``(w_px, h_px, dpi, zlib RGB)``, for the fallback.
-    provenance : mapping
-        The provenance table.
-    vector : bool
-        Figure pages as vector (default) or as their pixels.
+    ``pages`` maps a figure id to its raster page ``(w_px, h_px, dpi, zlib RGB)``, for the
+    fallback; the other parameters are :class:`DocumentPages`'s.
     """
-    doc = _Doc(campaign)
-    contents_at = len(doc.pages)
-    doc.add(lambda fig: None)  # the title page, drawn last (it lists the page numbers)
-    tabs = summary_rows(summary)
-    first = [("Summary", 14.0, "bold"), (verdict_sentence(summary), 9.0, "bold")]
-    first += [(s, 8.0, "normal") for s in intro]
-    for n, (tid, ttl) in enumerate(SUMMARY_TABLES, start=1):
-        headers, rows, numeric = tabs[tid]
-        if not rows:
-            rows = [["(none)"] + [""] * (len(headers) - 1)]
-        _table_pages(
-            doc,
-            f"Table {n}",
-            ttl,
-            "",
-            headers,
-            rows,
-            numeric,
-            heading="Summary" if n == 1 else None,
-            first_lines=first if n == 1 else (),
-        )
-    part = None
-    for s in plan:
-        heading: str | None = s.heading
-        if s.part == "test-only" and part != "test-only":
-            heading = f"Test-only configurations: {s.heading}"
-        part = s.part
-        for it in s.items:
-            if not it.number:
-                continue
-            if it.kind == "figure":
-                doc.add_figure(it, pages.get(it.id), heading)
-            else:
-                d = display_table(it.obj.data)
-                _table_pages(
-                    doc,
-                    it.label,
-                    it.obj.title,
-                    " ".join([it.obj.caption, *d.notes]),
-                    d.headers,
-                    d.rows,
-                    d.numeric,
-                    heading=heading,
-                )
-            heading = None
-    prov_rows = []
-    for k, v in provenance.items():
-        if isinstance(v, Mapping):
-            v = "; ".join(f"{a} = {b}" for a, b in v.items()) or "(none)"
-        prov_rows.append([str(k), str(v)])
-    _table_pages(
-        doc,
-        "Provenance",
-        "What this report was made from",
-        "",
-        ["Item", "Value"],
-        prov_rows,
-        [False, False],
-        heading="Provenance",
+    doc = DocumentPages(
+        title=title,
+        campaign=campaign,
+        summary=summary,
+        intro=intro,
+        plan=plan,
+        provenance=provenance,
+        vector=vector,
     )
-
-    def title_page(fig: Figure) -> None:
-        lines = [
-            (title, 18.0, "bold"),
-            (verdict_sentence(summary), 10.0, "bold"),
-            (f"Campaign: {campaign}", 9.0, "normal"),
-            (
-                f"mvtest {provenance.get('mvtest version', '')}; made "
-                f"{provenance.get('date (UTC)', '')} (UTC)",
-                9.0,
-                "normal",
-            ),
-            (
-                "Results hash: "
-                + str(provenance.get("results hash (sha256 of campaign.json and reduced/)", "")),
-                7.5,
-                "normal",
-            ),
-            ("Contents", 12.0, "bold"),
-        ]
-        lines += [(f"{hd} — page {p}", 9.0, "normal") for hd, p in doc.anchors]
-        _text_lines(fig, lines, top_in=MARGIN_IN + 0.8)
-
-    doc.pages[contents_at] = title_page
-    with PdfPages(path, metadata={"Creator": "mvtest report", "CreationDate": None}) as pdf:
-        for i, p in enumerate(doc.pages, start=1):
-            if isinstance(p, tuple):
-                it, page = p[1]
-                _figure_onto_page(pdf, doc, i, it, page, vector)
-                continue
-            fig = _page()
-            p(fig)
-            doc.foot(fig, i)
-            pdf.savefig(fig)
-    return len(doc.pages)
+    return doc.write(path, {}, pages)

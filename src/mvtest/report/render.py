@@ -26,6 +26,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,11 +48,14 @@ class Rendered:
     page : tuple of (int, int, int, bytes)
         ``(width_px, height_px, dpi, zlib(RGB rows))``: the figure's page of the combined PDF,
         the pixels of its :data:`~mvtest.report.style.DPI_FILE` PNG on white.
+    doc_page : bytes or None
+        The figure's page of ``report.pdf`` (a one-page PDF), when a document was given.
     """
 
     files: tuple[str, ...]
     png_b64: str
     page: tuple[int, int, int, bytes]
+    doc_page: bytes | None = None
 
 
 def default_jobs() -> int:
@@ -87,11 +91,14 @@ def _page(fig, png: bytes) -> tuple[int, int, int, bytes]:  # noqa: ANN001
     return w, h, DPI_FILE, zlib.compress(rgb.tobytes(), 6)
 
 
-def render_figure(f: FigureResult, fig_dir: Path, fmts: tuple[str, ...]) -> Rendered:
+def render_figure(
+    f: FigureResult, fig_dir: Path, fmts: tuple[str, ...], document: Any = None
+) -> Rendered:
     """Draw one figure to ``fig_dir/<id>.<fmt>`` for ``fmts``, and its HTML and PDF images.
 
     The first draw (the PNG at DPI_FILE, in memory when ``png`` is not a format asked for)
-    lays the figure out; the layout is then frozen so the other outputs reuse it.
+    lays the figure out; the layout is then frozen so the other outputs reuse it, its page of
+    ``document`` (a :class:`mvtest.report.pdfdoc.DocumentPages`) included.
     """
     fig = f.figure
     png = _png_bytes(fig, DPI_FILE)
@@ -109,18 +116,19 @@ def render_figure(f: FigureResult, fig_dir: Path, fmts: tuple[str, ...]) -> Rend
         b64 = base64.b64encode(png).decode("ascii")
     else:
         b64 = base64.b64encode(_png_bytes(fig, DPI_EMBED)).decode("ascii")
-    return Rendered(tuple(files), b64, page)
+    doc_page = document.draw_figure(f.id, page) if document is not None else None
+    return Rendered(tuple(files), b64, page, doc_page)
 
 
 # The work of a pool: set in the parent just before the workers are forked (they inherit it),
 # so a task is only an index and no figure is pickled.
-_TASK: tuple[Sequence[FigureResult], Path, tuple[str, ...]] | None = None
+_TASK: tuple[Sequence[FigureResult], Path, tuple[str, ...], Any] | None = None
 
 
 def _render_index(i: int) -> tuple[int, Rendered]:
     assert _TASK is not None  # set by render_figures before forking
-    figures, fig_dir, fmts = _TASK
-    return i, render_figure(figures[i], fig_dir, fmts)
+    figures, fig_dir, fmts, document = _TASK
+    return i, render_figure(figures[i], fig_dir, fmts, document)
 
 
 def _can_fork() -> bool:
@@ -134,6 +142,8 @@ def render_figures(
     *,
     jobs: int | None = None,
     progress: Callable[[str], None] | None = None,
+    document: Any = None,
+    meanwhile: Callable[[], None] | None = None,
 ) -> dict[str, Rendered]:
     """Draw every produced figure; ``{id: Rendered}``, the same for any ``jobs``.
 
@@ -149,6 +159,13 @@ def render_figures(
         Worker processes; default :func:`default_jobs`. 1 draws in this process.
     progress : callable, optional
         Called with ``"figure <id>"`` as each figure is done, in the figures' order.
+    document : mvtest.report.pdfdoc.DocumentPages, optional
+        Also draw each figure's page of ``report.pdf`` (``Rendered.doc_page``), right after
+        its PNG (the layout then frozen), in the same process.
+    meanwhile : callable, optional
+        Work of this process done while the workers draw (the text pages of the document,
+        the CSVs, the interactive figures); called once, after the figures are drawn when
+        drawing is serial (as the workers', the parent's figures are then not drawn yet).
     """
     global _TASK
     say = progress or (lambda _msg: None)
@@ -158,10 +175,12 @@ def render_figures(
     out: dict[str, Rendered] = {}
     if n <= 1 or not _can_fork():
         for i in todo:
-            out[figures[i].id] = render_figure(figures[i], fig_dir, fmts)
+            out[figures[i].id] = render_figure(figures[i], fig_dir, fmts, document)
             say(f"figure {figures[i].id}")
+        if meanwhile is not None:  # after: the figures are drawn before anything reads them
+            meanwhile()
         return out
-    _TASK = (figures, fig_dir, fmts)
+    _TASK = (figures, fig_dir, fmts, document)
     try:
         with warnings.catch_warnings():
             # Python >= 3.12 warns that fork() in a multi-threaded process (BLAS threads) may
@@ -170,7 +189,10 @@ def render_figures(
             pool = mp.get_context("fork").Pool(n)
         with pool:
             # chunks of one: the figures' costs differ tenfold, so hand them out one by one
-            for i, rendered in pool.imap(_render_index, todo, chunksize=1):
+            results = pool.imap(_render_index, todo, chunksize=1)
+            if meanwhile is not None:
+                meanwhile()
+            for i, rendered in results:
                 out[figures[i].id] = rendered
                 say(f"figure {figures[i].id}")
     finally:

@@ -1,0 +1,137 @@
+"""Concatenate single-page PDFs written by matplotlib into one document.
+
+``report.pdf``'s pages are drawn one by one, each to its own small PDF, so that the figure
+pages can be drawn by the same worker processes that draw the figures' PNGs, in parallel,
+while the report's process draws the text pages (:mod:`mvtest.report.pdfdoc`). This module
+joins them: every object of every input is copied under a new number (its references
+renumbered), each input's page gets the new page tree as its parent, and each input's own
+catalog, page tree and info dictionary are dropped.
+
+It reads only what matplotlib's PDF backend writes: a classic cross-reference table,
+``N 0 obj ... endobj`` objects, streams whose dictionary precedes the ``stream`` keyword
+(their data copied byte for byte, never parsed). It is not a general PDF parser: anything
+else is refused with a ``ValueError`` (a bug, not a user's input: the inputs are mvtest's own).
+The output holds no date, so the same pages give the same bytes.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+
+_REF = re.compile(rb"(\d+) 0 R\b")
+_OBJ = re.compile(rb"(\d+) 0 obj\s")
+_STREAM = re.compile(rb"(?<=>>)\s*stream\r?\n")
+
+
+def read_objects(data: bytes) -> tuple[dict[int, bytes], int, int | None]:
+    """The objects of a matplotlib PDF: ``({number: body}, root number, info number)``.
+
+    A body is what lies between ``N 0 obj`` and ``endobj``, without either.
+
+    Raises
+    ------
+    ValueError
+        ``data`` is not a PDF of the form described in the module docstring.
+    """
+    m = re.search(rb"startxref\s+(\d+)\s+%%EOF\s*$", data)
+    if m is None:
+        raise ValueError("not a PDF (no startxref)")
+    xref = int(m.group(1))
+    head = re.compile(rb"xref\s+0\s+(\d+)\s*\n").match(data, xref)
+    if head is None:
+        raise ValueError("no classic cross-reference table")
+    n = int(head.group(1))
+    pos = head.end()
+    offsets: dict[int, int] = {}
+    for k in range(n):
+        entry = data[pos + 20 * k : pos + 20 * (k + 1)]
+        if entry[17:18] == b"n":
+            offsets[k] = int(entry[:10])
+    trailer = data[pos + 20 * n : m.start()]
+    root = re.search(rb"/Root (\d+) 0 R", trailer)
+    info = re.search(rb"/Info (\d+) 0 R", trailer)
+    if root is None:
+        raise ValueError("no /Root in the trailer")
+    ends = sorted(offsets.values()) + [xref]
+    objs: dict[int, bytes] = {}
+    for k, off in offsets.items():
+        nxt = ends[ends.index(off) + 1]
+        chunk = data[off:nxt]
+        om = _OBJ.match(chunk)
+        if om is None or int(om.group(1)) != k:
+            raise ValueError(f"object {k} is not where the cross-reference table says")
+        body = chunk[om.end() :].rstrip()
+        if not body.endswith(b"endobj"):
+            raise ValueError(f"object {k} has no endobj")
+        objs[k] = body[: -len(b"endobj")].rstrip(b"\r\n")
+    return objs, int(root.group(1)), int(info.group(1)) if info else None
+
+
+def _renumber(body: bytes, base: int) -> bytes:
+    """``body`` with every ``N 0 R`` made ``N+base 0 R`` (a stream's data left untouched)."""
+    s = _STREAM.search(body)
+    text, rest = (body, b"") if s is None else (body[: s.start()], body[s.start() :])
+    return _REF.sub(lambda r: b"%d 0 R" % (int(r.group(1)) + base), text) + rest
+
+
+def merge_pdfs(pages: Sequence[bytes], creator: str = "mvtest report") -> bytes:
+    """One PDF whose pages are those of ``pages`` (matplotlib PDFs), in order.
+
+    Parameters
+    ----------
+    pages : sequence of bytes
+        PDFs, each of any number of pages (mvtest's have one).
+    creator : str
+        The ``/Creator`` of the document (ASCII, no parentheses or backslashes); the
+        ``/Producer`` is the first input's.
+    """
+    out_objs: list[bytes] = [b"", b""]  # 1: catalog, 2: page tree (filled at the end)
+    producer = b""
+    kids: list[int] = []
+    for data in pages:
+        objs, root, info = read_objects(data)
+        base = len(out_objs) + 1 - min(objs)  # this input's object k becomes k + base
+        cat = objs[root]
+        tree_m = re.search(rb"/Pages (\d+) 0 R", cat)
+        if tree_m is None:
+            raise ValueError("a catalog without /Pages")
+        tree = int(tree_m.group(1))
+        order = [int(k) for k in _REF.findall(objs[tree].split(b"/Kids", 1)[1].split(b"]")[0])]
+        if info is not None and not producer:
+            pm = re.search(rb"/Producer \(([^()\\]*)\)", objs[info])
+            producer = pm.group(1) if pm else b""
+        drop = {root, tree} | ({info} if info is not None else set())
+        for k in range(min(objs), max(objs) + 1):
+            body = objs.get(k)
+            if body is None or k in drop:
+                out_objs.append(b"null")
+                continue
+            if k in order:  # the page: its parent is the new page tree
+                body = _renumber(body, base)
+                out_objs.append(body.replace(b"/Parent %d 0 R" % (tree + base), b"/Parent 2 0 R"))
+            else:
+                out_objs.append(_renumber(body, base))
+        kids += [k + base for k in order]
+    out_objs[0] = b"<< /Type /Catalog /Pages 2 0 R >>"
+    out_objs[1] = b"<< /Type /Pages /Kids [ %s ] /Count %d >>" % (
+        b" ".join(b"%d 0 R" % k for k in kids),
+        len(kids),
+    )
+    info_body = f"<< /Creator ({creator}) /Producer (".encode("ascii") + producer + b") >>"
+    out_objs.append(info_body)
+    info_no = len(out_objs)
+    buf = bytearray(b"%PDF-1.4\n%\xac\xdc \xab\xba\n")
+    offsets = []
+    for k, body in enumerate(out_objs, start=1):
+        offsets.append(len(buf))
+        buf += b"%d 0 obj\n" % k + body + b"\nendobj\n"
+    xref = len(buf)
+    buf += b"xref\n0 %d\n0000000000 65535 f \n" % (len(out_objs) + 1)
+    buf += b"".join(b"%010d 00000 n \n" % o for o in offsets)
+    buf += b"trailer\n<< /Size %d /Root 1 0 R /Info %d 0 R >>\nstartxref\n%d\n%%%%EOF\n" % (
+        len(out_objs) + 1,
+        info_no,
+        xref,
+    )
+    return bytes(buf)

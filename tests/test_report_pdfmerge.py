@@ -1,0 +1,80 @@
+"""``mvtest.report.pdfmerge``: one-page matplotlib PDFs joined into one document (report.pdf).
+
+The reference is each input itself: the merged document must hold every input page, in order,
+with its page size and its content stream byte for byte (decompressed), every reference
+resolving to an object, and the cross-reference table pointing at each object."""
+
+from __future__ import annotations
+
+import io
+import re
+import zlib
+
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from mvtest.report.pdfmerge import merge_pdfs, read_objects
+
+
+def _one_page(text: str, size: tuple[float, float]) -> bytes:
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.plot([0, 1, 2], [0, 1, 4], "o-", label=text)
+    ax.imshow([[0, 1], [1, 0]], extent=(0, 1, 0, 1))
+    ax.set_title(f"{text} $x^2$")
+    ax.legend()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="pdf", metadata={"Creator": "t", "CreationDate": None})
+    return buf.getvalue()
+
+
+def _pages(data: bytes) -> list[tuple[tuple[float, ...], bytes]]:
+    """Each page of ``data``, in order: (MediaBox, its decompressed content stream)."""
+    objs, root, _ = read_objects(data)
+    tree = int(re.search(rb"/Pages (\d+) 0 R", objs[root]).group(1))
+    kids = re.findall(rb"(\d+) 0 R", objs[tree].split(b"/Kids", 1)[1].split(b"]")[0])
+    out = []
+    for k in kids:
+        page = objs[int(k)]
+        box = tuple(float(v) for v in re.search(rb"/MediaBox \[([^\]]*)\]", page).group(1).split())
+        content = objs[int(re.search(rb"/Contents (\d+) 0 R", page).group(1))]
+        stream = content.split(b"stream\n", 1)[1].rsplit(b"endstream", 1)[0]
+        out.append((box, zlib.decompress(stream)))
+    return out
+
+
+def test_merged_pages_are_the_inputs_in_order():
+    inputs = [_one_page(f"page {i}", (3 + i, 2 + 0.5 * i)) for i in range(4)]
+    merged = merge_pdfs(inputs)
+    got = _pages(merged)
+    want = [p for d in inputs for p in _pages(d)]
+    assert len(got) == 4
+    assert got == want  # sizes differ per input: the order and sizes are kept
+    objs, root, info = read_objects(merged)  # offsets checked against "N 0 obj"
+    count = re.search(rb"/Count (\d+)", objs[int(re.search(rb"/Pages (\d+)", objs[root])[1])])
+    assert int(count.group(1)) == 4
+    for body in objs.values():  # every reference resolves (stream data is not text: skip it)
+        head = body.split(b"stream\n", 1)[0]
+        for r in re.findall(rb"(\d+) 0 R", head):
+            assert int(r) in objs, r
+    assert b"/Creator (mvtest report)" in objs[info] and b"Matplotlib" in objs[info]
+    assert merge_pdfs(inputs) == merged  # no date: the same pages, the same bytes
+
+
+def test_each_page_keeps_its_own_fonts_and_images():
+    merged = merge_pdfs([_one_page("a", (3, 2)), _one_page("b", (3, 2))])
+    objs, _, _ = read_objects(merged)
+    pages = [b for b in objs.values() if re.search(rb"/Type /Page\b", b)]
+    assert len(pages) == 2
+    res = [objs[int(re.search(rb"/Resources (\d+) 0 R", p)[1])] for p in pages]
+    assert res[0] != res[1]  # renumbered: each page points at its own copy
+    assert sum(b"/Subtype /Image" in b for b in objs.values()) == 2
+
+
+def test_not_a_matplotlib_pdf_is_refused():
+    with pytest.raises(ValueError, match="no startxref"):
+        read_objects(b"hello")
+    with pytest.raises(ValueError, match="cross-reference"):
+        read_objects(b"%PDF-1.4\nstartxref\n0\n%%EOF\n")
