@@ -80,10 +80,28 @@ def _mvtest() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "mvtest.cli"]
 
 
+#: CPU seconds (user + system) of every process run so far, drawing workers included
+CPU: list[float] = []
+
+
+def _children_cpu() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def _run(cmd: list[str]) -> tuple[float, str]:
+    """Run ``cmd``; its wall time and stdout (its CPU time, workers included, into CPU).
+
+    On a loaded machine the wall time says little; the CPU time, and wall / CPU (how much of
+    the work ran in parallel), still compare runs.
+    """
+    c = _children_cpu()
     t = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=_env())
     dt = time.perf_counter() - t
+    CPU.append(_children_cpu() - c)
     if res.returncode != 0:
         sys.exit(f"failed ({res.returncode}): {' '.join(cmd)}\n{res.stderr}")
     return dt, res.stdout
@@ -107,12 +125,13 @@ def main() -> None:
     print(f"work: {work}; cpus: {os.cpu_count()}")
     jobs = [] if args.jobs is None else ["--jobs", str(args.jobs)]
 
-    walls, stage_runs = [], []
+    walls, stage_runs, pipe_cpu = [], [], []
     for k in range(args.repeat):
         d = work / f"pipe{k}"
         shutil.rmtree(d, ignore_errors=True)
         cmd = [*_mvtest(), "pipeline", str(MANIFEST), "--store", str(d / "store")]
         walls.append(_run([*cmd, "--out", str(d / "report"), "--model", str(MODEL)])[0])
+        pipe_cpu.append(CPU[-1])
         shutil.rmtree(d, ignore_errors=True)
         _, out = _run(
             [
@@ -126,19 +145,23 @@ def main() -> None:
             ]
         )
         stage_runs.append(json.loads(out))
-    print(f"pipeline (whole process, fresh store): {statistics.median(walls):.2f} s wall")
+    print(
+        f"pipeline (whole process, fresh store): {statistics.median(walls):.2f} s wall, "
+        f"{statistics.median(pipe_cpu):.2f} s CPU (all processes)"
+    )
     for stage in stage_runs[0]:
         vals = [s.get(stage, 0.0) for s in stage_runs]
         print(f"  {stage:9s} {statistics.median(vals):6.2f} s")
 
     store = work / f"pipe{args.repeat - 1}" / "store"
-    rep, base, n_fig = [], [], 0
+    rep, base, n_fig, rep_cpu = [], [], 0, []
     for k in range(args.repeat):
         out = work / f"report{k}"
         shutil.rmtree(out, ignore_errors=True)
         cmd = [*_mvtest(), "report", str(store), "--out", str(out), "--model", str(MODEL)]
         dt, text = _run([*cmd, *jobs, "--json"])
         rep.append(dt)
+        rep_cpu.append(CPU[-1])
         n_fig = sum(f["status"] == "ok" for f in json.loads(text)["figures"])
         bdir = work / f"baseline{k}"
         shutil.rmtree(bdir, ignore_errors=True)
@@ -148,7 +171,10 @@ def main() -> None:
             ]
         )
     r, b = statistics.median(rep), statistics.median(base)
-    print(f"report (whole process): {r:.2f} s wall, {n_fig} figures")
+    print(
+        f"report (whole process): {r:.2f} s wall, {statistics.median(rep_cpu):.2f} s CPU, "
+        f"{n_fig} figures"
+    )
     print(f"bare baseline (read CSVs, {n_fig} line figures, one PNG each): {b:.2f} s wall")
     print(f"report / baseline: {r / b:.2f}x")
     if args.work is None:
