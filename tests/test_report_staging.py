@@ -178,3 +178,16 @@ def test_a_failed_report_leaves_the_previous_one_and_no_staging(store, tmp_path,
         build_report(store, out, formats="png", jobs=1)
     assert _files(out) == before
     assert _leftovers(tmp_path) == []
+
+
+def test_pipeline_refuses_such_a_folder_before_ingesting(tmp_path):
+    from mvtest.pipeline import run_pipeline
+
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("my notes")
+    manifest = Path(__file__).resolve().parents[1] / "sample_data" / "campaign.toml"
+    with pytest.raises(ReportError, match=r"holds files a report does not write"):
+        run_pipeline(manifest, tmp_path / "store", out)
+    assert not (tmp_path / "store").exists()  # nothing ingested
+    assert _files(out) == {"notes.txt": b"my notes"}

@@ -142,8 +142,10 @@ def run_pipeline(
     """
     from mvtest.ingest import ingest_campaign
     from mvtest.reduce import ReduceSettings, reduce_store
-    from mvtest.report import build_report
+    from mvtest.report import build_report, check_output
 
+    # a report folder that cannot be replaced (a user's other files in it) fails before ingest
+    check_output(out_dir, thumbnails_dir)
     if requirements is not None:  # a bad requirements file fails before anything is ingested
         from mvtest.io.requirements import load_requirements
 

@@ -14,7 +14,13 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ReportSummary", "build_report", "parse_formats", "write_thumbnails"]
+__all__ = [
+    "ReportSummary",
+    "build_report",
+    "check_output",
+    "parse_formats",
+    "write_thumbnails",
+]
 
 
 def __getattr__(name: str) -> Any:

@@ -351,10 +351,8 @@ def build_report(
         requirements = load_requirements(requirements)  # a bad file fails before any work
     say = progress or (lambda _msg: None)
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ReportError(f"report output {out} exists and is not a directory")
     _check_options(compare_speed_rpm, band_hz, thumbnail_width_px)
-    real, inside = _check_out(out, thumbnails_dir)
+    real = check_output(out, thumbnails_dir)
     with _report_locks(store_path, real, opener is None):
         return _build_report(
             store_path,
@@ -379,15 +377,29 @@ def build_report(
         )
 
 
-def _check_out(out: Path, thumbnails_dir: Path | str | None) -> tuple[Path, set[str]]:
-    """The folder the report replaces (resolved), and the extra top-level names it may hold.
+def check_output(out_dir: Path | str, thumbnails_dir: Path | str | None = None) -> Path:
+    """Refuse a report output folder before any work; the folder the report replaces.
 
-    Refused before any work: ``OUT`` a file system root, the current directory or one of its
-    parents (the swap would pull the folder from under the shell), or an existing folder with
-    files a report does not write (:func:`mvtest.report.staging.check_replaceable`).
+    Refused: ``OUT`` a file, under a file, a file system root, the current directory or one
+    of its parents (the swap would pull the folder from under the shell), an existing folder
+    with files a report does not write (:func:`mvtest.report.staging.check_replaceable`), or
+    ``thumbnails_dir`` the report folder itself. ``mvtest pipeline`` calls it before ingest.
+
+    Returns
+    -------
+    Path
+        ``OUT`` absolute, symlinks resolved.
+
+    Raises
+    ------
+    ReportError
+        One of the above.
     """
     from mvtest.report.staging import check_replaceable, final_folder
 
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ReportError(f"report output {out} exists and is not a directory")
     real = final_folder(out)
     first = real.parent
     while not first.exists() and first != first.parent:
@@ -411,7 +423,7 @@ def _check_out(out: Path, thumbnails_dir: Path | str | None) -> tuple[Path, set[
         if tdir.is_relative_to(real):
             inside.add(tdir.relative_to(real).parts[0])
     check_replaceable(real, inside)
-    return real, inside
+    return real
 
 
 def _check_options(
