@@ -127,6 +127,14 @@ def test_a_folder_with_other_files_is_refused_and_left_alone(store, tmp_path):
     assert _leftovers(tmp_path) == []
 
 
+def test_a_previous_report_with_a_stale_temp_file_is_replaced(store, tmp_path):
+    out = tmp_path / "rep"
+    build_report(store, out, formats="png", jobs=1)
+    (out / f".report.html.tmp-{_dead_pid()}-0badf00d").write_text("torn")
+    build_report(store, out, formats="png", jobs=1)
+    assert not [p for p in out.iterdir() if ".tmp-" in p.name]
+
+
 def test_a_store_as_the_output_is_refused(store, tmp_path):
     with pytest.raises(ReportError, match=r"holds files a report does not write"):
         build_report(store, store, formats="png", jobs=1)

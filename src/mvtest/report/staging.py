@@ -89,7 +89,8 @@ def check_replaceable(out: Path, allowed: Iterable[str] = ()) -> None:
     allowed : iterable of str
         More top-level names the report writes this time (a ``--thumbnails-dir`` inside
         ``OUT``). A folder holding only figure thumbnails (``fig*.png``) is a previous
-        report's ``--thumbnails-dir`` and is allowed too.
+        report's ``--thumbnails-dir`` and is allowed too, as are mvtest temp files
+        (``.<name>.tmp-<pid>-<token>``, left by a killed writer of an earlier version).
 
     Raises
     ------
@@ -104,7 +105,11 @@ def check_replaceable(out: Path, allowed: Iterable[str] = ()) -> None:
         names = sorted(os.listdir(out))
     except OSError:
         return  # unreadable: the write will say why
-    foreign = [n for n in names if n not in ok and not _thumbnail_folder(out / n)]
+    from mvtest.io.tempfiles import is_temp
+
+    foreign = [
+        n for n in names if n not in ok and not is_temp(n) and not _thumbnail_folder(out / n)
+    ]
     if foreign:
         shown = ", ".join(repr(n) for n in foreign[:3]) + (" ..." if len(foreign) > 3 else "")
         raise ReportError(
