@@ -21,6 +21,8 @@ module                    figures
 ``figures.amplitude``     Figs. 12-13, 1× amplitude against speed
 ``figures.cascades``      Figs. 14-15, cascades
 ``figures.compare``       Figs. 16-17, flexible against rigid
+``figures.sweeps``        run-ups and coast-downs: sweep against ladder, order tracks,
+                          rpm–order and rpm–frequency maps (issue 12; none without sweeps)
 ``figures.common``        :class:`FigureResult`, :class:`ReportOptions`, shared helpers
 ========================  ==============================================================
 
@@ -56,6 +58,7 @@ from mvtest.report.figures.detection import (
 )
 from mvtest.report.figures.noise import fig_min_detectable, fig_noise
 from mvtest.report.figures.orbits import fig_force_tubes, orbit_points
+from mvtest.report.figures.sweeps import fig_sweep_ladder, fig_sweep_maps, fig_sweep_orders
 from mvtest.report.figures.trends import (
     fig_harmonic_orders,
     fig_orbit_axes,
@@ -79,6 +82,9 @@ __all__ = [
     "fig_harmonic_orders",
     "fig_orbit_axes",
     "fig_rms_speed",
+    "fig_sweep_ladder",
+    "fig_sweep_maps",
+    "fig_sweep_orders",
     "harmonic_law",
     "load_detection_floors",
     "rig_detection_curve",
@@ -107,6 +113,9 @@ BUILDERS: tuple[
     fig_compare,
     fig_rms_speed,
     fig_harmonic_orders,
+    fig_sweep_ladder,
+    fig_sweep_orders,
+    fig_sweep_maps,
 )
 
 
