@@ -35,10 +35,13 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("noise", "Background noise (Fig. 8)"),
     ("min_detectable", "Minimum detectable force (Fig. 9)"),
     ("fundamental", "Fundamental harmonic force amplitude (Sec. IV.A, Figs. 11–13, Table 2)"),
+    ("sweeps", "Run-ups and coast-downs: order analysis, sweep against ladder"),
     ("suspension", "Soft-suspension-system performance (Sec. IV.B, Figs. 14–17)"),
     ("harmonic_model", "Empirical harmonic model"),
     ("qa", "Per-run quality checks"),
 )
+#: Sections left out of a document with nothing in them (a campaign without sweep runs).
+OPTIONAL_SECTIONS: tuple[str, ...] = ("sweeps",)
 #: The sections of the test-only configurations (the added mass, the detection sweep).
 TEST_ONLY_SECTIONS: tuple[str, ...] = ("verification", "min_detectable")
 #: Section id of the other figures of a test-only configuration (in the test-only part).
@@ -273,6 +276,8 @@ def document_plan(
     for t in tables:
         by_id.get(t.section, stray).items.append(Item("table", t))
     for sid, _ in SECTIONS:
+        if sid in OPTIONAL_SECTIONS and not by_id[sid].items:
+            continue
         if sid not in TEST_ONLY_SECTIONS:
             flight.append(by_id[sid])
     if stray.items:

@@ -37,6 +37,8 @@ INTERACTIVE_PREFIXES: tuple[str, ...] = (
     "fig14_cascade_force_map_",
     "fig15_cascade_moment_map_",
     "fig16_compare_spectra",
+    "fig_sweep_orders_",
+    "fig_sweep_ladder_",
 )
 
 _DASH = {"-": "solid", "--": "dash", ":": "dot", "-.": "dashdot"}

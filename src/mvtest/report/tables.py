@@ -274,6 +274,11 @@ def table_critical(r: ReducedResults, model: ModelContext | None) -> TableResult
                     "diff_hz": (t - m) / 60.0,
                     "diff_pct": _pct(t, m),
                     "test_method": str(row.get("method", "")),
+                    "_source": _row_source(row),
+                    "_run_id": str(row.get("run_id", "") or "")
+                    if _row_source(row) == "sweep"
+                    else "",
+                    "_uncompensated": _num(row, "uncompensated_critical_speed_rpm"),
                 }
             )
             seen.add(system)
@@ -301,8 +306,22 @@ def table_critical(r: ReducedResults, model: ModelContext | None) -> TableResult
     _damped_critical(rows, model, notes)
     if not rows:
         return _missing(tid, "fundamental", title, "; ".join(notes) or "no critical speeds")
+    for d in rows:  # the source columns after every other one (the contract only grows)
+        d["source"] = d.pop("_source", "")
+        d["test_run_id"] = d.pop("_run_id", "")
+        d["test_uncompensated_rpm"] = d.pop("_uncompensated", np.nan)
     order = {"grounded": 0, "coupled": 1}  # the paper's order: grounded, then coupled
-    rows.sort(key=lambda d: (order.get(d["system"], 2), d["system"], d["configuration"], d["axis"]))
+    # a sweep's row right after the ladder's of the same axis ("ladder" < "sweep")
+    rows.sort(
+        key=lambda d: (
+            order.get(d["system"], 2),
+            d["system"],
+            d["configuration"],
+            d["axis"],
+            d["source"],
+            d["test_run_id"],
+        )
+    )
     cap = (
         "Test critical speed per axis (x: Fx, xz plane; y: Fy, yz plane): the peak of a "
         "single-mode imbalance response fitted to the 1× force against speed, ± 1σ from the "
@@ -310,11 +329,32 @@ def table_critical(r: ReducedResults, model: ModelContext | None) -> TableResult
         "no σ), and the nearest 1× critical speed of the model; difference = test − model "
         "(its 1σ is the test's)."
     )
+    if any(d["source"] == "sweep" for d in rows):
+        cap += (
+            " Rows of source 'sweep' come from a run-up or coast-down (test_run_id; method "
+            "'sdof-fit-1x+sweep-rate'): the fitted peak corrected for the sweep rate, the "
+            "peak as the sweep showed it in test_uncompensated_rpm; source 'ladder': the "
+            "constant-speed runs."
+        )
     if model is None:
         cap += " Model column empty: no model config given (--model)."
     if notes:
         cap += " " + "; ".join(notes) + "."
     return TableResult(tid, "fundamental", title, cap, "ok", pd.DataFrame(rows))
+
+
+def _row_source(row: pd.Series) -> str:
+    """``ladder`` or ``sweep`` (critical_speeds.csv ``source``; an older reduce: ladder)."""
+    v = row.get("source", "ladder")
+    return "ladder" if pd.isna(v) or str(v) == "" else str(v)
+
+
+def _num(row: pd.Series, key: str) -> float:
+    """A numeric field of a row, NaN when absent or empty."""
+    try:
+        return float(row[key]) if key in row.index else float("nan")
+    except (TypeError, ValueError):
+        return float("nan")
 
 
 def _standstill_modes(ss: dict) -> dict[str, float]:
@@ -500,9 +540,115 @@ def table_qa(r: ReducedResults, model: ModelContext | None) -> TableResult:
     return TableResult(tid, "qa", title, cap, "ok", df)
 
 
+def table_sweeps(r: ReducedResults, model: ModelContext | None) -> TableResult | None:
+    """The sweep runs: speed range, rate, speed source, critical speed as measured → corrected.
+
+    One row per sweep run and lateral load with a sweep critical speed (critical_speeds.csv,
+    ``source = sweep``; a run without one gets a row with its profile alone), beside the
+    ladder's critical speed of the same rig, configuration, plane and load. ``flagged`` is
+    ``yes`` when reduce judged the sweep-rate correction unreliable (``fit_note`` says why).
+    None for a campaign without sweep runs: no table, no section.
+    """
+    from mvtest.report.figures.sweeps import SECTION, sweep_run_ids
+    from mvtest.report.summary import natural_key
+
+    ids = sweep_run_ids(r)
+    if not ids:
+        return None
+    tid, title = "table_sweeps", "Sweep runs: speed profile and critical speeds"
+    runs = r.table("runs")
+    cs = r.table("critical_speeds")
+    src = cs["source"].fillna("ladder").astype(str) if cs is not None and "source" in cs else None
+    sweep_cs = cs[src == "sweep"] if src is not None else None
+    ladder_cs = cs[src == "ladder"] if src is not None else cs
+    if ladder_cs is not None and "main_ladder" in ladder_cs.columns:
+        aux = ladder_cs["main_ladder"].astype(str).str.lower().isin(["false", "0", "0.0"])
+        ladder_cs = ladder_cs[~aux]
+    rows = []
+    for rid in ids:
+        run = None
+        if runs is not None:
+            sel = runs[runs["run_id"].astype(str) == rid]
+            run = sel.iloc[0] if len(sel) else None
+        rate = _num(run, "sweep_rate_rpm_s") if run is not None else np.nan
+        base = {
+            "run_id": rid,
+            "system": str(run["system"]) if run is not None else "",
+            "configuration": str(run["configuration"]) if run is not None else "",
+            "plane": str(run["plane"]) if run is not None else "",
+            "direction": ""
+            if not np.isfinite(rate) or rate == 0
+            else ("coast-down" if rate < 0 else "run-up"),
+            "speed_start_rpm": _num(run, "speed_start_measured_rpm") if run is not None else np.nan,
+            "speed_end_rpm": _num(run, "speed_end_measured_rpm") if run is not None else np.nan,
+            "sweep_rate_rpm_s": rate,
+            "speed_source": str(run.get("speed_source", "") or "") if run is not None else "",
+            "speed_sigma_rpm": _num(run, "speed_sigma_rpm") if run is not None else np.nan,
+        }
+        mine = (
+            sweep_cs[sweep_cs["run_id"].astype(str) == rid]
+            if sweep_cs is not None and "run_id" in sweep_cs.columns
+            else None
+        )
+        if mine is None or mine.empty:
+            rows.append({**base, "quantity": "", "flagged": ""})
+            continue
+        for _, c in mine.iterrows():
+            lad = np.nan, np.nan
+            if ladder_cs is not None:
+                m = ladder_cs[
+                    (ladder_cs["system"].astype(str) == str(c["system"]))
+                    & (ladder_cs["configuration"].astype(str) == str(c["configuration"]))
+                    & (ladder_cs["plane"].astype(str) == str(c["plane"]))
+                    & (ladder_cs["quantity"].astype(str) == str(c["quantity"]))
+                ]
+                if len(m):
+                    lad = (
+                        _num(m.iloc[0], "critical_speed_rpm"),
+                        _num(m.iloc[0], "critical_speed_sigma_rpm"),
+                    )
+            v = _num(c, "critical_speed_rpm")
+            reliable = str(c.get("sweep_correction_reliable", "")).lower() in ("true", "1", "1.0")
+            note = c.get("fit_note", "")
+            rows.append(
+                {
+                    **base,
+                    "quantity": str(c["quantity"]),
+                    "uncompensated_rpm": _num(c, "uncompensated_critical_speed_rpm"),
+                    "uncompensated_sigma_rpm": _num(c, "uncompensated_sigma_rpm"),
+                    "corrected_rpm": v,
+                    "corrected_sigma_rpm": _num(c, "critical_speed_sigma_rpm"),
+                    "shift_rpm": _num(c, "sweep_shift_rpm"),
+                    "peak_ratio": _num(c, "sweep_peak_ratio"),
+                    "rate_parameter": _num(c, "sweep_rate_parameter"),
+                    "flagged": "no" if reliable else "yes",
+                    "ladder_rpm": lad[0],
+                    "ladder_sigma_rpm": lad[1],
+                    "corrected_minus_ladder_rpm": v - lad[0],
+                    "method": str(c.get("method", "")),
+                    "fit_note": "" if pd.isna(note) else str(note),
+                }
+            )
+    df = pd.DataFrame(rows)
+    df = df.iloc[sorted(range(len(df)), key=lambda i: natural_key(str(df["run_id"].iloc[i])))]
+    cap = (
+        "Per sweep run (runs.csv): direction, the measured speed at start and end and the mean "
+        "rate (rpm/s; < 0 a coast-down), where the speed came from (tacho, or the vibration's "
+        "1× ridge) and its median 1σ; per lateral load (critical_speeds.csv, source sweep): the "
+        "critical speed as the sweep shows it (uncompensated, the single-mode fit to the 1× "
+        "track) and corrected for the sweep rate with the wheel's single-mode model (a "
+        "coast-down shows the peak low, a run-up high), shift = uncompensated − corrected, "
+        "peak ratio = the sweep's peak over the steady one, rate parameter γ = |dΩ/dt|/(ζωn)² "
+        "(flagged: γ > 1 or no convergence, the correction then unreliable), beside the "
+        "ladder's critical speed of the same rig, configuration and load."
+    )
+    return TableResult(tid, SECTION, title, cap, "ok", df.reset_index(drop=True))
+
+
 BUILDERS = (
     table_standstill,
     table_critical,
+    table_sweeps,
     table_noise,
     table_min_detectable,
     table_compare,
@@ -512,8 +658,8 @@ BUILDERS = (
 
 
 def build_tables(r: ReducedResults, model: ModelContext | None) -> list[TableResult]:
-    """Every table, in the paper's order."""
-    return [b(r, model) for b in BUILDERS]
+    """Every table, in the paper's order (a builder with nothing to say returns None)."""
+    return [t for t in (b(r, model) for b in BUILDERS) if t is not None]
 
 
 # ---- display: the tables as an engineer reads them (HTML and PDF; the CSVs stay SI) --------
@@ -592,6 +738,26 @@ HEADERS: dict[str, str] = {
     "noise_runs": "Noise runs",
     "method": "Method",
     "median_snr_db": "Median SNR (dB)",
+    "source": "Source",
+    "test_run_id": "Test run",
+    "test_uncompensated_rpm": "Sweep peak as measured (rpm)",
+    "direction": "Direction",
+    "speed_start_rpm": "Speed from (rpm)",
+    "speed_end_rpm": "Speed to (rpm)",
+    "sweep_rate_rpm_s": "Rate (rpm/s)",
+    "speed_source": "Speed from",
+    "speed_sigma_rpm": "Speed 1σ (rpm)",
+    "uncompensated_rpm": "As measured (rpm)",
+    "uncompensated_sigma_rpm": "As measured 1σ (rpm)",
+    "corrected_rpm": "Corrected (rpm)",
+    "corrected_sigma_rpm": "Corrected 1σ (rpm)",
+    "shift_rpm": "Shift (rpm)",
+    "peak_ratio": "Peak ratio",
+    "rate_parameter": "Rate parameter γ",
+    "flagged": "Flagged",
+    "ladder_rpm": "Ladder (rpm)",
+    "ladder_sigma_rpm": "Ladder 1σ (rpm)",
+    "corrected_minus_ladder_rpm": "Corrected − ladder (rpm)",
     "bound": "Bound",
 }
 _SUFFIX_UNITS = (

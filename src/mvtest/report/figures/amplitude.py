@@ -160,12 +160,14 @@ def fig_amplitude(
                     sig = float(row.get("critical_speed_sigma_rpm", np.nan))
                     if np.isfinite(v):
                         pm = f" ± {sig:.0f}" if np.isfinite(sig) else ""
+                        sweep = str(row.get("source", "ladder")) == "sweep"
                         ax.axvline(
                             v,
                             color=COLORS["critical"],
                             lw=1.0,
-                            ls=":" if row["system"] != "seismic" else "--",
-                            label=f"test critical speed {v:.0f}{pm} rpm ({row['system']})",
+                            ls="-." if sweep else (":" if row["system"] != "seismic" else "--"),
+                            label=f"{'sweep' if sweep else 'test'} critical speed {v:.0f}{pm} "
+                            f"rpm ({row['system']}{', ' + str(row['run_id']) if sweep else ''})",
                         )
                         if np.isfinite(sig) and sig > 0:  # the 1σ band of the fitted peak
                             ax.axvspan(v - sig, v + sig, color=COLORS["critical"], alpha=0.15, lw=0)
@@ -189,6 +191,17 @@ def fig_amplitude(
             f"dashed: the experimental critical speeds (critical_speeds.csv: peak of the fitted "
             f"single-mode response), shaded ± 1σ."
         )
+        if (
+            cs is not None
+            and "source" in cs.columns
+            and (
+                (cs["configuration"].astype(str) == conf) & (cs["source"].astype(str) == "sweep")
+            ).any()
+        ):
+            caption += (
+                " Dash-dotted: the sweep runs' critical speeds (corrected for the sweep rate; "
+                "their 1× tracks are in the sweep section)."
+            )
         ident_ctx = getattr(model, "identified", None)
         if ident_ctx is not None and not is_rigid(conf):
             caption += (

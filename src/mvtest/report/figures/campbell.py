@@ -108,8 +108,15 @@ def fig_campbell(
             keep = pts["frequency_hz"].astype(float) <= limit
             n_cut = int((~keep).sum())
             pts = pts[keep] if keep.any() else None
+        sweep_pts = None
+        if pts is not None and "source" in pts.columns:  # a sweep's points: marked apart
+            is_sweep = pts["source"].astype(str) == "sweep"
+            sweep_pts = pts[is_sweep] if is_sweep.any() else None
+            pts = pts[~is_sweep] if (~is_sweep).any() else None
         if pts is not None:
             rows.append(_draw_test_peaks(ax, pts, rig))
+        if sweep_pts is not None:
+            rows.append(_draw_sweep_points(ax, sweep_pts, rig))
         crit_rows = _draw_critical_speeds(ax, r, rig)
         if crit_rows is not None:
             rows.append(crit_rows)
@@ -137,9 +144,16 @@ def fig_campbell(
             caption += f" {n_above} peak(s) above {ftop:.0f} Hz lie outside the axis (in the CSV)."
         if camp is not None and ident is not None:
             caption += f" Thin pink: the model identified from this test ({ident.path.name})."
+        if sweep_pts is not None:
+            caption += (
+                " Stars: the Campbell points of the sweep runs "
+                f"({', '.join(sorted(set(sweep_pts['run_id'].astype(str))))}; each critical "
+                "speed, corrected for the sweep rate, on the 1× line); dash-dotted: the "
+                "sweeps' critical speeds."
+            )
         if camp is None:
             caption += f" Model curves missing: {why_no_model}."
-        if pts is None:
+        if pts is None and sweep_pts is None:
             caption += f" No {rig} test peaks in campbell_test.csv."
         out.append(
             FigureResult(
@@ -264,6 +278,36 @@ def _draw_test_peaks(ax, pts: pd.DataFrame, rig: str) -> pd.DataFrame:  # noqa: 
     )
 
 
+def _draw_sweep_points(ax, pts: pd.DataFrame, rig: str) -> pd.DataFrame:  # noqa: ANN001
+    """The sweep runs' Campbell points (campbell_test.csv, source sweep): stars; tidy rows."""
+    ax.plot(
+        pts["speed_rpm"].astype(float),
+        pts["frequency_hz"].astype(float),
+        "*",
+        ms=9,
+        mew=0.8,
+        color="#F0E442",
+        mec="#000000",
+        ls="none",
+        label=f"sweep points ({rig}, {len(pts)})",
+    )
+    empty = pd.Series([""] * len(pts), index=pts.index)
+    return pd.DataFrame(
+        {
+            "source": "sweep",
+            "mode": pts.get("model_mode", empty),
+            "whirl": pts.get("model_whirl", empty),
+            "speed_rpm": pts["speed_rpm"].astype(float),
+            "frequency_hz": pts["frequency_hz"].astype(float),
+            "quantity": pts["quantity"].astype(str) if "quantity" in pts.columns else empty,
+            "harmonic_order": pts["harmonic_order"].map(_order_of)
+            if "harmonic_order" in pts.columns
+            else np.nan,
+            "run_id": pts["run_id"].astype(str),
+        }
+    )
+
+
 def _draw_critical_speeds(ax, r: ReducedResults, rig: str) -> pd.DataFrame | None:  # noqa: ANN001
     """The test critical speeds of ``rig`` (soft configurations), ± 1σ, on the 1× line."""
     cs = r.table("critical_speeds")
@@ -280,7 +324,8 @@ def _draw_critical_speeds(ax, r: ReducedResults, rig: str) -> pd.DataFrame | Non
         sig = float(pd.to_numeric(row.get("critical_speed_sigma_rpm", np.nan), errors="coerce"))
         pm = f" ± {sig:.0f}" if np.isfinite(sig) else ""
         q = str(row["quantity"])
-        ax.axvline(v, color=COLORS["critical"], lw=0.8, ls="--", alpha=0.8)
+        sweep = str(row.get("source", "ladder")) == "sweep"
+        ax.axvline(v, color=COLORS["critical"], lw=0.8, ls="-." if sweep else "--", alpha=0.8)
         if np.isfinite(sig) and sig > 0:
             ax.axvspan(v - sig, v + sig, color=COLORS["critical"], alpha=0.15, lw=0)
         ax.plot(
@@ -292,7 +337,8 @@ def _draw_critical_speeds(ax, r: ReducedResults, rig: str) -> pd.DataFrame | Non
             mew=1.4,
             mfc="none",
             ls="none",
-            label=f"test critical speed {q} ({row['configuration']}): {v:.0f}{pm} rpm",
+            label=f"{'sweep' if sweep else 'test'} critical speed {q} ({row['configuration']}): "
+            f"{v:.0f}{pm} rpm",
         )
         rows.append(
             {
@@ -304,6 +350,7 @@ def _draw_critical_speeds(ax, r: ReducedResults, rig: str) -> pd.DataFrame | Non
                 "quantity": q,
                 "harmonic_order": 1.0,
                 "critical_speed_sigma_rpm": sig,
+                "critical_source": "sweep" if sweep else "ladder",
             }
         )
     return pd.DataFrame(rows)
