@@ -179,17 +179,6 @@ def test_report_reads_label_columns_as_text(tmp_path):
     assert set(got["configuration"]) <= {"1", "2", "3"}
 
 
-@pytest.fixture(scope="module")
-def sample_reduced(tmp_path_factory) -> Path:
-    from mvtest.ingest import ingest_campaign
-    from mvtest.reduce import reduce_store
-
-    st = tmp_path_factory.mktemp("sample") / "store"
-    ingest_campaign(ROOT / "sample_data" / "campaign.toml", st)
-    reduce_store(st)
-    return st / "reduced"
-
-
 def test_reduced_tables_follow_their_schema(sample_reduced):
     from mvtest.tables_schema import SCHEMAS
 
