@@ -232,7 +232,12 @@ def test_report_overlays_the_identified_model(sample, identified):
     camp = fig_campbell(red, ctx, ReportOptions())
     assert all((f.data["source"] == "identified").any() for f in camp)
     t2 = table_critical(red, ctx).data
-    assert list(t2.columns)[-2:] == ["model_damped_rpm", "identified_rpm"]
+    # the model columns right after Table 2's test columns (the sweep's source columns,
+    # issue 12, are appended after them)
+    cols = list(t2.columns)
+    at = cols.index("test_method") + 1
+    assert cols[at : at + 2] == ["model_damped_rpm", "identified_rpm"]
+    assert cols[at + 2 :] == ["source", "test_run_id", "test_uncompensated_rpm"]
     for _, row in t2.iterrows():
         plane = "xz" if row["axis"] == "x" else "yz"
         label = "seismic" if row["system"] == "coupled" else "kistler"

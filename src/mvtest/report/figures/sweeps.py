@@ -557,7 +557,7 @@ def fig_sweep_ladder(
             cap += "The sweep-rate correction: " + "; ".join(words) + "."
         if no_ladder:
             cap += f" No ladder for {', '.join(no_ladder)}."
-        out.append(FigureResult(fid, "sweeps", title, cap, "ok", fig, data))
+        out.append(FigureResult(fid, SECTION, title, cap, "ok", fig, data))
     return out
 
 
