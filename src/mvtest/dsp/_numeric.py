@@ -5,7 +5,8 @@ every ingest and reduce process paid it for a window, a peak search and a runnin
 functions compute the same numbers with the same floating-point operations (so results are
 identical to scipy's, not merely close; tests/test_dsp_numeric.py compares them exactly), and
 fall back to a lazy scipy import only for what they do not implement (an exotic window name,
-a linear detrend).
+a linear detrend). The Kaiser window's Bessel function and the χ² median are numpy / pure Python
+(scipy.special alone costs ~0.2 s of import): equal to scipy's to a few ulp, not bit for bit.
 """
 
 from __future__ import annotations
@@ -44,15 +45,15 @@ def _cosine_window(m: int, a: tuple[float, ...]) -> np.ndarray:
 
 
 def _kaiser_window(m: int, beta: float) -> np.ndarray:
-    # scipy.signal.windows.kaiser, periodic; its i0 is scipy.special's (cheap beside scipy.fft)
-    from scipy import special
-
+    # scipy.signal.windows.kaiser, periodic. Its i0 is numpy's (Cephes' Chebyshev coefficients,
+    # as scipy.special's): importing scipy.special costs ~0.2 s of start-up, more than the rest
+    # of a small run's reduction; the two agree to a few ulp (tests/test_dsp_numeric.py)
     if m <= 1:
         return np.ones(m)
     mm = m + 1
     n = np.arange(0, mm, dtype=np.float64)
     alpha = (mm - 1) / 2.0
-    w = special.i0(beta * np.sqrt(1 - ((n - alpha) / alpha) ** 2.0)) / special.i0(
+    w = np.i0(beta * np.sqrt(1 - ((n - alpha) / alpha) ** 2.0)) / np.i0(
         np.asarray(beta, dtype=np.float64)
     )
     return w[:-1]
@@ -189,9 +190,83 @@ def running_median_at(p: np.ndarray, width: int, idx: np.ndarray) -> np.ndarray:
     return np.partition(views[idx], h, axis=-1)[..., h]
 
 
+def _log_gamma_prefactor(a: float, x: float) -> float:
+    """``ln(x^a e^{-x} / Γ(a + 1))`` without the cancellation of its large terms near x ≈ a.
+
+    For a ≥ 30 the terms (each ~ a ln a) are regrouped as ``a (log1p(u) − u)`` (u = x/a − 1,
+    accurate by log1p) minus Stirling's ``½ ln(2πa) + 1/(12a) − 1/(360a³) + 1/(1260a⁵) −
+    1/(1680a⁷)`` (truncation < 1e-16 there), so the result keeps ~1e-16 of absolute accuracy
+    where the direct sum would lose ``log10(a ln a)`` digits.
+    """
+    if a < 30.0:
+        return a * math.log(x) - x - math.lgamma(a + 1.0)
+    u = x / a - 1.0
+    inv = 1.0 / a
+    inv2 = inv * inv
+    stirling = inv * (1 / 12 - inv2 * (1 / 360 - inv2 * (1 / 1260 - inv2 / 1680)))
+    return a * (math.log1p(u) - u) - 0.5 * math.log(2.0 * math.pi * a) - stirling
+
+
+def _gamma_p(a: float, x: float) -> float:
+    """Regularised lower incomplete gamma ``P(a, x)`` (Numerical Recipes' gser / gcf)."""
+    if x <= 0.0:
+        return 0.0
+    pref = math.exp(_log_gamma_prefactor(a, x))
+    if x < a + 1.0:
+        # P = x^a e^{-x}/Γ(a+1) Σ_n x^n / ((a+1)…(a+n)): terms fall since x < a + 1
+        term, total, k = 1.0, 1.0, a
+        while True:
+            k += 1.0
+            term *= x / k
+            total += term
+            if term < total * 1e-17:
+                return pref * total
+    # Q = x^a e^{-x}/Γ(a) · 1/(x + 1 − a − 1·(1−a)/(x + 3 − a − …)) by Lentz's method
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c, d = 1.0 / tiny, 1.0 / b
+    h = d
+    for i in range(1, 10_000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = tiny if abs(d) < tiny else d
+        c = b + an / c
+        c = tiny if abs(c) < tiny else c
+        d = 1.0 / d
+        delta = d * c
+        h *= delta
+        if abs(delta - 1.0) < 1e-16:
+            break
+    return 1.0 - pref * a * h  # x^a e^{-x}/Γ(a) = a · pref
+
+
 @functools.lru_cache(maxsize=256)
 def chi2_median(nu: float) -> float:
-    """Median of a χ² distribution of ``nu`` degrees of freedom (``scipy.stats.chi2.median``)."""
-    from scipy import special  # what scipy.stats.chi2 uses, without importing scipy.stats
+    """Median of a χ² distribution of ``nu`` degrees of freedom (``scipy.stats.chi2.median``).
 
-    return float(2 * special.gammaincinv(nu / 2, 0.5))
+    ``2 x`` with ``P(ν/2, x) = ½`` (χ²_ν is 2 × Gamma(ν/2)), solved by Halley's method from
+    the Wilson–Hilferty median ``a (1 − 1/(9a))³`` (a = ν/2; for a < 1 the small-x asymptote
+    ``(Γ(a+1)/2)^{1/a}``): pure Python, since importing scipy.special (its gammaincinv) cost
+    ~0.2 s of every reduce's start-up. Agrees with scipy to ~1e-15 relative
+    (tests/test_dsp_numeric.py).
+    """
+    a = float(nu) / 2.0
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"chi2 degrees of freedom must be positive and finite, got {nu!r}")
+    if a >= 1.0:
+        x = a * (1.0 - 1.0 / (9.0 * a)) ** 3
+    else:
+        x = math.exp((math.lgamma(a + 1.0) - math.log(2.0)) / a)
+    for _ in range(100):
+        f = _gamma_p(a, x) - 0.5
+        # P'(x) = x^(a−1) e^{−x} / Γ(a) = a · pref / x; P''/P' = (a − 1)/x − 1
+        d1 = a * math.exp(_log_gamma_prefactor(a, x)) / x
+        r = f / d1
+        step = r / (1.0 - 0.5 * r * ((a - 1.0) / x - 1.0))
+        x_new = x - step if x - step > 0.0 else 0.5 * x
+        if abs(x_new - x) <= 4e-16 * x:
+            x = x_new
+            break
+        x = x_new
+    return 2.0 * x
