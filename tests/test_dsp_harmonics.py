@@ -199,6 +199,43 @@ def test_streaming_tacho_equals_in_memory(chunk):
     np.testing.assert_allclose(inv.pulse_times_s, ref, rtol=0, atol=1e-12)
 
 
+def _schmitt_reference(x, fs, thr, rearm, t0):
+    """Sample-by-sample Schmitt trigger: arm below ``rearm``, fire on the next up-crossing."""
+    times, armed = [], False
+    for k in range(x.size):
+        if k and armed and x[k - 1] < thr <= x[k]:
+            times.append(t0 + (k - 1 + (thr - x[k - 1]) / (x[k] - x[k - 1])) / fs)
+            armed = False
+        if x[k] < rearm:
+            armed = True
+    return np.array(times)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.integers(3, 3000),
+    levels=st.tuples(st.floats(0.2, 0.8), st.floats(0.01, 0.6)),
+    cuts=st.lists(st.integers(0, 3000), max_size=6),
+)
+def test_streaming_tacho_equals_a_sample_by_sample_trigger(seed, n, levels, cuts):
+    # the detector works on whole chunks (crossings and rearm samples as index arrays); the
+    # reference walks the samples one by one: the same pulses, in any chunking, to rounding
+    # of the interpolated fraction (1e-12 s: the same formula, summed in another order)
+    rng = np.random.default_rng(seed)
+    x = np.cumsum(rng.standard_normal(n)) if seed % 2 else np.sin(0.3 * np.arange(n))
+    x = x + 0.3 * rng.standard_normal(n)
+    lo, hi = float(x.min()), float(x.max())
+    thr = lo + levels[0] * (hi - lo)
+    rearm = thr - levels[1] * (hi - lo)
+    det = StreamingTacho(FS, thr, rearm, t0_s=0.5)
+    for seg in np.split(x, sorted(c for c in cuts if c < n)):
+        det.update(seg)
+    ref = _schmitt_reference(x, FS, thr, rearm, 0.5)
+    assert det.pulse_times_s.shape == ref.shape
+    np.testing.assert_allclose(det.pulse_times_s, ref, rtol=0, atol=1e-12)
+
+
 def test_streaming_tacho_errors():
     with pytest.raises(DspError, match="rearm_level 3.0 must lie on the far side of threshold"):
         StreamingTacho(FS, 2.5, 3.0)

@@ -179,13 +179,22 @@ class StreamingTacho:
         base = self.n_samples - (0 if self._prev is None else 1)  # record index of x[0]
         up = np.flatnonzero((x[:-1] < self._thr) & (x[1:] >= self._thr)) + 1
         below = np.flatnonzero(x < self._rearm)
-        last = -1
-        for i in up:
-            j = np.searchsorted(below, last + 1)
-            if self._armed or (j < below.size and below[j] < i):
-                frac = (self._thr - x[i - 1]) / (x[i] - x[i - 1])
-                self._times.append(self.t0_s + (base + i - 1 + frac) / self.fs_hz)
-                last, self._armed = int(i), False
+        # A crossing counts when the signal went below the rearm level since the last crossing
+        # that counted. If the previous crossing did not count, nothing was below since the
+        # last that did (else it would have), so the test is against the previous crossing,
+        # counted or not: all crossings at once (the first one also counts when armed).
+        pos = np.searchsorted(below, up)  # below samples before each crossing
+        prev_below = np.concatenate([[-2], below])[pos]  # -2: none
+        prev_up = np.concatenate([[-1], up[:-1]])
+        ok = prev_below > prev_up
+        if self._armed and up.size:
+            ok[0] = True
+        i = up[ok]
+        if i.size:
+            frac = (self._thr - x[i - 1]) / (x[i] - x[i - 1])
+            self._times.extend((self.t0_s + (base + i - 1 + frac) / self.fs_hz).tolist())
+            self._armed = False
+        last = int(i[-1]) if i.size else -1
         self._armed = self._armed or bool(np.any(below > last))
         self._prev = float(x[-1])
         self.n_samples += y.size

@@ -568,52 +568,64 @@ def _assemble(
     extra_warnings: list[str],
 ) -> RunResult:
     spin_hz, spin_sigma, spin_method = spin
-    psds = acc.spectra()
     units = recipe.units()
-    first = next(iter(psds.values()))
+    # each unit group's quantities at once (2-D spectra, one Welch result per group): the
+    # amplitude, cumulative and band rms are the dsp.spectra formulas applied to the 2-D
+    # array directly (the same floating-point operations as Spectrum.amplitude,
+    # cumulative_rms, rms and band_rms, row by row), without a Spectrum object per quantity
+    # and kind: those constructions (a copy and a check each) were most of this function
+    groups = acc.group_spectra()
+    first = groups[0][0]
+    df = first.resolution_hz
     arrays: dict[str, np.ndarray] = {"frequency_hz": np.asarray(first.frequency_hz)}
     rms_by_q: dict[str, float] = {}  # the PSD integral 0–fs/2 (band "all")
     record_rms = acc.record_rms()
     band_rows: list[dict[str, Any]] = []
     nyq = first.fs_hz / 2.0
     bands = {name: (lo, min(hi, nyq)) for name, lo, hi in settings.bands if lo < nyq}
+    weights = {
+        name: dsp_spec._band_weights(first, *dsp_spec._check_band(name, band, nyq))
+        for name, band in bands.items()
+    }
+    edge = first._edge_mask()
     meta_cols = {
         "run_id": run_id,
         "configuration": info["configuration"],
         "speed_rpm": float(info["speed_rpm"]),
     }
-    # each unit group's quantities at once (2-D spectra: every kernel works row by row with
-    # the same arithmetic as on one row), then split by quantity
     per_q: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, float, dict[str, float]]] = {}
-    for spec, qs in acc.group_spectra():
-        amp2 = np.atleast_2d(spec.amplitude().values)
-        cum2 = np.atleast_2d(dsp_spec.cumulative_rms(spec).values)
-        rms2 = np.atleast_1d(dsp_spec.rms(spec))
-        band2 = {k: np.atleast_1d(v) for k, v in dsp_spec.band_rms(spec, bands).items()}
+    psd_units: dict[str, str] = {}
+    for spec, qs in groups:
         vals2 = np.atleast_2d(spec.values)
+        power = vals2 * spec.enbw_hz
+        amp2 = np.sqrt(np.where(edge, power, 2.0 * power))
+        cum2 = np.sqrt(np.cumsum(vals2, axis=-1) * df)
+        rms2 = np.sqrt(np.sum(vals2, axis=-1) * df).tolist()
+        band2 = {k: np.sqrt(np.sum(vals2 * w, axis=-1) * df).tolist() for k, w in weights.items()}
         for j, q in enumerate(qs):
             per_q[q] = (
                 vals2[j],
                 amp2[j],
                 cum2[j],
-                float(rms2[j]),
-                {k: float(v[j]) for k, v in band2.items()},
+                rms2[j],
+                {k: v[j] for k, v in band2.items()},
             )
-    for q in psds:
-        values, amp, cum, q_rms, q_bands = per_q[q]
-        arrays[f"psd_{q}"] = np.asarray(values)
-        arrays[f"amplitude_{q}"] = np.asarray(amp)
-        arrays[f"cumrms_{q}"] = np.asarray(cum)
+            psd_units[q] = spec.unit
+    for q, (values, amp, cum, q_rms, q_bands) in per_q.items():  # the groups' order
+        arrays[f"psd_{q}"] = values
+        arrays[f"amplitude_{q}"] = amp
+        arrays[f"cumrms_{q}"] = cum
         rms_by_q[q] = q_rms
+        plane = PLANE_OF.get(q, recipe.plane)
         band_rows.append(
             {
                 **meta_cols,
-                "plane": PLANE_OF.get(q, recipe.plane),
+                "plane": plane,
                 "quantity": q,
                 "band": "all",
                 "band_lo_hz": 0.0,
                 "band_hi_hz": nyq,
-                "rms": rms_by_q[q],
+                "rms": q_rms,
                 "unit": units[q],
             }
         )
@@ -622,12 +634,12 @@ def _assemble(
             band_rows.append(
                 {
                     **meta_cols,
-                    "plane": PLANE_OF.get(q, recipe.plane),
+                    "plane": plane,
                     "quantity": q,
                     "band": name,
                     "band_lo_hz": lo,
                     "band_hi_hz": hi,
-                    "rms": float(value),
+                    "rms": value,
                     "unit": units[q],
                 }
             )
@@ -642,7 +654,7 @@ def _assemble(
         "n_segments": first.n_segments,
         "detrend": first.detrend,
         "units": units,
-        "psd_units": {q: p.unit for q, p in psds.items()},
+        "psd_units": psd_units,
         "load_method": recipe.method,
         "run_id": run_id,
     }
@@ -712,7 +724,7 @@ def _assemble(
     }
     peaks = []
     for q in (q for q in recipe.quantities if q in _PEAK_QUANTITIES):
-        peaks.extend(_spectral_peaks(run_id, q, psds[q], settings, arrays[f"amplitude_{q}"]))
+        peaks.extend(_spectral_peaks(run_id, q, per_q[q][0], df, settings, per_q[q][1]))
     return RunResult(
         run_id,
         str(info.get("fingerprint", "")),
@@ -729,9 +741,10 @@ def _assemble(
 def _spectral_peaks(
     run_id: str,
     q: str,
-    psd: dsp_spec.Spectrum,
+    psd: np.ndarray,
+    df: float,
     s: ReduceSettings,
-    amplitude: np.ndarray | None = None,
+    amplitude: np.ndarray,
 ) -> list[dict[str, Any]]:
     """Peaks of a PSD standing ``campbell_snr_db`` above the broad floor: Campbell test points.
 
@@ -741,8 +754,7 @@ def _spectral_peaks(
     to a stronger one are dropped; the frequency is refined by a parabola through the smoothed
     log-PSD at the peak and its neighbours.
     """
-    p = np.asarray(psd.values, dtype=float)
-    df = psd.resolution_hz
+    p = np.asarray(psd, dtype=float)
     if p.size < 16:
         return []
     sm = np.convolve(np.pad(p, 2, mode="edge"), np.ones(5) / 5.0, mode="valid")
@@ -757,7 +769,7 @@ def _spectral_peaks(
     if idx.size == 0:
         return []
     idx = idx[np.argsort(ratio[idx])[::-1][: s.campbell_max_peaks]]
-    amp = psd.amplitude().values if amplitude is None else amplitude
+    amp = amplitude
     out = []
     for k in sorted(idx):
         y0, y1, y2 = np.log(np.maximum(sm[k - 1 : k + 2], 1e-300))

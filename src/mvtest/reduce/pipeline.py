@@ -687,8 +687,17 @@ def csv_text(
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
-    for r in rows:
-        w.writerow([_fmt(r.get(c)) for c in cols])
+    # the two common cells (str, float) formatted inline, as _fmt does: a call per cell was
+    # most of the time of the campaign tables (~10^5 cells)
+    w.writerows(
+        [
+            v
+            if (t := type(v)) is str
+            else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
+            for v in map(r.get, cols)
+        ]
+        for r in rows
+    )
     return buf.getvalue()
 
 
