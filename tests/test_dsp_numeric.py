@@ -94,6 +94,21 @@ def test_running_median_equals_ndimage(width):
         _numeric.running_median(p, 4)
 
 
+@pytest.mark.parametrize("shape", [(1,), (2,), (7,), (8,), (3, 5), (3, 6), (4, 101), (2, 3, 40)])
+def test_median_last_equals_numpy_median(shape):
+    # the same partition and the same mean of the two middle values: bit for bit, ties and
+    # NaN rows included
+    rng = np.random.default_rng(11)
+    for t in range(40):
+        a = rng.exponential(size=shape)
+        if t % 4 == 0:
+            a = np.round(a, 1)  # ties
+        if t % 5 == 0:
+            a.flat[rng.integers(a.size)] = np.nan
+        ref = np.median(a, axis=-1)
+        assert np.array_equal(np.asarray(_numeric.median_last(a)), np.asarray(ref), equal_nan=True)
+
+
 @pytest.mark.parametrize("nu", [0.5, 1.0, 2.0, 6.0, 31.0, 59.0, 60.0, 61.0, 2000.0, 2e6])
 def test_chi2_median_matches_scipy_stats(nu):
     """scipy's gammaincinv and this Halley solve are different algorithms; measured ≤ 4e-15

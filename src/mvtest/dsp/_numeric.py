@@ -134,11 +134,12 @@ def peaks_with_distance(x: np.ndarray, distance: float) -> np.ndarray:
     if np.min(np.diff(peaks)) >= dist:
         return peaks
     priority = np.asarray(x, dtype=float)[peaks]
-    order = np.argsort(priority)
-    keep = np.ones(peaks.size, dtype=bool)
+    order = np.argsort(priority).tolist()
+    # Python lists, not numpy element access, in the loop: a PSD has hundreds of maxima
+    keep = [True] * peaks.size
     pk = peaks.tolist()
     for i in range(peaks.size - 1, -1, -1):
-        j = int(order[i])
+        j = order[i]
         if not keep[j]:
             continue
         k = j - 1
@@ -149,7 +150,33 @@ def peaks_with_distance(x: np.ndarray, distance: float) -> np.ndarray:
         while k < peaks.size and pk[k] - pk[j] < dist:
             keep[k] = False
             k += 1
-    return peaks[keep]
+    return peaks[np.array(keep, dtype=bool)]
+
+
+def median_last(a: np.ndarray) -> np.ndarray | float:
+    """``np.median(a, axis=-1)`` with its arithmetic, without its wrapper's overhead.
+
+    The same partition, the middle value (odd count) or the mean of the two middle ones
+    (``(lo + hi) / 2``, as numpy's mean of two), NaN where the row holds a NaN: equal to
+    numpy's median bit for bit (tests/test_dsp_numeric.py); ~4× cheaper on the short rows
+    (tens of bins) the noise floors take it of, a few hundred times per run.
+    """
+    a = np.asarray(a, dtype=float)
+    n = a.shape[-1]
+    if n == 0:
+        return np.median(a, axis=-1)  # numpy's warning and NaN
+    h = n // 2
+    # numpy's kth: the middle one(s) and the last (where a NaN sorts)
+    if n % 2:
+        part = np.partition(a, (h, -1), axis=-1)
+        out = part[..., h]
+    else:
+        part = np.partition(a, (h - 1, h, -1), axis=-1)
+        out = (part[..., h - 1] + part[..., h]) / 2.0
+    nan = np.isnan(part[..., -1])
+    if np.any(nan):
+        out = np.where(nan, np.nan, out)
+    return out[()] if out.ndim == 0 else out
 
 
 def running_median(p: np.ndarray, width: int) -> np.ndarray:

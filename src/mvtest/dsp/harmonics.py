@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
-from mvtest.dsp._numeric import chi2_median
+from mvtest.dsp._numeric import chi2_median, median_last
 from mvtest.dsp.spectra import Spectrum, StreamingWelch
 
 
@@ -459,7 +459,7 @@ class StreamingHarmonics:
                     f"holds {nb} PSD bins (resolution {df:.3g} Hz) once the lines are excluded; "
                     "need 5: widen noise_band_hz or use a longer record"
                 )
-            out[j] = np.median(p[:, band], axis=1) / median_bias
+            out[j] = median_last(p[:, band]) / median_bias
         return out
 
     def result(self) -> list[Harmonic]:

@@ -508,8 +508,14 @@ class StreamingWelch:
             return
         nseg = (n - self.nperseg) // self.step + 1
         per_block = max(1, self._BLOCK_SAMPLES // (self.nperseg * data.shape[0]))
-        views = np.lib.stride_tricks.sliding_window_view(data, self.nperseg, axis=1)
-        views = views[:, :: self.step]
+        # the segments as a read-only strided view (sliding_window_view[:, ::step] without its
+        # checks, which cost more than a short record's FFTs)
+        views = np.lib.stride_tricks.as_strided(
+            data,
+            shape=(data.shape[0], nseg, self.nperseg),
+            strides=(data.strides[0], data.strides[1] * self.step, data.strides[1]),
+            writeable=False,
+        )
         for s0 in range(0, nseg, per_block):
             seg = views[:, s0 : min(nseg, s0 + per_block)]
             if self.detrend == "constant":

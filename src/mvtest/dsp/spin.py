@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
+from mvtest.dsp._numeric import median_last
 
 #: Orders the comb uses when the caller configures none (ingest): reduce's default orders.
 DEFAULT_SPIN_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
@@ -408,7 +409,7 @@ class StreamingSpin:
             sel = (self.idx >= a) & (self.idx <= b)
             if keep is not None and np.count_nonzero(sel & keep) >= 8:
                 sel &= keep
-            out.append(np.median(power[..., sel], axis=-1))
+            out.append(median_last(power[..., sel]))
         return np.stack(out, axis=-1)
 
     def _comb(self) -> float:
@@ -463,6 +464,7 @@ class _Fit:
         self.pts = np.flatnonzero(near <= _FIT_BINS * est.df)
         self._mean_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._residual_cache: np.ndarray | None = None
+        self._ratio_cache: np.ndarray | None = None
         self._nu_pts = est.nu[self.pts]
         z = est._y[:, self.pts]  # (channels, P)
         self.z = np.concatenate([z.real, z.imag], axis=1).T  # (2P, channels)
@@ -588,7 +590,15 @@ class _Fit:
         return np.maximum(self.e._band_floor(res, self._keep()), rel * peak)
 
     def _residual_ratio(self) -> np.ndarray:
-        """Channel-summed residual power over the floor, at every grid point."""
+        """Channel-summed residual power over the floor, at every grid point.
+
+        Computed once per fit: :meth:`contaminated` and :meth:`residual_line` both ask.
+        """
+        if self._ratio_cache is None:
+            self._ratio_cache = self._residual_ratio_uncached()
+        return self._ratio_cache
+
+    def _residual_ratio_uncached(self) -> np.ndarray:
         e = self.e
         res = np.sum(np.abs(self._residual_all()) ** 2, axis=0)
         # the lower of the residual's and the data's floor: a poor fit raises the first, the

@@ -335,9 +335,10 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
             break
         df = fs / noise_nperseg
         f = np.arange(noise_nperseg // 2 + 1) * df
-        excluded = (f < 2.0 * df) | np.any(np.abs(f[:, None] - freqs) <= excl * df, axis=1)
-        free = [np.count_nonzero((np.abs(f - fl) <= band / 2.0) & ~excluded) for fl in freqs]
-        if min(free) >= 10 or band > fs / 4:
+        dist = np.abs(f[:, None] - freqs)  # (bins, lines)
+        excluded = (f < 2.0 * df) | np.any(dist <= excl * df, axis=1)
+        free = np.count_nonzero((dist <= band / 2.0) & ~excluded[:, None], axis=0)
+        if int(free.min()) >= 10 or band > fs / 4:
             break
         band *= 1.5
     return orders, band, noise_nperseg
