@@ -1532,9 +1532,8 @@ class Store:
             final.parent.mkdir(parents=True, exist_ok=True)
         tmp = _tmp_name(final)
         try:
-            with _writing(final), h5py.File(tmp, "w", locking=False) as f:
-                f.create_dataset("arrays", data=blob)
-                f.attrs["result_json"] = json.dumps(record, default=_json_default)
+            with _writing(final):
+                _write_result_file(tmp, blob, json.dumps(record, default=_json_default))
             with _writing(final):
                 if durable:
                     _commit(tmp, final)
@@ -1679,6 +1678,47 @@ class Store:
             if key.startswith(prefix):
                 keys.append(key)
         return sorted(keys)
+
+
+#: The ``result_json`` attribute's type: a variable-length UTF-8 string (as h5py writes a str).
+_RESULT_JSON_TYPE = h5py.h5t.py_create(h5py.string_dtype("utf-8"), logical=True)
+
+
+def _write_result_file(path: Path, blob: np.ndarray, text: str) -> None:
+    """A result file: dataset ``arrays`` = ``blob``, attribute ``result_json`` = ``text``.
+
+    The same file as ``h5py.File(path, "w")`` + ``create_dataset("arrays", data=blob)`` +
+    ``attrs["result_json"] = text`` (earliest-format file, contiguous dataset, no object
+    timestamps, no file lock), written through h5py's low-level API: the high-level
+    objects' set-up was about a third of writing a small result, once per run.
+    """
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(h5py.h5f.LIBVER_EARLIEST, h5py.h5f.LIBVER_LATEST)
+    fapl.set_file_locking(False, ignore_when_disabled=False)
+    fapl.set_fclose_degree(h5py.h5f.CLOSE_STRONG)
+    fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
+    fcpl.set_obj_track_times(False)
+    fid = h5py.h5f.create(os.fsencode(path), h5py.h5f.ACC_TRUNC, fapl=fapl, fcpl=fcpl)
+    try:
+        dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+        dcpl.set_obj_track_times(False)
+        dset = h5py.h5d.create(
+            fid,
+            b"arrays",
+            h5py.h5t.py_create(blob.dtype),
+            h5py.h5s.create_simple(blob.shape),
+            dcpl=dcpl,
+        )
+        if blob.size:
+            dset.write(h5py.h5s.ALL, h5py.h5s.ALL, np.ascontiguousarray(blob))
+        dset.close()
+        attr = h5py.h5a.create(
+            fid, b"result_json", _RESULT_JSON_TYPE, h5py.h5s.create(h5py.h5s.SCALAR)
+        )
+        attr.write(np.array(text, dtype=h5py.string_dtype("utf-8")))
+        attr.close()
+    finally:
+        fid.close()
 
 
 def _json_default(obj: Any) -> Any:
