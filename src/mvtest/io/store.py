@@ -42,6 +42,7 @@ import errno
 import fcntl
 import hashlib
 import json
+import math
 import os
 import stat as stat_mod
 import urllib.parse
@@ -1587,30 +1588,31 @@ class Store:
             )
         arrays: dict[str, np.ndarray] = {}
         try:
-            with h5py.File(path, "r", locking=False) as f:
-                if "result_json" in f.attrs:  # format 2: one dataset, one JSON attribute
-                    record = json.loads(_to_str(f.attrs["result_json"]))
-                    if int(record.get("format", 0)) > RESULT_FORMAT:
-                        raise StoreError(
-                            f"store {self.root}: result {key} has format {record['format']}, "
-                            f"newer than this mvtest ({__version__}) reads ({RESULT_FORMAT})"
-                        )
-                    blob = f["arrays"][()]
-                    for e in record["arrays"]:
-                        shape = tuple(e["shape"])
-                        if e["dtype"] == "str":
-                            arrays[e["name"]] = np.asarray(e["values"], dtype=str).reshape(shape)
-                            continue
-                        dt = np.dtype(e["dtype"])
-                        count = int(np.prod(shape, dtype=np.int64))
-                        off = int(e["offset"])
-                        if blob.dtype == np.uint8:
-                            raw = blob[off : off + count * dt.itemsize]
-                            arrays[e["name"]] = raw.view(dt).reshape(shape).copy()
-                        else:
-                            arrays[e["name"]] = blob[off : off + count].reshape(shape).copy()
-                    attrs = record["attrs"]
-                else:  # the 0.x layout: a dataset per array, attributes in attrs_json
+            text, blob = _read_result_file(path, with_arrays=True)
+            if text is not None:  # format 2: one dataset, one JSON attribute
+                record = json.loads(text)
+                if int(record.get("format", 0)) > RESULT_FORMAT:
+                    raise StoreError(
+                        f"store {self.root}: result {key} has format {record['format']}, "
+                        f"newer than this mvtest ({__version__}) reads ({RESULT_FORMAT})"
+                    )
+                for e in record["arrays"]:
+                    shape = tuple(e["shape"])
+                    if e["dtype"] == "str":
+                        arrays[e["name"]] = np.asarray(e["values"], dtype=str).reshape(shape)
+                        continue
+                    dt = np.dtype(e["dtype"])
+                    count = math.prod(shape)
+                    off = int(e["offset"])
+                    if blob.dtype == np.uint8:
+                        raw = blob[off : off + count * dt.itemsize]
+                        arrays[e["name"]] = raw.view(dt).reshape(shape).copy()
+                    else:
+                        arrays[e["name"]] = blob[off : off + count].reshape(shape).copy()
+                attrs = record["attrs"]
+            else:
+                with h5py.File(path, "r", locking=False) as f:
+                    # the 0.x layout: a dataset per array, attributes in attrs_json
                     for name, dset in f.items():
                         if h5py.check_string_dtype(dset.dtype) is not None:
                             arrays[name] = np.asarray(dset.asstr()[()], dtype=str)
@@ -1648,10 +1650,11 @@ class Store:
         if not path.is_file():
             raise StoreError(f"store {self.root} has no result {key!r}")
         try:
-            with h5py.File(path, "r", locking=False) as f:
-                if "result_json" not in f.attrs:
+            text, _ = _read_result_file(path, with_arrays=False)
+            if text is None:
+                with h5py.File(path, "r", locking=False) as f:
                     return json.loads(_to_str(f.attrs["attrs_json"]))
-                record = json.loads(_to_str(f.attrs["result_json"]))
+            record = json.loads(text)
         except (OSError, RuntimeError, KeyError, ValueError, TypeError, AttributeError) as exc:
             env = environment_failure(exc, path) if not isinstance(exc, KeyError) else None
             if env is not None and env.errno != errno.ENOENT:
@@ -1717,6 +1720,44 @@ def _write_result_file(path: Path, blob: np.ndarray, text: str) -> None:
         )
         attr.write(np.array(text, dtype=h5py.string_dtype("utf-8")))
         attr.close()
+    finally:
+        fid.close()
+
+
+def _read_result_file(path: Path, *, with_arrays: bool) -> tuple[str | None, np.ndarray | None]:
+    """``(result_json, arrays)`` of a format-2 result file; ``(None, None)`` for the 0.x layout.
+
+    h5py's low-level API (what ``h5py.File(path)``, ``attrs["result_json"]`` and
+    ``["arrays"][()]`` do, without the high-level objects' set-up, which was most of reading a
+    small result). Errors are h5py's (OSError for a file that is no HDF5, KeyError for a
+    missing dataset), as through the high-level API.
+    """
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_file_locking(False, ignore_when_disabled=False)
+    fapl.set_fclose_degree(h5py.h5f.CLOSE_STRONG)
+    fid = h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDONLY, fapl=fapl)
+    try:
+        if not h5py.h5a.exists(fid, b"result_json"):
+            return None, None
+        attr = h5py.h5a.open(fid, b"result_json")
+        if not attr.get_type().is_variable_str():  # not as mvtest writes it: h5py's reading
+            attr.close()
+            with h5py.File(path, "r", locking=False) as f:
+                return _to_str(f.attrs["result_json"]), f["arrays"][()] if with_arrays else None
+        dtype = attr.dtype  # as h5py's attrs[...] reads it: memory type from the dtype
+        value = np.zeros(attr.shape, dtype=dtype)
+        attr.read(value, mtype=h5py.h5t.py_create(dtype))
+        attr.close()
+        text = _to_str(value.flat[0])
+        blob = None
+        if with_arrays:
+            dset = h5py.h5d.open(fid, b"arrays")
+            space = dset.get_space()
+            blob = np.empty(space.shape, dtype=dset.dtype)
+            if blob.size:
+                dset.read(h5py.h5s.ALL, h5py.h5s.ALL, blob)
+            dset.close()
+        return text, blob
     finally:
         fid.close()
 
