@@ -74,6 +74,29 @@ def test_result_is_one_dataset_and_one_attribute_and_reads_back(tmp_path):
     st.close()
 
 
+def test_a_result_written_by_h5py_itself_reads_back(tmp_path):
+    # results are written and read through h5py's low-level API; a file another writer made
+    # with h5py.File (the attribute as a variable- or a fixed-length string) reads the same
+    st = Store.create_or_open(tmp_path / "s")
+    st.write_result("k", {"x": np.arange(3.0)}, {"unit": "N"})
+    path = next((tmp_path / "s" / "reduced" / "results").rglob("k.h5"))
+    with h5py.File(path, "r") as f:
+        record = f.attrs["result_json"]
+        blob = f["arrays"][()]
+    for value in (record, np.bytes_(record.encode())):
+        with h5py.File(path, "w") as f:
+            f.create_dataset("arrays", data=blob)
+            f.attrs["result_json"] = value
+        arrays, attrs = st.read_result("k")
+        assert attrs == {"unit": "N"} and st.read_result_attrs("k") == {"unit": "N"}
+        assert arrays["x"].tolist() == [0.0, 1.0, 2.0]
+    with h5py.File(path, "w") as f:  # the attribute without the dataset: damaged, one line
+        f.attrs["result_json"] = record
+    with pytest.raises(StoreError, match=r"result 'k' .* is damaged \(KeyError\)"):
+        st.read_result("k")
+    st.close()
+
+
 def test_the_old_result_layout_is_still_read_and_a_newer_one_refused(tmp_path):
     st = Store.create_or_open(tmp_path / "s")
     st.write_result("k", {"x": np.zeros(1)}, {})

@@ -1698,7 +1698,6 @@ def _write_result_file(path: Path, blob: np.ndarray, text: str) -> None:
     fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
     fapl.set_libver_bounds(h5py.h5f.LIBVER_EARLIEST, h5py.h5f.LIBVER_LATEST)
     fapl.set_file_locking(False, ignore_when_disabled=False)
-    fapl.set_fclose_degree(h5py.h5f.CLOSE_STRONG)
     fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
     fcpl.set_obj_track_times(False)
     fid = h5py.h5f.create(os.fsencode(path), h5py.h5f.ACC_TRUNC, fapl=fapl, fcpl=fcpl)
@@ -1734,7 +1733,6 @@ def _read_result_file(path: Path, *, with_arrays: bool) -> tuple[str | None, np.
     """
     fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
     fapl.set_file_locking(False, ignore_when_disabled=False)
-    fapl.set_fclose_degree(h5py.h5f.CLOSE_STRONG)
     fid = h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDONLY, fapl=fapl)
     try:
         if not h5py.h5a.exists(fid, b"result_json"):

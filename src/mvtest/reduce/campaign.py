@@ -178,16 +178,18 @@ def _single_line(sp: float, h: Mapping[str, Any]) -> _Line:
     array's ``np.abs`` for the first-sample phase, a scalar's for the tacho one: numpy's SIMD
     and scalar complex moduli may differ in the last bit).
     """
-    z = np.array([h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"]))])
+    z0 = h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"]))  # a numpy complex scalar
     tacho = h.get("phase_ref") == "tacho"
-    amp = float(abs(z.mean())) if tacho else float(np.abs(z)[0])
-    noise = float(np.sqrt(h.get("noise_amplitude", math.nan) ** 2))
+    # the mean of one value is that value exactly (numpy's reduce starts from it, then / 1);
+    # sqrt is correctly rounded in math and numpy alike
+    amp = float(abs(z0)) if tacho else float(np.abs(np.array([z0]))[0])
+    noise = math.sqrt(h.get("noise_amplitude", math.nan) ** 2)
     snr = 20.0 * math.log10(amp / noise) if noise > 0 and amp > 0 else float(h["snr_db"])
     return _Line(
         sp,
         float(h["spin_hz"]),
         amp,
-        complex(z.mean()) if tacho else complex(z[0]),
+        complex(z0),
         noise,
         snr,
         tacho,
