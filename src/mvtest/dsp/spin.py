@@ -146,6 +146,55 @@ def hann_dtft(nu_hz, fs_hz: float, n: int, *, power: int = 1) -> np.ndarray:
     return out
 
 
+_SIN4 = np.array([0.0, 1.0, 0.0, -1.0])  # sin(πk/2), cos(πk/2) for k mod 4
+_COS4 = np.array([1.0, 0.0, -1.0, 0.0])
+#: Grid kernels this close to a singular point of the Dirichlet kernels (half-bin steps; the
+#: singular points are at 0 and ±2n/(n−1)) are taken from :func:`hann_dtft` itself.
+_NEAR_STEPS = 4.0
+
+
+def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``hann_dtft((j − x) δ, fs, n)`` on the half-bin grid δ = fs / (2n), to rounding.
+
+    ``j`` (integer grid indices) and ``x`` (real positions in grid steps) broadcast together.
+    With u = j − x: θ/2 = πu / (2n) and nθ/2 = πu / 2, so the three Dirichlet kernels of the
+    Hann window share one phase factor and their numerators follow from sin(πu/2), cos(πu/2)
+    — exact from u's integer part mod 4 and the per-line ``sin/cos(π x_frac / 2)`` — and one
+    sine and cosine of θ/2 per value: 2 transcendental functions per value instead of 12
+    (the fit's cost). The absolute error is that of :func:`hann_dtft`, a few ulps of the
+    peak n/2. Within :data:`_NEAR_STEPS` of the kernels' singular points, where the ratio
+    of two small sines needs both from one argument, the values are left 0 and flagged in the
+    returned mask: the caller takes them from :func:`hann_dtft` (its own frequencies).
+
+    Returns
+    -------
+    w : ndarray of complex
+        The kernel values (0 where ``near``).
+    near : ndarray of bool
+        Where the caller must supply the value.
+    """
+    xi = np.rint(x)
+    xf = x - xi  # in [-1/2, 1/2]: sin(πu/2), cos(πu/2) keep relative precision near zeros
+    k = (j - xi.astype(np.int64)) & 3
+    u = (j - xi) - xf
+    h = (np.pi / (2 * n)) * u
+    s0, c0 = np.sin(h), np.cos(h)
+    cx, sx = np.cos(0.5 * np.pi * xf), np.sin(0.5 * np.pi * xf)
+    sk, ck = _SIN4[k], _COS4[k]
+    sn = sk * cx - ck * sx  # sin(πu/2)
+    cn = ck * cx + sk * sx  # cos(πu/2)
+    cc, sc = math.cos(math.pi / (n - 1)), math.sin(math.pi / (n - 1))  # half the shift a/2
+    near = np.abs(u) < _NEAR_STEPS
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # D(θ ∓ a) = e^{−i(n−1)θ/2} sin(nθ/2 ∓ a/2·…)/sin(θ/2 ∓ a/2): the phase e^{∓iπ} and
+        # the numerator's shift by π cancel; Hann = ½ D(θ) − ¼ (D(θ − a) + D(θ + a))
+        amp = 0.5 * sn / s0 - 0.25 * (
+            (sn * cc - cn * sc) / (s0 * cc - c0 * sc) + (sn * cc + cn * sc) / (s0 * cc + c0 * sc)
+        )
+    out = (cn - 1j * sn) * (c0 + 1j * s0) * np.where(near, 0.0, amp)
+    return out, near
+
+
 class _Czt:
     """``Σ_s y[s] e^{−2πi (j0 + j) s / two_n}``, j = 0..k−1, for blocks of m samples (Bluestein).
 
@@ -690,6 +739,7 @@ class _Fit:
         self._residual_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
         self._nu_pts = est.nu[self.pts]
+        self._j_pts = est.idx[self.pts]
         z = est._y[:, self.pts]  # (channels, P)
         self.z = np.concatenate([z.real, z.imag], axis=1).T  # (2P, channels)
         theta = np.concatenate([[f0], np.asarray(extra, dtype=float)]) / est.df
@@ -714,29 +764,35 @@ class _Fit:
             self._mean_cache[key] = (nu, hann_dtft(nu, self.e.fs_hz, self.e.n_total))
         return self._mean_cache[key][1]
 
-    def _design_batch(self, thetas: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def _design_batch(self, thetas: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Design matrices (B, 2 × points, 1 + 2 lines) for a batch of parameter vectors.
 
-        All kernels of the batch in one :func:`hann_dtft` call: the fit evaluates the model
+        ``nu`` are grid frequencies (Hz) and ``j`` their grid indices (``nu = j δ``). All
+        kernels of the batch in one :func:`_hann_on_grid` call (the fit evaluates the model
         for the parameters, their finite-difference neighbours and trial steps, each a small
-        array, so the cost was the number of numpy calls rather than arithmetic.
+        array, so the cost was the number of numpy calls rather than arithmetic); the few
+        next to a line from :func:`hann_dtft`.
         """
         e = self.e
         lines = np.stack([self._lines(t) for t in thetas])  # (B, L)
-        d = nu[None, :, None] - lines[:, None, :]
-        p = nu[None, :, None] + lines[:, None, :]
-        w = hann_dtft(np.stack([d, p]), e.fs_hz, e.n_total)  # (2, B, P, L)
+        x = lines / e.delta  # the lines' positions in grid steps
+        both = np.stack([x, -x])[:, :, None, :]  # W(ν − F), W(ν + F): (2, B, 1, L)
+        w, near = _hann_on_grid(j[None, None, :, None], both, e.n_total)  # (2, B, P, L)
+        if near.any():
+            s, b, pt, li = np.nonzero(near)
+            sign = np.where(s == 0, -1.0, 1.0)
+            w[s, b, pt, li] = hann_dtft(nu[pt] + sign * lines[b, li], e.fs_hz, e.n_total)
         wm, wp = w[0], w[1]
         mean = np.broadcast_to(self._mean_col(nu)[None, :, None], (thetas.shape[0], nu.size, 1))
         a = np.concatenate([mean, wm + wp, 1j * (wm - wp)], axis=2)
         return np.concatenate([a.real, a.imag], axis=1)
 
-    def _design(self, theta: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        return self._design_batch(theta[None, :], nu)[0]
+    def _design(self, theta: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
+        return self._design_batch(theta[None, :], nu, j)[0]
 
     def _project_batch(self, thetas: np.ndarray):
         """Residuals (B, 2P, channels), coefficients and Q factors of a batch of parameters."""
-        a = self._design_batch(thetas, self._nu_pts)
+        a = self._design_batch(thetas, self._nu_pts, self._j_pts)
         scale = np.linalg.norm(a, axis=1)  # (B, cols)
         scale[scale == 0] = 1.0
         q, r = np.linalg.qr(a / scale[:, None, :])
@@ -791,7 +847,9 @@ class _Fit:
             step = 8192
             for a in range(0, e.nu.size, step):
                 nu = e.nu[a : a + step]
-                m = self._design(self.theta, nu) @ coef  # (2 × points, channels)
+                m = (
+                    self._design(self.theta, nu, e.idx[a : a + step]) @ coef
+                )  # (2 × points, channels)
                 p = nu.size
                 res[:, a : a + step] -= (m[:p] + 1j * m[p:]).T
             self._residual_cache = res
@@ -887,7 +945,9 @@ class _Fit:
         k = self.theta.size
         steps = np.eye(k) * self._H
         designs = self._design_batch(
-            np.concatenate([self.theta[None, :] + steps, self.theta[None, :] - steps]), nu
+            np.concatenate([self.theta[None, :] + steps, self.theta[None, :] - steps]),
+            nu,
+            self._j_pts,
         )
         for i in range(k):
             mp = designs[i] @ coef
