@@ -744,6 +744,7 @@ class _Fit:
         self.z = np.concatenate([z.real, z.imag], axis=1).T  # (2P, channels)
         theta = np.concatenate([[f0], np.asarray(extra, dtype=float)]) / est.df
         self.ok = True
+        self._final = None
         if solve:
             theta = self._solve(theta)
         self.theta = theta
@@ -791,48 +792,65 @@ class _Fit:
         return self._design_batch(theta[None, :], nu, j)[0]
 
     def _project_batch(self, thetas: np.ndarray):
-        """Residuals (B, 2P, channels), coefficients and Q factors of a batch of parameters."""
+        """Residuals (B, 2P, channels), coefficients, Q factors and designs of a batch."""
         a = self._design_batch(thetas, self._nu_pts, self._j_pts)
         scale = np.linalg.norm(a, axis=1)  # (B, cols)
         scale[scale == 0] = 1.0
         q, r = np.linalg.qr(a / scale[:, None, :])
         qtz = np.swapaxes(q, 1, 2) @ self.z  # (B, cols, channels)
         coef = np.linalg.solve(r, qtz) / scale[:, :, None]
-        return self.z[None] - q @ qtz, coef, q
+        return self.z[None] - q @ qtz, coef, q, a
 
-    def _project(self, theta: np.ndarray):
-        res, coef, q = self._project_batch(theta[None, :])
-        return res[0], coef[0], q[0]
+    def _evaluate(self, theta: np.ndarray):
+        """Residual, central-difference Jacobian and (coef, Q, designs at θ ± h) at ``theta``.
 
-    def _jacobian(self, theta: np.ndarray) -> np.ndarray:
-        steps = np.eye(theta.size) * self._H
-        batch = np.concatenate([theta[None, :] + steps, theta[None, :] - steps])
-        res, _, _ = self._project_batch(batch)
+        One batch: the parameters and their finite-difference neighbours. A trial step of the
+        solve is evaluated with its neighbours, so an accepted step brings the next Jacobian
+        along (one batched call per iteration instead of two), and the last one the
+        projection and the designs :meth:`_residual_all` and :meth:`sigma` need.
+        """
         k = theta.size
-        cols = [((res[i] - res[k + i]) / (2 * self._H)).ravel() for i in range(k)]
-        return np.stack(cols, axis=1)
+        steps = np.eye(k) * self._H
+        batch = np.concatenate([theta[None, :], theta[None, :] + steps, theta[None, :] - steps])
+        res, coef, q, a = self._project_batch(batch)
+        cols = [((res[1 + i] - res[1 + k + i]) / (2 * self._H)).ravel() for i in range(k)]
+        return res[0], np.stack(cols, axis=1), (coef[0], q[0], a[1:])
+
+    def _at_theta(self):
+        """(coef, Q, designs at θ ± h) at the fitted parameters (from the solve if it ran)."""
+        if self._final is None:
+            self._final = self._evaluate(self.theta)[2]
+        return self._final
 
     def _solve(self, theta: np.ndarray) -> np.ndarray:
-        r, _, _ = self._project(theta)
+        r, j, final = self._evaluate(theta)
         cost = float(np.sum(r * r))
         lam = 1e-3
+        converged = False
         for _ in range(60):
-            j = self._jacobian(theta)
             g = j.T @ r.ravel()
             h = j.T @ j
             improved = False
             for _ in range(12):
                 step = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-300), g)
                 step = np.clip(step, -0.5, 0.5)  # at most half a bin per iteration
-                r_new, _, _ = self._project(theta + step)
+                if np.max(np.abs(step)) < 1e-11:
+                    # converged: a step this small is not worth its evaluation (at the
+                    # rounding floor of the cost, trials were rejected again and again until
+                    # the damping had grown a millionfold: half the fit's work)
+                    converged = True
+                    break
+                r_new, j_new, f_new = self._evaluate(theta + step)
                 c_new = float(np.sum(r_new * r_new))
                 if c_new <= cost:
                     theta, r, cost, improved = theta + step, r_new, c_new, True
+                    j, final = j_new, f_new
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
-            if not improved or np.max(np.abs(step)) < 1e-11:
+            if converged or not improved:
                 break
+        self._final = final
         return theta
 
     # --- after the fit ------------------------------------------------------------------------
@@ -840,7 +858,7 @@ class _Fit:
         """Complex residual (channels, points) of the whole grid (computed once per fit)."""
         if self._residual_cache is None:
             e = self.e
-            _, coef, _ = self._project(self.theta)
+            coef = self._at_theta()[0]
             res = e._y.copy()
             # the model over the whole grid in blocks of points: the kernels of a long
             # record's grid (10^5 points × lines × shifts) would be hundreds of MB at once
@@ -928,9 +946,16 @@ class _Fit:
             band_of[e.idx[self.pts] >= a] = k
         # the correlations depend on ν_i ∓ ν_j only: evaluate the kernel once per distinct
         # value (the points sit on the half-bin grid, so most values repeat)
-        both = np.stack([nu[:, None] - nu[None, :], nu[:, None] + nu[None, :]])
-        uniq, inv = np.unique(both, return_inverse=True)
-        c = hann_dtft(uniq, e.fs_hz, e.n_total, power=2)[inv.reshape(both.shape)]
+        # — integers of grid steps, so the distinct values come from a presence table over
+        # their range instead of a sort of all (2P)² of them
+        jp = self._j_pts
+        both = np.stack([jp[:, None] - jp[None, :], jp[:, None] + jp[None, :]])
+        lo = int(both.min())
+        present = np.zeros(int(both.max()) - lo + 1, dtype=bool)
+        present[both - lo] = True
+        uniq = np.flatnonzero(present)
+        slot = np.cumsum(present) - 1  # value − lo → its position in uniq
+        c = hann_dtft((uniq + lo) * e.delta, e.fs_hz, e.n_total, power=2)[slot[both - lo]]
         cm, cp = c[0], c[1]
         base = np.block(
             [
@@ -938,17 +963,11 @@ class _Fit:
                 [np.imag(cm + cp) / 2, np.real(cm - cp) / 2],
             ]
         )
-        _, coef, q = self._project(self.theta)
+        coef, q, designs = self._at_theta()
         nch = self.z.shape[1]
         # projected Jacobian of each channel's model with respect to the nonlinear parameters
         jc = np.zeros((nch, self.z.shape[0], self.theta.size))
         k = self.theta.size
-        steps = np.eye(k) * self._H
-        designs = self._design_batch(
-            np.concatenate([self.theta[None, :] + steps, self.theta[None, :] - steps]),
-            nu,
-            self._j_pts,
-        )
         for i in range(k):
             mp = designs[i] @ coef
             mm = designs[k + i] @ coef
