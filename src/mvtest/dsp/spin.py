@@ -146,8 +146,7 @@ def hann_dtft(nu_hz, fs_hz: float, n: int, *, power: int = 1) -> np.ndarray:
     return out
 
 
-_SIN4 = np.array([0.0, 1.0, 0.0, -1.0])  # sin(πk/2), cos(πk/2) for k mod 4
-_COS4 = np.array([1.0, 0.0, -1.0, 0.0])
+_EXP4 = np.array([1.0, -1j, -1.0, 1j])  # e^{−iπk/2} for k mod 4
 #: Grid kernels this close to a singular point of the Dirichlet kernels (half-bin steps; the
 #: singular points are at 0 and ±2n/(n−1)) are taken from :func:`hann_dtft` itself.
 _NEAR_STEPS = 4.0
@@ -175,23 +174,23 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     """
     xi = np.rint(x)
     xf = x - xi  # in [-1/2, 1/2]: sin(πu/2), cos(πu/2) keep relative precision near zeros
-    k = (j - xi.astype(np.int64)) & 3
-    u = (j - xi) - xf
-    h = (np.pi / (2 * n)) * u
+    kk = j - xi.astype(np.int64)
+    u = kk - xf
+    h = (np.pi / (2 * n)) * u  # θ/2
     s0, c0 = np.sin(h), np.cos(h)
-    cx, sx = np.cos(0.5 * np.pi * xf), np.sin(0.5 * np.pi * xf)
-    sk, ck = _SIN4[k], _COS4[k]
-    sn = sk * cx - ck * sx  # sin(πu/2)
-    cn = ck * cx + sk * sx  # cos(πu/2)
-    cc, sc = math.cos(math.pi / (n - 1)), math.sin(math.pi / (n - 1))  # half the shift a/2
-    near = np.abs(u) < _NEAR_STEPS
+    e = _EXP4[kk & 3] * np.exp(0.5j * np.pi * xf)  # e^{−iπu/2} = cos(nθ/2) − i sin(nθ/2)
+    cn, sn = e.real, -e.imag
+    # ½ D(θ) − ¼ (D(θ − a) + D(θ + a)), D the Dirichlet kernels, a = 2π/(n−1): they share the
+    # phase e^{−i(n−1)θ/2} (a shift by a turns it by π, as it turns their numerators), and
+    # with s = sin(a/2) the real factor reduces to ½ s² cos(θ/2) sin(θ/2 − nθ/2) /
+    # (sin(θ/2) (sin²(θ/2) − s²))
+    s2 = math.sin(math.pi / (n - 1)) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
-        # D(θ ∓ a) = e^{−i(n−1)θ/2} sin(nθ/2 ∓ a/2·…)/sin(θ/2 ∓ a/2): the phase e^{∓iπ} and
-        # the numerator's shift by π cancel; Hann = ½ D(θ) − ¼ (D(θ − a) + D(θ + a))
-        amp = 0.5 * sn / s0 - 0.25 * (
-            (sn * cc - cn * sc) / (s0 * cc - c0 * sc) + (sn * cc + cn * sc) / (s0 * cc + c0 * sc)
-        )
-    out = (cn - 1j * sn) * (c0 + 1j * s0) * np.where(near, 0.0, amp)
+        amp = (0.5 * s2) * c0 * (cn * s0 - sn * c0) / (s0 * (s0 * s0 - s2))
+    near = np.abs(u) < _NEAR_STEPS
+    amp[near] = 0.0
+    out = e * (c0 + 1j * s0)  # e^{−i(n−1)θ/2}
+    out *= amp
     return out, near
 
 
