@@ -955,13 +955,14 @@ class _Fit:
         uniq = np.flatnonzero(present)
         slot = np.cumsum(present) - 1  # value − lo → its position in uniq
         c = hann_dtft((uniq + lo) * e.delta, e.fs_hz, e.n_total, power=2)[slot[both - lo]]
-        cm, cp = c[0], c[1]
-        base = np.block(
-            [
-                [np.real(cm + cp) / 2, np.imag(cp - cm) / 2],
-                [np.imag(cm + cp) / 2, np.real(cm - cp) / 2],
-            ]
-        )
+        rm, im, rp, ip = c[0].real, c[0].imag, c[1].real, c[1].imag
+        p = nu.size
+        base = np.empty((2 * p, 2 * p))  # [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]] / 2
+        np.add(rm, rp, out=base[:p, :p])
+        np.subtract(ip, im, out=base[:p, p:])
+        np.add(im, ip, out=base[p:, :p])
+        np.subtract(rm, rp, out=base[p:, p:])
+        base /= 2
         coef, q, designs = self._at_theta()
         nch = self.z.shape[1]
         # projected Jacobian of each channel's model with respect to the nonlinear parameters
