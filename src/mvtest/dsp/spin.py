@@ -334,6 +334,7 @@ class StreamingSpin:
         self.idx = idx
         self.nu = idx * self.delta
         self._y: np.ndarray | None = None
+        self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
         self._sum: np.ndarray | None = None
         self._sum2: np.ndarray | None = None
         self.n_samples = 0
@@ -734,7 +735,6 @@ class _Fit:
         lines0 = np.concatenate([win * f0, np.asarray(extra, dtype=float)])
         near = np.min(np.abs(est.nu[:, None] - lines0[None, :]), axis=1)
         self.pts = np.flatnonzero(near <= _FIT_BINS * est.df)
-        self._mean_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._residual_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
         self._nu_pts = est.nu[self.pts]
@@ -757,12 +757,16 @@ class _Fit:
     def _lines(self, theta: np.ndarray) -> np.ndarray:
         return np.concatenate([self.o * theta[0], theta[1:]]) * self.e.df
 
-    def _mean_col(self, nu: np.ndarray) -> np.ndarray:
-        """The mean's column ``W(ν)`` (independent of the line frequencies: computed once)."""
-        key = id(nu)
-        if key not in self._mean_cache:
-            self._mean_cache[key] = (nu, hann_dtft(nu, self.e.fs_hz, self.e.n_total))
-        return self._mean_cache[key][1]
+    def _mean_col(self, j: np.ndarray) -> np.ndarray:
+        """The mean's column ``W(ν)`` at grid indices ``j``.
+
+        Independent of the lines: the whole grid's is computed once per estimator and shared
+        by its fits.
+        """
+        e = self.e
+        if e._mean_grid is None:
+            e._mean_grid = hann_dtft(e.nu, e.fs_hz, e.n_total)
+        return e._mean_grid[np.searchsorted(e.idx, j)]
 
     def _design_batch(self, thetas: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Design matrices (B, 2 × points, 1 + 2 lines) for a batch of parameter vectors.
@@ -783,7 +787,7 @@ class _Fit:
             sign = np.where(s == 0, -1.0, 1.0)
             w[s, b, pt, li] = hann_dtft(nu[pt] + sign * lines[b, li], e.fs_hz, e.n_total)
         wm, wp = w[0], w[1]
-        mean = np.broadcast_to(self._mean_col(nu)[None, :, None], (thetas.shape[0], nu.size, 1))
+        mean = np.broadcast_to(self._mean_col(j)[None, :, None], (thetas.shape[0], nu.size, 1))
         a = np.concatenate([mean, wm + wp, 1j * (wm - wp)], axis=2)
         return np.concatenate([a.real, a.imag], axis=1)
 
