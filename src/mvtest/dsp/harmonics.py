@@ -410,12 +410,28 @@ class StreamingHarmonics:
         self.n_samples = 0
 
     def _design(self, i0: int, m: int) -> np.ndarray:
-        t = self.t0_s + (i0 + np.arange(m)) / self.fs_hz
-        arg = 2.0 * np.pi * np.outer(t, self._fit_hz)
-        a = np.empty((m, 1 + 2 * self._fit_hz.size))
+        """The mean, then ``cos`` and ``sin`` of every line at samples i0 … i0 + m − 1.
+
+        Each line's phasor ``e^{2πi f t}`` at sample i0 + qB + r is the product of three
+        evaluated ones — at i0, at qB and at r samples (B ≈ √m) —, the phases taken in cycles
+        reduced to [0, 1): 2√m complex exponentials per line instead of 2m trigonometric
+        evaluations, to a few ulps (and as precise late in a long record as at its start).
+        """
+        f = self._fit_hz
+        fs = self.fs_hz
+        a = np.empty((m, 1 + 2 * f.size))
         a[:, 0] = 1.0
-        a[:, 1::2] = np.cos(arg)
-        a[:, 2::2] = np.sin(arg)
+        if m == 0:
+            return a
+        b = max(1, math.isqrt(m - 1) + 1)  # ceil(√m)
+        nq = -(-m // b)
+        start = (f * self.t0_s) % 1.0 + (f * (i0 / fs)) % 1.0
+        fine = np.exp(2j * np.pi * (np.outer(np.arange(b), f / fs) % 1.0))  # (B, lines)
+        coarse = np.exp(2j * np.pi * (np.outer(np.arange(nq) * b, f / fs) % 1.0))  # (nq, lines)
+        coarse *= np.exp(2j * np.pi * start)
+        ph = (coarse[:, None, :] * fine[None, :, :]).reshape(nq * b, f.size)[:m]
+        a[:, 1::2] = ph.real
+        a[:, 2::2] = ph.imag
         return a
 
     def update(self, chunk) -> None:
