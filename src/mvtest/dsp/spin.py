@@ -335,6 +335,7 @@ class StreamingSpin:
         self.nu = idx * self.delta
         self._y: np.ndarray | None = None
         self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
+        self._band_sel: list[np.ndarray] | None = None
         self._sum: np.ndarray | None = None
         self._sum2: np.ndarray | None = None
         self.n_samples = 0
@@ -488,9 +489,10 @@ class StreamingSpin:
 
     def _band_floor(self, power: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
         """Median of ``power`` (..., points) over each order's band → (..., orders)."""
+        if self._band_sel is None:  # the bands' grid points (fixed: computed once)
+            self._band_sel = [(self.idx >= a) & (self.idx <= b) for a, b in self.bands]
         out = []
-        for a, b in self.bands:
-            sel = (self.idx >= a) & (self.idx <= b)
+        for sel in self._band_sel:
             if keep is not None and np.count_nonzero(sel & keep) >= 8:
                 sel &= keep
             out.append(median_last(power[..., sel]))
@@ -736,6 +738,7 @@ class _Fit:
         near = np.min(np.abs(est.nu[:, None] - lines0[None, :]), axis=1)
         self.pts = np.flatnonzero(near <= _FIT_BINS * est.df)
         self._residual_cache: np.ndarray | None = None
+        self._keep_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
         self._nu_pts = est.nu[self.pts]
         self._j_pts = est.idx[self.pts]
@@ -877,18 +880,21 @@ class _Fit:
         return self._residual_cache
 
     def _keep(self) -> np.ndarray:
-        lines = self._lines(self.theta)
-        dist = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
-        return dist > _FLOOR_EXCLUDE_BINS * self.e.df
+        if self._keep_cache is None:
+            lines = self._lines(self.theta)
+            dist = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
+            self._keep_cache = dist > _FLOOR_EXCLUDE_BINS * self.e.df
+        return self._keep_cache
 
-    def _floor(self, res: np.ndarray, rel: float) -> np.ndarray:
+    def _floor(self, res: np.ndarray, rel: float, *, summed: bool = False) -> np.ndarray:
         """Median residual power (..., points) per band, lines excluded → (..., bands).
 
         Bounded below by ``rel`` times the peak grid power (of the channel, or of the channel
-        sum for a single row): the rounding floor of exact data is no noise floor.
+        sum for rows of channel sums, ``summed``): the rounding floor of exact data is no
+        noise floor.
         """
         peak = np.max(np.abs(self.e._y) ** 2, axis=-1, keepdims=True)
-        if res.shape[0] == 1:
+        if summed:
             peak = np.sum(peak, axis=0, keepdims=True)
         return np.maximum(self.e._band_floor(res, self._keep()), rel * peak)
 
@@ -906,10 +912,10 @@ class _Fit:
         res = np.sum(np.abs(self._residual_all()) ** 2, axis=0)
         # the lower of the residual's and the data's floor: a poor fit raises the first, the
         # sidelobes of a very strong line the second
-        floor = np.minimum(
-            self._floor(res[None, :], LINE_FLOOR)[0],
-            self._floor(np.sum(np.abs(e._y) ** 2, axis=0)[None, :], LINE_FLOOR)[0],
-        )
+        # (both floors from one pass over the bands: the rows' medians are the rows' own)
+        both = np.stack([res, np.sum(np.abs(e._y) ** 2, axis=0)])
+        fl = self._floor(both, LINE_FLOOR, summed=True)
+        floor = np.minimum(fl[0], fl[1])
         band_of = np.zeros(e.nu.size, dtype=int)
         for k, (a, _b) in enumerate(e.bands):
             band_of[e.idx >= a] = k
