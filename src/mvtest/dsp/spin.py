@@ -194,6 +194,39 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     return out, near
 
 
+#: w² kernels on the half-bin grid, by (fs, n): a campaign's runs share a record length, so
+#: the table of one run's sigma serves the next (bounded: short records only, a few lengths).
+_W2_TABLES: dict[tuple[float, int], tuple[int, np.ndarray]] = {}
+_W2_TABLE_MAX = 1 << 18  # entries of one table (4 MiB)
+
+
+def _w2_on_grid(fs_hz: float, n: int, delta: float, m: np.ndarray) -> np.ndarray:
+    """``hann_dtft(m δ, fs, n, power=2)`` for integer grid steps m (any shape).
+
+    Each distinct m is evaluated once (a presence table over their range instead of a sort of
+    all of them), and kept per (fs, n) for the next call while the range is short; the values
+    are :func:`hann_dtft`'s own, element by element.
+    """
+    lo, hi = int(m.min()), int(m.max())
+    key = (float(fs_hz), int(n))
+    cached = _W2_TABLES.get(key)
+    if cached is not None and cached[0] <= lo and hi < cached[0] + cached[1].size:
+        return cached[1][m - cached[0]]
+    if cached is not None:  # widen the cached range to cover this one too
+        lo, hi = min(lo, cached[0]), max(hi, cached[0] + cached[1].size - 1)
+    if hi - lo + 1 <= _W2_TABLE_MAX:
+        table = hann_dtft(np.arange(lo, hi + 1) * delta, fs_hz, n, power=2)
+        if len(_W2_TABLES) >= 4:  # a few record lengths at a time
+            _W2_TABLES.clear()
+        _W2_TABLES[key] = (lo, table)
+        return table[m - lo]
+    present = np.zeros(hi - lo + 1, dtype=bool)
+    present[m - lo] = True
+    uniq = np.flatnonzero(present)
+    slot = np.cumsum(present) - 1  # value − lo → its position in uniq
+    return hann_dtft((uniq + lo) * delta, fs_hz, n, power=2)[slot[m - lo]]
+
+
 class _Czt:
     """``Σ_s y[s] e^{−2πi (j0 + j) s / two_n}``, j = 0..k−1, for blocks of m samples (Bluestein).
 
@@ -959,12 +992,7 @@ class _Fit:
         # their range instead of a sort of all (2P)² of them
         jp = self._j_pts
         both = np.stack([jp[:, None] - jp[None, :], jp[:, None] + jp[None, :]])
-        lo = int(both.min())
-        present = np.zeros(int(both.max()) - lo + 1, dtype=bool)
-        present[both - lo] = True
-        uniq = np.flatnonzero(present)
-        slot = np.cumsum(present) - 1  # value − lo → its position in uniq
-        c = hann_dtft((uniq + lo) * e.delta, e.fs_hz, e.n_total, power=2)[slot[both - lo]]
+        c = _w2_on_grid(e.fs_hz, e.n_total, e.delta, both)
         rm, im, rp, ip = c[0].real, c[0].imag, c[1].real, c[1].imag
         p = nu.size
         base = np.empty((2 * p, 2 * p))  # [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]] / 2
