@@ -543,7 +543,7 @@ class StreamingSpin:
         tooth = power[np.clip(pos, 0, self.idx.size - 1)]
         # each band with a line worth the name scores the fraction of its strongest power
         # that the tooth lands on: ≤ 1 per order, so no single line outweighs the comb
-        peak = np.stack([power[(self.idx >= a) & (self.idx <= b)].max() for a, b in self.bands])
+        peak = np.stack([power[sel].max() for sel in self._band_sel])  # (set by _band_floor)
         has_line = peak > 10.0 ** (DETECT_DB / 10.0) * floor
         self._has_line = tuple(bool(v) for v in has_line)
         score = np.sum(np.where(has_line, tooth / peak, 0.0), axis=1)
