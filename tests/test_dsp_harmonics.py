@@ -309,3 +309,25 @@ def test_harmonic_errors():
     acc3.update(x[:5])
     with pytest.raises(DspError, match="5 samples cannot fit 3 orders"):
         acc3.result()
+
+
+def test_design_phasors_match_direct_trigonometry():
+    # the design's phasors (products of three evaluated ones, phases in cycles mod 1) against
+    # cos/sin of 2π f t with the phase f t in extended precision (np.longdouble, reduced mod
+    # 1 cycle): tolerance 1e-14 absolute on values of modulus 1 (a few ulps of the three
+    # products) plus the rounding of a double phase f t itself (2π eps × cycles: any float64
+    # evaluation has it; measured ≤ 1.2e-14 with 100 cycles at t0).
+    from mvtest.dsp.harmonics import StreamingHarmonics
+
+    h = StreamingHarmonics(1024.0, 50.0986, (0.5, 1.0, 2.0, 3.0, 5.4), t0_s=0.37)
+    f = h._fit_hz.astype(np.longdouble)
+    for i0, m in ((0, 1), (0, 7), (0, 4096), (123_456, 5000)):
+        a = h._design(i0, m)
+        t = np.longdouble(0.37) + (i0 + np.arange(m, dtype=np.longdouble)) / np.longdouble(1024)
+        cyc = np.outer(t, f) % 1
+        ref_c = np.cos(2 * np.pi * cyc.astype(float))
+        ref_s = np.sin(2 * np.pi * cyc.astype(float))
+        tol = 1e-14 + 2 * np.pi * np.finfo(float).eps * float(np.max(np.outer(t, f)))
+        assert np.all(a[:, 0] == 1.0)
+        assert np.max(np.abs(a[:, 1::2] - ref_c)) < tol
+        assert np.max(np.abs(a[:, 2::2] - ref_s)) < tol

@@ -211,3 +211,25 @@ def test_long_record_errors_come_from_the_core():
         _long_estimate(noise)
     with pytest.raises(DspError, match="identically constant"):
         _long_estimate(np.full(LONG_N, 2.0))
+
+
+@pytest.mark.parametrize("n", [4096, 1 << 20])
+def test_grid_kernels_match_the_closed_form_dtft(n):
+    # the fit's fast kernels on the half-bin grid against hann_dtft (the closed-form DTFT,
+    # itself tested against direct sums): ν = (j − x) δ and (j + x) δ for lines x anywhere,
+    # including within the near-singular steps. Tolerance 1e-15 of the peak n/2: both are
+    # rounding of O(1) terms times n (measured ≤ 2e-16).
+    from mvtest.dsp.spin import _hann_on_grid
+
+    fs = 1024.0
+    delta = fs / (2 * n)
+    rng = np.random.default_rng(3)
+    j = np.arange(n // 5, n // 5 + 300)
+    x = np.concatenate([rng.uniform(n // 5 + 20, n // 5 + 280, 10), [n // 5 + 100.0]])
+    for sign in (1.0, -1.0):
+        w, near = _hann_on_grid(j[:, None], sign * x[None, :], n)
+        ref = hann_dtft(j[:, None] * delta - sign * x[None, :] * delta, fs, n)
+        assert near.any() == (sign > 0)
+        assert np.all(w[near] == 0)
+        far = ~near
+        assert np.max(np.abs(w[far] - ref[far])) <= 1e-15 * n / 2
