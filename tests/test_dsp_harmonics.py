@@ -199,6 +199,43 @@ def test_streaming_tacho_equals_in_memory(chunk):
     np.testing.assert_allclose(inv.pulse_times_s, ref, rtol=0, atol=1e-12)
 
 
+def _schmitt_reference(x, fs, thr, rearm, t0):
+    """Sample-by-sample Schmitt trigger: arm below ``rearm``, fire on the next up-crossing."""
+    times, armed = [], False
+    for k in range(x.size):
+        if k and armed and x[k - 1] < thr <= x[k]:
+            times.append(t0 + (k - 1 + (thr - x[k - 1]) / (x[k] - x[k - 1])) / fs)
+            armed = False
+        if x[k] < rearm:
+            armed = True
+    return np.array(times)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.integers(3, 3000),
+    levels=st.tuples(st.floats(0.2, 0.8), st.floats(0.01, 0.6)),
+    cuts=st.lists(st.integers(0, 3000), max_size=6),
+)
+def test_streaming_tacho_equals_a_sample_by_sample_trigger(seed, n, levels, cuts):
+    # the detector works on whole chunks (crossings and rearm samples as index arrays); the
+    # reference walks the samples one by one: the same pulses, in any chunking, to rounding
+    # of the interpolated fraction (1e-12 s: the same formula, summed in another order)
+    rng = np.random.default_rng(seed)
+    x = np.cumsum(rng.standard_normal(n)) if seed % 2 else np.sin(0.3 * np.arange(n))
+    x = x + 0.3 * rng.standard_normal(n)
+    lo, hi = float(x.min()), float(x.max())
+    thr = lo + levels[0] * (hi - lo)
+    rearm = thr - levels[1] * (hi - lo)
+    det = StreamingTacho(FS, thr, rearm, t0_s=0.5)
+    for seg in np.split(x, sorted(c for c in cuts if c < n)):
+        det.update(seg)
+    ref = _schmitt_reference(x, FS, thr, rearm, 0.5)
+    assert det.pulse_times_s.shape == ref.shape
+    np.testing.assert_allclose(det.pulse_times_s, ref, rtol=0, atol=1e-12)
+
+
 def test_streaming_tacho_errors():
     with pytest.raises(DspError, match="rearm_level 3.0 must lie on the far side of threshold"):
         StreamingTacho(FS, 2.5, 3.0)
@@ -272,3 +309,25 @@ def test_harmonic_errors():
     acc3.update(x[:5])
     with pytest.raises(DspError, match="5 samples cannot fit 3 orders"):
         acc3.result()
+
+
+def test_design_phasors_match_direct_trigonometry():
+    # the design's phasors (products of three evaluated ones, phases in cycles mod 1) against
+    # cos/sin of 2π f t with the phase f t in extended precision (np.longdouble, reduced mod
+    # 1 cycle): tolerance 1e-14 absolute on values of modulus 1 (a few ulps of the three
+    # products) plus the rounding of a double phase f t itself (2π eps × cycles: any float64
+    # evaluation has it; measured ≤ 1.2e-14 with 100 cycles at t0).
+    from mvtest.dsp.harmonics import StreamingHarmonics
+
+    h = StreamingHarmonics(1024.0, 50.0986, (0.5, 1.0, 2.0, 3.0, 5.4), t0_s=0.37)
+    f = h._fit_hz.astype(np.longdouble)
+    for i0, m in ((0, 1), (0, 7), (0, 4096), (123_456, 5000)):
+        a = h._design(i0, m)
+        t = np.longdouble(0.37) + (i0 + np.arange(m, dtype=np.longdouble)) / np.longdouble(1024)
+        cyc = np.outer(t, f) % 1
+        ref_c = np.cos(2 * np.pi * cyc.astype(float))
+        ref_s = np.sin(2 * np.pi * cyc.astype(float))
+        tol = 1e-14 + 2 * np.pi * np.finfo(float).eps * float(np.max(np.outer(t, f)))
+        assert np.all(a[:, 0] == 1.0)
+        assert np.max(np.abs(a[:, 1::2] - ref_c)) < tol
+        assert np.max(np.abs(a[:, 2::2] - ref_s)) < tol

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
+from mvtest.dsp._numeric import median_last
 
 #: Orders the comb uses when the caller configures none (ingest): reduce's default orders.
 DEFAULT_SPIN_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
@@ -143,6 +144,87 @@ def hann_dtft(nu_hz, fs_hz: float, n: int, *, power: int = 1) -> np.ndarray:
     for k in range(1, m + 1):
         out = out + 0.5 * coef[k] * (d[2 * k - 1] + d[2 * k])
     return out
+
+
+_EXP4 = np.array([1.0, -1j, -1.0, 1j])  # e^{−iπk/2} for k mod 4
+#: Grid kernels this close to a singular point of the Dirichlet kernels (half-bin steps; the
+#: singular points are at 0 and ±2n/(n−1)) are taken from :func:`hann_dtft` itself.
+_NEAR_STEPS = 4.0
+
+
+def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``hann_dtft((j − x) δ, fs, n)`` on the half-bin grid δ = fs / (2n), to rounding.
+
+    ``j`` (integer grid indices) and ``x`` (real positions in grid steps) broadcast together.
+    With u = j − x: θ/2 = πu / (2n) and nθ/2 = πu / 2, so the three Dirichlet kernels of the
+    Hann window share one phase factor and their numerators follow from sin(πu/2), cos(πu/2)
+    — exact from u's integer part mod 4 and the per-line ``sin/cos(π x_frac / 2)`` — and one
+    sine and cosine of θ/2 per value: 2 transcendental functions per value instead of 12
+    (the fit's cost). The absolute error is that of :func:`hann_dtft`, a few ulps of the
+    peak n/2. Within :data:`_NEAR_STEPS` of the kernels' singular points, where the ratio
+    of two small sines needs both from one argument, the values are left 0 and flagged in the
+    returned mask: the caller takes them from :func:`hann_dtft` (its own frequencies).
+
+    Returns
+    -------
+    w : ndarray of complex
+        The kernel values (0 where ``near``).
+    near : ndarray of bool
+        Where the caller must supply the value.
+    """
+    xi = np.rint(x)
+    xf = x - xi  # in [-1/2, 1/2]: sin(πu/2), cos(πu/2) keep relative precision near zeros
+    kk = j - xi.astype(np.int64)
+    u = kk - xf
+    h = (np.pi / (2 * n)) * u  # θ/2
+    s0, c0 = np.sin(h), np.cos(h)
+    e = _EXP4[kk & 3] * np.exp(0.5j * np.pi * xf)  # e^{−iπu/2} = cos(nθ/2) − i sin(nθ/2)
+    cn, sn = e.real, -e.imag
+    # ½ D(θ) − ¼ (D(θ − a) + D(θ + a)), D the Dirichlet kernels, a = 2π/(n−1): they share the
+    # phase e^{−i(n−1)θ/2} (a shift by a turns it by π, as it turns their numerators), and
+    # with s = sin(a/2) the real factor reduces to ½ s² cos(θ/2) sin(θ/2 − nθ/2) /
+    # (sin(θ/2) (sin²(θ/2) − s²))
+    s2 = math.sin(math.pi / (n - 1)) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        amp = (0.5 * s2) * c0 * (cn * s0 - sn * c0) / (s0 * (s0 * s0 - s2))
+    near = np.abs(u) < _NEAR_STEPS
+    amp[near] = 0.0
+    out = e * (c0 + 1j * s0)  # e^{−i(n−1)θ/2}
+    out *= amp
+    return out, near
+
+
+#: w² kernels on the half-bin grid, by (fs, n): a campaign's runs share a record length, so
+#: the table of one run's sigma serves the next (bounded: short records only, a few lengths).
+_W2_TABLES: dict[tuple[float, int], tuple[int, np.ndarray]] = {}
+_W2_TABLE_MAX = 1 << 18  # entries of one table (4 MiB)
+
+
+def _w2_on_grid(fs_hz: float, n: int, delta: float, m: np.ndarray) -> np.ndarray:
+    """``hann_dtft(m δ, fs, n, power=2)`` for integer grid steps m (any shape).
+
+    Each distinct m is evaluated once (a presence table over their range instead of a sort of
+    all of them), and kept per (fs, n) for the next call while the range is short; the values
+    are :func:`hann_dtft`'s own, element by element.
+    """
+    lo, hi = int(m.min()), int(m.max())
+    key = (float(fs_hz), int(n))
+    cached = _W2_TABLES.get(key)
+    if cached is not None and cached[0] <= lo and hi < cached[0] + cached[1].size:
+        return cached[1][m - cached[0]]
+    if cached is not None:  # widen the cached range to cover this one too
+        lo, hi = min(lo, cached[0]), max(hi, cached[0] + cached[1].size - 1)
+    if hi - lo + 1 <= _W2_TABLE_MAX:
+        table = hann_dtft(np.arange(lo, hi + 1) * delta, fs_hz, n, power=2)
+        if len(_W2_TABLES) >= 4:  # a few record lengths at a time
+            _W2_TABLES.clear()
+        _W2_TABLES[key] = (lo, table)
+        return table[m - lo]
+    present = np.zeros(hi - lo + 1, dtype=bool)
+    present[m - lo] = True
+    uniq = np.flatnonzero(present)
+    slot = np.cumsum(present) - 1  # value − lo → its position in uniq
+    return hann_dtft((uniq + lo) * delta, fs_hz, n, power=2)[slot[m - lo]]
 
 
 class _Czt:
@@ -285,6 +367,8 @@ class StreamingSpin:
         self.idx = idx
         self.nu = idx * self.delta
         self._y: np.ndarray | None = None
+        self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
+        self._band_sel: list[np.ndarray] | None = None
         self._sum: np.ndarray | None = None
         self._sum2: np.ndarray | None = None
         self.n_samples = 0
@@ -438,12 +522,13 @@ class StreamingSpin:
 
     def _band_floor(self, power: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
         """Median of ``power`` (..., points) over each order's band → (..., orders)."""
+        if self._band_sel is None:  # the bands' grid points (fixed: computed once)
+            self._band_sel = [(self.idx >= a) & (self.idx <= b) for a, b in self.bands]
         out = []
-        for a, b in self.bands:
-            sel = (self.idx >= a) & (self.idx <= b)
+        for sel in self._band_sel:
             if keep is not None and np.count_nonzero(sel & keep) >= 8:
                 sel &= keep
-            out.append(np.median(power[..., sel], axis=-1))
+            out.append(median_last(power[..., sel]))
         return np.stack(out, axis=-1)
 
     def _comb(self) -> float:
@@ -458,7 +543,7 @@ class StreamingSpin:
         tooth = power[np.clip(pos, 0, self.idx.size - 1)]
         # each band with a line worth the name scores the fraction of its strongest power
         # that the tooth lands on: ≤ 1 per order, so no single line outweighs the comb
-        peak = np.stack([power[(self.idx >= a) & (self.idx <= b)].max() for a, b in self.bands])
+        peak = np.stack([power[sel].max() for sel in self._band_sel])  # (set by _band_floor)
         has_line = peak > 10.0 ** (DETECT_DB / 10.0) * floor
         self._has_line = tuple(bool(v) for v in has_line)
         score = np.sum(np.where(has_line, tooth / peak, 0.0), axis=1)
@@ -685,13 +770,16 @@ class _Fit:
         lines0 = np.concatenate([win * f0, np.asarray(extra, dtype=float)])
         near = np.min(np.abs(est.nu[:, None] - lines0[None, :]), axis=1)
         self.pts = np.flatnonzero(near <= _FIT_BINS * est.df)
-        self._mean_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._residual_cache: np.ndarray | None = None
+        self._keep_cache: np.ndarray | None = None
+        self._ratio_cache: np.ndarray | None = None
         self._nu_pts = est.nu[self.pts]
+        self._j_pts = est.idx[self.pts]
         z = est._y[:, self.pts]  # (channels, P)
         self.z = np.concatenate([z.real, z.imag], axis=1).T  # (2P, channels)
         theta = np.concatenate([[f0], np.asarray(extra, dtype=float)]) / est.df
         self.ok = True
+        self._final = None
         if solve:
             theta = self._solve(theta)
         self.theta = theta
@@ -705,76 +793,103 @@ class _Fit:
     def _lines(self, theta: np.ndarray) -> np.ndarray:
         return np.concatenate([self.o * theta[0], theta[1:]]) * self.e.df
 
-    def _mean_col(self, nu: np.ndarray) -> np.ndarray:
-        """The mean's column ``W(ν)`` (independent of the line frequencies: computed once)."""
-        key = id(nu)
-        if key not in self._mean_cache:
-            self._mean_cache[key] = (nu, hann_dtft(nu, self.e.fs_hz, self.e.n_total))
-        return self._mean_cache[key][1]
+    def _mean_col(self, j: np.ndarray) -> np.ndarray:
+        """The mean's column ``W(ν)`` at grid indices ``j``.
 
-    def _design_batch(self, thetas: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        Independent of the lines: the whole grid's is computed once per estimator and shared
+        by its fits.
+        """
+        e = self.e
+        if e._mean_grid is None:
+            e._mean_grid = hann_dtft(e.nu, e.fs_hz, e.n_total)
+        return e._mean_grid[np.searchsorted(e.idx, j)]
+
+    def _design_batch(self, thetas: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Design matrices (B, 2 × points, 1 + 2 lines) for a batch of parameter vectors.
 
-        All kernels of the batch in one :func:`hann_dtft` call: the fit evaluates the model
+        ``nu`` are grid frequencies (Hz) and ``j`` their grid indices (``nu = j δ``). All
+        kernels of the batch in one :func:`_hann_on_grid` call (the fit evaluates the model
         for the parameters, their finite-difference neighbours and trial steps, each a small
-        array, so the cost was the number of numpy calls rather than arithmetic.
+        array, so the cost was the number of numpy calls rather than arithmetic); the few
+        next to a line from :func:`hann_dtft`.
         """
         e = self.e
         lines = np.stack([self._lines(t) for t in thetas])  # (B, L)
-        d = nu[None, :, None] - lines[:, None, :]
-        p = nu[None, :, None] + lines[:, None, :]
-        w = hann_dtft(np.stack([d, p]), e.fs_hz, e.n_total)  # (2, B, P, L)
+        x = lines / e.delta  # the lines' positions in grid steps
+        both = np.stack([x, -x])[:, :, None, :]  # W(ν − F), W(ν + F): (2, B, 1, L)
+        w, near = _hann_on_grid(j[None, None, :, None], both, e.n_total)  # (2, B, P, L)
+        if near.any():
+            s, b, pt, li = np.nonzero(near)
+            sign = np.where(s == 0, -1.0, 1.0)
+            w[s, b, pt, li] = hann_dtft(nu[pt] + sign * lines[b, li], e.fs_hz, e.n_total)
         wm, wp = w[0], w[1]
-        mean = np.broadcast_to(self._mean_col(nu)[None, :, None], (thetas.shape[0], nu.size, 1))
+        mean = np.broadcast_to(self._mean_col(j)[None, :, None], (thetas.shape[0], nu.size, 1))
         a = np.concatenate([mean, wm + wp, 1j * (wm - wp)], axis=2)
         return np.concatenate([a.real, a.imag], axis=1)
 
-    def _design(self, theta: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        return self._design_batch(theta[None, :], nu)[0]
+    def _design(self, theta: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
+        return self._design_batch(theta[None, :], nu, j)[0]
 
     def _project_batch(self, thetas: np.ndarray):
-        """Residuals (B, 2P, channels), coefficients and Q factors of a batch of parameters."""
-        a = self._design_batch(thetas, self._nu_pts)
+        """Residuals (B, 2P, channels), coefficients, Q factors and designs of a batch."""
+        a = self._design_batch(thetas, self._nu_pts, self._j_pts)
         scale = np.linalg.norm(a, axis=1)  # (B, cols)
         scale[scale == 0] = 1.0
         q, r = np.linalg.qr(a / scale[:, None, :])
         qtz = np.swapaxes(q, 1, 2) @ self.z  # (B, cols, channels)
         coef = np.linalg.solve(r, qtz) / scale[:, :, None]
-        return self.z[None] - q @ qtz, coef, q
+        return self.z[None] - q @ qtz, coef, q, a
 
-    def _project(self, theta: np.ndarray):
-        res, coef, q = self._project_batch(theta[None, :])
-        return res[0], coef[0], q[0]
+    def _evaluate(self, theta: np.ndarray):
+        """Residual, central-difference Jacobian and (coef, Q, designs at θ ± h) at ``theta``.
 
-    def _jacobian(self, theta: np.ndarray) -> np.ndarray:
-        steps = np.eye(theta.size) * self._H
-        batch = np.concatenate([theta[None, :] + steps, theta[None, :] - steps])
-        res, _, _ = self._project_batch(batch)
+        One batch: the parameters and their finite-difference neighbours. A trial step of the
+        solve is evaluated with its neighbours, so an accepted step brings the next Jacobian
+        along (one batched call per iteration instead of two), and the last one the
+        projection and the designs :meth:`_residual_all` and :meth:`sigma` need.
+        """
         k = theta.size
-        cols = [((res[i] - res[k + i]) / (2 * self._H)).ravel() for i in range(k)]
-        return np.stack(cols, axis=1)
+        steps = np.eye(k) * self._H
+        batch = np.concatenate([theta[None, :], theta[None, :] + steps, theta[None, :] - steps])
+        res, coef, q, a = self._project_batch(batch)
+        cols = [((res[1 + i] - res[1 + k + i]) / (2 * self._H)).ravel() for i in range(k)]
+        return res[0], np.stack(cols, axis=1), (coef[0], q[0], a[1:])
+
+    def _at_theta(self):
+        """(coef, Q, designs at θ ± h) at the fitted parameters (from the solve if it ran)."""
+        if self._final is None:
+            self._final = self._evaluate(self.theta)[2]
+        return self._final
 
     def _solve(self, theta: np.ndarray) -> np.ndarray:
-        r, _, _ = self._project(theta)
+        r, j, final = self._evaluate(theta)
         cost = float(np.sum(r * r))
         lam = 1e-3
+        converged = False
         for _ in range(60):
-            j = self._jacobian(theta)
             g = j.T @ r.ravel()
             h = j.T @ j
             improved = False
             for _ in range(12):
                 step = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-300), g)
                 step = np.clip(step, -0.5, 0.5)  # at most half a bin per iteration
-                r_new, _, _ = self._project(theta + step)
+                if np.max(np.abs(step)) < 1e-11:
+                    # converged: a step this small is not worth its evaluation (at the
+                    # rounding floor of the cost, trials were rejected again and again until
+                    # the damping had grown a millionfold: half the fit's work)
+                    converged = True
+                    break
+                r_new, j_new, f_new = self._evaluate(theta + step)
                 c_new = float(np.sum(r_new * r_new))
                 if c_new <= cost:
                     theta, r, cost, improved = theta + step, r_new, c_new, True
+                    j, final = j_new, f_new
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
-            if not improved or np.max(np.abs(step)) < 1e-11:
+            if converged or not improved:
                 break
+        self._final = final
         return theta
 
     # --- after the fit ------------------------------------------------------------------------
@@ -782,45 +897,58 @@ class _Fit:
         """Complex residual (channels, points) of the whole grid (computed once per fit)."""
         if self._residual_cache is None:
             e = self.e
-            _, coef, _ = self._project(self.theta)
+            coef = self._at_theta()[0]
             res = e._y.copy()
             # the model over the whole grid in blocks of points: the kernels of a long
             # record's grid (10^5 points × lines × shifts) would be hundreds of MB at once
             step = 8192
             for a in range(0, e.nu.size, step):
                 nu = e.nu[a : a + step]
-                m = self._design(self.theta, nu) @ coef  # (2 × points, channels)
+                m = (
+                    self._design(self.theta, nu, e.idx[a : a + step]) @ coef
+                )  # (2 × points, channels)
                 p = nu.size
                 res[:, a : a + step] -= (m[:p] + 1j * m[p:]).T
             self._residual_cache = res
         return self._residual_cache
 
     def _keep(self) -> np.ndarray:
-        lines = self._lines(self.theta)
-        dist = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
-        return dist > _FLOOR_EXCLUDE_BINS * self.e.df
+        if self._keep_cache is None:
+            lines = self._lines(self.theta)
+            dist = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
+            self._keep_cache = dist > _FLOOR_EXCLUDE_BINS * self.e.df
+        return self._keep_cache
 
-    def _floor(self, res: np.ndarray, rel: float) -> np.ndarray:
+    def _floor(self, res: np.ndarray, rel: float, *, summed: bool = False) -> np.ndarray:
         """Median residual power (..., points) per band, lines excluded → (..., bands).
 
         Bounded below by ``rel`` times the peak grid power (of the channel, or of the channel
-        sum for a single row): the rounding floor of exact data is no noise floor.
+        sum for rows of channel sums, ``summed``): the rounding floor of exact data is no
+        noise floor.
         """
         peak = np.max(np.abs(self.e._y) ** 2, axis=-1, keepdims=True)
-        if res.shape[0] == 1:
+        if summed:
             peak = np.sum(peak, axis=0, keepdims=True)
         return np.maximum(self.e._band_floor(res, self._keep()), rel * peak)
 
     def _residual_ratio(self) -> np.ndarray:
-        """Channel-summed residual power over the floor, at every grid point."""
+        """Channel-summed residual power over the floor, at every grid point.
+
+        Computed once per fit: :meth:`contaminated` and :meth:`residual_line` both ask.
+        """
+        if self._ratio_cache is None:
+            self._ratio_cache = self._residual_ratio_uncached()
+        return self._ratio_cache
+
+    def _residual_ratio_uncached(self) -> np.ndarray:
         e = self.e
         res = np.sum(np.abs(self._residual_all()) ** 2, axis=0)
         # the lower of the residual's and the data's floor: a poor fit raises the first, the
         # sidelobes of a very strong line the second
-        floor = np.minimum(
-            self._floor(res[None, :], LINE_FLOOR)[0],
-            self._floor(np.sum(np.abs(e._y) ** 2, axis=0)[None, :], LINE_FLOOR)[0],
-        )
+        # (both floors from one pass over the bands: the rows' medians are the rows' own)
+        both = np.stack([res, np.sum(np.abs(e._y) ** 2, axis=0)])
+        fl = self._floor(both, LINE_FLOOR, summed=True)
+        floor = np.minimum(fl[0], fl[1])
         band_of = np.zeros(e.nu.size, dtype=int)
         for k, (a, _b) in enumerate(e.bands):
             band_of[e.idx >= a] = k
@@ -860,25 +988,24 @@ class _Fit:
             band_of[e.idx[self.pts] >= a] = k
         # the correlations depend on ν_i ∓ ν_j only: evaluate the kernel once per distinct
         # value (the points sit on the half-bin grid, so most values repeat)
-        both = np.stack([nu[:, None] - nu[None, :], nu[:, None] + nu[None, :]])
-        uniq, inv = np.unique(both, return_inverse=True)
-        c = hann_dtft(uniq, e.fs_hz, e.n_total, power=2)[inv.reshape(both.shape)]
-        cm, cp = c[0], c[1]
-        base = np.block(
-            [
-                [np.real(cm + cp) / 2, np.imag(cp - cm) / 2],
-                [np.imag(cm + cp) / 2, np.real(cm - cp) / 2],
-            ]
-        )
-        _, coef, q = self._project(self.theta)
+        # — integers of grid steps, so the distinct values come from a presence table over
+        # their range instead of a sort of all (2P)² of them
+        jp = self._j_pts
+        both = np.stack([jp[:, None] - jp[None, :], jp[:, None] + jp[None, :]])
+        c = _w2_on_grid(e.fs_hz, e.n_total, e.delta, both)
+        rm, im, rp, ip = c[0].real, c[0].imag, c[1].real, c[1].imag
+        p = nu.size
+        base = np.empty((2 * p, 2 * p))  # [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]] / 2
+        np.add(rm, rp, out=base[:p, :p])
+        np.subtract(ip, im, out=base[:p, p:])
+        np.add(im, ip, out=base[p:, :p])
+        np.subtract(rm, rp, out=base[p:, p:])
+        base /= 2
+        coef, q, designs = self._at_theta()
         nch = self.z.shape[1]
         # projected Jacobian of each channel's model with respect to the nonlinear parameters
         jc = np.zeros((nch, self.z.shape[0], self.theta.size))
         k = self.theta.size
-        steps = np.eye(k) * self._H
-        designs = self._design_batch(
-            np.concatenate([self.theta[None, :] + steps, self.theta[None, :] - steps]), nu
-        )
         for i in range(k):
             mp = designs[i] @ coef
             mm = designs[k + i] @ coef
