@@ -270,6 +270,43 @@ def test_temp_names_carry_pid_and_token_and_only_dead_writers_files_are_stale(tm
     assert not tempfiles.pid_alive(0) and not tempfiles.pid_alive(-1)
 
 
+def test_a_zombie_or_killed_writer_counts_as_gone(tmp_path):
+    # A kill -9'ed reduce's pool workers are adopted by init, which may reap them seconds
+    # later (about 1.6 s on the CI VM): their temp files are stale from the kill on, and the
+    # re-run's cleaning must remove them (it kept them once: a flaky kill test).
+    writer = subprocess.Popen(["sleep", "60"])  # a "writer" that will never rename its file
+    pid = writer.pid
+    try:
+        assert tempfiles.pid_alive(pid)
+        stale = tmp_path / f".x.h5.tmp-{pid}-0123abcd"
+        stale.write_text("half")
+        os.kill(pid, signal.SIGKILL)  # and not reaped (no wait) until the end: a zombie
+        deadline = time.monotonic() + 10
+        while Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+            assert time.monotonic() < deadline, "the killed child never became a zombie"
+            time.sleep(0.005)
+        os.kill(pid, 0)  # the pid still exists ...
+        assert not tempfiles.pid_alive(pid)  # ... but the writer is gone
+        assert tempfiles.clean_stale(tmp_path) == [stale]
+    finally:
+        writer.kill()
+        writer.wait()
+
+
+def test_a_stopped_writer_is_alive(tmp_path):
+    # stopped (SIGSTOP, a debugger) is not dying: it may resume and rename its file
+    sleeper = subprocess.Popen(["sleep", "30"])
+    try:
+        os.kill(sleeper.pid, signal.SIGSTOP)
+        live = tmp_path / f".y.csv.tmp-{sleeper.pid}-89ab"
+        live.write_text("x")
+        assert tempfiles.pid_alive(sleeper.pid)
+        assert tempfiles.clean_stale(tmp_path) == [] and live.exists()
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+
+
 def test_each_command_cleans_its_own_stale_temp_files(ref, tmp_path):
     store = tmp_path / "store"
     shutil.copytree(ref["store"], store)

@@ -102,8 +102,53 @@ def test_reduce_killed_at_random_moments_converges_byte_for_byte(ref, tmp_path, 
         done = mvtest("reduce", str(store), "--quiet", "--jobs", jobs)
         assert done.returncode == 0, done.stderr
         assert reduced_tables(store / "reduced") == reduced_tables(ref["store"] / "reduced")
-        assert temp_files(store) == [], "the rerun cleans what the killed reduce left"
+        left = [p.relative_to(store).as_posix() for p in temp_files(store)]
+        assert left == [], f"trial {trial}: the rerun left temp files behind: {left}"
     assert killed >= 2, "too few kills landed mid-reduce to mean anything"
+
+
+def test_reduce_killed_while_a_worker_writes_its_result_leaves_no_temp_file(ref, tmp_path):
+    # The moment that once left a file (a flaky run of the test above): a pool worker is
+    # writing reduced/results/spectra/.<run>.h5.tmp-<worker pid>-... when the reduce is
+    # killed. The worker dies with it but init reaps it only seconds later; the re-run must
+    # take the zombie's (or dying worker's) file for stale and remove it.
+    store = tmp_path / "store"
+    hits = 0
+    for _attempt in range(8):
+        shutil.rmtree(store, ignore_errors=True)
+        shutil.copytree(ref["store"], store, ignore=shutil.ignore_patterns("reduced"))
+        proc = subprocess.Popen(
+            [MVTEST, "reduce", str(store), "--quiet", "--jobs", "2"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        spectra = store / "reduced" / "results" / "spectra"
+        caught: list[str] = []
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline:
+            with contextlib.suppress(OSError):
+                caught = [
+                    e.name
+                    for e in os.scandir(spectra)
+                    if ".tmp-" in e.name and not e.name.split(".tmp-")[1].startswith(f"{proc.pid}-")
+                ]
+            if caught:
+                proc.kill()
+                break
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=60)
+        if not caught:
+            continue  # the whole reduce ran between two looks: try again
+        hits += 1
+        done = mvtest("reduce", str(store), "--quiet", "--jobs", "2")
+        assert done.returncode == 0, done.stderr
+        left = [p.relative_to(store).as_posix() for p in temp_files(store)]
+        assert left == [], f"killed while a worker wrote {caught}; the rerun left {left}"
+        assert reduced_tables(store / "reduced") == reduced_tables(ref["store"] / "reduced")
+        if hits >= 3:
+            break
+    assert hits >= 1, "no kill landed while a worker wrote its result file"
 
 
 def test_killed_parallel_reduce_leaves_no_worker_behind(ref, tmp_path):

@@ -48,18 +48,56 @@ def is_temp(name: str) -> bool:
 
 
 def pid_alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists on this machine (a zombie counts: it may be reaped)."""
+    """Whether a process ``pid`` exists on this machine and can still run (write, rename).
+
+    A zombie, a process that is exiting, and one with a SIGKILL pending can never run its own
+    code again, so they count as gone (Linux ``/proc``; elsewhere any existing pid is alive).
+    They matter: the pool workers of a ``kill -9``'ed reduce are adopted by init, which may
+    reap them only seconds later, and the re-run cleaning meanwhile must not keep their temp
+    files forever.
+    """
     if pid <= 0:
         return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:  # another user's process: alive
-        return True
+    except PermissionError:  # another user's process: alive (and /proc tells the same)
+        pass
     except OSError:
         return True  # cannot tell: keep the file
-    return True
+    return not _dead_or_dying(pid)
+
+
+#: ``PF_EXITING`` in the flags of ``/proc/PID/stat``: the task is in ``do_exit``.
+_PF_EXITING = 0x4
+_SIGKILL_BIT = 1 << (9 - 1)
+
+
+def _dead_or_dying(pid: int) -> bool:
+    """Whether ``/proc`` shows ``pid`` as a zombie, exiting, or with SIGKILL pending."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as fh:
+            status = dict(line.split(":", 1) for line in fh if ":" in line)
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[1].split()
+    except FileNotFoundError:
+        return os.path.isdir("/proc/self")  # /proc there and the pid not: it ended just now
+    except (OSError, ValueError, IndexError):
+        return False  # no /proc (not Linux) or unreadable: as os.kill said
+    try:
+        threads = int(status.get("Threads", "1").strip() or 1)
+        pending = int(status.get("SigPnd", "0").strip(), 16) | int(
+            status.get("ShdPnd", "0").strip(), 16
+        )
+        state = status.get("State", " ").strip()[:1]
+        flags = int(fields[6])
+    except (ValueError, IndexError):
+        return False
+    if pending & _SIGKILL_BIT:
+        return True
+    # the main thread's state and flags speak for the process when it has no other thread
+    return threads <= 1 and (state in ("Z", "X") or bool(flags & _PF_EXITING))
 
 
 def clean_stale(directory: str | os.PathLike[str], *, recursive: bool = False) -> list[Path]:
