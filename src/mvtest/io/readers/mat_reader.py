@@ -16,6 +16,7 @@ import numpy as np
 
 from mvtest.errors import ReaderError
 from mvtest.io.readers._common import head, is_time_name, shown
+from mvtest.io.readers._mat5_check import Mat5Damage, check_mat5
 from mvtest.io.run import RawRecording
 
 NAME = "mat"
@@ -35,8 +36,9 @@ def read(path: Path) -> RawRecording:
     Raises
     ------
     ReaderError
-        A v7.3 (HDF5) file, an unreadable or truncated file, a non-numeric or non-positive
-        ``fs``, or no 1-D numeric variables.
+        A v7.3 (HDF5) file, an unreadable, truncated or damaged file (an element structure
+        scipy's reader would crash on is refused before it is read: :mod:`._mat5_check`), a
+        non-numeric or non-positive ``fs``, or no 1-D numeric variables.
     """
     from scipy.io import loadmat
 
@@ -47,6 +49,16 @@ def read(path: Path) -> RawRecording:
         raise ReaderError(
             f"{path}: MATLAB v7.3 (HDF5) files are not supported; save with save(..., '-v7')"
         )
+    # scipy's v5 reader segfaults on some damaged element headers: refuse those first
+    try:
+        with path.open("rb") as fh:
+            check_mat5(fh, path.stat().st_size)
+    except Mat5Damage as exc:
+        raise ReaderError(f"{path}: damaged .mat file: {exc}") from None
+    except OSError as exc:
+        raise ReaderError(
+            f"{path}: cannot be read ({exc.strerror or type(exc).__name__})"
+        ) from None
     try:
         doc = loadmat(str(path), simplify_cells=True)
     except Exception as exc:  # scipy raises ValueError/TypeError/OSError on cut or bad bytes
