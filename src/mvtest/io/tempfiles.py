@@ -3,9 +3,10 @@
 Every file mvtest writes goes to a temporary name next to its final one and is renamed into
 place (:func:`os.replace`, atomic). The temporary name carries its writer's pid and a random
 token: ``.<name>.tmp-<pid>-<token>``. A temporary file is *stale* only when the process whose
-pid it names is gone: then nobody will ever rename it, and any command may delete it. A live
-writer's file is never touched, whoever cleans and whichever lock they hold (an ingest cleaning
-``runs/`` while a reduce writes ``reduced/`` cannot break the reduce). The token keeps two
+pid it names is gone, or a zombie, or dying (:func:`pid_alive`): then nobody will ever rename
+it, and any command may delete it. A live writer's file is never touched, whoever cleans and
+whichever lock they hold (an ingest cleaning ``runs/`` while a reduce writes ``reduced/``
+cannot break the reduce). The token keeps two
 writers of one process (threads, successive attempts) apart.
 
 A pid reused by an unrelated process only keeps a stale file a little longer (it is removed
