@@ -3,14 +3,16 @@
 scipy's v5 reader (1.17 and earlier) indexes its C table of dtypes with a numeric or char
 element's type code unchecked (scipy PRs #25349, #25829): a code with no dtype (0, 8, 10, 11,
 14, 15, >= 19) kills the process, and so does a nesting of cells deep enough to overflow the C
-stack. ``mvtest ingest`` of such a damaged file must give one line, not exit 139
+stack, and a char array with no dimensions (scipy's ``chars_to_strings`` reads the shape of a
+0-d array). ``mvtest ingest`` of such a damaged file must give one line, not exit 139
 (:mod:`mvtest.io.readers._mat5_check` walks the element headers before scipy reads them).
 
 Every crashing case is read in a subprocess, so a regression fails this test instead of
 killing pytest. The files are built here byte by byte (little-endian v5: header, then
-miMATRIX elements of tag, array flags, dims, name, data), plus one file found by the fuzz test
-(tests/data/mat/segv_dtype_byte_flip.mat: savemat's output with one byte of the first
-variable's data tag changed from 9, miDOUBLE, to 250).
+miMATRIX elements of tag, array flags, dims, name, data), plus two files found by fuzzing
+(tests/data/mat/): ``segv_dtype_byte_flip.mat``, savemat's output with one byte of the first
+variable's data tag changed from 9 (miDOUBLE) to 250; ``segv_char_no_dims.mat``, a struct
+array whose char field lost its dims (their byte count 8 changed to 0), among other damage.
 """
 
 from __future__ import annotations
@@ -115,6 +117,24 @@ CRASHERS = {  # name -> (file bytes, what the message says)
         _file(GOOD, _matrix(MX_CHAR, [1, 2], b"s", _el(10, b"ab"))),
         "a char array has an unknown data type code 10",
     ),
+    "char array without dimensions": (
+        _file(GOOD, _matrix(MX_CHAR, [], b"s", _el(MI_INT8, b"xy"))),
+        "a char array has no dimensions",
+    ),
+    "empty char array without dimensions (a struct field)": (
+        _file(
+            GOOD,
+            _matrix(
+                MX_STRUCT,
+                [1, 1],
+                b"st",
+                _small(MI_INT32, struct.pack("<i", 8)),
+                _el(MI_INT8, b"name\0\0\0\0"),
+                _matrix(MX_CHAR, [], b"", _el(MI_UTF8, b"")),
+            ),
+        ),
+        "a char array has no dimensions",
+    ),
     "sparse indices of type 19": (
         _file(
             _matrix(
@@ -141,6 +161,10 @@ CRASHERS = {  # name -> (file bytes, what the message says)
         f"nested deeper than {MAX_DEPTH} levels",
     ),
     "fuzz-found byte flip": ((DATA / "segv_dtype_byte_flip.mat").read_bytes(), "code 250"),
+    "fuzz-found char without dimensions": (
+        (DATA / "segv_char_no_dims.mat").read_bytes(),
+        "a char array has no dimensions",
+    ),
 }
 
 _READ = """

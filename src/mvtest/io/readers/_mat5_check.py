@@ -3,9 +3,11 @@
 ``scipy.io.loadmat`` (1.17 and earlier) crashes the process (SIGSEGV) on some damaged v5
 files instead of raising: the data type code of a numeric or char element indexes a C table of
 dtypes without a range check, so a code with no dtype (0, 8, 10, 11, 14, 15, or >= 19) reads a
-NULL or wild pointer (scipy PRs #25349 and #25829, not merged). Its reader also recurses in C
-per nesting level of cells/structs (a deep enough nesting overflows the C stack) and allocates
-``prod(dims)`` elements for a char or field-less struct array that has no data behind it.
+NULL or wild pointer (scipy PRs #25349 and #25829, not merged). A char array with no
+dimensions (an empty dims element) crashes it as well: ``chars_to_strings`` reads the last of
+the shape of a 0-d array. Its reader also recurses in C per nesting level of cells/structs (a
+deep enough nesting overflows the C stack) and allocates ``prod(dims)`` elements for a char or
+field-less struct array that has no data behind it.
 
 :func:`check_mat5` walks the file the way scipy's ``VarReader5`` reads it (same elements in the
 same order, reading only tags, dims and field-name lengths; data is skipped, a compressed
@@ -79,7 +81,8 @@ class _ZlibStream:
     """Sequential reads over the inflated contents of a compressed element, in bounded chunks.
 
     As scipy's ``ZlibInputStream``: at most ``n_compressed`` bytes are inflated, an incomplete
-    stream gives what it holds, and :meth:`pad` stops silently at the end.
+    stream gives what it holds. Skips are lazy: the data after the last header the walk needs
+    (a variable's samples, mostly) is never inflated here, only by scipy.
     """
 
     def __init__(self, fh: BinaryIO, n_compressed: int) -> None:
@@ -87,11 +90,12 @@ class _ZlibStream:
         self.left = n_compressed  # compressed bytes not yet fed to the inflater
         self.z = zlib.decompressobj()
         self.buf = b""
+        self.pending = 0  # bytes to skip before the next read
         self.flushed = False
 
-    def _fill(self, n: int) -> bool:
-        """Inflate until ``n`` bytes are buffered (a chunk at a time); False if there are not."""
-        while len(self.buf) < n:
+    def _inflate(self, max_out: int) -> bytes | None:
+        """The next at most ``max_out`` inflated bytes (None: the stream has ended)."""
+        while True:
             if self.z.unconsumed_tail:
                 data = self.z.unconsumed_tail
             elif self.left > 0:
@@ -102,34 +106,43 @@ class _ZlibStream:
             elif not self.flushed:
                 self.flushed = True
                 try:
-                    self.buf += self.z.flush()
+                    out = self.z.flush()
                 except zlib.error:
                     raise _ScipyRaises from None
+                if out:
+                    return out
                 continue
             else:
-                return False
+                return None
             try:
-                self.buf += self.z.decompress(data, max(n - len(self.buf), _CHUNK))
+                out = self.z.decompress(data, max_out)
             except zlib.error:
                 raise _ScipyRaises from None  # scipy's inflater raises on it as well
-        return True
+            if out:
+                return out
 
     def read(self, n: int) -> bytes:
-        if not self._fill(n):
-            raise _ScipyRaises
-        out, self.buf = self.buf[:n], self.buf[n:]
-        return out
-
-    def skip(self, n: int, *, strict: bool = True) -> None:
-        while n > 0:
-            step = min(n, _CHUNK)
-            if not self._fill(step) and strict:
+        while self.pending:  # inflate and drop what was skipped, without keeping it
+            take = min(self.pending, len(self.buf))
+            self.buf, self.pending = self.buf[take:], self.pending - take
+            if self.pending:
+                out = self._inflate(min(self.pending, 1 << 20))
+                if out is None:
+                    raise _ScipyRaises  # ended inside the skipped data: so will scipy's read
+                self.buf = out
+        while len(self.buf) < n:
+            out = self._inflate(max(n - len(self.buf), 4096))
+            if out is None:
                 raise _ScipyRaises
-            self.buf = self.buf[step:]
-            n -= step
+            self.buf += out
+        data, self.buf = self.buf[:n], self.buf[n:]
+        return data
+
+    def skip(self, n: int) -> None:
+        self.pending += n
 
     def pad(self, n: int) -> None:
-        self.skip(n, strict=False)
+        self.pending += n
 
 
 class _Walker:
@@ -219,6 +232,8 @@ class _Walker:
             for _ in range(4 if is_complex else 3):
                 self.data_element(s, "a sparse array")
         elif mclass == MX_CHAR:
+            if not dims:  # scipy's chars_to_strings reads shape[ndim - 1] of a 0-d array
+                raise Mat5Damage("a char array has no dimensions")
             mdtype, count, small = self.tag(s)
             if count == 0 and size > MAX_DATALESS:
                 raise Mat5Damage(f"an empty char array claims {size} characters")
