@@ -75,30 +75,41 @@ _PF_EXITING = 0x4
 _SIGKILL_BIT = 1 << (9 - 1)
 
 
+def _proc_is_ours() -> bool:
+    """Whether ``/proc`` numbers processes as this process sees them (its pid namespace)."""
+    try:
+        return os.readlink("/proc/self") == str(os.getpid())
+    except OSError:
+        return False
+
+
 def _dead_or_dying(pid: int) -> bool:
-    """Whether ``/proc`` shows ``pid`` as a zombie, exiting, or with SIGKILL pending."""
+    """Whether ``/proc`` shows ``pid`` with SIGKILL pending, or every thread a zombie or exiting."""
     try:
         with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as fh:
             status = dict(line.split(":", 1) for line in fh if ":" in line)
-        with open(f"/proc/{pid}/stat", "rb") as fh:
-            fields = fh.read().rsplit(b")", 1)[1].split()
+        pending = int(status["SigPnd"].strip(), 16) | int(status["ShdPnd"].strip(), 16)
+        tasks = os.listdir(f"/proc/{pid}/task")
     except FileNotFoundError:
-        return os.path.isdir("/proc/self")  # /proc there and the pid not: it ended just now
-    except (OSError, ValueError, IndexError):
+        return _proc_is_ours()  # /proc numbers our pids and lacks this one: it ended just now
+    except (OSError, ValueError, KeyError):
         return False  # no /proc (not Linux) or unreadable: as os.kill said
-    try:
-        threads = int(status.get("Threads", "1").strip() or 1)
-        pending = int(status.get("SigPnd", "0").strip(), 16) | int(
-            status.get("ShdPnd", "0").strip(), 16
-        )
-        state = status.get("State", " ").strip()[:1]
-        flags = int(fields[6])
-    except (ValueError, IndexError):
-        return False
+    if not _proc_is_ours():
+        return False  # a /proc of another pid namespace describes another process
     if pending & _SIGKILL_BIT:
         return True
-    # the main thread's state and flags speak for the process when it has no other thread
-    return threads <= 1 and (state in ("Z", "X") or bool(flags & _PF_EXITING))
+    for task in tasks:  # one thread that may still run keeps the process alive
+        try:
+            with open(f"/proc/{pid}/task/{task}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+            state, flags = fields[0], int(fields[6])
+        except FileNotFoundError:
+            continue  # that thread has just ended
+        except (OSError, ValueError, IndexError):
+            return False
+        if state not in (b"Z", b"X") and not flags & _PF_EXITING:
+            return False
+    return True
 
 
 def clean_stale(directory: str | os.PathLike[str], *, recursive: bool = False) -> list[Path]:
