@@ -3,9 +3,10 @@
 Every file mvtest writes goes to a temporary name next to its final one and is renamed into
 place (:func:`os.replace`, atomic). The temporary name carries its writer's pid and a random
 token: ``.<name>.tmp-<pid>-<token>``. A temporary file is *stale* only when the process whose
-pid it names is gone: then nobody will ever rename it, and any command may delete it. A live
-writer's file is never touched, whoever cleans and whichever lock they hold (an ingest cleaning
-``runs/`` while a reduce writes ``reduced/`` cannot break the reduce). The token keeps two
+pid it names is gone, or a zombie, or dying (:func:`pid_alive`): then nobody will ever rename
+it, and any command may delete it. A live writer's file is never touched, whoever cleans and
+whichever lock they hold (an ingest cleaning ``runs/`` while a reduce writes ``reduced/``
+cannot break the reduce). The token keeps two
 writers of one process (threads, successive attempts) apart.
 
 A pid reused by an unrelated process only keeps a stale file a little longer (it is removed
@@ -48,17 +49,66 @@ def is_temp(name: str) -> bool:
 
 
 def pid_alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists on this machine (a zombie counts: it may be reaped)."""
+    """Whether a process ``pid`` exists on this machine and can still run (write, rename).
+
+    A zombie, a process that is exiting, and one with a SIGKILL pending can never run its own
+    code again, so they count as gone (Linux ``/proc``; elsewhere any existing pid is alive).
+    They matter: the pool workers of a ``kill -9``'ed reduce are adopted by init, which may
+    reap them only seconds later, and the re-run cleaning meanwhile must not keep their temp
+    files forever.
+    """
     if pid <= 0:
         return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:  # another user's process: alive
-        return True
+    except PermissionError:  # another user's process: alive (and /proc tells the same)
+        pass
     except OSError:
         return True  # cannot tell: keep the file
+    return not _dead_or_dying(pid)
+
+
+#: ``PF_EXITING`` in the flags of ``/proc/PID/stat``: the task is in ``do_exit``.
+_PF_EXITING = 0x4
+_SIGKILL_BIT = 1 << (9 - 1)
+
+
+def _proc_is_ours() -> bool:
+    """Whether ``/proc`` numbers processes as this process sees them (its pid namespace)."""
+    try:
+        return os.readlink("/proc/self") == str(os.getpid())
+    except OSError:
+        return False
+
+
+def _dead_or_dying(pid: int) -> bool:
+    """Whether ``/proc`` shows ``pid`` with SIGKILL pending, or every thread a zombie or exiting."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as fh:
+            status = dict(line.split(":", 1) for line in fh if ":" in line)
+        pending = int(status["SigPnd"].strip(), 16) | int(status["ShdPnd"].strip(), 16)
+        tasks = os.listdir(f"/proc/{pid}/task")
+    except FileNotFoundError:
+        return _proc_is_ours()  # /proc numbers our pids and lacks this one: it ended just now
+    except (OSError, ValueError, KeyError):
+        return False  # no /proc (not Linux) or unreadable: as os.kill said
+    if not _proc_is_ours():
+        return False  # a /proc of another pid namespace describes another process
+    if pending & _SIGKILL_BIT:
+        return True
+    for task in tasks:  # one thread that may still run keeps the process alive
+        try:
+            with open(f"/proc/{pid}/task/{task}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+            state, flags = fields[0], int(fields[6])
+        except FileNotFoundError:
+            continue  # that thread has just ended
+        except (OSError, ValueError, IndexError):
+            return False
+        if state not in (b"Z", b"X") and not flags & _PF_EXITING:
+            return False
     return True
 
 
