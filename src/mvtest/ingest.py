@@ -495,6 +495,12 @@ def ingest_campaign(
                 total,
             )
         batches.flush()
+        # manifest order, whatever order the workers finished in: the failure lines, --json
+        # and campaign.json are the same with -j 1 and -j 2
+        order = {spec.meta.run_id: i for i, spec in enumerate(campaign.runs)}
+        summary.ingested.sort(key=lambda rid: order.get(rid, len(order)))
+        summary.skipped.sort(key=lambda rid: order.get(rid, len(order)))
+        summary.failed.sort(key=lambda f: order.get(f[0], len(order)))
         if summary.ingested or summary.skipped:
             store.compact_index()
             settled = set(summary.ingested) | set(summary.skipped)
