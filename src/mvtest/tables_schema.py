@@ -284,6 +284,7 @@ SCHEMAS: dict[str, TableSchema] = {
                 _f("r2"),
                 _i("n_points"),
             ),
+            (_SOURCE, _s("run_id")),  # issue 12: a sweep's rows name their run
             sort_keys=("configuration", "quantity", "order"),
         ),
         TableSchema(

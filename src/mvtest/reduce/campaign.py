@@ -539,50 +539,82 @@ def harmonic_model(lines, ladders, crit_rows, s: ReduceSettings) -> list[dict[st
         sp = np.array(sorted(by_speed))
         amp = np.array([by_speed[v].amplitude for v in sp])
         snr = np.array([by_speed[v].snr_db for v in sp])
+        noise_amp = np.array([by_speed[v].noise_amplitude for v in sp])
         c = crit.get((lk[0], lk[1], lk[2], PLANE_OF[q]))
-        ok = snr >= s.detect_snr_db
-        bound = "detected lines"
-        if c is not None:
-            ok &= sp <= s.model_speed_fraction * c / max(order, 1.0)
-            bound += f", <= {s.model_speed_fraction:g} x critical / max(order, 1)"
-        use_sp, use_amp = sp[ok], amp[ok]
-        noise_amp = np.array([by_speed[v].noise_amplitude for v in use_sp])
-        noise_amp = np.where(np.isfinite(noise_amp), noise_amp, 0.0)
-        if use_sp.size < 2:
+        fit = omega2_law_fit(sp, amp, snr, noise_amp, c, order, s)
+        if fit is None:
             continue
-        w = rpm_to_rad_s(use_sp)
-        # reference: the Ω² law of the two slowest speeds; a faster speed belongs to the law
-        # while its F/Ω² stays within the tolerance (plus twice its noise) of that reference,
-        # i.e. while resonant amplification is still negligible
-        c_ref = float(np.mean(use_amp[:2] / w[:2] ** 2))  # both speeds weigh the same
-        n_use = 2
-        for k in range(2, use_sp.size):
-            pred = c_ref * w[k] ** 2
-            if abs(use_amp[k] - pred) > s.model_tolerance * pred + 2.0 * noise_amp[k]:
-                break
-            n_use = k + 1
-        (term,) = dsp_camp.fit_harmonic_model(w[:n_use], use_amp[None, :n_use], (order,))
-        max_rpm = float(use_sp[term.n_points - 1])
         rows.append(
             {
                 "configuration": lk[1],
                 "plane": PLANE_OF[q],
                 "quantity": q,
                 "order": order,
-                "C": term.coefficient,
+                "C": fit["C"],
                 "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
-                "max_speed_rpm": max_rpm,
-                "r2": term.r_squared,
-                "n_points": term.n_points,
+                "max_speed_rpm": fit["max_speed_rpm"],
+                "r2": fit["r2"],
+                "n_points": fit["n_points"],
                 "system": lk[0],
                 "added_mass_kg": lk[2],
-                "min_speed_rpm": float(use_sp[0]),
-                "bound": bound + f", F/Omega^2 within {s.model_tolerance:.0%} + 2 x line noise of "
-                "the two slowest speeds' law",
-                "median_snr_db": float(np.median(snr[ok][: term.n_points])),
+                "min_speed_rpm": fit["min_speed_rpm"],
+                "bound": fit["bound"],
+                "median_snr_db": fit["median_snr_db"],
             }
         )
     return rows
+
+
+def omega2_law_fit(sp, amp, snr, noise_amp, crit_rpm, order: float, s: ReduceSettings):
+    """The harmonic model's C Ω² fit of one line against speed (ladder and sweep alike).
+
+    Parameters
+    ----------
+    sp, amp, snr, noise_amp : numpy.ndarray
+        Speeds (rpm, ascending), line amplitudes, their SNR (dB) and noise amplitudes.
+    crit_rpm : float or None
+        The plane's first critical speed (rpm), None when none was found (no bound).
+    order : float
+    s : ReduceSettings
+
+    Returns
+    -------
+    dict or None
+        ``C``, ``max_speed_rpm``, ``r2``, ``n_points``, ``min_speed_rpm``, ``bound`` and
+        ``median_snr_db``; None when fewer than two speeds qualify.
+    """
+    ok = snr >= s.detect_snr_db
+    bound = "detected lines"
+    if crit_rpm is not None:
+        ok &= sp <= s.model_speed_fraction * crit_rpm / max(order, 1.0)
+        bound += f", <= {s.model_speed_fraction:g} x critical / max(order, 1)"
+    use_sp, use_amp = sp[ok], amp[ok]
+    noise_amp = noise_amp[ok]
+    noise_amp = np.where(np.isfinite(noise_amp), noise_amp, 0.0)
+    if use_sp.size < 2:
+        return None
+    w = rpm_to_rad_s(use_sp)
+    # reference: the Ω² law of the two slowest speeds; a faster speed belongs to the law
+    # while its F/Ω² stays within the tolerance (plus twice its noise) of that reference,
+    # i.e. while resonant amplification is still negligible
+    c_ref = float(np.mean(use_amp[:2] / w[:2] ** 2))  # both speeds weigh the same
+    n_use = 2
+    for k in range(2, use_sp.size):
+        pred = c_ref * w[k] ** 2
+        if abs(use_amp[k] - pred) > s.model_tolerance * pred + 2.0 * noise_amp[k]:
+            break
+        n_use = k + 1
+    (term,) = dsp_camp.fit_harmonic_model(w[:n_use], use_amp[None, :n_use], (order,))
+    return {
+        "C": term.coefficient,
+        "max_speed_rpm": float(use_sp[term.n_points - 1]),
+        "r2": term.r_squared,
+        "n_points": term.n_points,
+        "min_speed_rpm": float(use_sp[0]),
+        "bound": bound + f", F/Omega^2 within {s.model_tolerance:.0%} + 2 x line noise of "
+        "the two slowest speeds' law",
+        "median_snr_db": float(np.median(snr[ok][: term.n_points])),
+    }
 
 
 def noise(results: Sequence[RunResult], spectra: Callable[[str], tuple[dict, dict]]):
@@ -1088,7 +1120,9 @@ def build_tables(
     out.arrays.update(noise_arrays)
     out.arrays.update(cascades(results, ladders, spectra))
     out.arrays.update(compare_arrays)
-    sweeps.add_to_tables(t, results)  # issue 12: source column; the sweeps' rows and tables
+    sweeps.add_to_tables(
+        t, results, settings
+    )  # issue 12: source column; the sweeps' rows and tables
     return out
 
 

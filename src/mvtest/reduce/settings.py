@@ -41,7 +41,8 @@ DEFAULT_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
 #: 4: the cache is one file per run (``spectra/<run_id>`` carries the rows).
 #: 5: the spin from the raw channels by comb + joint fit (mvtest.dsp.spin), ``spin_sigma_hz``.
 #:    and the record rms (rms_N/rms_Nm, noise.csv) accumulated in time, beside the PSD integral.
-ALGORITHM_VERSION = 5
+#: 6: a sweep's harmonics carry noise_amplitude and snr_db (its harmonic model, issue 12).
+ALGORITHM_VERSION = 6
 
 
 @dataclass(frozen=True)

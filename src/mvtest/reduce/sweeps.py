@@ -82,6 +82,44 @@ def speed_profile(run: Any, force: np.ndarray) -> dsp_orders.SpeedProfile:
         raise ReduceError(f"run {run.run_id}: sweep speed profile: {exc}") from None
 
 
+#: Noise bins of an order's block spectrum: ±1/4 and ±3/4 order off it (bins ±2 and ±6 at 8
+#: revolutions a block) — two bins from every half order, where a Hann-windowed steady line
+#: (leaking only into the bins ±1 beside it) puts nothing.
+_NOISE_OFFSETS = (-6, -2, 2, 6)
+#: Hann window's equivalent noise bandwidth (bins), periodic window: N Σw² / (Σw)² = 3/2.
+_HANN_ENBW_BINS = 1.5
+
+
+def line_noise(tr: dsp_orders.OrderTracks, orders: Sequence[float]) -> np.ndarray:
+    """Noise amplitude of each COT line estimate, from the rpm–order map beside the order.
+
+    The noise alone would give an amplitude estimate ``Â = 2|X|/Σw`` of mean square
+    ``2 · ENBW · m`` (``m`` the map's mean square per bin of broadband noise there, ENBW = 1.5
+    bins for Hann): the same "amplitude a line of noise would show" as a ladder line's
+    ``noise_amplitude``. ``m`` is the mean of the map's bins ±1/4 and ±3/4 order off the
+    order, in the speed bin of each block.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (loads, orders, blocks), the load's unit.
+    """
+    B = tr.revs_per_block
+    nq = tr.map_orders.size
+    sbin = np.clip(
+        np.searchsorted(tr.map_speed_edges_hz, tr.speed_hz, side="right") - 1,
+        0,
+        tr.map_count.size - 1,
+    )
+    out = np.full((tr.amplitude.shape[0], len(orders), tr.time_s.size), math.nan)
+    for k, o in enumerate(orders):
+        c = int(round(o * B))
+        bins = [c + d for d in _NOISE_OFFSETS if 0 < c + d < nq]
+        ms = np.mean(tr.map_mean_square[:, :, bins], axis=-1)  # (loads, speed bins)
+        out[:, k] = np.sqrt(2.0 * _HANN_ENBW_BINS * ms[:, sbin])
+    return out
+
+
 def _orders(settings: Any, prof: dsp_orders.SpeedProfile, fs: float) -> list[float]:
     top = float(np.max(prof.speed_hz))
     out = []
@@ -165,6 +203,7 @@ def reduce_sweep(
     }
     speed_rpm = tr.speed_hz * 60.0
     sigma_rpm = tr.speed_sigma_hz * 60.0
+    noise_amp = line_noise(tr, orders)
     tracks: list[dict[str, Any]] = []
     harm: list[dict[str, Any]] = []
     for i, q in enumerate(qs):
@@ -193,6 +232,9 @@ def reduce_sweep(
                             "phase_deg": float(p_row[b]),
                         }
                     )
+            nz = noise_amp[i, k]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                snr = 20.0 * np.log10(amp / nz)
             for b in range(tr.time_s.size):
                 harm.append(
                     {
@@ -206,7 +248,8 @@ def reduce_sweep(
                         "amplitude": float(amp[b]),
                         "unit": units[q],
                         "phase_deg": float(ph[b]),
-                        "snr_db": math.nan,
+                        "snr_db": float(snr[b]) if np.isfinite(snr[b]) else math.nan,
+                        "noise_amplitude": float(nz[b]),
                         "phase_ref": prof.source,
                         "added_mass_kg": float(m.added_mass_kg),
                         "repeat": int(m.repeat),
@@ -355,13 +398,120 @@ def _sorted(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str, A
     return sorted(rows, key=lambda r: tuple(str(r.get(k, "")) for k in keys))
 
 
-def add_to_tables(tables: dict[str, list[dict[str, Any]]], results: Sequence[Any]) -> None:
+def harmonic_model(
+    sweeps: Sequence[Any], ladder_crit: Sequence[Mapping[str, Any]], settings: Any
+) -> list[dict[str, Any]]:
+    """``harmonic_model.csv`` rows from the sweeps' COT tracks: C Ω² per order and lateral load.
+
+    The ladder's conventions exactly (:func:`mvtest.reduce.campaign.omega2_law_fit`): the
+    blocks whose line stands ``detect_snr_db`` above its noise (:func:`line_noise`), below
+    ``model_speed_fraction × (first critical speed) / max(h, 1)`` — the sweep's own critical
+    speed of the plane's force, else the ladder's of the same configuration — and the lowest
+    speeds on which the Ω² law holds (``model_tolerance`` + 2 × the line's noise). One row per
+    sweep run, load and order with at least two such blocks; ``run_id`` says which run.
+    A sweep that starts above the bound (e.g. a coast-down from above the critical speed
+    ending at 0.5 × it) gives no row, as a ladder without speeds that low.
+    """
+    from mvtest.reduce.campaign import FORCES, omega2_law_fit  # campaign imports this module
+
+    lad: dict[tuple, float] = {}
+    for r in ladder_crit:
+        if r["quantity"] in FORCES and math.isfinite(r["critical_speed_rpm"]):
+            k = (r["system"], r["configuration"], r["added_mass_kg"], r["plane"])
+            lad[k] = min(lad.get(k, math.inf), r["critical_speed_rpm"])
+    rows: list[dict[str, Any]] = []
+    for res in sorted(sweeps, key=lambda r: r.run_id):
+        own: dict[str, float] = {}
+        for r in res.sweep.get("critical_speeds", []):
+            if r["quantity"] in FORCES and math.isfinite(r["critical_speed_rpm"]):
+                own[r["plane"]] = min(own.get(r["plane"], math.inf), r["critical_speed_rpm"])
+        lines: dict[tuple, list[dict[str, Any]]] = {}
+        for h in res.sweep.get("harmonics", []):
+            if h["quantity"] in PLANE_OF:
+                lines.setdefault((h["quantity"], float(h["order"])), []).append(h)
+        for (q, order), hs in sorted(lines.items()):
+            hs = sorted(hs, key=lambda h: h["speed_rpm"])
+            h0 = hs[0]
+            plane = PLANE_OF[q]
+            key = (h0["system"], h0["configuration"], h0["added_mass_kg"], plane)
+            crit = own.get(plane, lad.get(key))
+            fit = omega2_law_fit(
+                np.array([h["speed_rpm"] for h in hs]),
+                np.array([h["amplitude"] for h in hs]),
+                np.array([h.get("snr_db", math.nan) for h in hs], dtype=float),
+                np.array([h.get("noise_amplitude", math.nan) for h in hs], dtype=float),
+                crit,
+                order,
+                settings,
+            )
+            if fit is None:
+                continue
+            rows.append(
+                {
+                    "configuration": h0["configuration"],
+                    "plane": plane,
+                    "quantity": q,
+                    "order": order,
+                    "C": fit["C"],
+                    "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
+                    "max_speed_rpm": fit["max_speed_rpm"],
+                    "r2": fit["r2"],
+                    "n_points": fit["n_points"],
+                    "system": h0["system"],
+                    "added_mass_kg": h0["added_mass_kg"],
+                    "min_speed_rpm": fit["min_speed_rpm"],
+                    "bound": fit["bound"],
+                    "median_snr_db": fit["median_snr_db"],
+                    "source": SOURCE_SWEEP,
+                    "run_id": res.run_id,
+                }
+            )
+    return rows
+
+
+def _insert_after_ladder(ladder: list[dict[str, Any]], add: list[dict[str, Any]]) -> list:
+    """The ladder's rows in their order, each of ``add`` right after the last of its own.
+
+    Its own: the same system, configuration, added mass, load and order (else at the end).
+    """
+
+    def key(r):
+        return (r["system"], r["configuration"], r["added_mass_kg"], r["quantity"], r["order"])
+
+    last = {key(r): i for i, r in enumerate(ladder)}
+    after: dict[int, list[dict[str, Any]]] = {}
+    for r in add:
+        after.setdefault(last.get(key(r), len(ladder)), []).append(r)
+    out = []
+    for i, r in enumerate(ladder):
+        out.append(r)
+        out.extend(after.get(i, []))
+    out.extend(after.get(len(ladder), []))
+    return out
+
+
+def add_to_tables(
+    tables: dict[str, list[dict[str, Any]]], results: Sequence[Any], settings: Any = None
+) -> None:
     """Label the ladder's rows ``source = ladder`` and add the sweeps' rows and tables.
 
-    ``harmonics``, ``critical_speeds`` and ``campbell_test`` get the sweeps' rows beside the
-    ladder's (``source`` says which); ``order_tracks`` and ``sweep_maps`` are the sweeps' own.
+    ``harmonics``, ``critical_speeds``, ``campbell_test`` and ``harmonic_model`` get the
+    sweeps' rows beside the ladder's (``source`` says which); ``order_tracks`` and
+    ``sweep_maps`` are the sweeps' own. ``settings`` (the harmonic model's bounds) defaults
+    to :class:`~mvtest.reduce.settings.ReduceSettings`'s.
     """
     sweeps = [r for r in results if getattr(r, "sweep", None)]
+    if settings is None:
+        from mvtest.reduce.settings import ReduceSettings
+
+        settings = ReduceSettings()
+    ladder_crit = list(tables.get("critical_speeds", []))
+    for row in tables.get("harmonic_model", []):
+        row["source"] = SOURCE_LADDER
+    if "harmonic_model" in tables and sweeps:
+        tables["harmonic_model"] = _insert_after_ladder(
+            tables["harmonic_model"], harmonic_model(sweeps, ladder_crit, settings)
+        )
     for name in ("harmonics", "critical_speeds"):
         for row in tables[name]:
             row["source"] = SOURCE_LADDER
