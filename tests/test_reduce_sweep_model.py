@@ -200,3 +200,89 @@ def test_sweep_starting_above_the_bound_gives_no_row():
     (row,) = sweeps.harmonic_model([res], [], ReduceSettings())
     assert float(row["C"]) == pytest.approx(1e-6, rel=1e-12)
     assert row["n_points"] == 40 and row["source"] == "sweep"
+
+
+def _assert_same(a, b, path=""):
+    """Nested rows/arrays equal: numbers to 1e-12 relative (rounding of a sum's order)."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for k in a:
+            _assert_same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same(x, y, f"{path}[{i}]")
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-300, equal_nan=True, err_msg=path)
+    elif isinstance(a, float):
+        assert (math.isnan(a) and math.isnan(b)) or b == pytest.approx(a, rel=1e-12, abs=1e-300), (
+            path,
+            a,
+            b,
+        )
+    else:
+        assert a == b, path
+
+
+@pytest.mark.parametrize("tacho", [True, False])
+def test_streamed_sweep_equals_in_memory(tmp_path, tacho):
+    from mvtest.io.store import Store
+    from mvtest.reduce import sweeps
+
+    run = law_sweep("law-stream", tacho=tacho)
+    root = make_store(tmp_path / "st", [run])
+    chunk = 5000  # 2.4 s of an 40 s record; a block of 8 revs at 300 rpm is 1.6 s
+    with Store.open(root) as st:
+        mem = sweeps.reduce_sweep(st.read_run("law-stream"), RIG, SET)
+        seen = []
+        real = sweeps.ChunkedChannels
+
+        class Spy(real):
+            def __init__(self, *a, **k):
+                super().__init__(*a, **k)
+                seen.append(self)
+
+        sweeps.ChunkedChannels = Spy
+        try:
+            streamed = sweeps.reduce_sweep_streamed(st, "law-stream", RIG, SET, chunk)
+        finally:
+            sweeps.ChunkedChannels = real
+    assert streamed[0]["profile"]["speed_source"] == ("tacho" if tacho else "vibration")
+    _assert_same(mem, streamed)
+    # memory: never more than a few chunks of the 81920-sample record held (the kernels'
+    # requests are a chunk, doubled when a block is longer; plus the store block read)
+    assert seen and max(s.peak_samples for s in seen) <= 3 * chunk
+
+
+def test_streamed_sweep_through_reduce_store(tmp_path, monkeypatch):
+    # reduce with --chunk-samples: the sweep takes the streamed path, same tables
+    from mvtest.reduce import sweeps
+
+    runs = [law_sweep("law-cs")]
+    a = make_store(tmp_path / "a", runs)
+    b = make_store(tmp_path / "b", runs)
+    reduce_store(a, settings=SET)
+    calls = []
+    real = sweeps.reduce_sweep_streamed
+
+    def spy(*args, **kw):
+        calls.append(args[1])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(sweeps, "reduce_sweep_streamed", spy)
+    reduce_store(b, settings=SET, chunk_samples=4096)
+    assert calls == ["law-cs"]
+    for name in ("order_tracks", "harmonic_model", "critical_speeds", "sweep_maps"):
+        ra, rb = _rows(a / "reduced" / f"{name}.csv"), _rows(b / "reduced" / f"{name}.csv")
+        assert len(ra) == len(rb) > 0 or name == "critical_speeds", name
+        for x, y in zip(ra, rb, strict=True):
+            assert x.keys() == y.keys()
+            for k in x:
+                try:
+                    fx, fy = float(x[k]), float(y[k])
+                except ValueError:
+                    assert x[k] == y[k], (name, k)
+                    continue
+                assert (math.isnan(fx) and math.isnan(fy)) or fy == pytest.approx(
+                    fx, rel=1e-12, abs=1e-300
+                ), (name, k)

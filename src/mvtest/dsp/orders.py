@@ -820,45 +820,114 @@ def vold_kalman_order(
     :func:`vold_kalman_weight`. Response to a line ``Δf`` off the order:
     :func:`vold_kalman_response`.
     """
-    from scipy.linalg import solveh_banded  # the sweep path only
-
-    fs = check_fs(fs_hz)
     y = as_signal(x, "x")
     if y.ndim != 1:
         raise DspError(f"x must be one channel (n,), got shape {y.shape}")
-    o = check_positive("order", order)
+    ((env,),) = vold_kalman_orders(
+        y, fs_hz, profile, (order,), bandwidth_hz=bandwidth_hz, difference_order=difference_order
+    )
+    return env
+
+
+def vold_kalman_orders(
+    x,
+    fs_hz: float,
+    profile: SpeedProfile,
+    orders: Sequence[float],
+    *,
+    bandwidth_hz: float = 1.0,
+    difference_order: int = 2,
+    chunk_samples: int = 1 << 19,
+) -> list[list[OrderEnvelope]]:
+    """:func:`vold_kalman_order` of several channels and orders in one pass over the record.
+
+    Parameters
+    ----------
+    x : array_like or sliceable
+        ``(channels, n)`` or ``(n,)`` samples, read ``chunk_samples`` at a time (only a chunk
+        and the decimated envelopes are in memory).
+    fs_hz, profile, bandwidth_hz, difference_order
+        As :func:`vold_kalman_order`.
+    orders : sequence of float
+        The orders extracted (each alone, as :func:`vold_kalman_order`).
+    chunk_samples : int
+        Samples read at a time (memory bound; the result does not depend on it beyond
+        rounding).
+
+    Returns
+    -------
+    list of list of OrderEnvelope
+        ``[channel][order]``.
+
+    Notes
+    -----
+    The 3-stage boxcar decimator is applied as the one FIR it is (the boxcar convolved with
+    itself three times, ``3q − 2`` taps) evaluated at the kept samples only: output ``j`` is
+    ``Σ_k Z[j + k] · h_k`` with ``Z`` the demodulated record in rows of ``q`` samples and
+    ``h_k`` the taps ``kq … kq + q − 1`` — so a chunk needs the two rows after it, no state.
+    All channels and orders share one banded factorisation (one solve, many right-hand sides).
+    """
+    from scipy.linalg import solveh_banded  # the sweep path only
+
+    fs = check_fs(fs_hz)
+    one = np.ndim(x) == 1
+    n = int(np.shape(x)[-1])
+    nch = 1 if one else int(np.shape(x)[0])
+    ords = np.array([check_positive("order", o) for o in orders], dtype=float)
     bw = check_positive("bandwidth_hz", bandwidth_hz)
     if difference_order not in (2, 3):
         raise DspError(f"difference_order must be 2 or 3, got {difference_order!r}")
     p = int(difference_order)
     q = _vk_decimation(fs, bw)
-    n = y.size
     nd = (n - _VK_CIC_STAGES * (q - 1)) // q
     if nd <= 4 * p:
         raise DspError(
             f"x has {n} samples; Vold-Kalman at {bw:g} Hz needs more than "
             f"{4 * p * q + _VK_CIC_STAGES * (q - 1)}"
         )
-    theta = profile.angle_at(np.arange(n) / fs)
-    z = y * np.exp(-1j * o * theta)
-    for _ in range(_VK_CIC_STAGES if q > 1 else 0):  # moving means of q samples (valid part)
-        c = np.concatenate([[0.0], np.cumsum(z)])
-        z = (c[q:] - c[:-q]) / q
-    z = z[::q][:nd]
+    taps = np.ones(1)
+    for _ in range(_VK_CIC_STAGES if q > 1 else 0):
+        taps = np.convolve(taps, np.ones(q) / q)
+    h = np.zeros(_VK_CIC_STAGES * q)
+    h[: taps.size] = taps
+    hk = h.reshape(_VK_CIC_STAGES, q)
+    extra = _VK_CIC_STAGES - 1  # rows of q samples each output needs after its own
+    z = np.empty((nch, ords.size, nd), dtype=complex)
+    per = max(1, int(chunk_samples) // q)  # outputs per chunk
+    for j0 in range(0, nd, per):
+        j1 = min(nd, j0 + per)
+        a, b = j0 * q, (j1 + extra) * q
+        blk = np.asarray(x[..., a : min(b, n)], dtype=float)
+        blk = blk[None, :] if one else blk
+        theta = profile.angle_at(np.arange(a, a + blk.shape[-1]) / fs)
+        zz = blk[:, None, :] * np.exp(-1j * ords[:, None] * theta[None, :])
+        if zz.shape[-1] < b - a:  # the taps past the record are zero: pad with anything
+            zz = np.concatenate(
+                [zz, np.zeros(zz.shape[:-1] + (b - a - zz.shape[-1],), dtype=complex)], axis=-1
+            )
+        rows = zz.reshape(nch, ords.size, j1 - j0 + extra, q)
+        acc = rows[:, :, : j1 - j0] @ hk[0]
+        for k in range(1, _VK_CIC_STAGES):
+            acc += rows[:, :, k : k + j1 - j0] @ hk[k]
+        z[:, :, j0:j1] = acc
     t = (np.arange(nd) * q + (_VK_CIC_STAGES * (q - 1) / 2.0 if q > 1 else 0.0)) / fs
     r2 = vold_kalman_weight(bw, fs / q, p)
     # DᵀD of the p-th difference operator ((nd − p) × nd), upper banded form for solveh_banded
     coef = np.array([1.0, -2.0, 1.0]) if p == 2 else np.array([-1.0, 3.0, -3.0, 1.0])
     ab = np.zeros((p + 1, nd))
-    rows = nd - p
+    nrow = nd - p
     for i in range(p + 1):  # diagonal offset i: Σ_j c_j c_{j+i} over the rows touching both
-        s = np.zeros(nd - i)
+        sd = np.zeros(nd - i)
         for j in range(p + 1 - i):
-            s[j : j + rows] += coef[j] * coef[j + i]
-        ab[p - i, i:] = r2 * s
+            sd[j : j + nrow] += coef[j] * coef[j + i]
+        ab[p - i, i:] = r2 * sd
     ab[p] += 1.0
-    half = solveh_banded(ab, np.stack([z.real, z.imag], axis=1), check_finite=False)
-    return OrderEnvelope(t, 2.0 * (half[:, 0] + 1j * half[:, 1]), fs / q, bw)
+    flat = z.reshape(-1, nd)
+    rhs = np.concatenate([flat.real, flat.imag]).T  # (nd, 2 × channels × orders)
+    half = solveh_banded(ab, rhs, check_finite=False)
+    m = flat.shape[0]
+    env = 2.0 * (half[:, :m] + 1j * half[:, m:]).T.reshape(nch, ords.size, nd)
+    return [[OrderEnvelope(t, env[c, k], fs / q, bw) for k in range(ords.size)] for c in range(nch)]
 
 
 # ---------------------------------------------------------------------------------------------

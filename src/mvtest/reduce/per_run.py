@@ -324,7 +324,9 @@ def reduce_run(
     if info["kind"] == "sweep":  # issue 12: order analysis (mvtest.reduce.sweeps)
         from mvtest.reduce import sweeps
 
-        sweeps.attach(res, run if run is not None else store.read_run(run_id), rig, settings)
+        sweeps.attach(
+            res, run, rig, settings, store=store, run_id=run_id, chunk_samples=chunk_samples
+        )
     return res
 
 

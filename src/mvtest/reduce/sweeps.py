@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -30,7 +32,7 @@ import numpy as np
 from mvtest.dsp import orders as dsp_orders
 from mvtest.dsp._common import DspError
 from mvtest.errors import ReduceError
-from mvtest.reduce.loads import PLANE_OF, TACHO, run_loads
+from mvtest.reduce.loads import PLANE_OF, TACHO, make_recipe, run_loads
 from mvtest.tables_schema import SCHEMAS
 
 #: Revolutions per COT block (order resolution 1/8) and angle samples per revolution.
@@ -61,25 +63,131 @@ def speed_profile(run: Any, force: np.ndarray) -> dsp_orders.SpeedProfile:
         No tacho pulses and no ``speed_start_rpm``/``speed_end_rpm`` to search the ridge in, or
         the profile cannot be made (the message names the run).
     """
-    m = run.meta
+    tacho = run.channel(TACHO) if run.has_channel(TACHO) else None
+    return _profile(run.run_id, run.meta, float(run.fs_hz), tacho, lambda: force)
+
+
+def _profile(rid: str, m: Any, fs: float, tacho, force, chunk: int | None = None):
+    """:func:`speed_profile` on a tacho (array or sliceable, None without one) and ``force()``.
+
+    ``chunk``: samples read at a time (the kernels' defaults when None).
+    """
+    kw = {} if chunk is None else {"chunk_samples": int(chunk)}
     try:
-        if run.has_channel(TACHO) and np.ptp(run.channel(TACHO)) > 0:
-            return dsp_orders.speed_from_tacho(run.channel(TACHO), run.fs_hz)
+        if tacho is not None and _span(tacho, chunk) > 0:
+            return dsp_orders.speed_from_tacho(tacho, fs, **kw)
         lo, hi = sorted((float(m.speed_start_rpm) / 60.0, float(m.speed_end_rpm) / 60.0))
         if not lo > 0:
             raise ReduceError(
-                f"run {run.run_id}: sweep without a tacho needs speed_start_rpm and "
+                f"run {rid}: sweep without a tacho needs speed_start_rpm and "
                 f"speed_end_rpm > 0 to find its speed from the vibration (got "
                 f"{m.speed_start_rpm:g} and {m.speed_end_rpm:g})"
             )
         return dsp_orders.speed_from_vibration(
-            force,
-            run.fs_hz,
+            force(),
+            fs,
             order=1.0,
             speed_range_hz=(lo * (1 - SPEED_RANGE_MARGIN), hi * (1 + SPEED_RANGE_MARGIN)),
         )
     except DspError as exc:
-        raise ReduceError(f"run {run.run_id}: sweep speed profile: {exc}") from None
+        raise ReduceError(f"run {rid}: sweep speed profile: {exc}") from None
+
+
+def _span(x, chunk: int | None) -> float:
+    """Max − min of a channel (array or sliceable), read ``chunk`` samples at a time."""
+    if isinstance(x, np.ndarray):
+        return float(np.ptp(x)) if x.size else 0.0
+    lo, hi = math.inf, -math.inf
+    step = int(chunk or 1 << 20)
+    for a in range(0, len(x), step):
+        c = np.asarray(x[a : a + step])
+        lo, hi = min(lo, float(c.min())), max(hi, float(c.max()))
+    return hi - lo if hi >= lo else 0.0
+
+
+class ChunkedChannels:
+    """Rows computed from a stored run's channels, sliceable, read in chunks (bounded memory).
+
+    ``x[..., a:b]`` (or ``x[a:b]`` when 1-D) reads forward through
+    :meth:`mvtest.io.store.Store.iter_chunks` and keeps only the samples from the last
+    request's start on (the kernels read forward, stepping back at most a frame); a request
+    before them restarts the read. ``transform`` maps a raw ``(channels, m)`` block to the rows
+    (per sample: chunking does not change a value).
+
+    Parameters
+    ----------
+    store : mvtest.io.store.Store
+    run_id : str
+    channels : sequence of str
+        The stored channels read.
+    n_samples, chunk_samples : int
+    transform : callable, optional
+        Block → rows; identity when None.
+    n_rows : int
+        Rows ``transform`` returns.
+    one : bool
+        1-D: the single row (``x[a:b]``, ``len(x)``).
+    """
+
+    def __init__(
+        self, store, run_id, channels, n_samples, chunk_samples, transform=None, n_rows=1, one=False
+    ):
+        self._store, self._rid, self._channels = store, run_id, list(channels)
+        self._n, self._chunk = int(n_samples), int(chunk_samples)
+        self._transform = transform or (lambda blk: blk)
+        self._rows = int(n_rows)
+        self.ndim = 1 if one else 2
+        self.shape = (self._n,) if one else (self._rows, self._n)
+        self._it = None
+        self._buf = np.empty((self._rows, 0))
+        self._start = 0  # sample index of the buffer's first column
+        self._next = 0  # sample index of the iterator's next block
+        self.restarts = 0  # reads from the start (a kernel's new pass)
+        self.peak_samples = 0  # the most samples ever held: the memory bound, for tests
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _restart(self) -> None:
+        self._it = self._store.iter_chunks(self._rid, self._chunk, self._channels)
+        self._buf = np.empty((self._rows, 0))
+        self._start = self._next = 0
+        self.restarts += 1
+
+    def __getitem__(self, key):
+        sl = key[-1] if isinstance(key, tuple) else key
+        a, b, step = sl.indices(self._n)
+        if step != 1:
+            raise ReduceError(f"run {self._rid}: chunked read needs a unit step, got {step}")
+        if self._it is None or a < self._start:
+            self._restart()
+        drop = min(max(a - self._start, 0), self._buf.shape[1])
+        if drop:
+            self._buf = self._buf[:, drop:]
+            self._start += drop
+        while self._start + self._buf.shape[1] < b and self._next < self._n:
+            first, blk = next(self._it)
+            self._next = first + blk.shape[1]
+            if self._next <= a:  # wholly before the request: not even transformed
+                self._start = self._next
+                continue
+            rows = np.asarray(self._transform(blk), dtype=float)
+            if first < a:
+                rows, first = rows[:, a - first :], a
+            if not self._buf.shape[1]:
+                self._start = first
+            self._buf = np.concatenate([self._buf, rows], axis=1) if self._buf.size else rows
+            self.peak_samples = max(self.peak_samples, self._buf.shape[1])
+        out = self._buf[:, a - self._start : b - self._start]
+        return out[0] if self.ndim == 1 else out
+
+    def row(self, i: int) -> np.ndarray:
+        """The whole row ``i`` in memory (one row of the record: the vibration profile's)."""
+        parts = [
+            np.asarray(self._transform(blk), dtype=float)[i]
+            for _, blk in self._store.iter_chunks(self._rid, self._chunk, self._channels)
+        ]
+        return np.concatenate(parts) if parts else np.empty(0)
 
 
 #: Noise bins of an order's block spectrum: ±1/4 and ±3/4 order off it (bins ±2 and ±6 at 8
@@ -152,15 +260,78 @@ def reduce_sweep(
     arrays : dict
         The maps, for the run's ``spectra/<run_id>`` result (docs/sweeps.md).
     """
-    rid = run.run_id
-    m = run.meta
     loads = run_loads(run, rig, settings.inertia)  # Eq. 28 / Eq. 20 first
     qs = [q for q in loads.values if q not in _ACCEL]
-    lead = qs[0]
-    prof = speed_profile(run, loads.values[lead])
-    fs = float(run.fs_hz)
-    orders = _orders(settings, prof, fs)
     x = np.vstack([loads.values[q] for q in qs])
+    tacho = run.channel(TACHO) if run.has_channel(TACHO) else None
+    src = _Source(run.run_id, run.meta, float(run.fs_hz), x, qs, loads.units, loads.method)
+    return _reduce(src, tacho, lambda: loads.values[qs[0]], settings, None)
+
+
+def reduce_sweep_streamed(
+    store: Any, run_id: str, rig: Mapping[str, Any], settings: Any, chunk_samples: int
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """:func:`reduce_sweep` of a stored run read ``chunk_samples`` at a time (bounded memory).
+
+    The loads are computed chunk by chunk (:class:`ChunkedChannels`) and every kernel reads
+    them in chunks: the tacho's edges, the COT blocks, the rpm–frequency frames, the
+    Vold–Kalman demodulation and decimation (one pass for all loads and orders). Only a chunk,
+    the per-block results and the decimated envelopes are in memory — except without a tacho,
+    where the lead force is held whole for the ridge (one row of the record). Same results as
+    :func:`reduce_sweep` to rounding (tests/test_reduce_sweep_model.py).
+    """
+    info = store.run_info(run_id)
+    names = [c["name"] for c in info["channels"]]
+    recipe = make_recipe(run_id, info["system"], info["plane"], names, rig, settings.inertia)
+    qs = [q for q in recipe.quantities if q not in _ACCEL]
+    idx = [recipe.quantities.index(q) for q in qs]
+    n = int(info["n_samples"])
+
+    def loads_of(blk):
+        return recipe.apply(blk)[0][idx]
+
+    x = ChunkedChannels(store, run_id, recipe.channels, n, chunk_samples, loads_of, len(qs))
+    tacho = (
+        ChunkedChannels(store, run_id, [TACHO], n, chunk_samples, one=True)
+        if TACHO in names
+        else None
+    )
+    meta = SimpleNamespace(
+        **{
+            k: info.get(k, d)
+            for k, d in (
+                ("system", ""),
+                ("configuration", ""),
+                ("plane", ""),
+                ("kind", "sweep"),
+                ("speed_start_rpm", 0.0),
+                ("speed_end_rpm", 0.0),
+                ("added_mass_kg", 0.0),
+                ("repeat", 1),
+            )
+        }
+    )
+    src = _Source(run_id, meta, float(info["fs_hz"]), x, qs, recipe.units(), recipe.method)
+    return _reduce(src, tacho, lambda: x.row(0), settings, int(chunk_samples))
+
+
+@dataclass(frozen=True)
+class _Source:
+    run_id: str
+    meta: Any
+    fs_hz: float
+    x: Any  # (loads, n) array or ChunkedChannels
+    quantities: list[str]
+    units: Mapping[str, str]
+    load_method: str
+
+
+def _reduce(src: _Source, tacho, lead, settings: Any, chunk: int | None):
+    rid, m, fs, x, qs = src.run_id, src.meta, src.fs_hz, src.x, src.quantities
+    kw = {} if chunk is None else {"chunk_samples": chunk}
+    prof = _profile(rid, m, fs, tacho, lead, chunk)
+    orders = _orders(settings, prof, fs)
+    n = int(np.shape(x)[-1])
     step_hz = MAP_SPEED_STEP_RPM / 60.0
     lo_hz = math.floor(float(np.min(prof.speed_hz)) / step_hz) * step_hz
     hi_hz = math.ceil(float(np.max(prof.speed_hz)) / step_hz) * step_hz
@@ -176,26 +347,29 @@ def reduce_sweep(
             revs_per_block=REVS_PER_BLOCK,
             samples_per_rev=SAMPLES_PER_REV,
             speed_edges_hz=edges,
+            **kw,
         )
         nperseg = int(2 ** round(math.log2(max(fs * 0.5, 64.0))))
+        nperseg = min(nperseg, n)
+        frames = {} if chunk is None else {"chunk_frames": max(1, 2 * chunk // nperseg)}
         fmap = dsp_orders.rpm_frequency_map(
-            x, fs, prof, nperseg=min(nperseg, x.shape[1]), speed_edges_hz=edges
+            x, fs, prof, nperseg=nperseg, speed_edges_hz=edges, **frames
+        )
+        vk = dsp_orders.vold_kalman_orders(
+            x,
+            fs,
+            prof,
+            orders,
+            bandwidth_hz=VK_BANDWIDTH_HZ,
+            difference_order=VK_DIFFERENCE_ORDER,
+            **kw,
         )
         envs = {
-            (q, o): dsp_orders.vold_kalman_order(
-                x[i],
-                fs,
-                prof,
-                o,
-                bandwidth_hz=VK_BANDWIDTH_HZ,
-                difference_order=VK_DIFFERENCE_ORDER,
-            ).at(tr.time_s)
-            for i, q in enumerate(qs)
-            for o in orders
+            (q, o): vk[i][k].at(tr.time_s) for i, q in enumerate(qs) for k, o in enumerate(orders)
         }
     except DspError as exc:
         raise ReduceError(f"run {rid}: sweep order analysis: {exc}") from None
-    units = loads.units
+    units = src.units
     common = {
         "run_id": rid,
         "system": m.system,
@@ -254,7 +428,7 @@ def reduce_sweep(
                         "added_mass_kg": float(m.added_mass_kg),
                         "repeat": int(m.repeat),
                         "kind": m.kind,
-                        "load_method": loads.method,
+                        "load_method": src.load_method,
                         "method": "cot",
                         "time_s": float(tr.time_s[b]),
                     }
@@ -381,13 +555,29 @@ def reduce_sweep(
     return payload, arrays
 
 
-def attach(res: Any, run: Any, rig: Mapping[str, Any], settings: Any) -> None:
+def attach(
+    res: Any,
+    run: Any,
+    rig: Mapping[str, Any],
+    settings: Any,
+    *,
+    store: Any = None,
+    run_id: str | None = None,
+    chunk_samples: int | None = None,
+) -> None:
     """Add a sweep run's order analysis to its :class:`~mvtest.reduce.per_run.RunResult`.
 
+    ``run`` in memory, or None with ``store`` and ``run_id``: then read whole, or in chunks of
+    ``chunk_samples`` when that is shorter than the run (:func:`reduce_sweep_streamed`).
     The sweep's Campbell points are its resonance crossings (the whole-record PSD's peaks are
     lines smeared over the sweep, not modes): ``res.peaks`` is replaced by them.
     """
-    payload, arrays = reduce_sweep(run, rig, settings)
+    if run is not None:
+        payload, arrays = reduce_sweep(run, rig, settings)
+    elif chunk_samples is not None and chunk_samples < int(store.run_info(run_id)["n_samples"]):
+        payload, arrays = reduce_sweep_streamed(store, run_id, rig, settings, int(chunk_samples))
+    else:
+        payload, arrays = reduce_sweep(store.read_run(run_id), rig, settings)
     res.sweep = payload
     res.peaks = list(payload["peaks"])
     res.row.update(payload["profile"])
