@@ -115,8 +115,7 @@ SET = ReduceSettings(inertia="system", orders=(1.0, 2.0))
 @pytest.fixture(scope="module")
 def reduced(tmp_path_factory):
     root = tmp_path_factory.mktemp("sweep") / "store"
-    # (the store keeps speed_start_rpm/speed_end_rpm once s-sim's store support is merged;
-    # until then the tacho-less sweep is reduced in memory, test_sweep_without_tacho_…)
+    # (the tacho-less sweep through the store: test_sweep_without_tacho_through_the_store)
     runs = [sweep_run(), seismic_run("flex-yz-1200", speed_rpm=1200.0, configuration="flex")]
     make_store(root, runs)
     summary = reduce_store(root, settings=SET)
@@ -307,6 +306,31 @@ def test_sweep_without_tacho_speed_from_the_vibration():
     off = np.abs(sp - 3000.0) > 600.0
     assert np.max(np.abs(amp[off] / TWO[0] - 1)) < 0.01
     assert np.max(np.abs(amp / TWO[0] - 1)) < 0.05
+
+
+@pytest.mark.parametrize("chunk", [None, 8192])
+def test_sweep_without_tacho_through_the_store(tmp_path, chunk):
+    # the store keeps speed_start_rpm/speed_end_rpm: a tacho-less sweep is reduced from it,
+    # in memory and streamed (chunk of 4 s of the 30 s record), speed from the 1× ridge
+    root = make_store(tmp_path / "st", [sweep_run("coast-bare", tacho=False)])
+    summary = reduce_store(root, settings=SET, chunk_samples=chunk)
+    assert summary.failed == []
+    (run,) = [r for r in _rows(root / "reduced" / "runs.csv") if r["run_id"] == "coast-bare"]
+    assert run["speed_source"] == "vibration"
+    # the profile's first knot: the first ridge frame's centre (8 revs, then 9 frames'
+    # smoothing), within the sweep's first 0.8 s (2 Hz/s: 96 rpm)
+    assert 60 * F_START - 96 < float(run["speed_start_measured_rpm"]) <= 60 * F_START
+    rows = _rows(root / "reduced" / "critical_speeds.csv")
+    (r,) = [r for r in rows if r["run_id"] == "coast-bare" and r["quantity"] == "Fy"]
+    assert r["source"] == "sweep" and r["method"] == "sdof-fit-1x+sweep-rate"
+    truth = _truth_rpm()
+    assert abs(float(r["critical_speed_rpm"]) - truth) < 10.0  # the issue's target
+    # the coast-down's lag reported (without a tacho the ridge's phase through the mode
+    # biases the speed there, docs/sweeps.md: measured 2996 rpm uncompensated, 3009 corrected)
+    unc, crit = float(r["uncompensated_critical_speed_rpm"]), float(r["critical_speed_rpm"])
+    assert float(r["sweep_shift_rpm"]) == pytest.approx(unc - crit, rel=1e-9)
+    assert float(r["sweep_shift_rpm"]) < 0
+    assert r["sweep_correction_reliable"] == "true"
 
 
 def test_tables_rebuilt_from_the_cache_are_identical(reduced, tmp_path):
