@@ -41,19 +41,32 @@ def _tacho(th, f_top):
     return np.where(frac < 0.3, 5.0 * ramp, 0.0)
 
 
-def law_sweep(run_id="law-coast", *, tacho=True, seed=5, configuration="law", noise=NOISE) -> Run:
+def law_sweep(
+    run_id="law-coast",
+    *,
+    tacho=True,
+    seed=5,
+    configuration="law",
+    noise=NOISE,
+    plane="yz",
+    scale=1.0,
+    shift=0.0,
+) -> Run:
+    """The coast-down of exact C Ω² laws, as a stored seismic run of ``plane``; the plane's
+    lateral loads are ``scale`` × the laws, their phases ``shift`` (rad) later per order."""
     n = int(DURATION * FS)
     t = np.arange(n) / FS
     th, f = _theta(t)
     w2 = (2 * np.pi * f) ** 2
     rng = np.random.default_rng(seed)
-    F = sum(c * w2 * np.cos(h * th + p) for h, (c, p) in C_FORCE.items())
+    F = scale * sum(c * w2 * np.cos(h * th + p + h * shift) for h, (c, p) in C_FORCE.items())
     F = F + noise * rng.normal(size=n)
-    M = sum(c * w2 * np.cos(h * th + p) for h, (c, p) in C_MOMENT.items())
+    M = scale * sum(c * w2 * np.cos(h * th + p + h * shift) for h, (c, p) in C_MOMENT.items())
     M = M + 0.1 * noise * rng.normal(size=n)
     s = RIG["seismic"]
+    m_rig = M if plane == "yz" else -M  # the xz plane's Eq. 28 moment is −My
     acc = dsp_loads.seismic_accelerations(
-        F, M, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"], s["d3_m"]
+        F, m_rig, s["Ms_kg"], s["Isxx_kg_m2"], s["d1_m"], s["d2_m"], s["d3_m"]
     )
     rows = list(acc)
     chans = [
@@ -67,7 +80,7 @@ def law_sweep(run_id="law-coast", *, tacho=True, seed=5, configuration="law", no
         "sweep",
         "seismic",
         0.0,
-        "yz",
+        plane,
         configuration,
         speed_start_rpm=RPM_START,
         speed_end_rpm=RPM_END,
@@ -286,3 +299,36 @@ def test_streamed_sweep_through_reduce_store(tmp_path, monkeypatch):
                 assert (math.isnan(fx) and math.isnan(fy)) or fy == pytest.approx(
                     fx, rel=1e-12, abs=1e-300
                 ), (name, k)
+
+
+def test_sweep_orbits_from_two_planes(tmp_path):
+    # a coast-down per plane, both tacho-referenced: Fx = A cos(θ + φ), Fy = B cos(θ + φ − π/2)
+    # (B = 0.6 A) is a forward ellipse of semi-axes A and B along x (force_orbit's closed form:
+    # F₊ = (A + B)/2 e^{iφ}, F₋ = (A − B)/2 e^{iφ}); the y track interpolated at the x blocks
+    runs = [
+        law_sweep("orb-xz", plane="xz", seed=7),
+        law_sweep("orb-yz", plane="yz", seed=8, scale=0.6, shift=-math.pi / 2),
+    ]
+    root = make_store(tmp_path / "st", runs)
+    reduce_store(root, settings=SET)
+    rows = [r for r in _rows(root / "reduced" / "orbits.csv") if r["source"] == "sweep"]
+    force = [r for r in rows if r["quantity"] == "force"]
+    assert force and {r["run_id"] for r in force} == {"orb-xz + orb-yz"}
+    assert {r["phase_ref"] for r in force} == {"tacho"}
+    sp = np.array([float(r["speed_rpm"]) for r in force])
+    law = C_FORCE[1.0][0] * (2 * np.pi * sp / 60.0) ** 2
+    # the COT 1× within 0.1 % a block, the interpolation between blocks ~40 rpm apart of a
+    # smooth Ω² law: (Δ/Ω)²/8 < 1e-4 — plus the noise on a block's amplitude,
+    # σ_n = σ √(4/512) (test_sweep_harmonics_carry_noise_and_snr): 2e-3 + 4 σ_n
+    sig = NOISE * math.sqrt(4.0 / 512)
+    for key, frac in (("semi_major", 1.0), ("semi_minor", 0.6)):
+        got = np.array([float(r[key]) for r in force])
+        assert np.all(np.abs(got - frac * law) <= 2e-3 * frac * law + 4 * sig), key
+    assert np.max(np.abs([float(r["orientation_deg"]) for r in force])) < 1.0
+    assert {r["direction"] for r in force} == {"forward"}
+    moment = [r for r in rows if r["quantity"] == "moment"]
+    sp = np.array([float(r["speed_rpm"]) for r in moment])
+    law = C_MOMENT[1.0][0] * (2 * np.pi * sp / 60.0) ** 2
+    for key, frac in (("semi_major", 1.0), ("semi_minor", 0.6)):
+        got = np.array([float(r[key]) for r in moment])
+        assert np.all(np.abs(got - frac * law) <= 2e-3 * frac * law + 0.4 * sig), key

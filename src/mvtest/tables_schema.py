@@ -269,6 +269,7 @@ SCHEMAS: dict[str, TableSchema] = {
                 _f("orientation_deg", "deg"),
                 _s("direction"),
             ),
+            (_SOURCE, _s("run_id")),  # issue 12: a sweep's 1× orbits name their run(s)
             sort_keys=("system", "configuration", "order", "quantity", "speed_rpm"),
         ),
         TableSchema(

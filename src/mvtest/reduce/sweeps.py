@@ -659,6 +659,83 @@ def harmonic_model(
     return rows
 
 
+#: The lateral pairs of an orbit: x and y load of each kind.
+_ORBIT_PAIRS = {"force": ("Fx", "Fy"), "moment": ("Mx", "My")}
+
+
+def orbits(sweeps: Sequence[Any]) -> list[dict[str, Any]]:
+    """``orbits.csv`` rows from the sweeps' COT 1× tracks: the 1× ellipse against speed.
+
+    The x and y loads of a kind (``Fx``/``Fy``, ``Mx``/``My``) of one system, configuration
+    and added mass: from one run (a Kistler sweep: block by block), or from two runs (a
+    seismic sweep per plane) with the y track's complex amplitude interpolated (real and
+    imaginary parts, linear in speed) at the x track's block speeds inside both runs' range.
+    The ellipse (:func:`mvtest.dsp.campaign.force_orbit`) needs both phases on one origin:
+    one run, or both tacho-referenced (``phase_ref``); else its axes are NaN, as the
+    ladder's. ``run_id`` names the run(s) (``x run + y run``).
+    """
+    from mvtest.dsp import campaign as dsp_camp
+
+    tracks: dict[tuple, dict[str, list]] = {}
+    for res in sorted(sweeps, key=lambda r: r.run_id):
+        for h in res.sweep.get("harmonics", []):
+            if float(h["order"]) != 1.0 or h["quantity"] not in PLANE_OF:
+                continue
+            k = (h["system"], h["configuration"], h["added_mass_kg"], h["quantity"])
+            tracks.setdefault(k, {}).setdefault(res.run_id, []).append(h)
+    rows: list[dict[str, Any]] = []
+    for sysconf in sorted({k[:3] for k in tracks}, key=str):
+        for kind, (qx, qy) in _ORBIT_PAIRS.items():
+            bx, by = tracks.get((*sysconf, qx), {}), tracks.get((*sysconf, qy), {})
+            same = sorted(set(bx) & set(by))
+            pairs = [(r, r) for r in same] or list(zip(sorted(bx), sorted(by), strict=False))
+            for rx, ry in pairs:
+                hx = sorted(bx[rx], key=lambda h: h["speed_rpm"])
+                hy = sorted(by[ry], key=lambda h: h["speed_rpm"])
+                sx = np.array([h["speed_rpm"] for h in hx])
+                zx = np.array(
+                    [h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"])) for h in hx]
+                )
+                sy = np.array([h["speed_rpm"] for h in hy])
+                zy = np.array(
+                    [h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"])) for h in hy]
+                )
+                if rx == ry:
+                    phase_ref = "same run"
+                else:
+                    inside = (sx >= sy[0]) & (sx <= sy[-1])
+                    sx, zx = sx[inside], zx[inside]
+                    zy = np.interp(sx, sy, zy.real) + 1j * np.interp(sx, sy, zy.imag)
+                    both = all(h["phase_ref"] == "tacho" for h in (hx[0], hy[0]))
+                    phase_ref = "tacho" if both else "none (orientation and direction meaningless)"
+                shared = not phase_ref.startswith("none")
+                for sp, x, y in zip(sx, zx, zy, strict=True):
+                    ob = dsp_camp.force_orbit(x, y)
+                    rows.append(
+                        {
+                            "configuration": sysconf[1],
+                            "speed_rpm": float(sp),
+                            "order": 1.0,
+                            "quantity": kind,
+                            "x_amplitude": float(abs(x)),
+                            "x_phase_deg": float(np.angle(x, deg=True)),
+                            "y_amplitude": float(abs(y)),
+                            "y_phase_deg": float(np.angle(y, deg=True)),
+                            "semi_major": ob.semi_major if shared else math.nan,
+                            "semi_minor": ob.semi_minor if shared else math.nan,
+                            "orientation_deg": ob.orientation_deg if shared else math.nan,
+                            "direction": ob.direction if shared else "",
+                            "system": sysconf[0],
+                            "added_mass_kg": sysconf[2],
+                            "phase_ref": phase_ref,
+                            "unit": hx[0]["unit"],
+                            "source": SOURCE_SWEEP,
+                            "run_id": rx if rx == ry else f"{rx} + {ry}",
+                        }
+                    )
+    return rows
+
+
 def _insert_after_ladder(ladder: list[dict[str, Any]], add: list[dict[str, Any]]) -> list:
     """The ladder's rows in their order, each of ``add`` right after the last of its own.
 
@@ -702,6 +779,10 @@ def add_to_tables(
         tables["harmonic_model"] = _insert_after_ladder(
             tables["harmonic_model"], harmonic_model(sweeps, ladder_crit, settings)
         )
+    for row in tables.get("orbits", []):
+        row["source"] = SOURCE_LADDER
+    if "orbits" in tables and sweeps:
+        tables["orbits"] = tables["orbits"] + orbits(sweeps)  # after the ladder's, by speed
     for name in ("harmonics", "critical_speeds"):
         for row in tables[name]:
             row["source"] = SOURCE_LADDER
