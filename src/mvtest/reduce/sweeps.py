@@ -736,25 +736,18 @@ def orbits(sweeps: Sequence[Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def _insert_after_ladder(ladder: list[dict[str, Any]], add: list[dict[str, Any]]) -> list:
-    """The ladder's rows in their order, each of ``add`` right after the last of its own.
-
-    Its own: the same system, configuration, added mass, load and order (else at the end).
-    """
+def _key_sorted(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str, Any]]:
+    """Stable sort by ``keys``: numbers as numbers (speeds), the rest as text."""
 
     def key(r):
-        return (r["system"], r["configuration"], r["added_mass_kg"], r["quantity"], r["order"])
+        out = []
+        for k in keys:
+            v = r.get(k, "")
+            num = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+            out.append((0, float(v), "") if num else (1, 0.0, str(v)))
+        return tuple(out)
 
-    last = {key(r): i for i, r in enumerate(ladder)}
-    after: dict[int, list[dict[str, Any]]] = {}
-    for r in add:
-        after.setdefault(last.get(key(r), len(ladder)), []).append(r)
-    out = []
-    for i, r in enumerate(ladder):
-        out.append(r)
-        out.extend(after.get(i, []))
-    out.extend(after.get(len(ladder), []))
-    return out
+    return sorted(rows, key=key)
 
 
 def add_to_tables(
@@ -775,14 +768,16 @@ def add_to_tables(
     ladder_crit = list(tables.get("critical_speeds", []))
     for row in tables.get("harmonic_model", []):
         row["source"] = SOURCE_LADDER
-    if "harmonic_model" in tables and sweeps:
-        tables["harmonic_model"] = _insert_after_ladder(
-            tables["harmonic_model"], harmonic_model(sweeps, ladder_crit, settings)
-        )
     for row in tables.get("orbits", []):
         row["source"] = SOURCE_LADDER
-    if "orbits" in tables and sweeps:
-        tables["orbits"] = tables["orbits"] + orbits(sweeps)  # after the ladder's, by speed
+    # in the tables' key order (the ladder's rows are in it already: a stable sort keeps them
+    # where they are; a sweep's row comes after the ladder's of equal keys)
+    for name, add in (
+        ("harmonic_model", lambda: harmonic_model(sweeps, ladder_crit, settings)),
+        ("orbits", lambda: orbits(sweeps)),
+    ):
+        if name in tables and sweeps:
+            tables[name] = _key_sorted(tables[name] + add(), SCHEMAS[name].sort_keys)
     for name in ("harmonics", "critical_speeds"):
         for row in tables[name]:
             row["source"] = SOURCE_LADDER
