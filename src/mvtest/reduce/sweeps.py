@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -30,7 +32,7 @@ import numpy as np
 from mvtest.dsp import orders as dsp_orders
 from mvtest.dsp._common import DspError
 from mvtest.errors import ReduceError
-from mvtest.reduce.loads import PLANE_OF, TACHO, run_loads
+from mvtest.reduce.loads import PLANE_OF, TACHO, make_recipe, run_loads
 from mvtest.tables_schema import SCHEMAS
 
 #: Revolutions per COT block (order resolution 1/8) and angle samples per revolution.
@@ -61,25 +63,169 @@ def speed_profile(run: Any, force: np.ndarray) -> dsp_orders.SpeedProfile:
         No tacho pulses and no ``speed_start_rpm``/``speed_end_rpm`` to search the ridge in, or
         the profile cannot be made (the message names the run).
     """
-    m = run.meta
+    tacho = run.channel(TACHO) if run.has_channel(TACHO) else None
+    return _profile(run.run_id, run.meta, float(run.fs_hz), tacho, lambda: force)
+
+
+def _profile(rid: str, m: Any, fs: float, tacho, force, chunk: int | None = None):
+    """:func:`speed_profile` on a tacho (array or sliceable, None without one) and ``force()``.
+
+    ``chunk``: samples read at a time (the kernels' defaults when None).
+    """
+    kw = {} if chunk is None else {"chunk_samples": int(chunk)}
     try:
-        if run.has_channel(TACHO) and np.ptp(run.channel(TACHO)) > 0:
-            return dsp_orders.speed_from_tacho(run.channel(TACHO), run.fs_hz)
+        if tacho is not None and _span(tacho, chunk) > 0:
+            return dsp_orders.speed_from_tacho(tacho, fs, **kw)
         lo, hi = sorted((float(m.speed_start_rpm) / 60.0, float(m.speed_end_rpm) / 60.0))
         if not lo > 0:
             raise ReduceError(
-                f"run {run.run_id}: sweep without a tacho needs speed_start_rpm and "
+                f"run {rid}: sweep without a tacho needs speed_start_rpm and "
                 f"speed_end_rpm > 0 to find its speed from the vibration (got "
                 f"{m.speed_start_rpm:g} and {m.speed_end_rpm:g})"
             )
         return dsp_orders.speed_from_vibration(
-            force,
-            run.fs_hz,
+            force(),
+            fs,
             order=1.0,
             speed_range_hz=(lo * (1 - SPEED_RANGE_MARGIN), hi * (1 + SPEED_RANGE_MARGIN)),
         )
     except DspError as exc:
-        raise ReduceError(f"run {run.run_id}: sweep speed profile: {exc}") from None
+        raise ReduceError(f"run {rid}: sweep speed profile: {exc}") from None
+
+
+def _span(x, chunk: int | None) -> float:
+    """Max − min of a channel (array or sliceable), read ``chunk`` samples at a time."""
+    if isinstance(x, np.ndarray):
+        return float(np.ptp(x)) if x.size else 0.0
+    lo, hi = math.inf, -math.inf
+    step = int(chunk or 1 << 20)
+    for a in range(0, len(x), step):
+        c = np.asarray(x[a : a + step])
+        lo, hi = min(lo, float(c.min())), max(hi, float(c.max()))
+    return hi - lo if hi >= lo else 0.0
+
+
+class ChunkedChannels:
+    """Rows computed from a stored run's channels, sliceable, read in chunks (bounded memory).
+
+    ``x[..., a:b]`` (or ``x[a:b]`` when 1-D) reads forward through
+    :meth:`mvtest.io.store.Store.iter_chunks` and keeps only the samples from the last
+    request's start on (the kernels read forward, stepping back at most a frame); a request
+    before them restarts the read. ``transform`` maps a raw ``(channels, m)`` block to the rows
+    (per sample: chunking does not change a value).
+
+    Parameters
+    ----------
+    store : mvtest.io.store.Store
+    run_id : str
+    channels : sequence of str
+        The stored channels read.
+    n_samples, chunk_samples : int
+    transform : callable, optional
+        Block → rows; identity when None.
+    n_rows : int
+        Rows ``transform`` returns.
+    one : bool
+        1-D: the single row (``x[a:b]``, ``len(x)``).
+    """
+
+    def __init__(
+        self, store, run_id, channels, n_samples, chunk_samples, transform=None, n_rows=1, one=False
+    ):
+        self._store, self._rid, self._channels = store, run_id, list(channels)
+        self._n, self._chunk = int(n_samples), int(chunk_samples)
+        self._transform = transform or (lambda blk: blk)
+        self._rows = int(n_rows)
+        self.ndim = 1 if one else 2
+        self.shape = (self._n,) if one else (self._rows, self._n)
+        self._it = None
+        self._buf = np.empty((self._rows, 0))
+        self._start = 0  # sample index of the buffer's first column
+        self._next = 0  # sample index of the iterator's next block
+        self.restarts = 0  # reads from the start (a kernel's new pass)
+        self.peak_samples = 0  # the most samples ever held: the memory bound, for tests
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _restart(self) -> None:
+        self._it = self._store.iter_chunks(self._rid, self._chunk, self._channels)
+        self._buf = np.empty((self._rows, 0))
+        self._start = self._next = 0
+        self.restarts += 1
+
+    def __getitem__(self, key):
+        sl = key[-1] if isinstance(key, tuple) else key
+        a, b, step = sl.indices(self._n)
+        if step != 1:
+            raise ReduceError(f"run {self._rid}: chunked read needs a unit step, got {step}")
+        if self._it is None or a < self._start:
+            self._restart()
+        drop = min(max(a - self._start, 0), self._buf.shape[1])
+        if drop:
+            self._buf = self._buf[:, drop:]
+            self._start += drop
+        while self._start + self._buf.shape[1] < b and self._next < self._n:
+            first, blk = next(self._it)
+            self._next = first + blk.shape[1]
+            if self._next <= a:  # wholly before the request: not even transformed
+                self._start = self._next
+                continue
+            rows = np.asarray(self._transform(blk), dtype=float)
+            if first < a:
+                rows, first = rows[:, a - first :], a
+            if not self._buf.shape[1]:
+                self._start = first
+            self._buf = np.concatenate([self._buf, rows], axis=1) if self._buf.size else rows
+            self.peak_samples = max(self.peak_samples, self._buf.shape[1])
+        out = self._buf[:, a - self._start : b - self._start]
+        return out[0] if self.ndim == 1 else out
+
+    def row(self, i: int) -> np.ndarray:
+        """The whole row ``i`` in memory (one row of the record: the vibration profile's)."""
+        parts = [
+            np.asarray(self._transform(blk), dtype=float)[i]
+            for _, blk in self._store.iter_chunks(self._rid, self._chunk, self._channels)
+        ]
+        return np.concatenate(parts) if parts else np.empty(0)
+
+
+#: Noise bins of an order's block spectrum: ±1/4 and ±3/4 order off it (bins ±2 and ±6 at 8
+#: revolutions a block) — two bins from every half order, where a Hann-windowed steady line
+#: (leaking only into the bins ±1 beside it) puts nothing.
+_NOISE_OFFSETS = (-6, -2, 2, 6)
+#: Hann window's equivalent noise bandwidth (bins), periodic window: N Σw² / (Σw)² = 3/2.
+_HANN_ENBW_BINS = 1.5
+
+
+def line_noise(tr: dsp_orders.OrderTracks, orders: Sequence[float]) -> np.ndarray:
+    """Noise amplitude of each COT line estimate, from the rpm–order map beside the order.
+
+    The noise alone would give an amplitude estimate ``Â = 2|X|/Σw`` of mean square
+    ``2 · ENBW · m`` (``m`` the map's mean square per bin of broadband noise there, ENBW = 1.5
+    bins for Hann): the same "amplitude a line of noise would show" as a ladder line's
+    ``noise_amplitude``. ``m`` is the mean of the map's bins ±1/4 and ±3/4 order off the
+    order, in the speed bin of each block.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (loads, orders, blocks), the load's unit.
+    """
+    B = tr.revs_per_block
+    nq = tr.map_orders.size
+    sbin = np.clip(
+        np.searchsorted(tr.map_speed_edges_hz, tr.speed_hz, side="right") - 1,
+        0,
+        tr.map_count.size - 1,
+    )
+    out = np.full((tr.amplitude.shape[0], len(orders), tr.time_s.size), math.nan)
+    for k, o in enumerate(orders):
+        c = int(round(o * B))
+        bins = [c + d for d in _NOISE_OFFSETS if 0 < c + d < nq]
+        ms = np.mean(tr.map_mean_square[:, :, bins], axis=-1)  # (loads, speed bins)
+        out[:, k] = np.sqrt(2.0 * _HANN_ENBW_BINS * ms[:, sbin])
+    return out
 
 
 def _orders(settings: Any, prof: dsp_orders.SpeedProfile, fs: float) -> list[float]:
@@ -114,15 +260,78 @@ def reduce_sweep(
     arrays : dict
         The maps, for the run's ``spectra/<run_id>`` result (docs/sweeps.md).
     """
-    rid = run.run_id
-    m = run.meta
     loads = run_loads(run, rig, settings.inertia)  # Eq. 28 / Eq. 20 first
     qs = [q for q in loads.values if q not in _ACCEL]
-    lead = qs[0]
-    prof = speed_profile(run, loads.values[lead])
-    fs = float(run.fs_hz)
-    orders = _orders(settings, prof, fs)
     x = np.vstack([loads.values[q] for q in qs])
+    tacho = run.channel(TACHO) if run.has_channel(TACHO) else None
+    src = _Source(run.run_id, run.meta, float(run.fs_hz), x, qs, loads.units, loads.method)
+    return _reduce(src, tacho, lambda: loads.values[qs[0]], settings, None)
+
+
+def reduce_sweep_streamed(
+    store: Any, run_id: str, rig: Mapping[str, Any], settings: Any, chunk_samples: int
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """:func:`reduce_sweep` of a stored run read ``chunk_samples`` at a time (bounded memory).
+
+    The loads are computed chunk by chunk (:class:`ChunkedChannels`) and every kernel reads
+    them in chunks: the tacho's edges, the COT blocks, the rpm–frequency frames, the
+    Vold–Kalman demodulation and decimation (one pass for all loads and orders). Only a chunk,
+    the per-block results and the decimated envelopes are in memory — except without a tacho,
+    where the lead force is held whole for the ridge (one row of the record). Same results as
+    :func:`reduce_sweep` to rounding (tests/test_reduce_sweep_model.py).
+    """
+    info = store.run_info(run_id)
+    names = [c["name"] for c in info["channels"]]
+    recipe = make_recipe(run_id, info["system"], info["plane"], names, rig, settings.inertia)
+    qs = [q for q in recipe.quantities if q not in _ACCEL]
+    idx = [recipe.quantities.index(q) for q in qs]
+    n = int(info["n_samples"])
+
+    def loads_of(blk):
+        return recipe.apply(blk)[0][idx]
+
+    x = ChunkedChannels(store, run_id, recipe.channels, n, chunk_samples, loads_of, len(qs))
+    tacho = (
+        ChunkedChannels(store, run_id, [TACHO], n, chunk_samples, one=True)
+        if TACHO in names
+        else None
+    )
+    meta = SimpleNamespace(
+        **{
+            k: info.get(k, d)
+            for k, d in (
+                ("system", ""),
+                ("configuration", ""),
+                ("plane", ""),
+                ("kind", "sweep"),
+                ("speed_start_rpm", 0.0),
+                ("speed_end_rpm", 0.0),
+                ("added_mass_kg", 0.0),
+                ("repeat", 1),
+            )
+        }
+    )
+    src = _Source(run_id, meta, float(info["fs_hz"]), x, qs, recipe.units(), recipe.method)
+    return _reduce(src, tacho, lambda: x.row(0), settings, int(chunk_samples))
+
+
+@dataclass(frozen=True)
+class _Source:
+    run_id: str
+    meta: Any
+    fs_hz: float
+    x: Any  # (loads, n) array or ChunkedChannels
+    quantities: list[str]
+    units: Mapping[str, str]
+    load_method: str
+
+
+def _reduce(src: _Source, tacho, lead, settings: Any, chunk: int | None):
+    rid, m, fs, x, qs = src.run_id, src.meta, src.fs_hz, src.x, src.quantities
+    kw = {} if chunk is None else {"chunk_samples": chunk}
+    prof = _profile(rid, m, fs, tacho, lead, chunk)
+    orders = _orders(settings, prof, fs)
+    n = int(np.shape(x)[-1])
     step_hz = MAP_SPEED_STEP_RPM / 60.0
     lo_hz = math.floor(float(np.min(prof.speed_hz)) / step_hz) * step_hz
     hi_hz = math.ceil(float(np.max(prof.speed_hz)) / step_hz) * step_hz
@@ -138,26 +347,29 @@ def reduce_sweep(
             revs_per_block=REVS_PER_BLOCK,
             samples_per_rev=SAMPLES_PER_REV,
             speed_edges_hz=edges,
+            **kw,
         )
         nperseg = int(2 ** round(math.log2(max(fs * 0.5, 64.0))))
+        nperseg = min(nperseg, n)
+        frames = {} if chunk is None else {"chunk_frames": max(1, 2 * chunk // nperseg)}
         fmap = dsp_orders.rpm_frequency_map(
-            x, fs, prof, nperseg=min(nperseg, x.shape[1]), speed_edges_hz=edges
+            x, fs, prof, nperseg=nperseg, speed_edges_hz=edges, **frames
+        )
+        vk = dsp_orders.vold_kalman_orders(
+            x,
+            fs,
+            prof,
+            orders,
+            bandwidth_hz=VK_BANDWIDTH_HZ,
+            difference_order=VK_DIFFERENCE_ORDER,
+            **kw,
         )
         envs = {
-            (q, o): dsp_orders.vold_kalman_order(
-                x[i],
-                fs,
-                prof,
-                o,
-                bandwidth_hz=VK_BANDWIDTH_HZ,
-                difference_order=VK_DIFFERENCE_ORDER,
-            ).at(tr.time_s)
-            for i, q in enumerate(qs)
-            for o in orders
+            (q, o): vk[i][k].at(tr.time_s) for i, q in enumerate(qs) for k, o in enumerate(orders)
         }
     except DspError as exc:
         raise ReduceError(f"run {rid}: sweep order analysis: {exc}") from None
-    units = loads.units
+    units = src.units
     common = {
         "run_id": rid,
         "system": m.system,
@@ -165,6 +377,7 @@ def reduce_sweep(
     }
     speed_rpm = tr.speed_hz * 60.0
     sigma_rpm = tr.speed_sigma_hz * 60.0
+    noise_amp = line_noise(tr, orders)
     tracks: list[dict[str, Any]] = []
     harm: list[dict[str, Any]] = []
     for i, q in enumerate(qs):
@@ -193,6 +406,9 @@ def reduce_sweep(
                             "phase_deg": float(p_row[b]),
                         }
                     )
+            nz = noise_amp[i, k]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                snr = 20.0 * np.log10(amp / nz)
             for b in range(tr.time_s.size):
                 harm.append(
                     {
@@ -206,12 +422,13 @@ def reduce_sweep(
                         "amplitude": float(amp[b]),
                         "unit": units[q],
                         "phase_deg": float(ph[b]),
-                        "snr_db": math.nan,
+                        "snr_db": float(snr[b]) if np.isfinite(snr[b]) else math.nan,
+                        "noise_amplitude": float(nz[b]),
                         "phase_ref": prof.source,
                         "added_mass_kg": float(m.added_mass_kg),
                         "repeat": int(m.repeat),
                         "kind": m.kind,
-                        "load_method": loads.method,
+                        "load_method": src.load_method,
                         "method": "cot",
                         "time_s": float(tr.time_s[b]),
                     }
@@ -338,13 +555,29 @@ def reduce_sweep(
     return payload, arrays
 
 
-def attach(res: Any, run: Any, rig: Mapping[str, Any], settings: Any) -> None:
+def attach(
+    res: Any,
+    run: Any,
+    rig: Mapping[str, Any],
+    settings: Any,
+    *,
+    store: Any = None,
+    run_id: str | None = None,
+    chunk_samples: int | None = None,
+) -> None:
     """Add a sweep run's order analysis to its :class:`~mvtest.reduce.per_run.RunResult`.
 
+    ``run`` in memory, or None with ``store`` and ``run_id``: then read whole, or in chunks of
+    ``chunk_samples`` when that is shorter than the run (:func:`reduce_sweep_streamed`).
     The sweep's Campbell points are its resonance crossings (the whole-record PSD's peaks are
     lines smeared over the sweep, not modes): ``res.peaks`` is replaced by them.
     """
-    payload, arrays = reduce_sweep(run, rig, settings)
+    if run is not None:
+        payload, arrays = reduce_sweep(run, rig, settings)
+    elif chunk_samples is not None and chunk_samples < int(store.run_info(run_id)["n_samples"]):
+        payload, arrays = reduce_sweep_streamed(store, run_id, rig, settings, int(chunk_samples))
+    else:
+        payload, arrays = reduce_sweep(store.read_run(run_id), rig, settings)
     res.sweep = payload
     res.peaks = list(payload["peaks"])
     res.row.update(payload["profile"])
@@ -355,13 +588,196 @@ def _sorted(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str, A
     return sorted(rows, key=lambda r: tuple(str(r.get(k, "")) for k in keys))
 
 
-def add_to_tables(tables: dict[str, list[dict[str, Any]]], results: Sequence[Any]) -> None:
+def harmonic_model(
+    sweeps: Sequence[Any], ladder_crit: Sequence[Mapping[str, Any]], settings: Any
+) -> list[dict[str, Any]]:
+    """``harmonic_model.csv`` rows from the sweeps' COT tracks: C Ω² per order and lateral load.
+
+    The ladder's conventions exactly (:func:`mvtest.reduce.campaign.omega2_law_fit`): the
+    blocks whose line stands ``detect_snr_db`` above its noise (:func:`line_noise`), below
+    ``model_speed_fraction × (first critical speed) / max(h, 1)`` — the sweep's own critical
+    speed of the plane's force, else the ladder's of the same configuration — and the lowest
+    speeds on which the Ω² law holds (``model_tolerance`` + 2 × the line's noise). One row per
+    sweep run, load and order with at least two such blocks; ``run_id`` says which run.
+    A sweep that starts above the bound (e.g. a coast-down from above the critical speed
+    ending at 0.5 × it) gives no row, as a ladder without speeds that low.
+    """
+    from mvtest.reduce.campaign import FORCES, omega2_law_fit  # campaign imports this module
+
+    lad: dict[tuple, float] = {}
+    for r in ladder_crit:
+        if r["quantity"] in FORCES and math.isfinite(r["critical_speed_rpm"]):
+            k = (r["system"], r["configuration"], r["added_mass_kg"], r["plane"])
+            lad[k] = min(lad.get(k, math.inf), r["critical_speed_rpm"])
+    rows: list[dict[str, Any]] = []
+    for res in sorted(sweeps, key=lambda r: r.run_id):
+        own: dict[str, float] = {}
+        for r in res.sweep.get("critical_speeds", []):
+            if r["quantity"] in FORCES and math.isfinite(r["critical_speed_rpm"]):
+                own[r["plane"]] = min(own.get(r["plane"], math.inf), r["critical_speed_rpm"])
+        lines: dict[tuple, list[dict[str, Any]]] = {}
+        for h in res.sweep.get("harmonics", []):
+            if h["quantity"] in PLANE_OF:
+                lines.setdefault((h["quantity"], float(h["order"])), []).append(h)
+        for (q, order), hs in sorted(lines.items()):
+            hs = sorted(hs, key=lambda h: h["speed_rpm"])
+            h0 = hs[0]
+            plane = PLANE_OF[q]
+            key = (h0["system"], h0["configuration"], h0["added_mass_kg"], plane)
+            crit = own.get(plane, lad.get(key))
+            fit = omega2_law_fit(
+                np.array([h["speed_rpm"] for h in hs]),
+                np.array([h["amplitude"] for h in hs]),
+                np.array([h.get("snr_db", math.nan) for h in hs], dtype=float),
+                np.array([h.get("noise_amplitude", math.nan) for h in hs], dtype=float),
+                crit,
+                order,
+                settings,
+            )
+            if fit is None:
+                continue
+            rows.append(
+                {
+                    "configuration": h0["configuration"],
+                    "plane": plane,
+                    "quantity": q,
+                    "order": order,
+                    "C": fit["C"],
+                    "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
+                    "max_speed_rpm": fit["max_speed_rpm"],
+                    "r2": fit["r2"],
+                    "n_points": fit["n_points"],
+                    "system": h0["system"],
+                    "added_mass_kg": h0["added_mass_kg"],
+                    "min_speed_rpm": fit["min_speed_rpm"],
+                    "bound": fit["bound"],
+                    "median_snr_db": fit["median_snr_db"],
+                    "source": SOURCE_SWEEP,
+                    "run_id": res.run_id,
+                }
+            )
+    return rows
+
+
+#: The lateral pairs of an orbit: x and y load of each kind.
+_ORBIT_PAIRS = {"force": ("Fx", "Fy"), "moment": ("Mx", "My")}
+
+
+def orbits(sweeps: Sequence[Any]) -> list[dict[str, Any]]:
+    """``orbits.csv`` rows from the sweeps' COT 1× tracks: the 1× ellipse against speed.
+
+    The x and y loads of a kind (``Fx``/``Fy``, ``Mx``/``My``) of one system, configuration
+    and added mass: from one run (a Kistler sweep: block by block), or from two runs (a
+    seismic sweep per plane) with the y track's complex amplitude interpolated (real and
+    imaginary parts, linear in speed) at the x track's block speeds inside both runs' range.
+    The ellipse (:func:`mvtest.dsp.campaign.force_orbit`) needs both phases on one origin:
+    one run, or both tacho-referenced (``phase_ref``); else its axes are NaN, as the
+    ladder's. ``run_id`` names the run(s) (``x run + y run``).
+    """
+    from mvtest.dsp import campaign as dsp_camp
+
+    tracks: dict[tuple, dict[str, list]] = {}
+    for res in sorted(sweeps, key=lambda r: r.run_id):
+        for h in res.sweep.get("harmonics", []):
+            if float(h["order"]) != 1.0 or h["quantity"] not in PLANE_OF:
+                continue
+            k = (h["system"], h["configuration"], h["added_mass_kg"], h["quantity"])
+            tracks.setdefault(k, {}).setdefault(res.run_id, []).append(h)
+    rows: list[dict[str, Any]] = []
+    for sysconf in sorted({k[:3] for k in tracks}, key=str):
+        for kind, (qx, qy) in _ORBIT_PAIRS.items():
+            bx, by = tracks.get((*sysconf, qx), {}), tracks.get((*sysconf, qy), {})
+            same = sorted(set(bx) & set(by))
+            pairs = [(r, r) for r in same] or list(zip(sorted(bx), sorted(by), strict=False))
+            for rx, ry in pairs:
+                hx = sorted(bx[rx], key=lambda h: h["speed_rpm"])
+                hy = sorted(by[ry], key=lambda h: h["speed_rpm"])
+                sx = np.array([h["speed_rpm"] for h in hx])
+                zx = np.array(
+                    [h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"])) for h in hx]
+                )
+                sy = np.array([h["speed_rpm"] for h in hy])
+                zy = np.array(
+                    [h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"])) for h in hy]
+                )
+                if rx == ry:
+                    phase_ref = "same run"
+                else:
+                    inside = (sx >= sy[0]) & (sx <= sy[-1])
+                    sx, zx = sx[inside], zx[inside]
+                    zy = np.interp(sx, sy, zy.real) + 1j * np.interp(sx, sy, zy.imag)
+                    both = all(h["phase_ref"] == "tacho" for h in (hx[0], hy[0]))
+                    phase_ref = "tacho" if both else "none (orientation and direction meaningless)"
+                shared = not phase_ref.startswith("none")
+                for sp, x, y in zip(sx, zx, zy, strict=True):
+                    ob = dsp_camp.force_orbit(x, y)
+                    rows.append(
+                        {
+                            "configuration": sysconf[1],
+                            "speed_rpm": float(sp),
+                            "order": 1.0,
+                            "quantity": kind,
+                            "x_amplitude": float(abs(x)),
+                            "x_phase_deg": float(np.angle(x, deg=True)),
+                            "y_amplitude": float(abs(y)),
+                            "y_phase_deg": float(np.angle(y, deg=True)),
+                            "semi_major": ob.semi_major if shared else math.nan,
+                            "semi_minor": ob.semi_minor if shared else math.nan,
+                            "orientation_deg": ob.orientation_deg if shared else math.nan,
+                            "direction": ob.direction if shared else "",
+                            "system": sysconf[0],
+                            "added_mass_kg": sysconf[2],
+                            "phase_ref": phase_ref,
+                            "unit": hx[0]["unit"],
+                            "source": SOURCE_SWEEP,
+                            "run_id": rx if rx == ry else f"{rx} + {ry}",
+                        }
+                    )
+    return rows
+
+
+def _key_sorted(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str, Any]]:
+    """Stable sort by ``keys``: numbers as numbers (speeds), the rest as text."""
+
+    def key(r):
+        out = []
+        for k in keys:
+            v = r.get(k, "")
+            num = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+            out.append((0, float(v), "") if num else (1, 0.0, str(v)))
+        return tuple(out)
+
+    return sorted(rows, key=key)
+
+
+def add_to_tables(
+    tables: dict[str, list[dict[str, Any]]], results: Sequence[Any], settings: Any = None
+) -> None:
     """Label the ladder's rows ``source = ladder`` and add the sweeps' rows and tables.
 
-    ``harmonics``, ``critical_speeds`` and ``campbell_test`` get the sweeps' rows beside the
-    ladder's (``source`` says which); ``order_tracks`` and ``sweep_maps`` are the sweeps' own.
+    ``harmonics``, ``critical_speeds``, ``campbell_test`` and ``harmonic_model`` get the
+    sweeps' rows beside the ladder's (``source`` says which); ``order_tracks`` and
+    ``sweep_maps`` are the sweeps' own. ``settings`` (the harmonic model's bounds) defaults
+    to :class:`~mvtest.reduce.settings.ReduceSettings`'s.
     """
     sweeps = [r for r in results if getattr(r, "sweep", None)]
+    if settings is None:
+        from mvtest.reduce.settings import ReduceSettings
+
+        settings = ReduceSettings()
+    ladder_crit = list(tables.get("critical_speeds", []))
+    for row in tables.get("harmonic_model", []):
+        row["source"] = SOURCE_LADDER
+    for row in tables.get("orbits", []):
+        row["source"] = SOURCE_LADDER
+    # in the tables' key order (the ladder's rows are in it already: a stable sort keeps them
+    # where they are; a sweep's row comes after the ladder's of equal keys)
+    for name, add in (
+        ("harmonic_model", lambda: harmonic_model(sweeps, ladder_crit, settings)),
+        ("orbits", lambda: orbits(sweeps)),
+    ):
+        if name in tables and sweeps:
+            tables[name] = _key_sorted(tables[name] + add(), SCHEMAS[name].sort_keys)
     for name in ("harmonics", "critical_speeds"):
         for row in tables[name]:
             row["source"] = SOURCE_LADDER
