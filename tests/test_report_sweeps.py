@@ -303,3 +303,30 @@ def test_campaign_without_sweeps_has_no_sweep_figure_table_or_section(tmp_path):
     html = rep.html.read_text(encoding="utf-8")
     assert 'id="sec-sweeps"' not in html and "coast-downs" not in html
     assert 'id="sec-fundamental"' in html  # the other sections stay, empty or not
+
+
+def test_the_ladder_orbit_figures_leave_the_sweeps_orbits_out(reduced):
+    """orbits.csv carries the coast-downs' dense 1× orbits (source = sweep); Fig. 11's orbit
+    axes and force tube are the ladder's: every plotted speed is a ladder row's."""
+    from mvtest.report.figures.orbits import fig_force_tubes
+    from mvtest.report.figures.trends import fig_orbit_axes
+
+    orb = reduced.table("orbits")
+    assert (orb["source"] == "sweep").any() and (orb["source"] == "ladder").any()
+    ladder = orb[(orb["source"] == "ladder") & (orb["order"].astype(float) == 1.0)]
+    checked = 0
+    for f in fig_orbit_axes(reduced, None, ReportOptions()):
+        if not f.ok:
+            continue
+        conf = f.id.removeprefix("fig11_orbit_axes_")
+        system = "kistler" if conf.endswith("_grounded") else "seismic"
+        conf = conf.removesuffix("_grounded")
+        want = ladder[(ladder["configuration"] == conf) & (ladder["system"] == system)]
+        if "added_mass_kg" in want.columns:
+            want = want[~(want["added_mass_kg"].astype(float) > 0)]
+        got = f.data[f.data["axis"] == "semi_major"]
+        assert len(got) == len(want) > 0, f.id
+        checked += conf == "flexible" and system == "seismic"  # the sweeps' configuration
+    assert checked == 1
+    tubes = [f for f in fig_force_tubes(reduced, None, ReportOptions()) if f.ok]
+    assert tubes

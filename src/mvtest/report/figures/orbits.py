@@ -42,6 +42,8 @@ def fig_force_tubes(
                 "orbits.csv is missing (needs spin runs in both planes xz and yz)",
             )
         ]
+    if "source" in orb.columns:  # the ladder's orbits: a sweep's dense rows are its own
+        orb = orb[orb["source"] != "sweep"]
     sel = orb[(orb["quantity"] == "force") & (orb["order"].astype(float) == 1.0)]
     if sel.empty:
         return [

@@ -325,6 +325,8 @@ def fig_orbit_axes(
     if orb is None:
         return [_missing(fid0, "fundamental", t0, "orbits.csv is missing")]
     orb = orb[orb["order"].astype(float) == 1.0]
+    if "source" in orb.columns:  # the ladder's orbits: a sweep's dense rows are its own
+        orb = orb[orb["source"] != "sweep"]
     if "added_mass_kg" in orb.columns:
         orb = orb[~(orb["added_mass_kg"].astype(float) > 0)]
     if orb.empty:
