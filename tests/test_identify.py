@@ -283,9 +283,9 @@ def test_identification_waits_for_no_reduce_it_reads_under_the_shared_results_lo
             measured_from_reduced(store, p)
     got = measured_from_reduced(store, p)  # free again: it reads
     assert got.counts["response"] > 0
-    from mvtest.identify import _reading_results
+    from mvtest.io.store import reading_results
 
-    with _reading_results(store):
+    with reading_results(store):
         with pytest.raises(StoreLockedError, match=r"reading them \(a report\)"):
             Store.open(store, results="exclusive")
     # a bare reduced/ folder (no store around it) is still readable without a lock

@@ -25,18 +25,16 @@ unless ``system_inertia="use"``.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import math
 import os
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mvtest.errors import ConfigError, StoreError, StoreLockedError
+from mvtest.errors import ConfigError, StoreError
 
 __all__ = [
     "IDENTIFIED_CONFIG_NAME",
@@ -80,29 +78,6 @@ class _Collected:
     counts: dict[str, int]
     notes: list[str] = field(default_factory=list)
     load_methods: list[str] = field(default_factory=list)
-
-
-@contextlib.contextmanager
-def _reading_results(store: str | os.PathLike[str]) -> Iterator[None]:
-    """Hold the store's shared locks while the reduced tables are read.
-
-    A reduce running meanwhile would rewrite them under us; with the shared results lock it
-    waits (exit 3) instead, as it does for a report. A bare ``reduced/`` folder (no store
-    around it) is read without a lock.
-    """
-    from mvtest.io.store import Store
-
-    try:
-        held = Store.open(store, mode="r", shared=True, results="shared")
-    except StoreLockedError:
-        raise
-    except StoreError:  # not a store: the tables' own checks say what is wrong
-        yield
-        return
-    try:
-        yield
-    finally:
-        held.close()
 
 
 def measured_from_reduced(
@@ -151,7 +126,9 @@ def measured_from_reduced(
     """
     if system_inertia not in ("skip", "use"):
         raise ConfigError(f"system_inertia must be 'skip' or 'use', got {system_inertia!r}")
-    with _reading_results(store):
+    from mvtest.io.store import reading_results
+
+    with reading_results(store):
         return _measured(
             store,
             a_priori,

@@ -434,10 +434,10 @@ class StreamingHarmonics:
         a[:, 2::2] = ph.imag
         return a
 
-    def update(self, chunk) -> None:
-        """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
+    def _accept(self, chunk) -> np.ndarray | None:
+        """The chunk as (channels, m), checked and added to the Welch sums (``None``: empty)."""
         if np.size(chunk) == 0:
-            return
+            return None
         arr = as_signal(chunk, "chunk")
         one_d = arr.ndim == 1
         arr2 = np.atleast_2d(arr)
@@ -447,6 +447,13 @@ class StreamingHarmonics:
         elif one_d != self._one_d or arr2.shape[0] != self._b.shape[1]:
             raise DspError(f"chunk has shape {arr.shape}, unlike the earlier chunks")
         self._welch.update(arr)
+        return arr2
+
+    def update(self, chunk) -> None:
+        """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
+        arr2 = self._accept(chunk)
+        if arr2 is None:
+            return
         m = arr2.shape[1]
         for s in range(0, m, self._BLOCK):
             e = min(m, s + self._BLOCK)

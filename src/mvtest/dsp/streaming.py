@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from mvtest.dsp._common import DspError, as_signal
 from mvtest.dsp.harmonics import StreamingHarmonics
 
 
@@ -55,17 +54,9 @@ class PhasorHarmonics(StreamingHarmonics):
         Per block: ``G += Mᵀ G₀ M`` and ``b += Mᵀ (A₀ᵀ x)`` with A₀ the phase-0 design and
         G₀ its Gram matrix (both computed once): the direct design's sums, rotated.
         """
-        if np.size(chunk) == 0:
+        arr2 = self._accept(chunk)
+        if arr2 is None:
             return
-        arr = as_signal(chunk, "chunk")
-        one_d = arr.ndim == 1
-        arr2 = np.atleast_2d(arr)
-        if self._one_d is None:
-            self._one_d = one_d
-            self._b = np.zeros((self._G.shape[0], arr2.shape[0]))
-        elif one_d != self._one_d or arr2.shape[0] != self._b.shape[1]:
-            raise DspError(f"chunk has shape {arr.shape}, unlike the earlier chunks")
-        self._welch.update(arr)
         m = arr2.shape[1]
         block = min(self._BLOCK, m)
         if self._a0 is None or self._a0.shape[0] < block:

@@ -1805,3 +1805,30 @@ def _provenance_value(v: Any) -> Any:
     if v is None:
         return ""
     return json.dumps(_canonical(v), sort_keys=True, default=str)
+
+
+@contextlib.contextmanager
+def reading_results(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Hold a store's shared store and results locks while its reduced tables are read.
+
+    What a report and an identification do: a reduce started meanwhile gets exit code 3
+    instead of rewriting the tables under the reader, and an ingest waits likewise. A path that
+    is not a store (a bare ``reduced/`` folder) is read without a lock: the reader's own checks
+    say what is wrong with it.
+
+    Raises
+    ------
+    StoreLockedError
+        A reduce holds the results (or an ingest the store) exclusively.
+    """
+    try:
+        held = Store.open(path, mode="r", shared=True, results="shared")
+    except StoreLockedError:
+        raise
+    except StoreError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        held.close()

@@ -546,25 +546,35 @@ def harmonic_model(lines, ladders, crit_rows, s: ReduceSettings) -> list[dict[st
         fit = omega2_law_fit(sp, amp, snr, noise_amp, c, order, s)
         if fit is None:
             continue
-        rows.append(
-            {
-                "configuration": lk[1],
-                "plane": PLANE_OF[q],
-                "quantity": q,
-                "order": order,
-                "C": fit["C"],
-                "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
-                "max_speed_rpm": fit["max_speed_rpm"],
-                "r2": fit["r2"],
-                "n_points": fit["n_points"],
-                "system": lk[0],
-                "added_mass_kg": lk[2],
-                "min_speed_rpm": fit["min_speed_rpm"],
-                "bound": fit["bound"],
-                "median_snr_db": fit["median_snr_db"],
-            }
-        )
+        rows.append(harmonic_model_row(lk[1], q, order, lk[0], lk[2], fit))
     return rows
+
+
+def harmonic_model_row(
+    configuration: str,
+    quantity: str,
+    order: float,
+    system: str,
+    added_mass_kg: float,
+    fit: dict[str, Any],
+) -> dict[str, Any]:
+    """One ``harmonic_model.csv`` row from an :func:`omega2_law_fit` (ladder and sweep alike)."""
+    return {
+        "configuration": configuration,
+        "plane": PLANE_OF[quantity],
+        "quantity": quantity,
+        "order": order,
+        "C": fit["C"],
+        "C_unit": "N s^2" if quantity.startswith("F") else "N m s^2",
+        "max_speed_rpm": fit["max_speed_rpm"],
+        "r2": fit["r2"],
+        "n_points": fit["n_points"],
+        "system": system,
+        "added_mass_kg": added_mass_kg,
+        "min_speed_rpm": fit["min_speed_rpm"],
+        "bound": fit["bound"],
+        "median_snr_db": fit["median_snr_db"],
+    }
 
 
 def omega2_law_fit(sp, amp, snr, noise_amp, crit_rpm, order: float, s: ReduceSettings):

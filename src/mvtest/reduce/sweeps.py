@@ -602,7 +602,11 @@ def harmonic_model(
     A sweep that starts above the bound (e.g. a coast-down from above the critical speed
     ending at 0.5 × it) gives no row, as a ladder without speeds that low.
     """
-    from mvtest.reduce.campaign import FORCES, omega2_law_fit  # campaign imports this module
+    from mvtest.reduce.campaign import (  # campaign imports this module
+        FORCES,
+        harmonic_model_row,
+        omega2_law_fit,
+    )
 
     lad: dict[tuple, float] = {}
     for r in ladder_crit:
@@ -636,26 +640,10 @@ def harmonic_model(
             )
             if fit is None:
                 continue
-            rows.append(
-                {
-                    "configuration": h0["configuration"],
-                    "plane": plane,
-                    "quantity": q,
-                    "order": order,
-                    "C": fit["C"],
-                    "C_unit": "N s^2" if q.startswith("F") else "N m s^2",
-                    "max_speed_rpm": fit["max_speed_rpm"],
-                    "r2": fit["r2"],
-                    "n_points": fit["n_points"],
-                    "system": h0["system"],
-                    "added_mass_kg": h0["added_mass_kg"],
-                    "min_speed_rpm": fit["min_speed_rpm"],
-                    "bound": fit["bound"],
-                    "median_snr_db": fit["median_snr_db"],
-                    "source": SOURCE_SWEEP,
-                    "run_id": res.run_id,
-                }
+            row = harmonic_model_row(
+                h0["configuration"], q, order, h0["system"], h0["added_mass_kg"], fit
             )
+            rows.append(row | {"source": SOURCE_SWEEP, "run_id": res.run_id})
     return rows
 
 

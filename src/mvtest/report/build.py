@@ -455,7 +455,7 @@ def _report_locks(store_path: Path | str, out: Path, lock: bool) -> Iterator[Non
     import errno
     import os
 
-    from mvtest.errors import EnvironmentFailure, StoreError, StoreLockedError
+    from mvtest.errors import EnvironmentFailure
     from mvtest.io.tempfiles import clean_stale
     from mvtest.report.staging import clean_stale_staging
 
@@ -471,19 +471,11 @@ def _report_locks(store_path: Path | str, out: Path, lock: bool) -> Iterator[Non
     if not lock:
         yield
         return
-    from mvtest.io.store import Store
+    from mvtest.io.store import reading_results
 
-    try:
-        held = Store.open(store_path, mode="r", shared=True, results="shared")
-    except StoreLockedError:
-        raise
-    except StoreError:  # not a store: load_reduced says so in the report's own words
+    # not a store: load_reduced says so in the report's own words
+    with reading_results(store_path):
         yield
-        return
-    try:
-        yield
-    finally:
-        held.close()
 
 
 def _build_report(
