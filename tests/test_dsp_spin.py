@@ -233,3 +233,19 @@ def test_grid_kernels_match_the_closed_form_dtft(n):
         assert np.all(w[near] == 0)
         far = ~near
         assert np.max(np.abs(w[far] - ref[far])) <= 1e-15 * n / 2
+
+
+def test_the_comb_alone_is_within_a_bin_of_the_fit_and_keeps_its_guards():
+    # coarse_hz is the fit's starting point: it lies within one record bin (df) of the
+    # fitted spin (the fit moves it by a fraction of a bin), and refuses what result refuses
+    rng = np.random.default_rng(4)
+    x = _signal(SPIN, LINES) + 0.1 * rng.normal(size=N)
+    acc = StreamingSpin(FS, N, 5.0, ORDERS)
+    with pytest.raises(DspError, match="has seen 0 of n_total"):
+        acc.coarse_hz()
+    acc.update(x)
+    assert abs(acc.coarse_hz() - acc.result().spin_hz) <= acc.df
+    flat = StreamingSpin(FS, N, 5.0, ORDERS)
+    flat.update(np.full(N, 3.0))
+    with pytest.raises(DspError, match="identically constant"):
+        flat.coarse_hz()

@@ -470,14 +470,7 @@ class StreamingSpin:
             Not all samples seen; the signal is constant; no line of the orders stands
             :data:`DETECT_DB` above the floor in the search band.
         """
-        if self.n_samples != self.n_total:
-            raise DspError(
-                f"spin estimate has seen {self.n_samples} of n_total={self.n_total} samples"
-            )
-        mean = self._sum / self.n_total
-        var = self._sum2 / self.n_total - mean**2
-        if np.all(var <= 1e-24 * np.maximum(mean**2, 1e-300)):
-            raise DspError("signal is identically constant: no spin line to measure")
+        self._check_complete()
         if self._long is not None:
             return self._in_band(self._long.result())
         f0 = self._comb()
@@ -530,6 +523,31 @@ class StreamingSpin:
                 sel &= keep
             out.append(median_last(power[..., sel]))
         return np.stack(out, axis=-1)
+
+    def _check_complete(self) -> None:
+        """Raise DspError unless every sample was seen and the signal is not constant."""
+        if self.n_samples != self.n_total:
+            raise DspError(
+                f"spin estimate has seen {self.n_samples} of n_total={self.n_total} samples"
+            )
+        mean = self._sum / self.n_total
+        var = self._sum2 / self.n_total - mean**2
+        if np.all(var <= 1e-24 * np.maximum(mean**2, 1e-300)):
+            raise DspError("signal is identically constant: no spin line to measure")
+
+    def coarse_hz(self) -> float:
+        """The harmonic comb's spin, Hz: the fit's starting point, without the fit.
+
+        The fit (most of the estimate's cost) moves it by a fraction of a record bin
+        (:attr:`df`): a screen that needs the spin only to a few bins can stop here.
+
+        Raises
+        ------
+        DspError
+            As :meth:`result`: not all samples seen, a constant signal, no line.
+        """
+        self._check_complete()
+        return self._comb()
 
     def _comb(self) -> float:
         power = np.sum(np.abs(self._y) ** 2, axis=0)

@@ -423,13 +423,8 @@ def _surely_within(est: StreamingSpin, nominal_hz: float, tolerance: float) -> b
     checks the screen against the whole estimate over random runs.
     """
     try:
-        f0 = est._comb()
-    except ValueError:  # no line: the whole estimate says why
-        return False
-    # the estimate's own guard against a constant signal comes before its comb
-    mean = est._sum / est.n_total
-    var = est._sum2 / est.n_total - mean**2
-    if np.all(var <= 1e-24 * np.maximum(mean**2, 1e-300)):
+        f0 = est.coarse_hz()
+    except ValueError:  # dsp's DspError: constant, no line … — the whole estimate says why
         return False
     return abs(f0 - nominal_hz) <= tolerance * nominal_hz - SCREEN_BINS * est.df
 
