@@ -584,10 +584,6 @@ def attach(
     res.spectra.update(arrays)
 
 
-def _sorted(rows: list[dict[str, Any]], keys: Sequence[str]) -> list[dict[str, Any]]:
-    return sorted(rows, key=lambda r: tuple(str(r.get(k, "")) for k in keys))
-
-
 def harmonic_model(
     sweeps: Sequence[Any], ladder_crit: Sequence[Mapping[str, Any]], settings: Any
 ) -> list[dict[str, Any]]:
@@ -753,11 +749,12 @@ def add_to_tables(
         from mvtest.reduce.settings import ReduceSettings
 
         settings = ReduceSettings()
+    for name in ("harmonics", "critical_speeds", "harmonic_model", "orbits"):
+        for row in tables.get(name, []):
+            row["source"] = SOURCE_LADDER
+    for row in tables["campbell_test"]:
+        row["source"] = SOURCE_SWEEP if row.get("kind") == "sweep" else SOURCE_LADDER
     ladder_crit = list(tables.get("critical_speeds", []))
-    for row in tables.get("harmonic_model", []):
-        row["source"] = SOURCE_LADDER
-    for row in tables.get("orbits", []):
-        row["source"] = SOURCE_LADDER
     # in the tables' key order (the ladder's rows are in it already: a stable sort keeps them
     # where they are; a sweep's row comes after the ladder's of equal keys)
     for name, add in (
@@ -766,11 +763,6 @@ def add_to_tables(
     ):
         if name in tables and sweeps:
             tables[name] = _key_sorted(tables[name] + add(), SCHEMAS[name].sort_keys)
-    for name in ("harmonics", "critical_speeds"):
-        for row in tables[name]:
-            row["source"] = SOURCE_LADDER
-    for row in tables["campbell_test"]:
-        row["source"] = SOURCE_SWEEP if row.get("kind") == "sweep" else SOURCE_LADDER
     tables["order_tracks"] = []
     tables["sweep_maps"] = []
     if not sweeps:
@@ -782,4 +774,4 @@ def add_to_tables(
     # every table in its declared key order (stable: the ladder's rows keep their order); a
     # sweep's critical speed comes right after the ladder's of the same load (source sorts)
     for name in ("harmonics", "critical_speeds"):
-        tables[name] = _sorted(tables[name], SCHEMAS[name].sort_keys)
+        tables[name] = _key_sorted(tables[name], SCHEMAS[name].sort_keys)
