@@ -115,6 +115,33 @@ def test_write_then_read_gives_back_the_same_run(store: Store):
     assert store.run_ids() == [run.run_id]
 
 
+def test_the_low_level_run_read_equals_h5pys_objects_and_falls_back(store: Store):
+    # read_run's fast path (h5py's low-level API) must give exactly what the high-level
+    # objects give; anything it does not read (a run_json dataset, the 0.1 layout, a damaged
+    # file) is None, so read_run takes the high-level path and its errors.
+    run = make_run(n=3000)
+    store.write_run(run)
+    path = store.root / "runs" / f"{run.run_id}.h5"
+    info, data = store_mod._read_run_file(path)
+    with h5py.File(path, "r") as f:
+        ref = Store._info_from_file(f)
+        ref_data = f["data"][()]
+    assert np.array_equal(data, ref_data) and data.dtype == np.float64
+    assert {k: ref[k] for k in info} == info
+    with h5py.File(path, "a") as f:  # the record as a dataset (a record > 60 kB is one)
+        text = f.attrs["run_json"]
+        del f.attrs["run_json"]
+        f.create_dataset("run_json", data=text, dtype=h5py.string_dtype())
+    assert store_mod._read_run_file(path) is None
+    back = store.read_run(run.run_id)
+    assert np.array_equal(back.data, run.data) and back.meta == run.meta
+    path.write_bytes(path.read_bytes()[:1000])  # truncated: the high-level path's error
+    assert store_mod._read_run_file(path) is None
+    with pytest.raises(StoreError, match=r"is unreadable: damaged"):
+        store.read_run(run.run_id)
+    assert store_mod._read_run_file(store.root / "runs" / "absent.h5") is None
+
+
 def test_run_info_has_everything_but_the_samples(store: Store):
     run = make_run(n=3000)
     store.write_run(run)

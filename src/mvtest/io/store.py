@@ -1182,9 +1182,16 @@ class Store:
 
     def read_run(self, run_id: str) -> Run:
         """Load a whole run (samples as float64, SI) into memory."""
-        with self._open_run(run_id) as f:
-            info = self._info_from_file(f)
-            data = f["data"][()]
+        fast = _read_run_file(self._run_path(run_id))
+        if fast is not None:
+            info, data = fast
+        else:  # the 0.1 layout, a run_json dataset, a damaged file: h5py's objects and errors
+            with self._open_run(run_id) as f:
+                info = self._info_from_file(f)
+                data = f["data"][()]
+        # read-only before Run sees it: Run copies a writeable array (the caller's), and
+        # this one is ours alone
+        data.flags.writeable = False
         meta = RunMeta(**{k: info[k] for k in _META_FIELDS}, extra=info["extra"])
         start = dt.datetime.fromisoformat(info["start_time"]) if info["start_time"] else None
         return Run(
@@ -1748,6 +1755,65 @@ def _write_result_file(path: Path, blob: np.ndarray, text: str) -> None:
         attr.close()
     finally:
         fid.close()
+
+
+def _read_run_file(path: Path) -> tuple[dict[str, Any], np.ndarray] | None:
+    """``(info, data)`` of a :data:`RUN_FORMAT` run file through h5py's low-level API, or None.
+
+    The same values as :meth:`Store._info_from_file` and ``f["data"][()]`` (the ``run_json``
+    attribute parsed, the float64 samples), without the high-level objects' set-up: those
+    (the file, its attribute manager, each attribute and the dataset) were most of reading a
+    short run's few hundred kB, once per run. None for anything else — the 0.1 layout, a
+    record whose ``run_json`` is a dataset, another dtype, any error (a missing or damaged
+    file): the caller reads it through :meth:`Store._open_run`, whose errors name the run.
+    """
+    try:
+        fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+        fapl.set_file_locking(False, ignore_when_disabled=False)
+        fid = h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDONLY, fapl=fapl)
+    except (OSError, RuntimeError, ValueError, TypeError):
+        return None
+    try:
+        if not (h5py.h5a.exists(fid, b"mvtest_run_format") and h5py.h5a.exists(fid, b"run_json")):
+            return None
+        attr = h5py.h5a.open(fid, b"mvtest_run_format")
+        fmt = np.zeros(attr.shape, dtype=attr.dtype)
+        attr.read(fmt)
+        attr.close()
+        if fmt.size != 1 or fmt.dtype.kind not in "iu" or int(fmt.flat[0]) != RUN_FORMAT:
+            return None
+        attr = h5py.h5a.open(fid, b"run_json")
+        if not attr.get_type().is_variable_str() or attr.shape != ():
+            attr.close()
+            return None
+        dtype = attr.dtype  # as h5py's attrs[...] reads it: memory type from the dtype
+        value = np.zeros(attr.shape, dtype=dtype)
+        attr.read(value, mtype=h5py.h5t.py_create(dtype))
+        attr.close()
+        dset = h5py.h5d.open(fid, b"data")
+        space = dset.get_space()
+        if dset.dtype != np.float64 or len(space.shape) != 2:
+            dset.close()
+            return None
+        data = np.empty(space.shape, dtype=np.float64)
+        if data.size:
+            dset.read(h5py.h5s.ALL, h5py.h5s.ALL, data)
+        dset.close()
+        rec = dict(json.loads(_to_str(value.flat[0])))
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError):
+        return None
+    finally:
+        fid.close()
+    try:
+        info = {k: rec.get(k, _META_DEFAULTS.get(k)) for k in _META_FIELDS}
+        info["extra"] = rec["extra"]
+        info["fs_hz"] = float(rec["fs_hz"])
+        info["start_time"] = rec["start_time"] or None
+        for k in ("channels", "provenance", "warnings"):
+            info[k] = rec[k]
+    except (KeyError, TypeError, ValueError):
+        return None
+    return info, data
 
 
 def _read_result_file(path: Path, *, with_arrays: bool) -> tuple[str | None, np.ndarray | None]:
