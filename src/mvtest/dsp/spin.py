@@ -152,15 +152,38 @@ _EXP4 = np.array([1.0, -1j, -1.0, 1j])  # e^{−iπk/2} for k mod 4
 _NEAR_STEPS = 4.0
 
 
+#: ``e^{iπk/(2n)}`` for k = −2n … 2n, by record length n (:func:`_hann_on_grid`): a campaign's
+#: runs share a length, so one table serves all their fits (bounded: short records only).
+_HALF_ANGLE_TABLES: dict[int, np.ndarray] = {}
+_HALF_ANGLE_MAX_N = 1 << 16  # longer records: sin and cos per value (a table would be > 4 MiB)
+
+
+def _half_angle_table(n: int) -> np.ndarray | None:
+    """``e^{iπk/(2n)}``, k = −2n … 2n (index k + 2n), or None for a record too long to table."""
+    if n > _HALF_ANGLE_MAX_N:
+        return None
+    table = _HALF_ANGLE_TABLES.get(n)
+    if table is None:
+        if len(_HALF_ANGLE_TABLES) >= 4:  # a few record lengths at a time
+            _HALF_ANGLE_TABLES.clear()
+        k = np.arange(-2 * n, 2 * n + 1)
+        table = _HALF_ANGLE_TABLES[n] = np.exp(1j * (np.pi / (2 * n)) * k)
+    return table
+
+
 def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``hann_dtft((j − x) δ, fs, n)`` on the half-bin grid δ = fs / (2n), to rounding.
 
     ``j`` (integer grid indices) and ``x`` (real positions in grid steps) broadcast together.
     With u = j − x: θ/2 = πu / (2n) and nθ/2 = πu / 2, so the three Dirichlet kernels of the
     Hann window share one phase factor and their numerators follow from sin(πu/2), cos(πu/2)
-    — exact from u's integer part mod 4 and the per-line ``sin/cos(π x_frac / 2)`` — and one
-    sine and cosine of θ/2 per value: 2 transcendental functions per value instead of 12
-    (the fit's cost). The absolute error is that of :func:`hann_dtft`, a few ulps of the
+    — exact from u's integer part mod 4 and the per-line ``sin/cos(π x_frac / 2)`` — and the
+    sine and cosine of θ/2 (the fit's cost). For records up to :data:`_HALF_ANGLE_MAX_N`
+    samples those come from a table of ``e^{iπk/(2n)}`` at the integer part k = j − rint(x)
+    turned by the per-line ``e^{−iπ x_frac/(2n)}``: one gather and one product per value
+    instead of two transcendental functions, each part with its own relative precision, so
+    sin(θ/2) keeps its relative precision wherever |u| ≥ :data:`_NEAR_STEPS` (|k| exceeds
+    |x_frac| ≤ ½ there). The absolute error is that of :func:`hann_dtft`, a few ulps of the
     peak n/2. Within :data:`_NEAR_STEPS` of the kernels' singular points, where the ratio
     of two small sines needs both from one argument, the values are left 0 and flagged in the
     returned mask: the caller takes them from :func:`hann_dtft` (its own frequencies).
@@ -176,8 +199,14 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     xf = x - xi  # in [-1/2, 1/2]: sin(πu/2), cos(πu/2) keep relative precision near zeros
     kk = j - xi.astype(np.int64)
     u = kk - xf
-    h = (np.pi / (2 * n)) * u  # θ/2
-    s0, c0 = np.sin(h), np.cos(h)
+    table = _half_angle_table(n)
+    if table is not None and kk.size and -2 * n <= kk.min() and kk.max() <= 2 * n:
+        half = table[kk + 2 * n] * np.exp(-1j * (np.pi / (2 * n)) * xf)  # e^{iθ/2}
+        c0, s0 = half.real, half.imag
+    else:
+        h = (np.pi / (2 * n)) * u  # θ/2
+        s0, c0 = np.sin(h), np.cos(h)
+        half = c0 + 1j * s0
     e = _EXP4[kk & 3] * np.exp(0.5j * np.pi * xf)  # e^{−iπu/2} = cos(nθ/2) − i sin(nθ/2)
     cn, sn = e.real, -e.imag
     # ½ D(θ) − ¼ (D(θ − a) + D(θ + a)), D the Dirichlet kernels, a = 2π/(n−1): they share the
@@ -189,7 +218,7 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
         amp = (0.5 * s2) * c0 * (cn * s0 - sn * c0) / (s0 * (s0 * s0 - s2))
     near = np.abs(u) < _NEAR_STEPS
     amp[near] = 0.0
-    out = e * (c0 + 1j * s0)  # e^{−i(n−1)θ/2}
+    out = e * half  # e^{−i(n−1)θ/2}
     out *= amp
     return out, near
 
@@ -848,30 +877,33 @@ class _Fit:
     def _design(self, theta: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
         return self._design_batch(theta[None, :], nu, j)[0]
 
-    def _project_batch(self, thetas: np.ndarray):
-        """Residuals (B, 2P, channels), coefficients, Q factors and designs of a batch."""
-        a = self._design_batch(thetas, self._nu_pts, self._j_pts)
-        scale = np.linalg.norm(a, axis=1)  # (B, cols)
-        scale[scale == 0] = 1.0
-        q, r = np.linalg.qr(a / scale[:, None, :])
-        qtz = np.swapaxes(q, 1, 2) @ self.z  # (B, cols, channels)
-        coef = np.linalg.solve(r, qtz) / scale[:, :, None]
-        return self.z[None] - q @ qtz, coef, q, a
-
     def _evaluate(self, theta: np.ndarray):
-        """Residual, central-difference Jacobian and (coef, Q, designs at θ ± h) at ``theta``.
+        """Residual, Jacobian and (coef, Q, designs at θ ± h) at ``theta``.
 
-        One batch: the parameters and their finite-difference neighbours. A trial step of the
-        solve is evaluated with its neighbours, so an accepted step brings the next Jacobian
-        along (one batched call per iteration instead of two), and the last one the
+        One batch of designs: the parameters and their central finite-difference neighbours;
+        the projection at θ alone. The Jacobian is Kaufman's, ``−(I − QQᵀ) (∂A/∂θ) c`` with
+        ``∂A/∂θ`` by central differences: it drops the term of the exact variable-projection
+        Jacobian that is orthogonal to the residual, so the fixed point (``Jᵀ r = 0``) and so
+        the fitted parameters are the exact Jacobian's, for one QR factorisation per
+        evaluation instead of 1 + 2k. A trial step of the solve is evaluated with its
+        neighbours, so an accepted step brings the next Jacobian along, and the last one the
         projection and the designs :meth:`_residual_all` and :meth:`sigma` need.
         """
         k = theta.size
         steps = np.eye(k) * self._H
         batch = np.concatenate([theta[None, :], theta[None, :] + steps, theta[None, :] - steps])
-        res, coef, q, a = self._project_batch(batch)
-        cols = [((res[1 + i] - res[1 + k + i]) / (2 * self._H)).ravel() for i in range(k)]
-        return res[0], np.stack(cols, axis=1), (coef[0], q[0], a[1:])
+        a = self._design_batch(batch, self._nu_pts, self._j_pts)
+        scale = np.linalg.norm(a[0], axis=0)
+        scale[scale == 0] = 1.0
+        q, r = np.linalg.qr(a[0] / scale)
+        qtz = q.T @ self.z  # (cols, channels)
+        coef = np.linalg.solve(r, qtz) / scale[:, None]
+        res = self.z - q @ qtz
+        # ∂A/∂θ_i c for every i at once: (k, 2P, channels), projected off the design's range
+        dm = (a[1 : 1 + k] - a[1 + k :]) @ coef / (-2.0 * self._H)
+        dm -= q @ (q.T @ dm)
+        jac = np.moveaxis(dm.reshape(k, -1), 0, 1)  # (2P × channels, k), as res.ravel()
+        return res, jac, (coef, q, a[1:])
 
     def _at_theta(self):
         """(coef, Q, designs at θ ± h) at the fitted parameters (from the solve if it ran)."""
