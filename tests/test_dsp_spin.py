@@ -80,6 +80,39 @@ def test_stated_uncertainty_matches_the_scatter_over_seeds():
     assert 0.7 < ratio < 1.4, ratio
 
 
+@pytest.mark.parametrize(
+    "orders, lines",
+    [
+        ((1.0,), ((1.0, 1.0),)),
+        ((0.5, 1.0, 2.0, 3.0), ((0.5, 0.5), (1.0, 1.0), (2.0, 0.7), (3.0, 0.3))),
+    ],
+)
+def test_error_is_a_fixed_multiple_of_the_cramer_rao_bound(orders, lines):
+    # a pure sine, and a harmonic comb, of known frequency in white noise σ: the Cramér–Rao
+    # bound of a real sinusoid's frequency, var(f) ≥ 24 σ² fs² / (4π² A² N (N² − 1)), with
+    # the Fisher information of a comb's lines adding as Σ o² A_o² (f shared, F = o f).
+    # Closed-form reference of the Hann window's loss: the Hann-weighted estimator's rms is
+    # 1.53 × the bound at N = 4096; the grid fit (unweighted least squares of correlated
+    # half-bin values) measures 2.17–2.18 × over 150 seeds (the rms of 150 draws scatters by
+    # ±6 %, 1σ): it must stay within 1–2.6 × (a fit that beat the bound would be wrong; 2.6
+    # is 3σ above the measured) and unbiased, its stated σ within 15 % of the scatter.
+    fs, n, f, sig = 1024.0, 4096, 10.3217, 0.05
+    t = np.arange(n) / fs
+    info = sum(o * o * a * a for o, a in lines)
+    crb = np.sqrt(24 * sig**2 / (4 * np.pi**2 * info * n * (n * n - 1))) * fs
+    err, stated = [], []
+    for seed in range(150):
+        rng = np.random.default_rng(seed)
+        x = sum(a * np.cos(2 * np.pi * o * f * t + 0.7 * o) for o, a in lines)
+        est = estimate_spin(x + sig * rng.standard_normal(n), fs, 10.0, orders)
+        err.append(est.spin_hz - f)
+        stated.append(est.sigma_hz)
+    rms = float(np.sqrt(np.mean(np.square(err))))
+    assert 1.0 < rms / crb < 2.6, rms / crb
+    assert abs(np.mean(err)) < 4 * rms / np.sqrt(len(err))  # no bias beyond 4σ of the mean
+    assert 0.85 < np.mean(stated) / rms < 1.15, np.mean(stated) / rms
+
+
 @pytest.mark.parametrize("chunk", [1, 777, 4096, N])
 def test_streaming_equals_in_memory(chunk):
     rng = np.random.default_rng(3)
