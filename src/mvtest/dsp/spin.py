@@ -243,6 +243,11 @@ def _w2_on_grid(fs_hz: float, n: int, delta: float, m: np.ndarray) -> np.ndarray
         return cached[1][m - cached[0]]
     if cached is not None:  # widen the cached range to cover this one too
         lo, hi = min(lo, cached[0]), max(hi, cached[0] + cached[1].size - 1)
+    # every step two grid indices (1 … n − 1) can differ or add up to: one table per record
+    # length serves every run of a campaign whatever its speed (a table widened run after run
+    # was recomputed for most of them)
+    if 3 * n <= _W2_TABLE_MAX:
+        lo, hi = min(lo, -(n - 1)), max(hi, 2 * (n - 1))
     if hi - lo + 1 <= _W2_TABLE_MAX:
         table = hann_dtft(np.arange(lo, hi + 1) * delta, fs_hz, n, power=2)
         if len(_W2_TABLES) >= 4:  # a few record lengths at a time
