@@ -825,6 +825,7 @@ class _Fit:
         self._residual_cache: np.ndarray | None = None
         self._keep_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
+        self._mean_pts: np.ndarray | None = None  # the mean's column at the fit's points
         self._nu_pts = est.nu[self.pts]
         self._j_pts = est.idx[self.pts]
         z = est._y[:, self.pts]  # (channels, P)
@@ -852,6 +853,10 @@ class _Fit:
         by its fits.
         """
         e = self.e
+        if j is self._j_pts:  # the fit's own points: every evaluation asks
+            if self._mean_pts is None:
+                self._mean_pts = self._mean_col(j.copy())
+            return self._mean_pts
         if e._mean_grid is None:
             e._mean_grid = hann_dtft(e.nu, e.fs_hz, e.n_total)
         return e._mean_grid[np.searchsorted(e.idx, j)]
@@ -866,7 +871,8 @@ class _Fit:
         next to a line from :func:`hann_dtft`.
         """
         e = self.e
-        lines = np.stack([self._lines(t) for t in thetas])  # (B, L)
+        # the lines of every parameter vector at once: (o θ₀, extra θ) δf, as _lines
+        lines = np.concatenate([thetas[:, :1] * self.o[None, :], thetas[:, 1:]], axis=1) * e.df
         x = lines / e.delta  # the lines' positions in grid steps
         both = np.stack([x, -x])[:, :, None, :]  # W(ν − F), W(ν + F): (2, B, 1, L)
         w, near = _hann_on_grid(j[None, None, :, None], both, e.n_total)  # (2, B, P, L)
@@ -875,9 +881,19 @@ class _Fit:
             sign = np.where(s == 0, -1.0, 1.0)
             w[s, b, pt, li] = hann_dtft(nu[pt] + sign * lines[b, li], e.fs_hz, e.n_total)
         wm, wp = w[0], w[1]
-        mean = np.broadcast_to(self._mean_col(j)[None, :, None], (thetas.shape[0], nu.size, 1))
-        a = np.concatenate([mean, wm + wp, 1j * (wm - wp)], axis=2)
-        return np.concatenate([a.real, a.imag], axis=1)
+        # columns [W(ν), W(ν − F) + W(ν + F), i (W(ν − F) − W(ν + F))], rows [Re; Im], written
+        # in place (the same values as building the complex matrix and splitting it)
+        p, nl = nu.size, lines.shape[1]
+        out = np.empty((thetas.shape[0], 2 * p, 1 + 2 * nl))
+        mean = self._mean_col(j)
+        out[:, :p, 0] = mean.real
+        out[:, p:, 0] = mean.imag
+        both_sum, diff = wm + wp, wm - wp
+        out[:, :p, 1 : 1 + nl] = both_sum.real
+        out[:, p:, 1 : 1 + nl] = both_sum.imag
+        np.negative(diff.imag, out=out[:, :p, 1 + nl :])  # Re(i d) = −Im d
+        out[:, p:, 1 + nl :] = diff.real  # Im(i d) = Re d
+        return out
 
     def _design(self, theta: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
         return self._design_batch(theta[None, :], nu, j)[0]
