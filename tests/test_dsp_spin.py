@@ -282,3 +282,23 @@ def test_the_comb_alone_is_within_a_bin_of_the_fit_and_keeps_its_guards():
     flat.update(np.full(N, 3.0))
     with pytest.raises(DspError, match="identically constant"):
         flat.coarse_hz()
+
+
+def test_band_floor_leaves_its_cached_bands_whole():
+    # _band_floor excludes lines by a keep mask; the masks it caches for every later call (the
+    # comb's peaks, the next fit's floors) must stay the whole bands: one excluded point on the
+    # first call must not be missing from the next call's median.
+    rng = np.random.default_rng(5)
+    x = _signal(SPIN, LINES) + 0.1 * rng.normal(size=N)
+    acc = StreamingSpin(FS, N, 5.0, ORDERS)
+    acc.update(x[None, :])
+    acc.result()
+    whole = [s.copy() for s in acc._band_sel]
+    power = np.arange(acc.idx.size, dtype=float)  # the median of a ramp shows any lost point
+    drop = np.ones(acc.idx.size, bool)
+    drop[np.flatnonzero(whole[0])[0]] = False  # exclude the first band's lowest point
+    first = acc._band_floor(power, drop)
+    assert all(np.array_equal(a, b) for a, b in zip(acc._band_sel, whole, strict=True))
+    # exact: medians of integer ramps; without the exclusion the first band's median is lower
+    assert np.array_equal(acc._band_floor(power), [np.median(power[s]) for s in whole])
+    assert first[0] > np.median(power[whole[0]])

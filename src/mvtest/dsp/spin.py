@@ -554,7 +554,7 @@ class StreamingSpin:
         out = []
         for sel in self._band_sel:
             if keep is not None and np.count_nonzero(sel & keep) >= 8:
-                sel &= keep
+                sel = sel & keep  # a new mask: the cached band stays whole for the next call
             out.append(median_last(power[..., sel]))
         return np.stack(out, axis=-1)
 
