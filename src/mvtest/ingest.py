@@ -28,7 +28,7 @@ from typing import Any
 
 from mvtest import __version__
 from mvtest.errors import MvtestError, StoreError
-from mvtest.io.build import build_run, source_sha256
+from mvtest.io.build import build_run_hashed, source_sha256
 from mvtest.io.manifest import load_manifest
 from mvtest.io.run import Run, RunMeta
 from mvtest.io.store import Store, _canonical, _dataclass_to_dict, codec_of, entry_sha256
@@ -260,10 +260,18 @@ class _Job:
     provenance: dict[str, Any]
 
 
-def _build(campaign: Any, job: _Job) -> Run | str:
-    """Read one run; a user-facing failure comes back as its message."""
+#: A built run and its samples' SHA-256 (hex, a future still hashing, or None: the store hashes).
+_Built = tuple[Run, "str | cf.Future[str] | None"]
+
+
+def _build(campaign: Any, job: _Job, hasher: cf.Executor | None = None) -> _Built | str:
+    """Read one run; a user-facing failure comes back as its message.
+
+    With ``hasher``, both hashes of the run (source file, samples) run there, the samples'
+    one still going on return (:func:`~mvtest.io.build.build_run_hashed`).
+    """
     try:
-        return build_run(campaign, job.spec, provenance=job.provenance)
+        return build_run_hashed(campaign, job.spec, provenance=job.provenance, hasher=hasher)
     except MvtestError as exc:
         return str(exc)
 
@@ -315,9 +323,12 @@ def _init_worker(campaign: Any, lock_fd: int | None, parent_pid: int) -> None:
 def _build_in_worker(run_id: str, provenance: dict[str, Any]) -> tuple[Any, ...] | str:
     """Process-pool form of :func:`_build`; sends back the Run's parts (they pickle)."""
     campaign = _WORKER_CAMPAIGN
-    run = _build(campaign, _Job(run_id, campaign.run(run_id), provenance))
-    if isinstance(run, str):
-        return run
+    built = _build(campaign, _Job(run_id, campaign.run(run_id), provenance))
+    if isinstance(built, str):
+        return built
+    # the samples were hashed here, in the worker, while they were checked: the parent
+    # (the only writer) writes them without hashing them again
+    run, data_sha256 = built
     meta = dataclasses.replace(run.meta, extra=dict(run.meta.extra))  # proxies do not pickle
     return (
         meta,
@@ -327,6 +338,7 @@ def _build_in_worker(run_id: str, provenance: dict[str, Any]) -> tuple[Any, ...]
         dict(run.provenance),
         run.warnings,
         run.start_time,
+        data_sha256,
     )
 
 
@@ -521,14 +533,22 @@ def ingest_campaign(
 
 
 def _write(
-    store: Store, batches: _Batches, rid: str, run: Run | str, replace: bool, compression: Any
+    store: Store,
+    batches: _Batches,
+    rid: str,
+    run: Run | str,
+    replace: bool,
+    compression: Any,
+    data_sha256: str | None = None,
 ) -> None:
     """Stage one built run (or queue its failure) and commit the batch when it is full."""
     if isinstance(run, str):
         batches.add(rid, "failed:" + run)
         return
     try:
-        status = store.write_run(run, replace=replace, compression=compression, commit=False)
+        status = store.write_run(
+            run, replace=replace, compression=compression, commit=False, data_sha256=data_sha256
+        )
     except StoreError as exc:
         batches.add(rid, f"failed:{exc}")
         return
@@ -548,9 +568,12 @@ def _ingest_serial(
 ) -> None:
     """Read runs one at a time here while one writer thread stores the previous run.
 
-    Writing run k (data hash, HDF5 write to its temp file) overlaps reading and validating run
-    k + 1: hashlib releases the GIL. At most one write is in flight, so at most two runs are in
-    memory — one when run k is larger than :data:`OVERLAP_BYTES` (it is written first).
+    Writing run k (HDF5 write to its temp file) overlaps reading and validating run k + 1, and
+    one hashing thread takes both hashes of each run: the source file's while it is parsed,
+    the calibrated samples' (from their own buffer, no copy) while they are checked and
+    written — hashlib releases the GIL, so on two cores the hashes cost little wall time. At
+    most one write is in flight, so at most two runs are in memory — one when run k is larger
+    than :data:`OVERLAP_BYTES` (it is written first).
     Written runs are committed in batches (:class:`_Batches`: one sync pass for many runs) and
     settled — "ingested", with the progress callback — only once committed, in the
     manifest's order, so a run reported ingested survives a crash. The writer is this process,
@@ -573,10 +596,16 @@ def _ingest_serial(
             return
         batches.add(rid, status, run, run.data.nbytes if status == "ingested" else 0)
 
-    def stage(run: Run) -> str:
-        return store.write_run(run, replace=replace, compression=compression, commit=False)
+    def stage(run: Run, data_sha256: str | cf.Future[str] | None) -> str:
+        return store.write_run(
+            run, replace=replace, compression=compression, commit=False, data_sha256=data_sha256
+        )
 
-    with cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-write") as writer:
+    # The hasher outlives the writer (entered first, left last): a write awaits its hash.
+    with (
+        cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-hash") as hasher,
+        cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-write") as writer,
+    ):
         for rid, early, job in plan:
             if job is None:
                 finish()
@@ -586,13 +615,16 @@ def _ingest_serial(
                 finish()
             if progress is not None:
                 progress(done(), total, rid, "reading")
-            run = _build(campaign, job)
+            built = _build(campaign, job, hasher)
             finish()
-            if isinstance(run, str):
-                batches.add(rid, "failed:" + run)
+            if isinstance(built, str):
+                batches.add(rid, "failed:" + built)
                 continue
-            pending = (rid, run, writer.submit(stage, run))
-            del run  # the writer's reference is the only one needed: two runs in memory at most
+            run, data_sha256 = built
+            pending = (rid, run, writer.submit(stage, run, data_sha256))
+            # the writer's (and the hasher's) references are the only ones needed: two runs in
+            # memory at most
+            del run, built, data_sha256
         finish()
 
 
@@ -626,6 +658,7 @@ def _ingest_parallel(
                 for fut in finished:
                     rid = pending.pop(fut)
                     parts = fut.result()
+                    data_sha256 = None if isinstance(parts, str) else parts[7]
                     run = (
                         parts
                         if isinstance(parts, str)
@@ -639,7 +672,7 @@ def _ingest_parallel(
                             start_time=parts[6],
                         )
                     )
-                    _write(store, batches, rid, run, replace, compression)
+                    _write(store, batches, rid, run, replace, compression, data_sha256)
 
         for rid, early, job in plan:
             if job is None:

@@ -1273,6 +1273,7 @@ class Store:
         replace: bool = False,
         compression: str | None = None,
         commit: bool = True,
+        data_sha256: str | cf.Future[str] | None = None,
     ) -> str:
         """Write a run atomically.
 
@@ -1290,6 +1291,13 @@ class Store:
             False: it is written to its temp file only ("staged", invisible to readers) and
             enters the store with the next :meth:`commit_staged`, which makes many runs
             durable with one sync pass; :meth:`close` discards what is still staged.
+        data_sha256 : str or Future, optional
+            The hex SHA-256 of ``run.data``'s bytes, :func:`mvtest.io.build.samples_sha256`
+            (or its future, still running in another thread: awaited only after the samples
+            are written), when the caller has hashed them already
+            (:func:`mvtest.io.build.build_run_hashed`); stored as ``data_sha256``. Used only
+            when ``run.data`` is the C-contiguous float64 array written as is, else the
+            samples are hashed here as without it.
 
         Returns
         -------
@@ -1335,7 +1343,7 @@ class Store:
         tmp = _tmp_name(final)
         try:
             with _writing(final):
-                summary = self._write_run_file(tmp, run, new_meta, codec)
+                summary = self._write_run_file(tmp, run, new_meta, codec, data_sha256)
                 if commit:
                     _commit(tmp, final)
         except BaseException:
@@ -1383,12 +1391,19 @@ class Store:
 
     @staticmethod
     def _write_run_file(
-        path: Path, run: Run, meta_hash: str, codec: tuple[str | None, bool] = COMPRESSION
+        path: Path,
+        run: Run,
+        meta_hash: str,
+        codec: tuple[str | None, bool] = COMPRESSION,
+        data_sha256: str | cf.Future[str] | None = None,
     ) -> dict[str, Any]:
         """Write the run file at ``path``; return the run's summary (:data:`SUMMARY_KEYS`)."""
         data = np.ascontiguousarray(run.data, dtype=np.float64)
         with contextlib.ExitStack() as stack:
-            if data.nbytes >= _HASH_IN_THREAD_BYTES:
+            hashing: str | cf.Future[str] | None
+            if data_sha256 is not None and data is run.data:
+                hashing = data_sha256  # the caller's hash of these very bytes
+            elif data.nbytes >= _HASH_IN_THREAD_BYTES:
                 # hashlib releases the GIL, h5py's write does not: hash on another core while
                 # HDF5 copies the samples (a 6.4 MB run: ~5 ms each). Awaited before the
                 # attributes that need it are written, so the file is complete as before.
@@ -1407,7 +1422,7 @@ class Store:
         meta_hash: str,
         codec: tuple[str | None, bool],
         data: np.ndarray,
-        hashing: cf.Future[str] | None,
+        hashing: str | cf.Future[str] | None,
     ) -> dict[str, Any]:
         n_ch, n = data.shape
         with h5py.File(path, "w", locking=False, libver=("earliest", "v110")) as f:
@@ -1426,7 +1441,14 @@ class Store:
             full.setdefault("ingested_at", dt.datetime.now(dt.UTC).isoformat(timespec="seconds"))
             full["h5py_version"] = h5py.version.version
             full["hdf5_version"] = h5py.version.hdf5_version
-            data_hash = _sha256_hex(data) if hashing is None else hashing.result()
+            if hashing is None:
+                data_hash = _sha256_hex(data)
+            elif isinstance(hashing, str):
+                data_hash = hashing
+            else:
+                data_hash = hashing.result()
+            if len(data_hash) != 64:  # a caller's hash that was stopped: hash the bytes here
+                data_hash = _sha256_hex(data)
             rec: dict[str, Any] = {k: _canonical(getattr(run.meta, k)) for k in _META_FIELDS}
             rec["extra"] = _canonical(dict(run.meta.extra))
             rec["fs_hz"] = float(run.fs_hz)

@@ -248,22 +248,52 @@ def _longest_run(idx: np.ndarray) -> int:
     return int(np.diff(edges).max())
 
 
+#: Samples per block of the clipping check: a block (512 kB) stays in the cache between its
+#: maximum and its minimum, so the record is read from memory once, not four times.
+CLIP_BLOCK = 1 << 16
+
+
+def _at_extreme(x: np.ndarray, value: float, block_extremes: np.ndarray) -> np.ndarray:
+    """Sorted indices of the samples of ``x`` equal to ``value`` (one of its extremes).
+
+    Only the blocks (:data:`CLIP_BLOCK`) whose own extreme is ``value`` can hold one: the
+    others are not looked at (an unclipped channel reaches its maximum in one block).
+    """
+    parts = [
+        a + np.flatnonzero(x[a : a + CLIP_BLOCK] == value)
+        for a in (np.flatnonzero(block_extremes == value) * CLIP_BLOCK).tolist()
+    ]
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.intp)
+
+
 def clipping_warnings(data: np.ndarray, channels: Sequence[ChannelInfo]) -> list[str]:
     """Warn for channels stuck at their extreme: ≥ 0.5 % of samples or ≥ 10 in a row.
 
     Tacho channels are skipped: a once-per-revolution pulse sits at its extremes by design.
+    Block by block (:data:`CLIP_BLOCK`): each block's maximum and minimum while it is in the
+    cache, then the samples at the channel's extremes only in the blocks that reach them —
+    the same extremes, counts and runs as whole-channel passes, at a quarter of the reads.
     """
     out = []
     for x, info in zip(data, channels, strict=True):
         if info.quantity == "tacho":
             continue
         n = x.size
-        hi, lo = float(x.max()), float(x.min())
+        if n == 0:
+            continue
+        starts = range(0, n, CLIP_BLOCK)
+        block_hi = np.empty(len(starts))
+        block_lo = np.empty(len(starts))
+        for k, a in enumerate(starts):
+            b = x[a : a + CLIP_BLOCK]
+            block_hi[k] = b.max()
+            block_lo[k] = b.min()
+        hi, lo = float(block_hi.max()), float(block_lo.min())
         if hi == lo:
             out.append(f"channel {info.name} is constant at {hi:g} {info.unit} (stuck sensor?)")
             continue
-        for label, value in (("maximum", hi), ("minimum", lo)):
-            idx = np.flatnonzero(x == value)
+        for label, value, extremes in (("maximum", hi, block_hi), ("minimum", lo, block_lo)):
+            idx = _at_extreme(x, value, extremes)
             count = int(idx.size)
             if count < 2:
                 continue
