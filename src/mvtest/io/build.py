@@ -60,7 +60,7 @@ def samples_sha256(data: np.ndarray, cancel: threading.Event | None = None) -> s
     """
     if not data.flags.c_contiguous:
         raise ValueError("samples_sha256 needs a C-contiguous array")
-    flat = memoryview(data).cast("B")
+    flat = memoryview(data.reshape(-1).view(np.uint8))  # views: the same buffer, as bytes
     h = hashlib.sha256()
     for a in range(0, flat.nbytes, _HASH_SLICE):
         if cancel is not None and cancel.is_set():
