@@ -133,7 +133,8 @@ SAMPLES: dict[str, list[list[str]]] = {
         + ["--formats", "png", "--reduced-dir", "d", "--thumbnails", "a, b"]
         + ["--thumbnails-dir", "t", "--thumbnail-width", "16", "--jobs", "1", "--quiet", "--json"]
         + ["--usable-band-hz", "300.5", "--detection-floors", "f.toml", "--interactive"]
-        + ["--requirements", "req.toml"],
+        + ["--requirements", "req.toml", "--vector-pdf"],
+        ["s", "--out", "r", "--raster-pdf"],
     ],
     "pipeline": [
         ["m.toml", "--store", "s", "--out", "r"],
@@ -146,7 +147,8 @@ SAMPLES: dict[str, list[list[str]]] = {
         + ["--formats", "png,svg", "--thumbnails", "x", "--thumbnails-dir", "th"]
         + ["--thumbnail-width", "320", "--allow-outside", "--usable-band-hz", "400"]
         + ["--detection-floors", "f.toml", "--no-interactive", "--requirements", "r.toml"]
-        + ["--json", "-q"],
+        + ["--json", "-q", "--vector-pdf"],
+        ["m.toml", "--store", "s", "--out", "r", "--raster-pdf"],
     ],
 }
 SAMPLE_LINES = [cmd.split() + line for cmd, lines in SAMPLES.items() for line in lines]

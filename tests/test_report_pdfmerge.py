@@ -39,9 +39,12 @@ def _pages(data: bytes) -> list[tuple[tuple[float, ...], bytes]]:
     for k in kids:
         page = objs[int(k)]
         box = tuple(float(v) for v in re.search(rb"/MediaBox \[([^\]]*)\]", page).group(1).split())
-        content = objs[int(re.search(rb"/Contents (\d+) 0 R", page).group(1))]
-        stream = content.split(b"stream\n", 1)[1].rsplit(b"endstream", 1)[0]
-        out.append((box, zlib.decompress(stream)))
+        refs = re.search(rb"/Contents (\d+ 0 R|\[[^\]]*\])", page).group(1)
+        data = b""  # a page's content may be an array of streams (report.pdf's raster pages)
+        for k in re.findall(rb"(\d+) 0 R", refs):
+            stream = objs[int(k)].split(b"stream\n", 1)[1].rsplit(b"endstream", 1)[0]
+            data += zlib.decompress(stream)
+        out.append((box, data))
     return out
 
 

@@ -85,6 +85,7 @@ def run_pipeline(
     detection_floors: str | os.PathLike[str] | None = None,
     interactive: bool = True,
     requirements: str | os.PathLike[str] | None = None,
+    vector_pdf: bool = False,
 ) -> PipelineSummary:
     """Ingest a campaign, reduce the store, and write the report.
 
@@ -130,6 +131,9 @@ def run_pipeline(
         ``--interactive/--no-interactive``).
     requirements : path-like, optional
         Passed to the report (``mvtest report --requirements``); default the manifest's.
+    vector_pdf : bool
+        Passed to the report (``mvtest report --vector-pdf/--raster-pdf``): report.pdf's
+        figure pages as vector drawings; default their PNG pixels.
 
     Returns
     -------
@@ -202,6 +206,7 @@ def run_pipeline(
         usable_band_hz=usable_band_hz,
         detection_floors=detection_floors,
         interactive=interactive,
+        vector_pdf=vector_pdf,
         progress=lambda detail: say("report", detail),
         **report_kw,
     )

@@ -194,6 +194,14 @@ def pipeline(
             " [default: the manifest's [requirements]].",
         ),
     ] = None,
+    vector_pdf: Annotated[
+        bool,
+        typer.Option(
+            "--vector-pdf/--raster-pdf",
+            help="Report: report.pdf's figure pages as vector drawings (one more draw of every"
+            " figure) or as the figures' PNG pixels, as in the HTML.",
+        ),
+    ] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")] = False,
     allow_outside: Annotated[
@@ -253,6 +261,7 @@ def pipeline(
             detection_floors=detection_floors,
             interactive=interactive,
             requirements=requirements,
+            vector_pdf=vector_pdf,
         )
     if json_out:
         echo_json(summary.to_json())

@@ -107,6 +107,14 @@ def report(
             " check the results against [default: the manifest's [requirements]].",
         ),
     ] = None,
+    vector_pdf: Annotated[
+        bool,
+        typer.Option(
+            "--vector-pdf/--raster-pdf",
+            help="report.pdf's figure pages as vector drawings (one more draw of every figure)"
+            " or as the figures' PNG pixels, as in the HTML.",
+        ),
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
@@ -136,6 +144,7 @@ def report(
             detection_floors=detection_floors,
             interactive=interactive,
             requirements=requirements,
+            vector_pdf=vector_pdf,
         )
     if as_json:
         echo_json(summary.to_dict())

@@ -4,7 +4,8 @@ Output layout (``OUT``)::
 
     OUT/report.html               self-contained (figures as base64 PNG, inline CSS)
     OUT/report.pdf                the document: A4, title page, summary, numbered figures
-                                  (vector) and tables, provenance, page numbers (pdfdoc)
+                                  (their PNG pixels; vector drawings with ``vector_pdf``) and
+                                  tables, provenance, page numbers (pdfdoc)
     OUT/report_figures.pdf        every figure, one per page (its PNG's pixels; rasterpdf)
     OUT/summary.json              the summary page as data (``report --json``'s ``summary``)
     OUT/figures/<id>.png|svg|pdf  each figure in the requested formats
@@ -280,6 +281,7 @@ def build_report(
     detection_floors: Path | str | None = None,
     interactive: bool = True,
     requirements: Path | str | Requirements | None = None,
+    vector_pdf: bool = False,
 ) -> ReportSummary:
     """Produce the test report of a reduced store.
 
@@ -331,6 +333,10 @@ def build_report(
         The requirements the results are checked against (a TOML file with a
         ``[requirements]`` table, docs/requirements.md). Default: the manifest's
         ``[requirements]``, as ingest stored it in campaign.json; none: no verdict.
+    vector_pdf : bool
+        Draw the figure pages of ``report.pdf`` as vector drawings (another full draw of
+        every figure, about as long as its PNG). Default False: each figure page holds the
+        figure's PNG pixels (the ones in the HTML), with its label and caption as text.
 
     Returns
     -------
@@ -374,6 +380,7 @@ def build_report(
             detection_floors=detection_floors,
             interactive=interactive,
             requirements=requirements,
+            vector_pdf=vector_pdf,
         )
 
 
@@ -499,6 +506,7 @@ def _build_report(
     detection_floors: Path | str | None,
     interactive: bool,
     requirements: Requirements | None,
+    vector_pdf: bool = False,
 ) -> ReportSummary:
     reduced = load_reduced(store_path, reduced_dir=reduced_dir, opener=opener)
     try:
@@ -555,6 +563,7 @@ def _build_report(
         jobs,
         interactive,
         summary,
+        vector_pdf,
     )
     result.damaged = [reduced.damaged[k] for k in sorted(reduced.damaged)]
     return result
@@ -585,6 +594,7 @@ def _write_staged(
     jobs: int | None,
     interactive: bool,
     summary: dict[str, Any] | None,
+    vector_pdf: bool = False,
 ) -> ReportSummary:
     """:func:`_write` into a staging folder beside ``OUT``, swapped into place when complete.
 
@@ -631,6 +641,7 @@ def _write_staged(
                 jobs,
                 interactive,
                 summary,
+                vector_pdf,
             )
         except OSError as exc:
             env = environment_failure(exc, stage)
@@ -663,6 +674,7 @@ def _write(
     jobs: int | None = None,
     interactive: bool = True,
     summary: dict[str, Any] | None = None,
+    vector_pdf: bool = False,
 ) -> ReportSummary:
     """Write every output into ``out``.
 
@@ -704,6 +716,7 @@ def _write(
         intro=list(loads),
         plan=plan,
         provenance=prov,
+        vector=vector_pdf,
     )
     specs: dict[str, str] = {}
     text_pages: dict[int, bytes] = {}

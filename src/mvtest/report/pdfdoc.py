@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import io
 import textwrap
-import zlib
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -36,7 +35,7 @@ from mvtest.report.html import (
     summary_rows,
     verdict_sentence,
 )
-from mvtest.report.pdfmerge import merge_pdfs
+from mvtest.report.pdfmerge import add_image, merge_pdfs
 from mvtest.report.tables import display_table
 
 #: no date in the file: the same report gives the same bytes
@@ -272,26 +271,22 @@ def _figure_onto_page(doc: _Doc, i: int, it: Item, page: Any, vector: bool) -> b
     pg = _page()
     top = MARGIN_IN + 0.45
     note = ""
+    rect = None
     if page is not None:
         pw, ph, dpi, data = page
-        img = np.frombuffer(zlib.decompress(data), dtype=np.uint8).reshape(ph, pw, 3)
         iw, ih = pw / dpi, ph / dpi
         s = min(1.0, box_w / iw, (h - 2 * MARGIN_IN - 2.5) / ih)
-        ax = pg.add_axes(
-            [
-                (MARGIN_IN + (box_w - iw * s) / 2) / w,
-                1 - (top + ih * s) / h,
-                iw * s / w,
-                ih * s / h,
-            ]
-        )
-        ax.imshow(img, interpolation="none", aspect="auto")
-        ax.set_axis_off()
+        # the figure's pixels are placed into the page's PDF as they are (add_image): no
+        # decoding and no second compression, the page itself has only text to draw
+        rect = ((MARGIN_IN + (box_w - iw * s) / 2) * 72, (h - top - ih * s) * 72)
+        rect += (iw * s * 72, ih * s * 72)
         top += ih * s
         note = f" (Figure as pixels, {dpi} dpi.)"
     _caption_texts(pg, title, caption + note, top + 0.15)
     doc.foot(pg, i)
-    return _savefig_pdf(pg)
+    if rect is None:
+        return _savefig_pdf(pg)
+    return add_image(_savefig_pdf(pg), (pw, ph, data), rect)
 
 
 def _caption_texts(fig: Figure, title: str, caption: str, y_in: float) -> list[Any]:

@@ -17,6 +17,7 @@ The output holds no date, so the same pages give the same bytes.
 from __future__ import annotations
 
 import re
+import zlib
 from collections.abc import Sequence
 
 _REF = re.compile(rb"(\d+) 0 R\b")
@@ -135,3 +136,89 @@ def merge_pdfs(pages: Sequence[bytes], creator: str = "mvtest report") -> bytes:
         xref,
     )
     return bytes(buf)
+
+
+def _serialize(objs: dict[int, bytes], root: int, info: int | None) -> bytes:
+    """A PDF of ``objs`` under their own numbers (a gap is written as ``null``)."""
+    buf = bytearray(b"%PDF-1.4\n%\xac\xdc \xab\xba\n")
+    offsets = []
+    top = max(objs)
+    for k in range(1, top + 1):
+        offsets.append(len(buf))
+        buf += b"%d 0 obj\n" % k + objs.get(k, b"null") + b"\nendobj\n"
+    xref = len(buf)
+    buf += b"xref\n0 %d\n0000000000 65535 f \n" % (top + 1)
+    buf += b"".join(b"%010d 00000 n \n" % o for o in offsets)
+    tail = b" /Info %d 0 R" % info if info is not None else b""
+    buf += b"trailer\n<< /Size %d /Root %d 0 R%s >>\nstartxref\n%d\n%%%%EOF\n" % (
+        top + 1,
+        root,
+        tail,
+        xref,
+    )
+    return bytes(buf)
+
+
+def add_image(
+    data: bytes,
+    image: tuple[int, int, bytes],
+    rect_pt: tuple[float, float, float, float],
+    name: str = "MvtFigure",
+) -> bytes:
+    """A one-page matplotlib PDF with an RGB image drawn over its page, in ``rect_pt``.
+
+    Used for the raster figure pages of ``report.pdf``: the page's text is drawn by
+    matplotlib, the figure is its already-compressed PNG pixels, copied as they are (no
+    decoding, no second compression).
+
+    Parameters
+    ----------
+    data : bytes
+        A one-page PDF as matplotlib writes it (its resources hold an ``/XObject`` dict).
+    image : (int, int, bytes)
+        ``(width_px, height_px, zlib(RGB rows, top row first, 3 bytes per pixel))``.
+    rect_pt : (float, float, float, float)
+        ``(x, y, width, height)`` of the image on the page, points from its lower left.
+    name : str
+        The image's resource name (letters only).
+
+    Raises
+    ------
+    ValueError
+        ``data`` is not such a PDF (a bug: the inputs are mvtest's own).
+    """
+    objs, root, info = read_objects(data)
+    pages = [k for k, b in objs.items() if re.search(rb"/Type /Page\b(?!s)", b)]
+    if len(pages) != 1:
+        raise ValueError(f"add_image needs a one-page PDF, got {len(pages)} pages")
+    page = objs[pages[0]]
+    res_m = re.search(rb"/Resources (\d+) 0 R", page)
+    cont_m = re.search(rb"/Contents (\d+) 0 R", page)
+    if res_m is None or cont_m is None:
+        raise ValueError("a page without indirect /Resources or /Contents")
+    xo_m = re.search(rb"/XObject (\d+) 0 R", objs[int(res_m.group(1))])
+    if xo_m is None or not objs.get(int(xo_m.group(1)), b"").startswith(b"<<"):
+        raise ValueError("page resources without an /XObject dictionary")
+    w, h, pixels = image
+    x, y, pw, ph = rect_pt
+    img_no, pre_no, post_no = max(objs) + 1, max(objs) + 2, max(objs) + 3
+    objs[img_no] = (
+        b"<< /Type /XObject /Subtype /Image /Width %d /Height %d /ColorSpace /DeviceRGB "
+        b"/BitsPerComponent 8 /Filter /FlateDecode /Length %d >>\nstream\n"
+        % (w, h, len(pixels))
+        + pixels
+        + b"\nendstream"
+    )
+    # matplotlib's own content in q ... Q: the image is drawn in the page's default space
+    pre = b"q\n"
+    post = b"Q\nq %.4f 0 0 %.4f %.4f %.4f cm /%s Do Q\n" % (pw, ph, x, y, name.encode("ascii"))
+    for k, text in ((pre_no, pre), (post_no, post)):
+        z = zlib.compress(text)
+        objs[k] = b"<< /Length %d /Filter /FlateDecode >>\nstream\n" % len(z) + z + b"\nendstream"
+    xo = int(xo_m.group(1))
+    objs[xo] = b"<< /%s %d 0 R " % (name.encode("ascii"), img_no) + objs[xo][2:].lstrip()
+    objs[pages[0]] = page.replace(
+        cont_m.group(0),
+        b"/Contents [ %d 0 R %s %d 0 R ]" % (pre_no, cont_m.group(0)[10:], post_no),
+    )
+    return _serialize(objs, root, info)

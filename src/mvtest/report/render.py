@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from mvtest.report.figures import FigureResult
-from mvtest.report.style import DPI_EMBED, DPI_FILE, freeze_layout, save_figure
+from mvtest.report.style import DPI_EMBED, DPI_FILE, freeze_layout, lay_out, save_figure
 
 
 @dataclass(frozen=True)
@@ -96,11 +96,13 @@ def render_figure(
 ) -> Rendered:
     """Draw one figure to ``fig_dir/<id>.<fmt>`` for ``fmts``, and its HTML and PDF images.
 
-    The first draw (the PNG at DPI_FILE, in memory when ``png`` is not a format asked for)
-    lays the figure out; the layout is then frozen so the other outputs reuse it, its page of
-    ``document`` (a :class:`mvtest.report.pdfdoc.DocumentPages`) included.
+    The figure is laid out once at DPI_FILE (:func:`~mvtest.report.style.lay_out`) and the
+    layout frozen, so the PNG (in memory when ``png`` is not a format asked for) is one draw
+    and the other outputs reuse the layout, its page of ``document`` (a
+    :class:`mvtest.report.pdfdoc.DocumentPages`) included.
     """
     fig = f.figure
+    lay_out(fig, DPI_FILE)  # the layout, then one draw (not savefig's two)
     png = _png_bytes(fig, DPI_FILE)
     page = _page(fig, png)  # before any other draw replaces the canvas's pixels
     freeze_layout(fig)

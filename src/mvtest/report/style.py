@@ -97,6 +97,26 @@ def freeze_layout(fig: Figure) -> None:
         fig.set_layout_engine("none")
 
 
+def lay_out(fig: Figure, dpi: float) -> None:
+    """Run the figure's (constrained) layout once at ``dpi`` and freeze it.
+
+    ``savefig`` of a figure with a layout engine draws it twice: a dry draw that runs the
+    layout, then the real one. Laid out here first, at the dpi of the file to come (text
+    extents are measured in pixels), the ``savefig`` that follows draws once and writes the
+    same pixels (tests/test_report_render.py compares the bytes).
+    """
+    engine = fig.get_layout_engine()
+    if engine is None:
+        return
+    dpi0 = fig.dpi
+    fig.dpi = dpi
+    try:
+        engine.execute(fig)
+    finally:
+        fig.dpi = dpi0
+    fig.set_layout_engine("none")
+
+
 def save_figure(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:
     """Write ``fig`` as ``stem.<fmt>`` for each format; returns the paths written."""
     out: list[Path] = []
