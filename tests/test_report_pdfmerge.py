@@ -14,7 +14,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from mvtest.report.pdfmerge import merge_pdfs, read_objects
+from mvtest.report.pdfmerge import add_image, merge_pdfs, read_objects
 
 
 def _one_page(text: str, size: tuple[float, float]) -> bytes:
@@ -81,3 +81,33 @@ def test_not_a_matplotlib_pdf_is_refused():
         read_objects(b"hello")
     with pytest.raises(ValueError, match="cross-reference"):
         read_objects(b"%PDF-1.4\nstartxref\n0\n%%EOF\n")
+
+
+def test_add_image_draws_the_pixels_over_the_page_and_survives_a_merge():
+    page = _one_page("caption", (4, 3))
+    rgb = bytes(range(2 * 3 * 3))  # 2 x 3 px, rows top first
+    out = add_image(page, (2, 3, zlib.compress(rgb)), (10.0, 20.0, 40.0, 60.0))
+    for doc in (out, merge_pdfs([out, page])):
+        objs, _, _ = read_objects(doc)  # the offsets of the rewritten file are right
+        images = [b for b in objs.values() if b"/Width 2 /Height 3" in b]
+        assert len(images) == 1
+        n = int(re.search(rb"/Length (\d+)", images[0])[1])
+        assert zlib.decompress(images[0].split(b"stream\n", 1)[1][:n]) == rgb
+        (box, content), *_rest = _pages(doc)
+        # matplotlib's own content first, untouched, inside q ... Q; the image drawn after
+        assert content == b"q\n" + _pages(page)[0][1] + b"Q\n" + (
+            b"q 40.0000 0 0 60.0000 10.0000 20.0000 cm /MvtFigure Do Q\n"
+        )
+        assert box == _pages(page)[0][0]
+
+
+def test_add_image_refuses_what_is_not_a_one_page_matplotlib_pdf():
+    page = _one_page("a", (3, 2))
+    img = (1, 1, zlib.compress(b"abc"))
+    with pytest.raises(ValueError, match="one-page PDF, got 2 pages"):
+        add_image(merge_pdfs([page, page]), img, (0, 0, 1, 1))
+    # same-length edits keep the cross-reference offsets valid
+    with pytest.raises(ValueError, match="without indirect /Resources"):
+        add_image(page.replace(b"/Resources ", b"/Resourcez ", 1), img, (0, 0, 1, 1))
+    with pytest.raises(ValueError, match="without an /XObject dictionary"):
+        add_image(page.replace(b"/XObject ", b"/XObjecz ", 1), img, (0, 0, 1, 1))

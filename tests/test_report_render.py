@@ -133,6 +133,89 @@ def test_combined_pdf_pages_are_the_png_pixels(store, tmp_path):
             assert np.array_equal(rgb, np.asarray(im.convert("RGB"))), f.id
 
 
+def _png_rgb(path: str) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGB"))
+
+
+def test_report_pdf_figure_pages_hold_the_png_pixels_and_vector_stays_available(store, tmp_path):
+    raster = build_report(store, tmp_path / "raster", jobs=1)  # the default
+    vector = build_report(store, tmp_path / "vector", jobs=1, vector_pdf=True)
+    # the HTML, the figures and the tables do not depend on how report.pdf draws its figures
+    a = raster.html.read_text(encoding="utf-8")
+    b = vector.html.read_text(encoding="utf-8")
+    assert _DATE.sub("", a) == _DATE.sub("", b)
+    for pattern in ("*.png", "*.csv"):
+        got = _files(tmp_path / "raster" / "figures", pattern)
+        assert got and got == _files(tmp_path / "vector" / "figures", pattern)
+    assert raster.pdf_pages == vector.pdf_pages
+    data = raster.document_pdf.read_bytes()
+    objs = _pdf_objects(data)
+    drawn = [f for f in raster.figures if f.ok]
+    pngs = {f.id: _png_rgb(next(p for p in f.files if p.endswith(".png"))) for f in drawn}
+    # every figure page names its image in its XObject resources: one per figure
+    refs = [int(k) for o in objs.values() for k in re.findall(rb"/MvtFigure (\d+) 0 R", o)]
+    assert len(refs) == len(drawn)
+    seen = []
+    for k in refs:
+        img = objs[k]
+        w = int(re.search(rb"/Width (\d+)", img).group(1))
+        h = int(re.search(rb"/Height (\d+)", img).group(1))
+        n = int(re.search(rb"/Length (\d+)", img).group(1))
+        body = img[img.index(b"stream\n") + 7 :]
+        assert body[n:] == b"\nendstream"
+        rgb = np.frombuffer(zlib.decompress(body[:n]), np.uint8).reshape(h, w, 3)
+        # round trip: exactly one figure's PNG pixels (the page order is the document's)
+        match = [fid for fid, px in pngs.items() if px.shape == rgb.shape and (px == rgb).all()]
+        assert len(match) == 1, match
+        seen += match
+    assert sorted(seen) == sorted(pngs)
+    # placed undistorted inside the A4 page (595.44 x 841.68 pt): the drawing operator's
+    # scale keeps the pixels' aspect to the 4 decimals written (1e-3 relative)
+    from test_report_pdfmerge import _pages
+
+    placed = [
+        re.search(rb"q ([\d.]+) 0 0 ([\d.]+) ([\d.]+) ([\d.]+) cm /MvtFigure Do Q", c)
+        for _box, c in _pages(data)
+    ]
+    placed = [tuple(float(v) for v in m.groups()) for m in placed if m]
+    assert len(placed) == len(drawn)
+    ratios = sorted(pw / ph for pw, ph, _x, _y in placed)
+    want = sorted(px.shape[1] / px.shape[0] for px in pngs.values())
+    assert np.allclose(ratios, want, rtol=1e-3)
+    assert all(
+        x >= 0 and y >= 0 and x + pw <= 595.44 and y + ph <= 841.68 for pw, ph, x, y in placed
+    )
+    # the vector document draws the figures; only those with figure-level artists (which
+    # cannot be moved onto a page, pdfdoc._movable) keep their pixels
+    from mvtest.report.pdfdoc import _movable
+
+    fixed = sum(not _movable(f.figure) for f in vector.figures if f.ok)
+    assert fixed < len(drawn)
+    assert len(re.findall(rb"/MvtFigure \d+ 0 R", vector.document_pdf.read_bytes())) == fixed
+
+
+def test_one_draw_png_is_the_two_draw_savefig_png(store):
+    """The layout run first (style.lay_out), then one draw: the bytes of savefig's own PNG."""
+    from mvtest.report.data import load_reduced
+    from mvtest.report.figures import ReportOptions, build_figures
+    from mvtest.report.render import _png_bytes
+    from mvtest.report.style import DPI_FILE, lay_out
+
+    r = load_reduced(store)
+    old = [f for f in build_figures(r, None, ReportOptions()) if f.ok and f.figure is not None]
+    new = [f for f in build_figures(r, None, ReportOptions()) if f.ok and f.figure is not None]
+    assert old and [f.id for f in old] == [f.id for f in new]
+    for a, b in zip(old, new, strict=True):
+        assert a.figure.get_layout_engine() is not None, a.id  # the case that matters
+        before = _png_bytes(a.figure, DPI_FILE)  # savefig: a dry draw for the layout, a draw
+        lay_out(b.figure, DPI_FILE)
+        assert b.figure.get_layout_engine() is None  # not even a placeholder: one draw
+        assert _png_bytes(b.figure, DPI_FILE) == before, a.id
+
+
 def test_raster_pdf_page_size_and_transparent_pixels_on_white(tmp_path):
     # a 144 x 72 px image at 144 dpi is 1 x 0.5 inch: 72 x 36 pt
     rgb = bytes(range(256)) * (144 * 72 * 3 // 256)

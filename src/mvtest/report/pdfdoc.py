@@ -36,6 +36,7 @@ from mvtest.report.html import (
     verdict_sentence,
 )
 from mvtest.report.pdfmerge import add_image, merge_pdfs
+from mvtest.report.style import lay_out
 from mvtest.report.tables import display_table
 
 #: no date in the file: the same report gives the same bytes
@@ -242,10 +243,8 @@ def _figure_onto_page(doc: _Doc, i: int, it: Item, page: Any, vector: bool) -> b
     title = f"{it.label}. {f.title}."
     caption = figure_caption(it)
     if vector and fig is not None and _movable(fig):
-        engine = fig.get_layout_engine()
-        if engine is not None:  # not drawn in this process yet: lay it out once, then keep it
-            engine.execute(fig)
-            fig.set_layout_engine("none")
+        if fig.get_layout_engine() is not None:  # not laid out yet: once, then kept
+            lay_out(fig, fig.dpi)
         fw, fh = fig.get_size_inches()
         s = min(1.0, box_w / fw, (h - 2 * MARGIN_IN - 2.5) / fh)
         x_off = MARGIN_IN + (box_w - fw * s) / 2

@@ -94,7 +94,22 @@ def freeze_layout(fig: Figure) -> None:
     reuse them. Call only after the figure has been drawn once.
     """
     if fig.get_layout_engine() is not None:
-        fig.set_layout_engine("none")
+        _drop_layout_engine(fig)
+
+
+def _drop_layout_engine(fig: Figure) -> None:
+    """No layout engine at all, not even matplotlib's ``"none"`` placeholder.
+
+    ``savefig`` of a figure with any layout engine, the placeholder included, draws it twice
+    (a dry draw for the layout, then the real one); without one it draws once. With the
+    layout already done the dry draw changes nothing (the bytes are the same).
+    """
+    import matplotlib as mpl
+
+    if mpl.rcParams["figure.autolayout"] or mpl.rcParams["figure.constrained_layout.use"]:
+        fig.set_layout_engine("none")  # None would mean the rc's layout: keep the placeholder
+    else:
+        fig.set_layout_engine(None)
 
 
 def lay_out(fig: Figure, dpi: float) -> None:
@@ -102,8 +117,9 @@ def lay_out(fig: Figure, dpi: float) -> None:
 
     ``savefig`` of a figure with a layout engine draws it twice: a dry draw that runs the
     layout, then the real one. Laid out here first, at the dpi of the file to come (text
-    extents are measured in pixels), the ``savefig`` that follows draws once and writes the
-    same pixels (tests/test_report_render.py compares the bytes).
+    extents are measured in pixels), and the engine dropped, the ``savefig`` that follows
+    draws once and writes the same pixels (tests/test_report_render.py compares the bytes);
+    so does every later output of the figure.
     """
     engine = fig.get_layout_engine()
     if engine is None:
@@ -114,7 +130,7 @@ def lay_out(fig: Figure, dpi: float) -> None:
         engine.execute(fig)
     finally:
         fig.dpi = dpi0
-    fig.set_layout_engine("none")
+    _drop_layout_engine(fig)
 
 
 def save_figure(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:
