@@ -1,6 +1,6 @@
 """Benchmark `mvtest pipeline` and `mvtest report` on the sample campaign (run by hand).
 
-    .venv/bin/python benchmarks/bench_report.py [--work DIR] [--repeat N] [--jobs N]
+    .venv/bin/python benchmarks/bench_report.py [--work DIR] [--repeat N] [--jobs N] [--against SRC]
 
 Everything is timed as a whole process (interpreter start and imports included), in one run:
 
@@ -8,10 +8,15 @@ Everything is timed as a whole process (interpreter start and imports included),
    (the README's command) on a fresh store: its wall time, and the time of each stage
    (ingest, reduce, identify, report) from a second fresh run that records the pipeline's
    progress events.
-2. ``mvtest report S --out R --model ...`` alone on the reduced store.
+2. ``mvtest report S --out R --model ...`` alone on the reduced store, and again with
+   ``--vector-pdf`` (report.pdf's figure pages drawn as vectors instead of the PNGs' pixels).
 3. The bare baseline: a process that imports only matplotlib (Agg), numpy and pandas, reads
    the same reduced CSVs, draws as many simple line figures as the report drew (one line of
    200 points each, labelled axes) and saves each once to PNG.
+
+``--against SRC`` also runs the pipeline (1.) with another source tree first on the path (e.g.
+``git archive OLD src | tar -x -C /tmp/old``, then ``--against /tmp/old/src``), alternating
+with this one in the same run: before / after on the same, possibly loaded, machine.
 
 Prints the wall times (median of ``--repeat``) and report / baseline. The issue's target is
 the pipeline ≤ 8 s on 2 cores; the ratio says what the report costs beyond drawing its figures.
@@ -91,7 +96,7 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _run(cmd: list[str]) -> tuple[float, str]:
+def _run(cmd: list[str], src: Path | None = None) -> tuple[float, str]:
     """Run ``cmd``; its wall time and stdout (its CPU time, workers included, into CPU).
 
     On a loaded machine the wall time says little; the CPU time, and wall / CPU (how much of
@@ -99,7 +104,7 @@ def _run(cmd: list[str]) -> tuple[float, str]:
     """
     c = _children_cpu()
     t = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=_env())
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=_env(src))
     dt = time.perf_counter() - t
     CPU.append(_children_cpu() - c)
     if res.returncode != 0:
@@ -107,10 +112,10 @@ def _run(cmd: list[str]) -> tuple[float, str]:
     return dt, res.stdout
 
 
-def _env() -> dict[str, str]:
+def _env(src: Path | None = None) -> dict[str, str]:
     env = dict(os.environ)
-    src = str(ROOT / "src")
-    env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    first = str(src or ROOT / "src")
+    env["PYTHONPATH"] = first + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     return env
 
 
@@ -119,14 +124,26 @@ def main() -> None:
     ap.add_argument("--work", type=Path, default=None, help="scratch directory (default: temp)")
     ap.add_argument("--repeat", type=int, default=3, help="runs of each timing (median)")
     ap.add_argument("--jobs", type=int, default=None, help="report --jobs (default: its own)")
+    ap.add_argument(
+        "--against", type=Path, default=None, help="another src tree: its pipeline, alternated"
+    )
     args = ap.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix="bench-report-"))
     work.mkdir(parents=True, exist_ok=True)
     print(f"work: {work}; cpus: {os.cpu_count()}")
     jobs = [] if args.jobs is None else ["--jobs", str(args.jobs)]
 
-    walls, stage_runs, pipe_cpu = [], [], []
+    walls, stage_runs, pipe_cpu, other, other_cpu = [], [], [], [], []
     for k in range(args.repeat):
+        if args.against is not None:
+            d = work / f"against{k}"
+            shutil.rmtree(d, ignore_errors=True)
+            cmd = [*_mvtest(), "pipeline", str(MANIFEST), "--store", str(d / "store")]
+            other.append(
+                _run([*cmd, "--out", str(d / "report"), "--model", str(MODEL)], args.against)[0]
+            )
+            other_cpu.append(CPU[-1])
+            shutil.rmtree(d, ignore_errors=True)
         d = work / f"pipe{k}"
         shutil.rmtree(d, ignore_errors=True)
         cmd = [*_mvtest(), "pipeline", str(MANIFEST), "--store", str(d / "store")]
@@ -149,12 +166,19 @@ def main() -> None:
         f"pipeline (whole process, fresh store): {statistics.median(walls):.2f} s wall, "
         f"{statistics.median(pipe_cpu):.2f} s CPU (all processes)"
     )
+    if other:
+        print(
+            f"pipeline with {args.against}: {statistics.median(other):.2f} s wall, "
+            f"{statistics.median(other_cpu):.2f} s CPU; this / that: "
+            f"{statistics.median(walls) / statistics.median(other):.2f}x wall, "
+            f"{statistics.median(pipe_cpu) / statistics.median(other_cpu):.2f}x CPU"
+        )
     for stage in stage_runs[0]:
         vals = [s.get(stage, 0.0) for s in stage_runs]
         print(f"  {stage:9s} {statistics.median(vals):6.2f} s")
 
     store = work / f"pipe{args.repeat - 1}" / "store"
-    rep, base, n_fig, rep_cpu = [], [], 0, []
+    rep, base, n_fig, rep_cpu, vec, vec_cpu = [], [], 0, [], [], []
     for k in range(args.repeat):
         out = work / f"report{k}"
         shutil.rmtree(out, ignore_errors=True)
@@ -163,6 +187,9 @@ def main() -> None:
         rep.append(dt)
         rep_cpu.append(CPU[-1])
         n_fig = sum(f["status"] == "ok" for f in json.loads(text)["figures"])
+        shutil.rmtree(out, ignore_errors=True)
+        vec.append(_run([*cmd, *jobs, "--vector-pdf", "-q"])[0])
+        vec_cpu.append(CPU[-1])
         bdir = work / f"baseline{k}"
         shutil.rmtree(bdir, ignore_errors=True)
         base.append(
@@ -174,6 +201,10 @@ def main() -> None:
     print(
         f"report (whole process): {r:.2f} s wall, {statistics.median(rep_cpu):.2f} s CPU, "
         f"{n_fig} figures"
+    )
+    print(
+        f"report --vector-pdf: {statistics.median(vec):.2f} s wall, "
+        f"{statistics.median(vec_cpu):.2f} s CPU"
     )
     print(f"bare baseline (read CSVs, {n_fig} line figures, one PNG each): {b:.2f} s wall")
     print(f"report / baseline: {r / b:.2f}x")
