@@ -483,6 +483,7 @@ class StreamingWelch:
         self._one_d: bool | None = None
         self.n_segments = 0
         self.n_samples = 0
+        self._work: tuple[np.ndarray, np.ndarray] | None = None
 
     def update(self, chunk) -> None:
         """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
@@ -507,30 +508,58 @@ class StreamingWelch:
             self._buffer = data.copy()
             return
         nseg = (n - self.nperseg) // self.step + 1
-        per_block = max(1, self._BLOCK_SAMPLES // (self.nperseg * data.shape[0]))
+        rows = data.shape[0]
+        per_block = max(1, self._BLOCK_SAMPLES // (self.nperseg * rows))
         # the segments as a read-only strided view (sliding_window_view[:, ::step] without its
         # checks, which cost more than a short record's FFTs)
         views = np.lib.stride_tricks.as_strided(
             data,
-            shape=(data.shape[0], nseg, self.nperseg),
+            shape=(rows, nseg, self.nperseg),
             strides=(data.strides[0], data.strides[1] * self.step, data.strides[1]),
             writeable=False,
         )
         for s0 in range(0, nseg, per_block):
             seg = views[:, s0 : min(nseg, s0 + per_block)]
-            if self.detrend == "constant":
-                seg = seg - seg.mean(axis=-1, keepdims=True)
-                seg *= self._w  # in place on the fresh array: the same products, one copy less
-            elif self.detrend == "linear":
-                seg = detrend_linear(seg) * self._w
-            else:
-                seg = seg * self._w
-            spec = np.fft.rfft(seg, axis=-1)
-            power = np.square(spec.real)
-            power += np.square(spec.imag)
+            seg, spec, power = self._buffers(rows, seg.shape[1], seg)
+            # every step writes into the reused buffers: the same floating-point operations
+            # as the plain expressions (x - mean) * w, rfft, re² + im², without a fresh array
+            # (and its page faults) per step; the power overwrites the segments the FFT read
+            spec = np.fft.rfft(seg, axis=-1, out=spec)
+            sq = spec.view(np.float64)  # (re, im) pairs: squared in place
+            np.square(sq, out=sq)
+            np.add(sq[..., 0::2], sq[..., 1::2], out=power)
             self._acc += np.sum(power, axis=1)
         self.n_segments += nseg
         self._buffer = data[:, nseg * self.step :].copy()
+
+    def _buffers(
+        self, rows: int, m: int, seg: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The block ``seg`` detrended and windowed into a reused buffer, and the FFT buffers.
+
+        Two flat buffers are kept between updates, sized by the largest block seen (at most
+        ``_BLOCK_SAMPLES`` samples, or one segment per channel): the segments, whose memory
+        then holds the power (once the FFT has read them), and the spectra; a shorter block
+        uses their leading part, so its views are contiguous.
+        """
+        nb = self.nperseg // 2 + 1
+        size = rows * m
+        if self._work is None or self._work[0].size < size * self.nperseg:
+            self._work = (np.empty(size * self.nperseg), np.empty(size * nb, dtype=complex))
+        seg_buf, spec_buf = self._work
+        out = seg_buf[: size * self.nperseg].reshape(rows, m, self.nperseg)
+        if self.detrend == "constant":
+            np.subtract(seg, seg.mean(axis=-1, keepdims=True), out=out)
+            out *= self._w
+        elif self.detrend == "linear":
+            np.multiply(detrend_linear(seg), self._w, out=out)
+        else:
+            np.multiply(seg, self._w, out=out)
+        return (
+            out,
+            spec_buf[: size * nb].reshape(rows, m, nb),
+            seg_buf[: size * nb].reshape(rows, m, nb),  # the power, after the FFT
+        )
 
     def result(self, kind: str = "psd") -> Spectrum:
         """The spectrum of everything seen so far (``kind`` "psd", "asd", "amplitude" or "rms")."""
