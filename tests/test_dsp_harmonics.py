@@ -331,3 +331,96 @@ def test_design_phasors_match_direct_trigonometry():
         assert np.all(a[:, 0] == 1.0)
         assert np.max(np.abs(a[:, 1::2] - ref_c)) < tol
         assert np.max(np.abs(a[:, 2::2] - ref_s)) < tol
+
+
+# --- the long-record noise floor (issue 9: non-overlapping segments of the cheapest length) ------
+
+
+def test_noise_welch_plan_lengths_and_threshold():
+    from mvtest.dsp.harmonics import LONG_NOISE_SEGMENTS, noise_welch_plan
+
+    # 10 kHz, 5 Hz band: 40 bins need 80,000 samples -> 2^17 (half overlap) or 5 × 2^14 = 81,920
+    assert noise_welch_plan(10_000.0, 5.0, 6_000_000) == (81_920, 0.0)
+    assert noise_welch_plan(10_000.0, 5.0, 1_000_000) == (131_072, 0.5)
+    edge = LONG_NOISE_SEGMENTS * 81_920
+    assert noise_welch_plan(10_000.0, 5.0, edge) == (81_920, 0.0)
+    assert noise_welch_plan(10_000.0, 5.0, edge - 1) == (131_072, 0.5)
+    # where the power of two is the cheaper length it is kept; short records are capped
+    assert noise_welch_plan(FS, 5.0, 1 << 20) == (16_384, 0.0)
+    assert noise_welch_plan(FS, 5.0, 5000) == (5000, 0.5)
+    # every plan keeps >= 40 bins across the band
+    for band in (0.7, 3.3, 5.0, 17.0, 101.0):
+        nper, _ = noise_welch_plan(FS, band, 1 << 26)
+        assert band / (FS / nper) >= 40.0
+
+
+def _long_noise(seed, n, channels, sigma):
+    return np.random.default_rng(seed).normal(0.0, sigma, (channels, n))
+
+
+def test_long_record_noise_floor_matches_white_noise_theory():
+    # white noise σ: one-sided PSD N0 = 2σ²/fs and noise amplitude sqrt(2 N0 / T), T = n/fs.
+    # 700,000 samples at 2048 Hz, spin 9.77 Hz (band 4.885 Hz): the plan takes 34
+    # non-overlapping Kaiser segments of 20,480 (ν = 68 per bin), ~48 bins across the band of
+    # which 13 are the line's excluded main lobe. The median of nb bins of χ²_ν/ν has relative
+    # sd sqrt(π/2) sqrt(2/ν) / sqrt(nb_eff), nb_eff = nb / ENBW (2.16 bins: neighbours are
+    # correlated): ~0.065; six channels average it to ~0.027. Tolerances: 4 sd.
+    from mvtest.dsp.harmonics import noise_welch_plan
+    from mvtest.dsp.spectra import enbw_hz
+
+    n, sigma, spin, ch = 700_000, 0.3, 9.77, 6
+    nper, overlap = noise_welch_plan(FS, spin / 2, n)
+    assert (nper, overlap) == (20_480, 0.0)
+    x = _long_noise(5, n, ch, sigma)
+    (h,) = harmonic_amplitudes(x, FS, spin)
+    n0 = 2 * sigma**2 / FS
+    nu = 2 * (n // nper)
+    df = FS / nper
+    nb = int(spin / 2 / df) - 13
+    enbw_bins = enbw_hz(("kaiser", 14.0), nper, FS) / df
+    sd = np.sqrt(np.pi / 2) * np.sqrt(2 / nu) / np.sqrt(nb / enbw_bins)
+    np.testing.assert_allclose(h.noise_psd, n0, rtol=4 * sd)
+    assert np.mean(h.noise_psd) == pytest.approx(n0, rel=4 * sd / np.sqrt(ch))
+    np.testing.assert_allclose(h.noise_amplitude, np.sqrt(2 * n0 * FS / n), rtol=2 * sd)
+    # the streaming accumulator with the same plan gives the same floor (same sums, rounding)
+    acc = StreamingHarmonics(FS, spin, noise_nperseg=nper, noise_overlap=overlap)
+    for i in range(0, n, 65_536):
+        acc.update(x[:, i : i + 65_536])
+    (hs,) = acc.result()
+    np.testing.assert_allclose(hs.noise_psd, h.noise_psd, rtol=1e-9)
+
+
+def test_long_record_noise_floor_is_not_raised_by_a_strong_sine_beside_the_band():
+    # A sine 10 bins past the band's edge, ~88 dB above the floor bins, not a fitted line (so not
+    # excluded). Its Kaiser leakage into the band (measured alone through the same Welch) is
+    # below -117 dB of its peak; and whatever it is, each band bin of the averaged PSD of
+    # noise + sine differs from the noise alone's by at most 2 sqrt(r) + r relative (Cauchy-
+    # Schwarz on the segment-averaged cross term), r the largest ratio of the sine's to the
+    # noise's power over the band bins; a median of values each moved by at most that moves by
+    # at most that: the bound on the floor's change.
+    from mvtest.dsp.harmonics import NOISE_WINDOW, noise_welch_plan
+    from mvtest.dsp.spectra import StreamingWelch
+
+    n, sigma, spin = 700_000, 1e-4, 9.77
+    nper, overlap = noise_welch_plan(FS, spin / 2, n)
+    t = np.arange(n) / FS
+    df = FS / nper
+    f_sine = spin + spin / 4 + 10 * df
+    sine = 0.05 * np.cos(2 * np.pi * f_sine * t + 0.4)
+    noise = _long_noise(8, n, 1, sigma)[0]
+    (h0,) = harmonic_amplitudes(noise, FS, spin)
+    (h1,) = harmonic_amplitudes(noise + sine, FS, spin)
+
+    def welch(v):
+        acc = StreamingWelch(FS, nperseg=nper, window=NOISE_WINDOW, overlap=overlap)
+        acc.update(v)
+        return acc.result()
+
+    ps, pn = welch(sine), welch(noise)
+    f = ps.frequency_hz
+    band = (np.abs(f - spin) <= spin / 4) & (np.abs(f - spin) > 6 * df)
+    assert 10 * np.log10(ps.values.max() / np.median(pn.values[band])) > 85.0
+    assert ps.values[band].max() < 10 ** (-11.7) * ps.values.max()
+    r = float(np.max(ps.values[band] / pn.values[band]))
+    assert abs(h1.noise_psd / h0.noise_psd - 1.0) <= 2 * np.sqrt(r) + r
+    assert 2 * np.sqrt(r) + r < 0.05  # the bound itself: the sine moves the floor < 5 %

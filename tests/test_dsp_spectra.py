@@ -282,6 +282,26 @@ def test_welch_psd_equals_scipy_welch(shape, window, overlap, detrend):
     assert s.window == (window if isinstance(window, str) else "(kaiser, 8.0)")
 
 
+def test_streaming_welch_buffers_reused_across_uneven_chunks():
+    # chunks of very different lengths (blocks smaller, then larger than the buffers built for
+    # the first one, then several blocks per update): the reused buffers must give what
+    # scipy.signal.welch gives on the whole record (1e-10 of the peak: rounding only), for each
+    # detrend, and what one update of the whole record gives
+    x = np.random.default_rng(3).normal(size=(2, 60_000)) + 3.0
+    cuts = [0, 700, 1900, 30_000, 30_001, 52_000, 60_000]
+    for detrend in ("constant", "linear", "none"):
+        acc = StreamingWelch(FS, nperseg=512, detrend=detrend)
+        acc._BLOCK_SAMPLES = 512 * 2 * 16  # 16 segments a block: several blocks per update
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            acc.update(x[:, a:b])
+        f, ref = sps.welch(
+            x, FS, nperseg=512, noverlap=256, detrend=False if detrend == "none" else detrend
+        )
+        np.testing.assert_allclose(acc.result().values, ref, rtol=1e-10, atol=1e-10 * ref.max())
+        one = welch_psd(x, FS, nperseg=512, detrend=detrend)
+        np.testing.assert_allclose(acc.result().values, one.values, rtol=1e-10)
+
+
 def test_streaming_welch_one_d_and_other_kinds():
     x = np.random.default_rng(4).normal(size=9000)
     acc = StreamingWelch(FS, nperseg=512)

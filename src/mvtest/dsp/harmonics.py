@@ -9,8 +9,9 @@ Amplitudes and phases come from one linear least-squares fit of a constant and a
 at each requested order's exact frequency ``order × spin_hz`` (the normal equations are sums over
 samples, so they accumulate chunk by chunk). The signal-to-noise figure compares the line with the
 noise the same fit would see: the local noise floor ``N0`` (unit²/Hz) is the median of a Welch PSD
-(Kaiser β = 14, sidelobes < −117 dB) over a band around the line with ±6 bins around every
-requested line excluded, corrected for the median's
+(Kaiser β = 14, sidelobes < −117 dB; half-overlapping segments, or on a long record
+non-overlapping ones of the cheapest length, :func:`noise_welch_plan`) over a band around the
+line with ±6 bins around every requested line excluded, corrected for the median's
 bias (χ² with 2 × segments degrees of freedom); noise alone gives a fitted amplitude of rms
 ``A_noise = sqrt(2 N0 / T)`` over a record of T seconds, and ``snr_db = 20 log10(A / A_noise)``.
 """
@@ -25,7 +26,7 @@ import numpy as np
 
 from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
 from mvtest.dsp._numeric import chi2_median, median_last
-from mvtest.dsp.spectra import Spectrum, StreamingWelch
+from mvtest.dsp.spectra import Spectrum, StreamingWelch, WelchWorkspace
 
 
 @dataclass(frozen=True)
@@ -307,9 +308,52 @@ NOISE_WINDOW = ("kaiser", 14.0)
 NOISE_EXCLUDE_BINS = 6
 
 
+#: Non-overlapping noise segments a record must hold for the long-record noise floor
+#: (:func:`noise_welch_plan`): 32 give every bin ν = 64 degrees of freedom, so the median's
+#: relative scatter stays at a few % (shorter records keep the half-overlapping Welch, whose
+#: degrees of freedom they need).
+LONG_NOISE_SEGMENTS = 32
+
+
 def _default_noise_nperseg(fs: float, noise_band_hz: float) -> int:
     """Power of two giving at least 40 Welch bins across the noise band."""
     return 1 << max(3, math.ceil(math.log2(40.0 * fs / noise_band_hz)))
+
+
+def noise_welch_plan(fs_hz: float, noise_band_hz: float, n_samples: int) -> tuple[int, float]:
+    """Segment length and overlap of the noise-floor Welch for a record of ``n_samples``.
+
+    Every record gets at least 40 Welch bins across the noise band. A record that holds at least
+    :data:`LONG_NOISE_SEGMENTS` non-overlapping segments of the cheapest such FFT length — the
+    smaller of the power of two and ``5 × 2^k`` at or above ``40 fs / noise_band_hz`` — uses
+    those, without overlap; any other keeps the power of two with half overlap, capped at the
+    record.
+
+    Why: with Kaiser β = 14 (a window of effective width about a third of the segment)
+    half-overlapping segments are uncorrelated (periodogram correlation 5e-4 for white noise),
+    so dropping the overlap halves both the FFTs and the degrees of freedom (ν = 2 × segments,
+    exact without overlap), and a long record has plenty of them. ``5 × 2^k`` is at most 1.25
+    times the needed length where the power of two can be twice it, and a long transform costs
+    more per sample (2^17 points: 1.7 times 5 × 2^14 per sample here, out of cache). The
+    window, the bins excluded and the median are the same, so the estimate has the same
+    expectation. Its scatter grows by √2 from the overlap (bins × degrees of freedom do not
+    depend on the length), and a little more where the excluded main lobes (a fixed number of
+    bins) take a larger share of the shorter segment's band: 1.6 times the standard deviation
+    on benchmarks/bench_reduce.py's 600 s record (1.9 % of the noise amplitude instead of
+    1.2 %, about 0.16 dB of ``snr_db``).
+
+    Returns
+    -------
+    (int, float)
+        ``nperseg`` (samples) and ``overlap`` (fraction) for the noise Welch.
+    """
+    target = 40.0 * check_fs(fs_hz) / check_positive("noise_band_hz", noise_band_hz)
+    pow2 = _default_noise_nperseg(fs_hz, noise_band_hz)
+    five = 5 << max(1, math.ceil(math.log2(target / 5.0)))
+    cheap = min(pow2, five)
+    if int(n_samples) >= LONG_NOISE_SEGMENTS * cheap:
+        return cheap, 0.0
+    return int(min(int(n_samples), pow2)), 0.5
 
 
 class StreamingHarmonics:
@@ -339,6 +383,9 @@ class StreamingHarmonics:
     noise_nperseg : int, optional
         Welch segment length for the noise floor; default the power of two giving ≥ 40 bins
         across the noise band.
+    noise_overlap : float
+        Overlap of the noise Welch's segments (fraction); default 0.5 (:func:`noise_welch_plan`
+        gives 0 for long records).
     unit : str
         Signal unit, carried to the results.
     extra_hz : sequence of float
@@ -346,6 +393,9 @@ class StreamingHarmonics:
         (:attr:`mvtest.dsp.spin.SpinEstimate.extra_lines_hz`): a line 1–2 bins from an order
         would otherwise leak into its amplitude. Their main lobes are excluded from the noise
         floor like the orders'.
+    welch_workspace : mvtest.dsp.spectra.WelchWorkspace, optional
+        Scratch memory of the noise Welch, e.g. shared with other Welch accumulators updated in
+        turn (:class:`~mvtest.dsp.spectra.StreamingWelch`).
     """
 
     #: Samples per block of the design matrix: bounds the temporary memory of an update.
@@ -361,8 +411,10 @@ class StreamingHarmonics:
         reference_time_s: float | None = None,
         noise_band_hz: float | None = None,
         noise_nperseg: int | None = None,
+        noise_overlap: float = 0.5,
         unit: str = "N",
         extra_hz: Sequence[float] = (),
+        welch_workspace: WelchWorkspace | None = None,
     ) -> None:
         self.fs_hz = check_fs(fs_hz)
         self.spin_hz = check_positive("spin_hz", spin_hz)
@@ -401,7 +453,12 @@ class StreamingHarmonics:
             noise_nperseg = _default_noise_nperseg(self.fs_hz, self.noise_band_hz)
         self.unit = unit
         self._welch = StreamingWelch(
-            self.fs_hz, nperseg=noise_nperseg, unit=unit, window=NOISE_WINDOW
+            self.fs_hz,
+            nperseg=noise_nperseg,
+            unit=unit,
+            window=NOISE_WINDOW,
+            overlap=noise_overlap,
+            workspace=welch_workspace,
         )
         ncol = 1 + 2 * self._fit_hz.size
         self._G = np.zeros((ncol, ncol))
@@ -544,6 +601,7 @@ def harmonic_amplitudes(
     noise_band_hz: float | None = None,
     reference_time_s: float | None = None,
     noise_nperseg: int | None = None,
+    noise_overlap: float | None = None,
     unit: str = "N",
     extra_hz: Sequence[float] = (),
 ) -> list[Harmonic]:
@@ -566,8 +624,12 @@ def harmonic_amplitudes(
     reference_time_s : float, optional
         Phase origin, e.g. a tacho pulse time from :func:`tacho_pulse_times`.
     noise_nperseg : int, optional
-        Welch segment for the noise floor; default ≥ 40 bins across the noise band, at most the
-        record length.
+        Welch segment for the noise floor (half-overlapping); default
+        :func:`noise_welch_plan`: ≥ 40 bins across the noise band, at most the record length,
+        and non-overlapping segments of the cheapest such length on a long record.
+    noise_overlap : float, optional
+        Overlap of the noise segments (fraction); default the plan's, or 0.5 with a given
+        ``noise_nperseg``.
     unit : str
         Signal unit.
     extra_hz : sequence of float
@@ -593,10 +655,13 @@ def harmonic_amplitudes(
     fs = check_fs(fs_hz)
     spin_hz = check_positive("spin_hz", spin_hz)
     band = spin_hz / 2.0 if noise_band_hz is None else noise_band_hz
+    overlap = 0.5
     if noise_nperseg is None:
-        noise_nperseg = min(
-            arr.shape[-1], _default_noise_nperseg(fs, check_positive("noise_band_hz", band))
+        noise_nperseg, overlap = noise_welch_plan(
+            fs, check_positive("noise_band_hz", band), arr.shape[-1]
         )
+    if noise_overlap is not None:
+        overlap = float(noise_overlap)
     acc = StreamingHarmonics(
         fs,
         spin_hz,
@@ -605,6 +670,7 @@ def harmonic_amplitudes(
         reference_time_s=reference_time_s,
         noise_band_hz=noise_band_hz,
         noise_nperseg=noise_nperseg,
+        noise_overlap=overlap,
         unit=unit,
         extra_hz=extra_hz,
     )

@@ -431,6 +431,34 @@ def cumulative_rms(spectrum: Spectrum) -> Spectrum:
     return p._replace(cum, "rms")
 
 
+class WelchWorkspace:
+    """Scratch memory for :class:`StreamingWelch` updates, reusable by several accumulators.
+
+    Two flat buffers (the detrended, windowed segments — later their power — and their spectra),
+    grown to the largest block asked for and kept, so successive blocks and updates write into
+    the same memory instead of fresh arrays. Accumulators that are updated one after the other
+    (never concurrently, e.g. from one thread) can share one workspace: the memory kept is then
+    that of the largest block of any of them, not their sum.
+    """
+
+    def __init__(self) -> None:
+        self._seg = np.empty(0)
+        self._spec = np.empty(0, dtype=complex)
+
+    def take(self, n_seg: int, n_spec: int) -> tuple[np.ndarray, np.ndarray]:
+        """Flat float buffer of at least ``n_seg`` and complex one of ``n_spec`` elements."""
+        if self._seg.size < n_seg:
+            self._seg = np.empty(n_seg)
+        if self._spec.size < n_spec:
+            self._spec = np.empty(n_spec, dtype=complex)
+        return self._seg, self._spec
+
+    def release(self) -> None:
+        """Drop the buffers (they are rebuilt if an accumulator is updated again)."""
+        self._seg = np.empty(0)
+        self._spec = np.empty(0, dtype=complex)
+
+
 class StreamingWelch:
     """Welch PSD accumulated over successive chunks, equal to :func:`welch_psd` on the whole record.
 
@@ -446,6 +474,9 @@ class StreamingWelch:
         Segment length (samples); must be given (the record length is unknown).
     unit, window, overlap, detrend
         As in :func:`welch_psd`.
+    workspace : WelchWorkspace, optional
+        Scratch memory to use (shared with other accumulators updated in turn); default a
+        private one.
 
     Examples
     --------
@@ -470,6 +501,7 @@ class StreamingWelch:
         window: Any = "hann",
         overlap: float = 0.5,
         detrend: str | None = "constant",
+        workspace: WelchWorkspace | None = None,
     ) -> None:
         self.fs_hz = check_fs(fs_hz)
         self.nperseg, self.noverlap = _segment_params(None, self.fs_hz, nperseg, overlap)
@@ -483,7 +515,7 @@ class StreamingWelch:
         self._one_d: bool | None = None
         self.n_segments = 0
         self.n_samples = 0
-        self._work: tuple[np.ndarray, np.ndarray] | None = None
+        self._work = WelchWorkspace() if workspace is None else workspace
 
     def update(self, chunk) -> None:
         """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
@@ -537,16 +569,14 @@ class StreamingWelch:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The block ``seg`` detrended and windowed into a reused buffer, and the FFT buffers.
 
-        Two flat buffers are kept between updates, sized by the largest block seen (at most
-        ``_BLOCK_SAMPLES`` samples, or one segment per channel): the segments, whose memory
-        then holds the power (once the FFT has read them), and the spectra; a shorter block
-        uses their leading part, so its views are contiguous.
+        The buffers are the workspace's (kept between updates, sized by the largest block
+        seen: at most ``_BLOCK_SAMPLES`` samples, or one segment per channel): the segments,
+        whose memory then holds the power (once the FFT has read them), and the spectra; a
+        shorter block uses their leading part, so its views are contiguous.
         """
         nb = self.nperseg // 2 + 1
         size = rows * m
-        if self._work is None or self._work[0].size < size * self.nperseg:
-            self._work = (np.empty(size * self.nperseg), np.empty(size * nb, dtype=complex))
-        seg_buf, spec_buf = self._work
+        seg_buf, spec_buf = self._work.take(size * self.nperseg, size * nb)
         out = seg_buf[: size * self.nperseg].reshape(rows, m, self.nperseg)
         if self.detrend == "constant":
             np.subtract(seg, seg.mean(axis=-1, keepdims=True), out=out)

@@ -178,9 +178,16 @@ class _Accumulator:
         self.groups: dict[str, list[int]] = {}
         for i, q in enumerate(recipe.quantities):
             self.groups.setdefault(units[q], []).append(i)
+        # the groups are updated in turn: one scratch workspace serves all their Welch blocks
+        self.workspace = dsp_spec.WelchWorkspace()
         self.welch = {
             u: dsp_spec.StreamingWelch(
-                fs_hz, nperseg=nperseg, unit=u, window=s.window, overlap=s.overlap
+                fs_hz,
+                nperseg=nperseg,
+                unit=u,
+                window=s.window,
+                overlap=s.overlap,
+                workspace=self.workspace,
             )
             for u in self.groups
         }
@@ -331,11 +338,12 @@ def reduce_run(
 
 
 def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: str):
-    """Orders below Nyquist, the noise band and the noise segment length (same for both paths).
+    """Orders below Nyquist, the noise band and the noise Welch's segment and overlap.
 
-    The default noise band is half the spin (it stays between neighbouring half-orders), and
-    the noise Welch segment gives >= 40 bins across it (dsp's own default), capped at the record.
-    On a slow or short run the lines' excluded main lobes (``NOISE_EXCLUDE_BINS`` each side) can
+    The same for both paths. The default noise band is half the spin (it stays between
+    neighbouring half-orders), and the noise Welch (:func:`mvtest.dsp.harmonics.noise_welch_plan`)
+    gives >= 40 bins across it, capped at the record, without overlap on a long record. On a
+    slow or short run the lines' excluded main lobes (``NOISE_EXCLUDE_BINS`` each side) can
     cover that whole band, so it is widened (×1.5 at a time) until every line keeps at least
     10 noise bins. A band given in the settings is used as is.
     """
@@ -346,7 +354,7 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
     freqs = np.array(orders) * spin_hz
     band = spin_hz / 2.0 if s.noise_band_hz is None else float(s.noise_band_hz)
     for _ in range(16):
-        noise_nperseg = int(min(n, 1 << max(3, math.ceil(math.log2(40.0 * fs / band)))))
+        noise_nperseg, noise_overlap = dsp_harm.noise_welch_plan(fs, band, n)
         if s.noise_band_hz is not None:
             break
         df = fs / noise_nperseg
@@ -357,7 +365,7 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
         if int(free.min()) >= 10 or band > fs / 4:
             break
         band *= 1.5
-    return orders, band, noise_nperseg
+    return orders, band, noise_nperseg, noise_overlap
 
 
 def _harmonics_by_quantity(res: list[Any], recipe: LoadRecipe) -> dict[str, list[Any]]:
@@ -414,6 +422,7 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
     values, m_axial = recipe.apply(block)
     acc = _Accumulator(recipe, fs, nperseg, settings)
     acc.update(values, m_axial)
+    acc.workspace.release()  # one update: its scratch memory is not needed again
     spin_hz, t_ref, spin_method = float("nan"), None, ""
     spin_sigma, extra_hz = float("nan"), ()
     harmonics: dict[str, list[Any]] = {}
@@ -444,7 +453,7 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
                 spin_hz, spin_method = nominal, "nominal"
         if spin_method:
             try:
-                orders, band, nn = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
+                orders, band, nn, n_ov = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
                 res = dsp_harm.harmonic_amplitudes(
                     values,
                     fs,
@@ -453,6 +462,7 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
                     reference_time_s=t_ref,
                     noise_band_hz=band,
                     noise_nperseg=nn,
+                    noise_overlap=n_ov,
                     extra_hz=extra_hz,
                 )
                 harmonics = _harmonics_by_quantity(res, recipe)
@@ -514,7 +524,7 @@ def _reduce_streaming(
         spin_hz, spin_method = nominal, "nominal"
     # pass 3: harmonic least-squares sums at the exact line frequencies
     try:
-        orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
+        orders, band, noise_nperseg, noise_overlap = _line_setup(fs, n, spin_hz, settings, run_id)
         # the same least-squares sums with the design from rotated phasors (long records)
         sh = dsp_stream.PhasorHarmonics(
             fs,
@@ -523,7 +533,9 @@ def _reduce_streaming(
             reference_time_s=t_ref,
             noise_band_hz=band,
             noise_nperseg=noise_nperseg,
+            noise_overlap=noise_overlap,
             extra_hz=extra_hz,
+            welch_workspace=acc.workspace,  # pass 1 is over: its scratch memory serves again
         )
         for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
             values, _ = recipe.apply(block)
