@@ -434,27 +434,30 @@ def cumulative_rms(spectrum: Spectrum) -> Spectrum:
 class WelchWorkspace:
     """Scratch memory for :class:`StreamingWelch` updates, reusable by several accumulators.
 
-    Two flat buffers (the detrended, windowed segments — later their power — and their spectra),
-    grown to the largest block asked for and kept, so successive blocks and updates write into
-    the same memory instead of fresh arrays. Accumulators that are updated one after the other
-    (never concurrently, e.g. from one thread) can share one workspace: the memory kept is then
-    that of the largest block of any of them, not their sum.
+    Three flat buffers, grown to the largest size asked for and kept, so successive blocks and
+    updates write into the same memory instead of fresh arrays: the power of one block of
+    segments, and the detrended, windowed segments and their spectra of one cache-sized part
+    of it. Accumulators that are updated one after the other (never concurrently, e.g. from
+    one thread) can share one workspace: the memory kept is then that of the largest block of
+    any of them, not their sum.
     """
 
     def __init__(self) -> None:
-        self._seg = np.empty(0)
-        self._spec = np.empty(0, dtype=complex)
+        self.release()
 
-    def take(self, n_seg: int, n_spec: int) -> tuple[np.ndarray, np.ndarray]:
-        """Flat float buffer of at least ``n_seg`` and complex one of ``n_spec`` elements."""
+    def take(self, n_power: int, n_seg: int, n_spec: int) -> tuple[np.ndarray, ...]:
+        """Flat buffers: float of ``n_power`` and ``n_seg``, complex of ``n_spec`` elements."""
+        if self._power.size < n_power:
+            self._power = np.empty(n_power)
         if self._seg.size < n_seg:
             self._seg = np.empty(n_seg)
         if self._spec.size < n_spec:
             self._spec = np.empty(n_spec, dtype=complex)
-        return self._seg, self._spec
+        return self._power, self._seg, self._spec
 
     def release(self) -> None:
         """Drop the buffers (they are rebuilt if an accumulator is updated again)."""
+        self._power = np.empty(0)
         self._seg = np.empty(0)
         self._spec = np.empty(0, dtype=complex)
 
@@ -489,8 +492,10 @@ class StreamingWelch:
     True
     """
 
-    #: Segments transformed per FFT call: bounds the temporary memory of one update.
+    #: Samples of the segments summed per block: bounds the memory of one update.
     _BLOCK_SAMPLES = 1 << 21
+    #: Samples of the segments transformed in one go within a block (about 1 MiB: in cache).
+    _PART_SAMPLES = 1 << 17
 
     def __init__(
         self,
@@ -550,34 +555,42 @@ class StreamingWelch:
             strides=(data.strides[0], data.strides[1] * self.step, data.strides[1]),
             writeable=False,
         )
+        nb = self.nperseg // 2 + 1
+        # a part: the segments transformed in one go, small enough to stay in cache from the
+        # detrend to the power (the whole block when it is that small: short records)
+        part = max(1, self._PART_SAMPLES // self.nperseg)
         for s0 in range(0, nseg, per_block):
             seg = views[:, s0 : min(nseg, s0 + per_block)]
-            seg, spec, power = self._buffers(rows, seg.shape[1], seg)
-            # every step writes into the reused buffers: the same floating-point operations
-            # as the plain expressions (x - mean) * w, rfft, re² + im², without a fresh array
-            # (and its page faults) per step; the power overwrites the segments the FFT read
-            spec = np.fft.rfft(seg, axis=-1, out=spec)
-            sq = spec.view(np.float64)  # (re, im) pairs: squared in place
-            np.square(sq, out=sq)
-            np.add(sq[..., 0::2], sq[..., 1::2], out=power)
+            m = seg.shape[1]
+            pbuf, sbuf, cbuf = self._work.take(
+                rows * m * nb, min(rows * m, part) * self.nperseg, min(rows * m, part) * nb
+            )
+            power = pbuf[: rows * m * nb].reshape(rows, m, nb)
+            if rows * m <= part:
+                self._power_into(seg, power, sbuf, cbuf)
+            else:
+                for r in range(rows):
+                    for j0 in range(0, m, part):
+                        j1 = min(m, j0 + part)
+                        self._power_into(seg[r, j0:j1], power[r, j0:j1], sbuf, cbuf)
+            # the sum over the block's segments as before parts existed: the same floats
             self._acc += np.sum(power, axis=1)
         self.n_segments += nseg
         self._buffer = data[:, nseg * self.step :].copy()
 
-    def _buffers(
-        self, rows: int, m: int, seg: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The block ``seg`` detrended and windowed into a reused buffer, and the FFT buffers.
+    def _power_into(
+        self, seg: np.ndarray, power: np.ndarray, sbuf: np.ndarray, cbuf: np.ndarray
+    ) -> None:
+        """``|rfft(w · detrend(seg))|²`` of segments ``seg`` (..., nperseg) into ``power``.
 
-        The buffers are the workspace's (kept between updates, sized by the largest block
-        seen: at most ``_BLOCK_SAMPLES`` samples, or one segment per channel): the segments,
-        whose memory then holds the power (once the FFT has read them), and the spectra; a
-        shorter block uses their leading part, so its views are contiguous.
+        The same floating-point operations as the plain expressions ``(x - mean) * w``, rfft,
+        ``re² + im²``, written into the workspace's buffers (no fresh array, and its page
+        faults, per step); each segment's result does not depend on how many are done at once.
         """
         nb = self.nperseg // 2 + 1
-        size = rows * m
-        seg_buf, spec_buf = self._work.take(size * self.nperseg, size * nb)
-        out = seg_buf[: size * self.nperseg].reshape(rows, m, self.nperseg)
+        shape = seg.shape[:-1]
+        size = math.prod(shape)
+        out = sbuf[: size * self.nperseg].reshape(*shape, self.nperseg)
         if self.detrend == "constant":
             np.subtract(seg, seg.mean(axis=-1, keepdims=True), out=out)
             out *= self._w
@@ -585,11 +598,10 @@ class StreamingWelch:
             np.multiply(detrend_linear(seg), self._w, out=out)
         else:
             np.multiply(seg, self._w, out=out)
-        return (
-            out,
-            spec_buf[: size * nb].reshape(rows, m, nb),
-            seg_buf[: size * nb].reshape(rows, m, nb),  # the power, after the FFT
-        )
+        spec = np.fft.rfft(out, axis=-1, out=cbuf[: size * nb].reshape(*shape, nb))
+        sq = spec.view(np.float64)  # (re, im) pairs: squared in place
+        np.square(sq, out=sq)
+        np.add(sq[..., 0::2], sq[..., 1::2], out=power)
 
     def result(self, kind: str = "psd") -> Spectrum:
         """The spectrum of everything seen so far (``kind`` "psd", "asd", "amplitude" or "rms")."""

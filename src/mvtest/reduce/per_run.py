@@ -154,7 +154,8 @@ class _RecordRms:
         if nb == 0:
             return
         mean_b = x.mean(axis=1)
-        m2_b = np.einsum("ij,ij->i", x - mean_b[:, None], x - mean_b[:, None])
+        d = x - mean_b[:, None]  # once (the same floats as twice)
+        m2_b = np.einsum("ij,ij->i", d, d)
         n = self.n + nb
         delta = mean_b - self.mean
         self.mean = self.mean + delta * (nb / n)
@@ -178,6 +179,11 @@ class _Accumulator:
         self.groups: dict[str, list[int]] = {}
         for i, q in enumerate(recipe.quantities):
             self.groups.setdefault(units[q], []).append(i)
+        # a group of consecutive rows is passed as a slice (a view, not a copy of the block)
+        self._take = {
+            u: slice(r[0], r[-1] + 1) if r == list(range(r[0], r[-1] + 1)) else r
+            for u, r in self.groups.items()
+        }
         # the groups are updated in turn: one scratch workspace serves all their Welch blocks
         self.workspace = dsp_spec.WelchWorkspace()
         self.welch = {
@@ -195,8 +201,8 @@ class _Accumulator:
         self.record = _RecordRms(len(recipe.quantities))
 
     def update(self, values: np.ndarray, m_axial: np.ndarray | None) -> None:
-        for u, rows in self.groups.items():
-            self.welch[u].update(values[rows])
+        for u, take in self._take.items():
+            self.welch[u].update(values[take])
         self.record.update(values)
         if m_axial is not None:
             self.consistency.update(values[1], m_axial)
