@@ -424,3 +424,31 @@ def test_long_record_noise_floor_is_not_raised_by_a_strong_sine_beside_the_band(
     r = float(np.max(ps.values[band] / pn.values[band]))
     assert abs(h1.noise_psd / h0.noise_psd - 1.0) <= 2 * np.sqrt(r) + r
     assert 2 * np.sqrt(r) + r < 0.05  # the bound itself: the sine moves the floor < 5 %
+
+
+def test_streaming_harmonics_mix_equals_fitting_the_combined_rows():
+    # lines fitted to L @ channels from the channels' own sums and transforms (all linear):
+    # the same amplitudes, phases and noise floors as fitting the combined rows, to rounding
+    # (1e-9 relative: the solve of the normal equations)
+    rng = np.random.default_rng(21)
+    n, spin = 80_000, 12.3
+    t = np.arange(n) / FS
+    ch = np.vstack(
+        [
+            _lines(t, spin, [(1, 1.0, 0.3), (2, 0.2, 1.0)]) + rng.normal(0, 0.05, n),
+            _lines(t, spin, [(1, 0.4, -0.5)]) + rng.normal(0, 0.05, n),
+        ]
+    )
+    mix = np.array([[0.6, 0.4], [2.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
+    kw = dict(noise_nperseg=8192, noise_overlap=0.0)
+    a = StreamingHarmonics(FS, spin, (1.0, 2.0), mix=mix, **kw)
+    b = StreamingHarmonics(FS, spin, (1.0, 2.0), **kw)
+    for i in range(0, n, 10_000):
+        a.update(ch[:, i : i + 10_000])
+        b.update((mix @ ch)[:, i : i + 10_000])
+    for ha, hb in zip(a.result(), b.result(), strict=True):
+        for field in ("amplitude", "snr_db", "noise_psd", "noise_amplitude"):
+            np.testing.assert_allclose(getattr(ha, field), getattr(hb, field), rtol=1e-9)
+        np.testing.assert_allclose(ha.phase_deg, hb.phase_deg, atol=1e-7)
+    with pytest.raises(DspError, match=r"the mix needs \(2, m\) chunks"):
+        StreamingHarmonics(FS, spin, mix=mix).update(ch[0])

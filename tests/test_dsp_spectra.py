@@ -411,3 +411,27 @@ def test_streaming_welch_errors():
     acc.update(np.zeros((2, 300)))
     with pytest.raises(DspError, match="spectrum kind must be one of"):
         acc.result("power")
+
+
+def test_streaming_welch_mix_equals_the_welch_of_the_combined_rows():
+    # outputs = L @ channels from the channels' transforms (the FFT is linear): equal to the
+    # Welch of the combined signals to rounding (1e-12 of the peak); an output that is one
+    # channel with weight 1 is that channel's spectrum bit for bit; parts smaller than a block
+    x = np.random.default_rng(6).normal(size=(3, 40_000)) + 1.5
+    mix = np.array([[0.7, 0.3, 0.0], [1.0, 0.0, 0.0], [0.0, -2.5, 1.25], [0.0, 0.0, 0.0]])
+    acc = StreamingWelch(FS, nperseg=1024, mix=mix)
+    acc._PART_SAMPLES = 1024 * 4  # several parts a block
+    plain = StreamingWelch(FS, nperseg=1024)
+    for i in range(0, 40_000, 6_001):
+        acc.update(x[:, i : i + 6_001])
+        plain.update(x[:, i : i + 6_001])
+    got = acc.result().values
+    ref = welch_psd(mix @ x, FS, nperseg=1024).values
+    assert got.shape == (4, 513)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * ref.max())
+    np.testing.assert_array_equal(got[1], plain.result().values[0])
+    assert np.all(got[3] == 0.0)
+    with pytest.raises(DspError, match=r"the mix needs \(3, m\) chunks"):
+        acc.update(x[:2, :100])
+    with pytest.raises(DspError, match="mix must be a finite"):
+        StreamingWelch(FS, nperseg=64, mix=[[np.nan, 1.0]])

@@ -203,6 +203,55 @@ def test_streaming_equals_in_memory(store, run_id, chunk):
     assert a.row["rms_N"] == pytest.approx(b.row["rms_N"], rel=1e-9)
 
 
+@pytest.mark.parametrize("plane", ["yz", "xz"])
+def test_linear_map_of_the_loads_reproduces_the_recipe(plane):
+    # streaming pass 3 fits the channels and combines (issue 9): the map must be the recipe's
+    # own loads (Eq. 28 is linear; only rounding differs, 1e-12 of the largest value), be used
+    # only where the channels are fewer than the quantities, and refuse a recipe that is not
+    # linear (here: one whose loads carry an offset)
+    from mvtest.reduce.per_run import _linear_map
+
+    run = seismic_run("r", plane=plane, duration_s=2.0, noise=0.01, tacho=False)
+    names = ["a1", "a2", "a3", "a4"]
+    recipe = make_recipe("r", "seismic", plane, names, RIG)
+    block = np.vstack([run.channel(c) for c in names])
+    values, _ = recipe.apply(block)
+    mat = _linear_map(recipe, block, values)
+    assert mat.shape == (6, 4)
+    np.testing.assert_allclose(mat @ block, values, rtol=0, atol=1e-12 * np.abs(values).max())
+    np.testing.assert_array_equal(mat[2:], np.eye(4))  # the accelerations pass as they are
+    assert _linear_map(recipe, block, values[:4]) is None  # no fewer channels than quantities
+
+    class Offset:
+        def apply(self, x):
+            v, m = recipe.apply(x)
+            return v + 1e-3, m
+
+    assert _linear_map(Offset(), block, Offset().apply(block)[0]) is None
+
+
+@pytest.mark.parametrize("tacho", [True, False])
+def test_long_run_streaming_equals_in_memory_with_the_long_noise_plan(tmp_path, tacho):
+    # a run long enough for the non-overlapping noise Welch (issue 9): both paths take the same
+    # plan, and the streamed one fits the channels and combines them (the loads' linear map);
+    # amplitudes, phases, SNR and noise amplitudes agree to rounding
+    from mvtest.dsp.harmonics import noise_welch_plan
+
+    run = seismic_run("long", speed_rpm=1200.0, duration_s=160.0, tacho=tacho, seed=3)
+    assert noise_welch_plan(FS, 10.0, run.n_samples)[1] == 0.0
+    st = Store.open(make_store(tmp_path / "st", [run]))
+    s = ReduceSettings()
+    a = reduce_run(st, "long", s)
+    b = reduce_run(st, "long", s, chunk_samples=8192)
+    assert a.row["spin_method"] == b.row["spin_method"] == ("tacho" if tacho else "spectrum")
+    assert len(a.harmonics) == len(b.harmonics) == 36
+    for ha, hb in zip(a.harmonics, b.harmonics, strict=True):
+        assert hb["amplitude"] == pytest.approx(ha["amplitude"], rel=1e-7, abs=1e-12)
+        assert hb["phase_deg"] == pytest.approx(ha["phase_deg"], abs=1e-5)
+        assert hb["noise_amplitude"] == pytest.approx(ha["noise_amplitude"], rel=1e-9)
+        assert hb["snr_db"] == pytest.approx(ha["snr_db"], abs=1e-6)
+
+
 def test_more_recipe_and_settings_errors():
     rig = {"seismic": {**RIG["seismic"], "d1_m": float("nan")}}
     with pytest.raises(ReduceError, match=r"run r: rig.seismic.d1_m = nan is not finite"):

@@ -396,6 +396,12 @@ class StreamingHarmonics:
     welch_workspace : mvtest.dsp.spectra.WelchWorkspace, optional
         Scratch memory of the noise Welch, e.g. shared with other Welch accumulators updated in
         turn (:class:`~mvtest.dsp.spectra.StreamingWelch`).
+    mix : array_like, optional
+        Real matrix (outputs, channels): the lines are fitted to the rows of ``mix @ chunk``
+        while the chunks are the (channels, m) channels. The fit's sums ``b = Aᵀ x`` and the
+        noise Welch's transforms are taken per channel and combined (both are linear), so
+        outputs that are linear combinations of fewer channels (loads from accelerations)
+        cost no sums or FFTs of their own; equal to fitting the combined rows, to rounding.
     """
 
     #: Samples per block of the design matrix: bounds the temporary memory of an update.
@@ -415,6 +421,7 @@ class StreamingHarmonics:
         unit: str = "N",
         extra_hz: Sequence[float] = (),
         welch_workspace: WelchWorkspace | None = None,
+        mix=None,
     ) -> None:
         self.fs_hz = check_fs(fs_hz)
         self.spin_hz = check_positive("spin_hz", spin_hz)
@@ -459,7 +466,9 @@ class StreamingHarmonics:
             window=NOISE_WINDOW,
             overlap=noise_overlap,
             workspace=welch_workspace,
+            mix=mix,
         )
+        self._mix = None if mix is None else np.asarray(mix, dtype=float)
         ncol = 1 + 2 * self._fit_hz.size
         self._G = np.zeros((ncol, ncol))
         self._b: np.ndarray | None = None
@@ -503,7 +512,7 @@ class StreamingHarmonics:
             self._b = np.zeros((self._G.shape[0], arr2.shape[0]))
         elif one_d != self._one_d or arr2.shape[0] != self._b.shape[1]:
             raise DspError(f"chunk has shape {arr.shape}, unlike the earlier chunks")
-        self._welch.update(arr)
+        self._welch.update(arr)  # checks the shape against the mix
         return arr2
 
     def update(self, chunk) -> None:
@@ -558,7 +567,8 @@ class StreamingHarmonics:
                 f"orders {self.orders} at spin {self.spin_hz:.4g} Hz cannot be separated in "
                 f"{duration:.3g} s (lines closer than the resolution {1 / duration:.3g} Hz)"
             )
-        c = np.linalg.solve(gn, self._b / scale[:, None]) / scale[:, None]
+        b = self._b if self._mix is None else self._b @ self._mix.T  # the outputs' sums
+        c = np.linalg.solve(gn, b / scale[:, None]) / scale[:, None]
         no = len(self.orders)
         a_cos, a_sin = c[1 : 1 + 2 * no : 2], c[2 : 2 + 2 * no : 2]  # (orders, channels)
         amp = np.hypot(a_cos, a_sin)

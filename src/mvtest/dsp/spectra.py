@@ -455,11 +455,21 @@ class WelchWorkspace:
             self._spec = np.empty(n_spec, dtype=complex)
         return self._power, self._seg, self._spec
 
+    def scratch(self, n_float: int, n_complex: int) -> tuple[np.ndarray, np.ndarray]:
+        """Two more flat buffers (float, complex) for combining spectra (``mix``)."""
+        if self._f.size < n_float:
+            self._f = np.empty(n_float)
+        if self._c.size < n_complex:
+            self._c = np.empty(n_complex, dtype=complex)
+        return self._f, self._c
+
     def release(self) -> None:
         """Drop the buffers (they are rebuilt if an accumulator is updated again)."""
         self._power = np.empty(0)
         self._seg = np.empty(0)
         self._spec = np.empty(0, dtype=complex)
+        self._f = np.empty(0)
+        self._c = np.empty(0, dtype=complex)
 
 
 class StreamingWelch:
@@ -480,6 +490,13 @@ class StreamingWelch:
     workspace : WelchWorkspace, optional
         Scratch memory to use (shared with other accumulators updated in turn); default a
         private one.
+    mix : array_like, optional
+        Real matrix (outputs, channels): the spectra are those of the rows of ``mix @ chunk``
+        (linear combinations of the channels, e.g. loads from accelerations), computed from
+        the channels' transforms — one FFT per channel, not per output. A row that is one
+        channel with weight 1 gives exactly that channel's spectrum; another row equals the
+        spectrum of the combined signal to rounding (the FFT is linear). Chunks are then
+        (channels, m) and the result has one row per output.
 
     Examples
     --------
@@ -507,6 +524,7 @@ class StreamingWelch:
         overlap: float = 0.5,
         detrend: str | None = "constant",
         workspace: WelchWorkspace | None = None,
+        mix=None,
     ) -> None:
         self.fs_hz = check_fs(fs_hz)
         self.nperseg, self.noverlap = _segment_params(None, self.fs_hz, nperseg, overlap)
@@ -521,6 +539,17 @@ class StreamingWelch:
         self.n_segments = 0
         self.n_samples = 0
         self._work = WelchWorkspace() if workspace is None else workspace
+        self._mix: list[list[tuple[int, float]]] | None = None
+        self._mix_shape: tuple[int, int] | None = None
+        if mix is not None:
+            mat = np.asarray(mix, dtype=float)
+            if mat.ndim != 2 or mat.size == 0 or not np.all(np.isfinite(mat)):
+                raise DspError(f"mix must be a finite (outputs, channels) matrix, got {mat!r}")
+            # each output: its (channel, weight) terms; an all-zero row keeps one zero term
+            self._mix = [
+                [(int(j), float(row[j])) for j in np.flatnonzero(row)] or [(0, 0.0)] for row in mat
+            ]
+            self._mix_shape = (int(mat.shape[0]), int(mat.shape[1]))
 
     def update(self, chunk) -> None:
         """Add the next chunk, shape (m,) or (channels, m), contiguous with the previous one."""
@@ -529,10 +558,15 @@ class StreamingWelch:
         arr = as_signal(chunk, "chunk")
         one_d = arr.ndim == 1
         arr2 = np.atleast_2d(arr)
+        if self._mix_shape is not None and (one_d or arr2.shape[0] != self._mix_shape[1]):
+            raise DspError(
+                f"chunk has shape {arr.shape}; the mix needs ({self._mix_shape[1]}, m) chunks"
+            )
         if self._one_d is None:
             self._one_d = one_d
             self._buffer = np.empty((arr2.shape[0], 0))
-            self._acc = np.zeros((arr2.shape[0], self.nperseg // 2 + 1))
+            out_rows = arr2.shape[0] if self._mix_shape is None else self._mix_shape[0]
+            self._acc = np.zeros((out_rows, self.nperseg // 2 + 1))
         elif one_d != self._one_d or arr2.shape[0] != self._buffer.shape[0]:
             raise DspError(
                 f"chunk has shape {arr.shape}, but earlier chunks had "
@@ -562,6 +596,9 @@ class StreamingWelch:
         for s0 in range(0, nseg, per_block):
             seg = views[:, s0 : min(nseg, s0 + per_block)]
             m = seg.shape[1]
+            if self._mix is not None:
+                self._acc += np.sum(self._mixed_power(seg, part), axis=1)
+                continue
             pbuf, sbuf, cbuf = self._work.take(
                 rows * m * nb, min(rows * m, part) * self.nperseg, min(rows * m, part) * nb
             )
@@ -578,6 +615,56 @@ class StreamingWelch:
         self.n_segments += nseg
         self._buffer = data[:, nseg * self.step :].copy()
 
+    def _mixed_power(self, seg: np.ndarray, part: int) -> np.ndarray:
+        """Power of the mixed outputs of a block ``seg`` (channels, m, nperseg): (outputs, m, nb).
+
+        Parts of whole segments across all channels: the channels' spectra, then each output
+        as ``re² + im²`` of its channel (weight 1) or of the weighted sum of its channels.
+        """
+        nb = self.nperseg // 2 + 1
+        rows, m = seg.shape[0], seg.shape[1]
+        outs = self._mix_shape[0]
+        k = max(1, part // rows)  # segments per part
+        kk = min(m, k)
+        pbuf, sbuf, cbuf = self._work.take(outs * m * nb, rows * kk * self.nperseg, rows * kk * nb)
+        fbuf, ybuf = self._work.scratch(kk * nb, 2 * kk * nb)
+        power = pbuf[: outs * m * nb].reshape(outs, m, nb)
+        for j0 in range(0, m, k):
+            j1 = min(m, j0 + k)
+            size = rows * (j1 - j0)
+            out = sbuf[: size * self.nperseg].reshape(rows, j1 - j0, self.nperseg)
+            spec = self._spectra_into(seg[:, j0:j1], out, cbuf)
+            tmp = fbuf[: (j1 - j0) * nb].reshape(j1 - j0, nb)
+            y = ybuf[: (j1 - j0) * nb].reshape(j1 - j0, nb)
+            y2 = ybuf[(j1 - j0) * nb : 2 * (j1 - j0) * nb].reshape(j1 - j0, nb)
+            for q, terms in enumerate(self._mix):
+                if len(terms) == 1 and terms[0][1] == 1.0:
+                    src = spec[terms[0][0]]
+                else:
+                    np.multiply(spec[terms[0][0]], terms[0][1], out=y)
+                    for j, c in terms[1:]:
+                        np.multiply(spec[j], c, out=y2)
+                        y += y2
+                    src = y
+                pq = power[q, j0:j1]
+                np.square(src.real, out=pq)
+                np.square(src.imag, out=tmp)
+                pq += tmp
+        return power
+
+    def _spectra_into(self, seg: np.ndarray, out: np.ndarray, cbuf: np.ndarray) -> np.ndarray:
+        """``rfft(w · detrend(seg))`` of segments ``seg`` (..., nperseg), windowed in ``out``."""
+        nb = self.nperseg // 2 + 1
+        shape = seg.shape[:-1]
+        if self.detrend == "constant":
+            np.subtract(seg, seg.mean(axis=-1, keepdims=True), out=out)
+            out *= self._w
+        elif self.detrend == "linear":
+            np.multiply(detrend_linear(seg), self._w, out=out)
+        else:
+            np.multiply(seg, self._w, out=out)
+        return np.fft.rfft(out, axis=-1, out=cbuf[: math.prod(shape) * nb].reshape(*shape, nb))
+
     def _power_into(
         self, seg: np.ndarray, power: np.ndarray, sbuf: np.ndarray, cbuf: np.ndarray
     ) -> None:
@@ -587,18 +674,10 @@ class StreamingWelch:
         ``re² + im²``, written into the workspace's buffers (no fresh array, and its page
         faults, per step); each segment's result does not depend on how many are done at once.
         """
-        nb = self.nperseg // 2 + 1
         shape = seg.shape[:-1]
         size = math.prod(shape)
         out = sbuf[: size * self.nperseg].reshape(*shape, self.nperseg)
-        if self.detrend == "constant":
-            np.subtract(seg, seg.mean(axis=-1, keepdims=True), out=out)
-            out *= self._w
-        elif self.detrend == "linear":
-            np.multiply(detrend_linear(seg), self._w, out=out)
-        else:
-            np.multiply(seg, self._w, out=out)
-        spec = np.fft.rfft(out, axis=-1, out=cbuf[: size * nb].reshape(*shape, nb))
+        spec = self._spectra_into(seg, out, cbuf)
         sq = spec.view(np.float64)  # (re, im) pairs: squared in place
         np.square(sq, out=sq)
         np.add(sq[..., 0::2], sq[..., 1::2], out=power)

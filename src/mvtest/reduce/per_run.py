@@ -491,9 +491,12 @@ def _reduce_streaming(
     if is_spin and not use_tacho:
         zoom, zoom_error = _spin_estimate(fs, n, nominal, settings)
     t_lo, t_hi = np.inf, -np.inf
+    mix = None
     # pass 1: spectra, the tacho's range (for its threshold) or the spin zoom sums
-    for _first, block in store.iter_chunks(run_id, chunk, channels):
+    for start, block in store.iter_chunks(run_id, chunk, channels):
         values, m_axial = recipe.apply(block[: len(recipe.channels)])
+        if start == 0:  # the first block
+            mix = _linear_map(recipe, block[: len(recipe.channels)], values)
         acc.update(values, m_axial)
         if use_tacho:
             t_lo, t_hi = min(t_lo, float(block[-1].min())), max(t_hi, float(block[-1].max()))
@@ -542,15 +545,40 @@ def _reduce_streaming(
             noise_overlap=noise_overlap,
             extra_hz=extra_hz,
             welch_workspace=acc.workspace,  # pass 1 is over: its scratch memory serves again
+            mix=mix,
         )
         for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
-            values, _ = recipe.apply(block)
-            sh.update(values)
+            # with the loads' linear map, the channels themselves (fewer rows than the
+            # quantities: the sums and the noise FFTs of a load are combinations of theirs)
+            sh.update(block if mix is not None else recipe.apply(block)[0])
         harmonics = _harmonics_by_quantity(sh.result(), recipe)
     except ReduceError as exc:
         warnings.append(f"no harmonics ({_strip(exc, run_id)})")
     spin = (spin_hz, spin_sigma, spin_method)
     return acc, spin, t_ref is not None, harmonics, warnings
+
+
+def _linear_map(recipe: LoadRecipe, block: np.ndarray, values: np.ndarray) -> np.ndarray | None:
+    """The matrix L with ``recipe.apply(x)[0] == L @ x``, where it pays (else None).
+
+    The loads are linear in the channels (Eqs. 20, 28), so L is the recipe applied to the
+    identity; it is used only when the channels are fewer than the quantities (seismic: four
+    accelerations, six quantities), and only after checking it on the first block (to 1e-12
+    of the block's largest value: rounding) — a recipe that were not linear keeps the direct
+    path.
+    """
+    nch = block.shape[0]
+    if nch >= values.shape[0]:
+        return None
+    mat = np.asarray(recipe.apply(np.eye(nch))[0], dtype=float)
+    probe = block[:, : min(block.shape[1], 4096)]
+    ref = values[:, : probe.shape[1]]
+    scale = max(float(np.max(np.abs(ref))), 1e-300)
+    if mat.shape != (values.shape[0], nch) or not np.allclose(
+        mat @ probe, ref, rtol=0.0, atol=1e-12 * scale
+    ):
+        return None
+    return mat
 
 
 def _strip(exc: Exception, run_id: str) -> str:
