@@ -25,6 +25,7 @@ from mvtest.dsp import loads as dsp_loads
 from mvtest.dsp import spectra as dsp_spec
 from mvtest.dsp import spin as dsp_spin
 from mvtest.dsp import streaming as dsp_stream
+from mvtest.dsp._common import density_unit
 from mvtest.errors import MvtestError, ReduceError
 from mvtest.reduce.loads import (
     PLANE_OF,
@@ -170,9 +171,22 @@ class _RecordRms:
 
 
 class _Accumulator:
-    """Welch spectra, record rms and moment-consistency sums of each unit group, by block."""
+    """Welch spectra, record rms and moment-consistency sums of each unit group, by block.
 
-    def __init__(self, recipe: LoadRecipe, fs_hz: float, nperseg: int, s: ReduceSettings):
+    With ``mix`` (the loads' linear map, :func:`_linear_map`: streaming only) one Welch of the
+    channels gives every quantity's spectrum (an acceleration's is its channel's, bit for bit;
+    a load's is the combination of the channels' transforms, equal to rounding) and
+    :meth:`update` is given the channels too.
+    """
+
+    def __init__(
+        self,
+        recipe: LoadRecipe,
+        fs_hz: float,
+        nperseg: int,
+        s: ReduceSettings,
+        mix: np.ndarray | None = None,
+    ):
         self.recipe = recipe
         units = recipe.units()
         # One Welch accumulator per unit (a Spectrum carries one unit): forces, moments, accels.
@@ -186,32 +200,63 @@ class _Accumulator:
         }
         # the groups are updated in turn: one scratch workspace serves all their Welch blocks
         self.workspace = dsp_spec.WelchWorkspace()
-        self.welch = {
-            u: dsp_spec.StreamingWelch(
+
+        def welch(unit: str, m=None) -> dsp_spec.StreamingWelch:
+            return dsp_spec.StreamingWelch(
                 fs_hz,
                 nperseg=nperseg,
-                unit=u,
+                unit=unit,
                 window=s.window,
                 overlap=s.overlap,
                 workspace=self.workspace,
+                mix=m,
             )
-            for u in self.groups
-        }
+
+        self.mixed = None if mix is None else welch("", mix)
+        self.welch = {} if mix is not None else {u: welch(u) for u in self.groups}
+        self._mixed_psd: dsp_spec.Spectrum | None = None
         self.consistency = dsp_loads.StreamingMomentConsistency()
         self.record = _RecordRms(len(recipe.quantities))
 
-    def update(self, values: np.ndarray, m_axial: np.ndarray | None) -> None:
+    def update(
+        self, values: np.ndarray, m_axial: np.ndarray | None, channels: np.ndarray | None = None
+    ) -> None:
+        if self.mixed is not None:
+            self.mixed.update(channels)
         for u, take in self._take.items():
-            self.welch[u].update(values[take])
+            if self.mixed is None:
+                self.welch[u].update(values[take])
         self.record.update(values)
         if m_axial is not None:
             self.consistency.update(values[1], m_axial)
+
+    def _psd(self, unit: str) -> dsp_spec.Spectrum:
+        """The 2-D PSD of the unit group ``unit``."""
+        if self.mixed is None:
+            return self.welch[unit].result("psd")
+        if self._mixed_psd is None:
+            self._mixed_psd = self.mixed.result("psd")
+        p = self._mixed_psd
+        return dsp_spec.Spectrum(
+            p.frequency_hz,
+            p.values[self.groups[unit]],
+            p.kind,
+            density_unit(unit),
+            p.window,
+            p.nperseg,
+            p.noverlap,
+            p.fs_hz,
+            p.enbw_hz,
+            unit,
+            p.n_segments,
+            p.detrend,
+        )
 
     def spectra(self) -> dict[str, dsp_spec.Spectrum]:
         """Quantity → PSD Spectrum (1-D values)."""
         out = {}
         for u, rows in self.groups.items():
-            spec = self.welch[u].result("psd")
+            spec = self._psd(u)
             for j, i in enumerate(rows):
                 out[self.recipe.quantities[i]] = _row(spec, j)
         return out
@@ -219,7 +264,7 @@ class _Accumulator:
     def group_spectra(self) -> list[tuple[dsp_spec.Spectrum, list[str]]]:
         """Each unit group's 2-D PSD and its quantities (the rows), in :meth:`spectra` order."""
         return [
-            (self.welch[u].result("psd"), [self.recipe.quantities[i] for i in rows])
+            (self._psd(u), [self.recipe.quantities[i] for i in rows])
             for u, rows in self.groups.items()
         ]
 
@@ -484,20 +529,25 @@ def _reduce_streaming(
     n = int(info["n_samples"])
     use_tacho = has_tacho and is_spin
     channels = list(recipe.channels) + ([TACHO] if use_tacho else [])
-    acc = _Accumulator(recipe, fs, nperseg, settings)
+    # the loads' linear map, checked on the record's first samples: the passes then transform
+    # and fit the channels (fewer rows than the quantities) and combine
+    heads = store.iter_chunks(run_id, min(chunk, 4096), list(recipe.channels))
+    try:
+        _start, head = next(heads)
+    finally:
+        heads.close()  # one block read: the file closes now
+    mix = _linear_map(recipe, head, recipe.apply(head)[0])
+    acc = _Accumulator(recipe, fs, nperseg, settings, mix)
     nominal = float(info["speed_rpm"]) / 60.0
     zoom = None
     zoom_error = ""
     if is_spin and not use_tacho:
         zoom, zoom_error = _spin_estimate(fs, n, nominal, settings)
     t_lo, t_hi = np.inf, -np.inf
-    mix = None
     # pass 1: spectra, the tacho's range (for its threshold) or the spin zoom sums
-    for start, block in store.iter_chunks(run_id, chunk, channels):
+    for _first, block in store.iter_chunks(run_id, chunk, channels):
         values, m_axial = recipe.apply(block[: len(recipe.channels)])
-        if start == 0:  # the first block
-            mix = _linear_map(recipe, block[: len(recipe.channels)], values)
-        acc.update(values, m_axial)
+        acc.update(values, m_axial, block[: len(recipe.channels)])
         if use_tacho:
             t_lo, t_hi = min(t_lo, float(block[-1].min())), max(t_hi, float(block[-1].max()))
         elif zoom is not None:
