@@ -25,6 +25,7 @@ from mvtest.dsp import loads as dsp_loads
 from mvtest.dsp import spectra as dsp_spec
 from mvtest.dsp import spin as dsp_spin
 from mvtest.dsp import streaming as dsp_stream
+from mvtest.dsp._common import density_unit
 from mvtest.errors import MvtestError, ReduceError
 from mvtest.reduce.loads import (
     PLANE_OF,
@@ -154,7 +155,8 @@ class _RecordRms:
         if nb == 0:
             return
         mean_b = x.mean(axis=1)
-        m2_b = np.einsum("ij,ij->i", x - mean_b[:, None], x - mean_b[:, None])
+        d = x - mean_b[:, None]  # once (the same floats as twice)
+        m2_b = np.einsum("ij,ij->i", d, d)
         n = self.n + nb
         delta = mean_b - self.mean
         self.mean = self.mean + delta * (nb / n)
@@ -169,36 +171,92 @@ class _RecordRms:
 
 
 class _Accumulator:
-    """Welch spectra, record rms and moment-consistency sums of each unit group, by block."""
+    """Welch spectra, record rms and moment-consistency sums of each unit group, by block.
 
-    def __init__(self, recipe: LoadRecipe, fs_hz: float, nperseg: int, s: ReduceSettings):
+    With ``mix`` (the loads' linear map, :func:`_linear_map`: streaming only) one Welch of the
+    channels gives every quantity's spectrum (an acceleration's is its channel's, bit for bit;
+    a load's is the combination of the channels' transforms, equal to rounding) and
+    :meth:`update` is given the channels too.
+    """
+
+    def __init__(
+        self,
+        recipe: LoadRecipe,
+        fs_hz: float,
+        nperseg: int,
+        s: ReduceSettings,
+        mix: np.ndarray | None = None,
+    ):
         self.recipe = recipe
         units = recipe.units()
         # One Welch accumulator per unit (a Spectrum carries one unit): forces, moments, accels.
         self.groups: dict[str, list[int]] = {}
         for i, q in enumerate(recipe.quantities):
             self.groups.setdefault(units[q], []).append(i)
-        self.welch = {
-            u: dsp_spec.StreamingWelch(
-                fs_hz, nperseg=nperseg, unit=u, window=s.window, overlap=s.overlap
-            )
-            for u in self.groups
+        # a group of consecutive rows is passed as a slice (a view, not a copy of the block)
+        self._take = {
+            u: slice(r[0], r[-1] + 1) if r == list(range(r[0], r[-1] + 1)) else r
+            for u, r in self.groups.items()
         }
+        # the groups are updated in turn: one scratch workspace serves all their Welch blocks
+        self.workspace = dsp_spec.WelchWorkspace()
+
+        def welch(unit: str, m=None) -> dsp_spec.StreamingWelch:
+            return dsp_spec.StreamingWelch(
+                fs_hz,
+                nperseg=nperseg,
+                unit=unit,
+                window=s.window,
+                overlap=s.overlap,
+                workspace=self.workspace,
+                mix=m,
+            )
+
+        self.mixed = None if mix is None else welch("", mix)
+        self.welch = {} if mix is not None else {u: welch(u) for u in self.groups}
+        self._mixed_psd: dsp_spec.Spectrum | None = None
         self.consistency = dsp_loads.StreamingMomentConsistency()
         self.record = _RecordRms(len(recipe.quantities))
 
-    def update(self, values: np.ndarray, m_axial: np.ndarray | None) -> None:
-        for u, rows in self.groups.items():
-            self.welch[u].update(values[rows])
+    def update(
+        self, values: np.ndarray, m_axial: np.ndarray | None, channels: np.ndarray | None = None
+    ) -> None:
+        if self.mixed is not None:
+            self.mixed.update(channels)
+        for u, take in self._take.items():
+            if self.mixed is None:
+                self.welch[u].update(values[take])
         self.record.update(values)
         if m_axial is not None:
             self.consistency.update(values[1], m_axial)
+
+    def _psd(self, unit: str) -> dsp_spec.Spectrum:
+        """The 2-D PSD of the unit group ``unit``."""
+        if self.mixed is None:
+            return self.welch[unit].result("psd")
+        if self._mixed_psd is None:
+            self._mixed_psd = self.mixed.result("psd")
+        p = self._mixed_psd
+        return dsp_spec.Spectrum(
+            p.frequency_hz,
+            p.values[self.groups[unit]],
+            p.kind,
+            density_unit(unit),
+            p.window,
+            p.nperseg,
+            p.noverlap,
+            p.fs_hz,
+            p.enbw_hz,
+            unit,
+            p.n_segments,
+            p.detrend,
+        )
 
     def spectra(self) -> dict[str, dsp_spec.Spectrum]:
         """Quantity → PSD Spectrum (1-D values)."""
         out = {}
         for u, rows in self.groups.items():
-            spec = self.welch[u].result("psd")
+            spec = self._psd(u)
             for j, i in enumerate(rows):
                 out[self.recipe.quantities[i]] = _row(spec, j)
         return out
@@ -206,7 +264,7 @@ class _Accumulator:
     def group_spectra(self) -> list[tuple[dsp_spec.Spectrum, list[str]]]:
         """Each unit group's 2-D PSD and its quantities (the rows), in :meth:`spectra` order."""
         return [
-            (self.welch[u].result("psd"), [self.recipe.quantities[i] for i in rows])
+            (self._psd(u), [self.recipe.quantities[i] for i in rows])
             for u, rows in self.groups.items()
         ]
 
@@ -331,11 +389,12 @@ def reduce_run(
 
 
 def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: str):
-    """Orders below Nyquist, the noise band and the noise segment length (same for both paths).
+    """Orders below Nyquist, the noise band and the noise Welch's segment and overlap.
 
-    The default noise band is half the spin (it stays between neighbouring half-orders), and
-    the noise Welch segment gives >= 40 bins across it (dsp's own default), capped at the record.
-    On a slow or short run the lines' excluded main lobes (``NOISE_EXCLUDE_BINS`` each side) can
+    The same for both paths. The default noise band is half the spin (it stays between
+    neighbouring half-orders), and the noise Welch (:func:`mvtest.dsp.harmonics.noise_welch_plan`)
+    gives >= 40 bins across it, capped at the record, without overlap on a long record. On a
+    slow or short run the lines' excluded main lobes (``NOISE_EXCLUDE_BINS`` each side) can
     cover that whole band, so it is widened (×1.5 at a time) until every line keeps at least
     10 noise bins. A band given in the settings is used as is.
     """
@@ -346,7 +405,7 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
     freqs = np.array(orders) * spin_hz
     band = spin_hz / 2.0 if s.noise_band_hz is None else float(s.noise_band_hz)
     for _ in range(16):
-        noise_nperseg = int(min(n, 1 << max(3, math.ceil(math.log2(40.0 * fs / band)))))
+        noise_nperseg, noise_overlap = dsp_harm.noise_welch_plan(fs, band, n)
         if s.noise_band_hz is not None:
             break
         df = fs / noise_nperseg
@@ -357,7 +416,7 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
         if int(free.min()) >= 10 or band > fs / 4:
             break
         band *= 1.5
-    return orders, band, noise_nperseg
+    return orders, band, noise_nperseg, noise_overlap
 
 
 def _harmonics_by_quantity(res: list[Any], recipe: LoadRecipe) -> dict[str, list[Any]]:
@@ -414,6 +473,7 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
     values, m_axial = recipe.apply(block)
     acc = _Accumulator(recipe, fs, nperseg, settings)
     acc.update(values, m_axial)
+    acc.workspace.release()  # one update: its scratch memory is not needed again
     spin_hz, t_ref, spin_method = float("nan"), None, ""
     spin_sigma, extra_hz = float("nan"), ()
     harmonics: dict[str, list[Any]] = {}
@@ -444,7 +504,7 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
                 spin_hz, spin_method = nominal, "nominal"
         if spin_method:
             try:
-                orders, band, nn = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
+                orders, band, nn, n_ov = _line_setup(fs, values.shape[1], spin_hz, settings, run_id)
                 res = dsp_harm.harmonic_amplitudes(
                     values,
                     fs,
@@ -453,6 +513,7 @@ def _reduce_in_memory(run, run_id, recipe, fs, nperseg, settings, info, has_tach
                     reference_time_s=t_ref,
                     noise_band_hz=band,
                     noise_nperseg=nn,
+                    noise_overlap=n_ov,
                     extra_hz=extra_hz,
                 )
                 harmonics = _harmonics_by_quantity(res, recipe)
@@ -468,7 +529,15 @@ def _reduce_streaming(
     n = int(info["n_samples"])
     use_tacho = has_tacho and is_spin
     channels = list(recipe.channels) + ([TACHO] if use_tacho else [])
-    acc = _Accumulator(recipe, fs, nperseg, settings)
+    # the loads' linear map, checked on the record's first samples: the passes then transform
+    # and fit the channels (fewer rows than the quantities) and combine
+    heads = store.iter_chunks(run_id, min(chunk, 4096), list(recipe.channels))
+    try:
+        _start, head = next(heads)
+    finally:
+        heads.close()  # one block read: the file closes now
+    mix = _linear_map(recipe, head, recipe.apply(head)[0])
+    acc = _Accumulator(recipe, fs, nperseg, settings, mix)
     nominal = float(info["speed_rpm"]) / 60.0
     zoom = None
     zoom_error = ""
@@ -478,7 +547,7 @@ def _reduce_streaming(
     # pass 1: spectra, the tacho's range (for its threshold) or the spin zoom sums
     for _first, block in store.iter_chunks(run_id, chunk, channels):
         values, m_axial = recipe.apply(block[: len(recipe.channels)])
-        acc.update(values, m_axial)
+        acc.update(values, m_axial, block[: len(recipe.channels)])
         if use_tacho:
             t_lo, t_hi = min(t_lo, float(block[-1].min())), max(t_hi, float(block[-1].max()))
         elif zoom is not None:
@@ -514,7 +583,7 @@ def _reduce_streaming(
         spin_hz, spin_method = nominal, "nominal"
     # pass 3: harmonic least-squares sums at the exact line frequencies
     try:
-        orders, band, noise_nperseg = _line_setup(fs, n, spin_hz, settings, run_id)
+        orders, band, noise_nperseg, noise_overlap = _line_setup(fs, n, spin_hz, settings, run_id)
         # the same least-squares sums with the design from rotated phasors (long records)
         sh = dsp_stream.PhasorHarmonics(
             fs,
@@ -523,16 +592,43 @@ def _reduce_streaming(
             reference_time_s=t_ref,
             noise_band_hz=band,
             noise_nperseg=noise_nperseg,
+            noise_overlap=noise_overlap,
             extra_hz=extra_hz,
+            welch_workspace=acc.workspace,  # pass 1 is over: its scratch memory serves again
+            mix=mix,
         )
         for _first, block in store.iter_chunks(run_id, chunk, list(recipe.channels)):
-            values, _ = recipe.apply(block)
-            sh.update(values)
+            # with the loads' linear map, the channels themselves (fewer rows than the
+            # quantities: the sums and the noise FFTs of a load are combinations of theirs)
+            sh.update(block if mix is not None else recipe.apply(block)[0])
         harmonics = _harmonics_by_quantity(sh.result(), recipe)
     except ReduceError as exc:
         warnings.append(f"no harmonics ({_strip(exc, run_id)})")
     spin = (spin_hz, spin_sigma, spin_method)
     return acc, spin, t_ref is not None, harmonics, warnings
+
+
+def _linear_map(recipe: LoadRecipe, block: np.ndarray, values: np.ndarray) -> np.ndarray | None:
+    """The matrix L with ``recipe.apply(x)[0] == L @ x``, where it pays (else None).
+
+    The loads are linear in the channels (Eqs. 20, 28), so L is the recipe applied to the
+    identity; it is used only when the channels are fewer than the quantities (seismic: four
+    accelerations, six quantities), and only after checking it on the first block (to 1e-12
+    of the block's largest value: rounding) — a recipe that were not linear keeps the direct
+    path.
+    """
+    nch = block.shape[0]
+    if nch >= values.shape[0]:
+        return None
+    mat = np.asarray(recipe.apply(np.eye(nch))[0], dtype=float)
+    probe = block[:, : min(block.shape[1], 4096)]
+    ref = values[:, : probe.shape[1]]
+    scale = max(float(np.max(np.abs(ref))), 1e-300)
+    if mat.shape != (values.shape[0], nch) or not np.allclose(
+        mat @ probe, ref, rtol=0.0, atol=1e-12 * scale
+    ):
+        return None
+    return mat
 
 
 def _strip(exc: Exception, run_id: str) -> str:
