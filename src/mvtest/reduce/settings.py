@@ -42,7 +42,9 @@ DEFAULT_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
 #: 5: the spin from the raw channels by comb + joint fit (mvtest.dsp.spin), ``spin_sigma_hz``.
 #:    and the record rms (rms_N/rms_Nm, noise.csv) accumulated in time, beside the PSD integral.
 #: 6: a sweep's harmonics carry noise_amplitude and snr_db (its harmonic model, issue 12).
-ALGORITHM_VERSION = 6
+#: 7: a long record's noise floor from non-overlapping Kaiser segments (noise_welch_plan), the
+#:    spin fit's Kaufman Jacobian (spin_hz moves at <= 3e-11 relative): cached results redone.
+ALGORITHM_VERSION = 7
 
 
 @dataclass(frozen=True)
