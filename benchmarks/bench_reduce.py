@@ -6,9 +6,10 @@ Run by hand (not by pytest)::
         [--cases sample,full,long600,long3600,scale,jobs]
 
 Stores are prepared once under ``--work`` (kept between invocations; delete it to regenerate):
-``sample`` (sample_data ingested: 109 runs), ``full`` (``mvtest simulate --preset full``: 345
+``sample`` (sample_data ingested: 111 runs), ``full`` (``mvtest simulate --preset full``: 345
 runs), ``long600`` / ``long3600`` (one seismic spin run of 600 s / 3,600 s at 10 kHz, 4
-accelerometers, no tacho: the spin comes from the spectrum), ``scale`` (50 and 1,000 synthetic
+accelerometers, no tacho: the spin comes from the spectrum; with both, a 10 s one too, whose
+time is taken as the process' fixed cost for the net linearity line), ``scale`` (50 and 1,000 synthetic
 4 s runs) and ``jobs`` (300 synthetic 10 s runs).
 
 Measured, alternately and best of ``--repeat``, each a fresh process (start-up and imports
@@ -264,7 +265,8 @@ def case_campaign(label: str, store: Path, work: Path, repeat: int, target: floa
 
 
 def case_long(work: Path, repeat: int, lengths: list[int]) -> None:
-    per_sample = {}
+    per_sample: dict[int, float] = {}
+    walls: dict[int, tuple[float, float]] = {}
     for seconds in lengths:
         store = synthetic_store(work / f"store-long{seconds}", 1, 10_000.0, seconds)
         r = best(
@@ -286,9 +288,24 @@ def case_long(work: Path, repeat: int, lengths: list[int]) -> None:
                 "peak ≤ 500 MB)"
             )
         per_sample[seconds] = r["lib"][0] / (seconds * 10_000.0)
+        walls[seconds] = (r["lib"][0], b)
     if len(per_sample) == 2:
         ratio = per_sample[3600] / per_sample[600]
         print(f"  time per sample, 3600 s / 600 s: {ratio:5.2f} (target 1 ± 0.15)")
+        # What a process pays whatever the length (interpreter, imports, the store, the spin's
+        # fixed-size core fit) makes any whole-process time affine, not proportional: the
+        # baseline's own ratio shows it. Net of a 10 s record's time, the ratio is the growth
+        # of the work itself (superlinear growth was the issue's complaint).
+        store = synthetic_store(work / "store-long10", 1, 10_000.0, 10)
+        r10 = best({"baseline": baseline_cmd(store, work), "lib": lib_cmd(store)}, store, repeat)
+        f_lib, f_base = r10["lib"][0], r10["baseline"][0]
+        net = ((walls[3600][0] - f_lib) / 3590.0) / ((walls[600][0] - f_lib) / 590.0)
+        net_b = ((walls[3600][1] - f_base) / 3590.0) / ((walls[600][1] - f_base) / 590.0)
+        raw_b = (walls[3600][1] / 3600.0) / (walls[600][1] / 600.0)
+        print(
+            f"  the same, net of a 10 s record's time ({f_lib:.2f} s): {net:5.2f}; "
+            f"bare baseline {raw_b:5.2f} raw, {net_b:5.2f} net"
+        )
 
 
 def case_scale(work: Path, repeat: int) -> None:
