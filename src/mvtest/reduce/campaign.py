@@ -18,8 +18,9 @@ Grouping rules (docs/reduced.md):
 from __future__ import annotations
 
 import math
+from array import array
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,6 +34,7 @@ from mvtest.reduce import sweeps
 from mvtest.reduce.loads import PLANE_OF, UNITS
 from mvtest.reduce.per_run import RunResult, choose_nperseg
 from mvtest.reduce.settings import ReduceSettings
+from mvtest.reduce.spill import RowStream
 from mvtest.units import rpm_to_rad_s
 
 FORCES = ("Fx", "Fy")
@@ -133,43 +135,102 @@ class _Line:
     run_ids: tuple[str, ...] = ()
 
 
-def _lines(results: Sequence[RunResult]) -> dict[tuple, dict[float, _Line]]:
-    """(ladder key, quantity, order) → {speed_rpm: averaged line}."""
-    acc: dict[tuple, dict[float, list[dict]]] = defaultdict(lambda: defaultdict(list))
-    for r in results:
-        for h in r.harmonics:
-            acc[(_ladder_key(h), h["quantity"], float(h["order"]))][float(h["speed_rpm"])].append(h)
-    out: dict[tuple, dict[float, _Line]] = {}
-    for k, by_speed in acc.items():
-        out[k] = {}
-        for sp, hs in sorted(by_speed.items()):
-            if len(hs) == 1:
-                out[k][sp] = _single_line(sp, hs[0])
-                continue
-            z = np.array([h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"])) for h in hs])
-            tacho = all(h.get("phase_ref") == "tacho" for h in hs)
-            amp = float(abs(z.mean())) if tacho else float(np.mean(np.abs(z)))
-            zc = complex(z.mean()) if tacho else complex(z[0])
-            noise = float(np.sqrt(np.mean([h.get("noise_amplitude", math.nan) ** 2 for h in hs])))
-            noise /= math.sqrt(len(hs)) if tacho else 1.0  # coherent averaging lowers the noise
-            snr = (
-                20.0 * math.log10(amp / noise)
-                if noise > 0 and amp > 0
-                else (float(np.mean([h["snr_db"] for h in hs])))
-            )
-            out[k][sp] = _Line(
-                sp,
-                float(np.mean([h["spin_hz"] for h in hs])),
-                amp,
-                zc,
-                noise,
-                snr,
-                tacho,
-                len(hs),
-                float(np.mean([h["frequency_hz"] for h in hs])),
-                tuple(h["run_id"] for h in hs),
-            )
-    return out
+def _lines(results: Sequence[RunResult]) -> _Lines:
+    """(ladder key, quantity, order) → {speed_rpm: averaged line} (a lazy mapping)."""
+    return _Lines(results)
+
+
+#: The numbers of a harmonics row a line is averaged from, in the order :class:`_Lines` packs
+#: them (then the tacho flag and the run's index).
+_LINE_FIELDS = (
+    "speed_rpm",
+    "amplitude",
+    "phase_deg",
+    "noise_amplitude",
+    "snr_db",
+    "spin_hz",
+    "frequency_hz",
+)
+_LINE_WIDTH = len(_LINE_FIELDS) + 2
+
+
+class _Lines(Mapping):
+    """The averaged lines of every (ladder key, quantity, order), made when asked for.
+
+    The harmonics rows of every run are read once and packed, 9 float64 per row (about 70
+    bytes against the ~1 KiB of the row's dict), per key; a key's ``{speed_rpm: _Line}`` is
+    made from them on each ``lines[key]`` and not kept, so the campaign's memory does not grow
+    by a line object per harmonic. Only the lateral loads' lines (:data:`PLANE_OF`) are kept:
+    the only ones the campaign tables use. The lines are the numbers the rows give (the same
+    arithmetic on the same floats as averaging the rows themselves).
+    """
+
+    def __init__(self, results: Iterable[RunResult]):
+        self._ids: dict[str, int] = {}
+        self._acc: dict[tuple, array] = {}
+        for r in results:
+            for h in r.harmonics:
+                q = h["quantity"]
+                if q not in PLANE_OF:
+                    continue
+                k = (_ladder_key(h), q, float(h["order"]))
+                a = self._acc.get(k)
+                if a is None:
+                    a = self._acc[k] = array("d")
+                a.extend([float(h.get(f, math.nan)) for f in _LINE_FIELDS])
+                a.append(1.0 if h.get("phase_ref") == "tacho" else 0.0)
+                a.append(float(self._ids.setdefault(h["run_id"], len(self._ids))))
+        self._run_ids = list(self._ids)
+
+    def __len__(self) -> int:
+        return len(self._acc)
+
+    def __iter__(self):
+        return iter(self._acc)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._acc
+
+    def __getitem__(self, key: tuple) -> dict[float, _Line]:
+        a = self._acc[key]
+        by_speed: dict[float, list[dict]] = defaultdict(list)
+        w = _LINE_WIDTH
+        for i in range(0, len(a), w):
+            v = a[i : i + w]
+            h = dict(zip(_LINE_FIELDS, v, strict=False))
+            h["phase_ref"] = "tacho" if v[7] else ""
+            h["run_id"] = self._run_ids[int(v[8])]
+            by_speed[v[0]].append(h)
+        return {sp: _line(sp, hs) for sp, hs in sorted(by_speed.items())}
+
+
+def _line(sp: float, hs: list[Mapping[str, Any]]) -> _Line:
+    """The averaged line at speed ``sp`` of its harmonics rows ``hs`` (repeats)."""
+    if len(hs) == 1:
+        return _single_line(sp, hs[0])
+    z = np.array([h["amplitude"] * np.exp(1j * np.deg2rad(h["phase_deg"])) for h in hs])
+    tacho = all(h.get("phase_ref") == "tacho" for h in hs)
+    amp = float(abs(z.mean())) if tacho else float(np.mean(np.abs(z)))
+    zc = complex(z.mean()) if tacho else complex(z[0])
+    noise = float(np.sqrt(np.mean([h.get("noise_amplitude", math.nan) ** 2 for h in hs])))
+    noise /= math.sqrt(len(hs)) if tacho else 1.0  # coherent averaging lowers the noise
+    snr = (
+        20.0 * math.log10(amp / noise)
+        if noise > 0 and amp > 0
+        else (float(np.mean([h["snr_db"] for h in hs])))
+    )
+    return _Line(
+        sp,
+        float(np.mean([h["spin_hz"] for h in hs])),
+        amp,
+        zc,
+        noise,
+        snr,
+        tacho,
+        len(hs),
+        float(np.mean([h["frequency_hz"] for h in hs])),
+        tuple(h["run_id"] for h in hs),
+    )
 
 
 def _single_line(sp: float, h: Mapping[str, Any]) -> _Line:
@@ -210,10 +271,11 @@ def critical_speeds(lines, ladders) -> list[dict[str, Any]]:
     nominal speed where none), so a spin a few rpm off nominal does not move the peak.
     """
     rows = []
-    for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
+    for lk, q, order in sorted(lines, key=str):  # a key's lines made only when used
         lad = ladders.get(lk)
         if order != 1.0 or q not in PLANE_OF or lad is None or lad.detection:
             continue
+        by_speed = lines[(lk, q, order)]
         sp = np.array(sorted(by_speed))
         ls = [by_speed[v] for v in sp]
         amp = np.array([ln.amplitude for ln in ls])
@@ -333,10 +395,11 @@ def min_detectable(
     durations = durations or {}
     enbw = enbw or {}
     rows = []
-    for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
+    for lk, q, order in sorted(lines, key=str):
         lad = ladders.get(lk)
         if order != 1.0 or q not in FORCES or lad is None or not lad.detection:
             continue
+        by_speed = lines[(lk, q, order)]
         sp = np.array(sorted(by_speed))
         ln = [by_speed[v] for v in sp]
         amp = np.array([x.amplitude for x in ln])
@@ -534,10 +597,11 @@ def harmonic_model(lines, ladders, crit_rows, s: ReduceSettings) -> list[dict[st
             k = (r["system"], r["configuration"], r["added_mass_kg"], r["plane"])
             crit[k] = min(crit.get(k, math.inf), r["critical_speed_rpm"])
     rows = []
-    for (lk, q, order), by_speed in sorted(lines.items(), key=lambda kv: str(kv[0])):
+    for lk, q, order in sorted(lines, key=str):
         lad = ladders.get(lk)
         if lad is None or lad.detection or q not in PLANE_OF:
             continue
+        by_speed = lines[(lk, q, order)]
         sp = np.array(sorted(by_speed))
         amp = np.array([by_speed[v].amplitude for v in sp])
         snr = np.array([by_speed[v].snr_db for v in sp])
@@ -959,99 +1023,154 @@ def campbell_points(
     settings : ReduceSettings, optional
         Default ``ReduceSettings()``.
     """
+    return list(_campbell(results, model, settings)())
+
+
+def _campbell_base_rows(r: RunResult) -> Iterator[dict[str, Any]]:
+    """The ``campbell_test.csv`` rows of one run's peaks, before tracks and model modes."""
+    for p in r.peaks:
+        # a sweep's points each have their own speed (its resonance crossings)
+        spin = p.get("spin_hz", r.row["spin_hz"])
+        order = math.nan
+        if math.isfinite(spin) and spin > 0:
+            h = p["frequency_hz"] / spin
+            nearest = round(h * 2) / 2
+            if nearest > 0 and abs(p["frequency_hz"] - nearest * spin) < 0.01 * max(
+                p["frequency_hz"], 1.0
+            ):
+                order = nearest
+        yield {
+            "run_id": r.run_id,
+            "kind": r.row["kind"],
+            "configuration": r.row["configuration"],
+            "plane": plane_of(p["quantity"], r.row["plane"]),
+            "system": r.row["system"],
+            "speed_rpm": p.get("speed_rpm", r.row["speed_rpm"]),
+            "frequency_hz": p["frequency_hz"],
+            "amplitude": p["amplitude"],
+            "quantity": p["quantity"],
+            "model_mode": "",
+            "model_whirl": "",
+            "model_frequency_hz": math.nan,
+            "diff_hz": math.nan,
+            "harmonic_order": order,
+            "snr_db": p["snr_db"],
+            "unit": UNITS[p["quantity"]],
+        }
+
+
+def _campbell(
+    results: Sequence[RunResult],
+    model: Any = None,
+    settings: ReduceSettings | None = None,
+    source: Callable[[dict[str, Any]], str] | None = None,
+) -> Callable[[], Iterator[dict[str, Any]]]:
+    """:func:`campbell_points`' rows as a function making them anew, run by run.
+
+    One pass over the runs' peaks keeps what the tracks and the model matching need (a few
+    numbers per off-line peak, the speeds per model system); each iteration of the returned
+    function then makes the rows again from the runs, with their tracks and model columns,
+    so the table is never held. ``source(row)``, if given, fills the ``source`` column.
+    """
     s = settings or ReduceSettings()
-    rows = []
+    groups: dict[tuple, list[tuple[float, float, float, int]]] = defaultdict(list)
+    speeds: dict[str, set[float]] = defaultdict(set)
+    n = 0
     for r in results:
-        for p in r.peaks:
-            # a sweep's points each have their own speed (its resonance crossings)
-            spin = p.get("spin_hz", r.row["spin_hz"])
-            order = math.nan
-            if math.isfinite(spin) and spin > 0:
-                h = p["frequency_hz"] / spin
-                nearest = round(h * 2) / 2
-                if nearest > 0 and abs(p["frequency_hz"] - nearest * spin) < 0.01 * max(
-                    p["frequency_hz"], 1.0
-                ):
-                    order = nearest
-            rows.append(
-                {
-                    "run_id": r.run_id,
-                    "kind": r.row["kind"],
-                    "configuration": r.row["configuration"],
-                    "plane": plane_of(p["quantity"], r.row["plane"]),
-                    "system": r.row["system"],
-                    "speed_rpm": p.get("speed_rpm", r.row["speed_rpm"]),
-                    "frequency_hz": p["frequency_hz"],
-                    "amplitude": p["amplitude"],
-                    "quantity": p["quantity"],
-                    "model_mode": "",
-                    "model_whirl": "",
-                    "model_frequency_hz": math.nan,
-                    "diff_hz": math.nan,
-                    "harmonic_order": order,
-                    "snr_db": p["snr_db"],
-                    "unit": UNITS[p["quantity"]],
-                }
-            )
-    _track(rows)
-    if model is None or not rows:
-        return rows
-    by_system: dict[str, list[dict]] = defaultdict(list)
-    for row in rows:
-        if row["configuration"] in s.model_configurations:
-            by_system["coupled" if row["system"] == "seismic" else "grounded"].append(row)
-    for system, rs in by_system.items():
-        speeds = np.unique([row["speed_rpm"] for row in rs])
-        names, whirl, freq = model(system, speeds)
+        for row in _campbell_base_rows(r):
+            sp = row["speed_rpm"]
+            if not math.isfinite(row["harmonic_order"]) and sp == sp:  # (a NaN speed: no track)
+                k = (
+                    row["system"],
+                    row["configuration"],
+                    row["plane"],
+                    row["quantity"],
+                    row["kind"],
+                )
+                groups[k].append((row["speed_rpm"], row["frequency_hz"], row["snr_db"], n))
+            if model is not None and row["configuration"] in s.model_configurations:
+                speeds["coupled" if row["system"] == "seismic" else "grounded"].add(
+                    row["speed_rpm"]
+                )
+            n += 1
+    tracks = _track(groups)
+    del groups
+    modes: dict[str, tuple] = {}
+    for system, sp in speeds.items():
+        sp_arr = np.unique(list(sp))
+        names, whirl, freq = model(system, sp_arr)
         # an axial force sees the axial mode, a lateral load the lateral (whirl) modes; the
         # model names its axial mode ``omega_z`` (mvtest.model.modes.MODE_NAMES)
         axial = np.array([str(nm).endswith("_z") for nm in names])
-        for row in rs:
-            kind = mode_kind(row["quantity"])
-            if kind is None:
-                continue
-            i = int(np.searchsorted(speeds, row["speed_rpm"]))
-            want = axial if kind == "axial" else ~axial
-            cand = np.where(want, np.abs(freq[i] - row["frequency_hz"]), np.nan)
-            if not want.any() or np.all(np.isnan(cand)):
-                continue
-            j = int(np.nanargmin(cand))
-            if not abs(row["frequency_hz"] - freq[i, j]) <= s.campbell_match_rel * freq[i, j]:
-                continue
-            row.update(
-                model_mode=names[j],
-                model_whirl=str(whirl[i, j]),
-                model_frequency_hz=float(freq[i, j]),
-                diff_hz=float(row["frequency_hz"] - freq[i, j]),
-            )
-    return rows
+        modes[system] = (sp_arr, names, whirl, freq, axial)
+
+    def make() -> Iterator[dict[str, Any]]:
+        i = 0
+        for r in results:
+            for row in _campbell_base_rows(r):
+                order = row["harmonic_order"]
+                track = f"{order:g}x" if math.isfinite(order) else tracks.get(i)
+                if track is not None:
+                    row["track"] = track
+                i += 1
+                if modes and row["configuration"] in s.model_configurations:
+                    _match_mode(
+                        row, modes["coupled" if row["system"] == "seismic" else "grounded"], s
+                    )
+                if source is not None:
+                    row["source"] = source(row)
+                yield row
+
+    return make
 
 
-def _track(rows: list[dict[str, Any]], rel_tol: float = 0.05, abs_tol_hz: float = 3.0) -> None:
-    """Give each peak that is not on a spin line a ``track`` id across speeds (in place).
+def _match_mode(row: dict[str, Any], mode: tuple, s: ReduceSettings) -> None:
+    """Fill a Campbell row's model columns with the nearest mode of its kind, if close enough."""
+    speeds, names, whirl, freq, axial = mode
+    kind = mode_kind(row["quantity"])
+    if kind is None:
+        return
+    i = int(np.searchsorted(speeds, row["speed_rpm"]))
+    want = axial if kind == "axial" else ~axial
+    cand = np.where(want, np.abs(freq[i] - row["frequency_hz"]), np.nan)
+    if not want.any() or np.all(np.isnan(cand)):
+        return
+    j = int(np.nanargmin(cand))
+    if not abs(row["frequency_hz"] - freq[i, j]) <= s.campbell_match_rel * freq[i, j]:
+        return
+    row.update(
+        model_mode=names[j],
+        model_whirl=str(whirl[i, j]),
+        model_frequency_hz=float(freq[i, j]),
+        diff_hz=float(row["frequency_hz"] - freq[i, j]),
+    )
 
-    Per (system, configuration, plane, quantity, run kind), peaks are visited by increasing
-    speed; a peak joins the track whose last peak was at the previous speed seen and lies within
-    ``max(abs_tol_hz, rel_tol × f)`` of it (the closest such track), else it starts a new one.
-    Lines at harmonic orders get ``track = "<order>x"``.
+
+def _track(
+    groups: Mapping[tuple, list[tuple[float, float, float, int]]],
+    rel_tol: float = 0.05,
+    abs_tol_hz: float = 3.0,
+) -> dict[int, str]:
+    """The ``track`` id of each peak that is not on a spin line: ``{peak index: id}``.
+
+    ``groups``: per (system, configuration, plane, quantity, run kind), the peaks as
+    ``(speed_rpm, frequency_hz, snr_db, index)`` in row order. Peaks are visited by
+    increasing speed; a peak joins the track whose last peak was at the previous speed seen
+    and lies within ``max(abs_tol_hz, rel_tol × f)`` of it (the closest such track), else it
+    starts a new one. (Lines at harmonic orders get ``track = "<order>x"`` where the rows are
+    made.)
     """
-    groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
-    for r in rows:
-        if math.isfinite(r["harmonic_order"]):
-            r["track"] = f"{r['harmonic_order']:g}x"
-        else:
-            groups[(r["system"], r["configuration"], r["plane"], r["quantity"], r["kind"])].append(
-                r
-            )
+    out: dict[int, str] = {}
     for key, rs in groups.items():
         tracks: list[dict[str, Any]] = []  # {"id", "f", "speed"}
-        speeds = sorted({r["speed_rpm"] for r in rs})
+        by_speed: dict[float, list[tuple[float, float, float, int]]] = defaultdict(list)
+        for p in rs:
+            by_speed[p[0]].append(p)
         prev = None
-        for sp in speeds:
-            here = sorted((r for r in rs if r["speed_rpm"] == sp), key=lambda r: -r["snr_db"])
+        for sp in sorted(by_speed):
+            here = sorted(by_speed[sp], key=lambda p: -p[2])
             taken: set[int] = set()
-            for r in here:
-                f = r["frequency_hz"]
+            for _, f, _, idx in here:
                 best, best_d = None, math.inf
                 for i, t in enumerate(tracks):
                     d = abs(t["f"] - f)
@@ -1074,11 +1193,12 @@ def _track(rows: list[dict[str, Any]], rel_tol: float = 0.05, abs_tol_hz: float 
                     best = len(tracks) - 1
                 tracks[best].update(f=f, speed=sp)
                 taken.add(best)
-                r["track"] = tracks[best]["id"]
+                out[idx] = tracks[best]["id"]
             for t in tracks:  # tracks not continued at this speed end here
                 if t["speed"] != sp:
                     t["speed"] = None
             prev = sp
+    return out
 
 
 def build_tables(
@@ -1105,8 +1225,10 @@ def build_tables(
     out = CampaignTables()
     t = out.tables
     t["runs"] = [r.row for r in results]
-    t["harmonics"] = [h for r in results for h in r.harmonics]
-    t["band_rms"] = [b for r in results for b in r.band_rms]
+    # the tables of every run's rows are streamed from the results each time they are read,
+    # never held whole (a RowStream; with spilled results the rows come from disk)
+    t["harmonics"] = RowStream(lambda: sweeps.harmonics_rows(results))
+    t["band_rms"] = RowStream(lambda: (b for r in results for b in r.band_rms))
     t["critical_speeds"] = critical_speeds(lines, ladders)
     t["noise"], noise_arrays = noise(results, spectra)
     noise_psd = {
@@ -1126,7 +1248,7 @@ def build_tables(
     t["min_detectable"] = min_detectable(lines, ladders, settings, noise_psd, durations, enbw)
     t["orbits"], tubes = orbits(lines, ladders)
     t["harmonic_model"] = harmonic_model(lines, ladders, t["critical_speeds"], settings)
-    t["campbell_test"] = campbell_points(results, model, settings)
+    t["campbell_test"] = RowStream(_campbell(results, model, settings, sweeps.campbell_source))
     t["compare"], compare_arrays = compare(results, ladders, spectra, settings)
     out.arrays.update(tubes)
     out.arrays.update(noise_arrays)

@@ -23,13 +23,14 @@ import csv
 import dataclasses
 import hashlib
 import io
+import itertools
 import json
 import math
 import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,7 @@ from mvtest.io.tempfiles import clean_stale, temp_name
 from mvtest.reduce.campaign import CampaignTables, build_tables, model_matcher
 from mvtest.reduce.per_run import RunResult, reduce_run
 from mvtest.reduce.settings import ReduceSettings
+from mvtest.reduce.spill import RowStream, RunSpill
 from mvtest.tables_schema import APPENDED, COLUMNS  # the tables' one declaration
 
 _STATE = "reduce-state.json"
@@ -69,6 +71,10 @@ def _chunk_for(summary: Mapping[str, Any], chunk_samples: int | None) -> int | N
 
 #: Version of the campaign-table code; bump to rebuild every store's tables once.
 TABLES_VERSION = 2  # 2: issue 8 (Table 1 by quantity, record rms, MDF = the law)
+
+#: From this many runs on, reduce keeps the runs' rows on disk until the tables are written
+#: (:mod:`mvtest.reduce.spill`; below, ~40 KiB per run in memory costs less than the file).
+SPILL_MIN_RUNS = 200
 
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT_S = 20.0
@@ -558,6 +564,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     # a run the index could not summarise but whose file reads: its summary from the file
     infos = {rid: summaries[rid] if rid in summaries else store.run_info(rid) for rid in run_ids}
     chunks = {rid: _chunk_for(infos[rid], chunk_samples) for rid in run_ids}
+    del summaries, infos  # ~2 KiB per run, not needed further
     if not run_ids:
         raise ReduceError(
             f"store {store.root} holds no runs (run `mvtest ingest` first)"
@@ -572,7 +579,59 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     out = Path(out_dir) if out_dir is not None else store.reduced_dir
     run_hash = settings.run_hash()
     total = len(run_ids)
-    results: dict[str, RunResult] = {}
+    # above SPILL_MIN_RUNS runs, each run's rows go to a temporary file as the run finishes
+    # (reduce.spill): what is held per run is its runs.csv row (flat memory)
+    with RunSpill(store.reduced_dir) if total >= SPILL_MIN_RUNS else _no_spill() as spill:
+        return _reduce_runs(
+            store,
+            settings,
+            out,
+            model_config,
+            jobs,
+            scheduler,
+            progress,
+            run_ids,
+            fingerprints,
+            damaged,
+            chunks,
+            rig,
+            note,
+            run_hash,
+            spill,
+        )
+
+
+@contextlib.contextmanager
+def _no_spill() -> Iterator[None]:
+    yield None
+
+
+def _reduce_runs(
+    store,
+    settings,
+    out,
+    model_config,
+    jobs,
+    scheduler,
+    progress,
+    run_ids,
+    fingerprints,
+    damaged,
+    chunks,
+    rig,
+    note,
+    run_hash,
+    spill,
+):
+    total = len(run_ids)
+
+    def keep(res: RunResult) -> Any:
+        if spill is None:
+            return _share_strings(res, strings)
+        res.row = {k: strings.setdefault(v, v) if type(v) is str else v for k, v in res.row.items()}
+        return spill.add(res)
+
+    results: dict[str, Any] = {}
     strings: dict[str, str] = {}  # one object per distinct string of the rows
     todo = []
     have = set(store.result_keys("spectra/"))
@@ -581,7 +640,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         if cached is None:
             todo.append(rid)
         else:
-            results[rid] = _share_strings(cached, strings)
+            results[rid] = keep(cached)
             progress("cached", len(results), total, rid)
     failed: list[tuple[str, str]] = sorted(damaged.items())
     reduced: list[str] = []
@@ -599,7 +658,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
             )
             continue
         # saved by the task, spectra dropped; the rows' strings shared (memory per run)
-        results[res.run_id] = _share_strings(res, strings)
+        results[res.run_id] = keep(res)
         reduced.append(res.run_id)
         progress("reduced", len(results) + len(failed), total, res.run_id)
     if not results:
@@ -645,6 +704,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         _write_csv_if_changed(
             out / f"{name}.csv", rows, COLUMNS.get(name, ()), APPENDED.get(name, ())
         )
+        if isinstance(rows, RowStream):  # its source (the spill) goes: read the CSV from now on
+            rows.detach(out / f"{name}.csv")
     # the campaign arrays: written, then made durable together (one batched fsync pass)
     store.write_results(tables.arrays.items())
     store.write_result(
@@ -764,7 +825,7 @@ CSV_BLOCK_ROWS = 2000
 
 def _write_csv_if_changed(
     path: Path,
-    rows: list[Mapping[str, Any]],
+    rows: Iterable[Mapping[str, Any]],
     columns: tuple[str, ...],
     appended: tuple[str, ...] = (),
 ) -> bool:
@@ -772,7 +833,9 @@ def _write_csv_if_changed(
 
     Written and compared block by block (:data:`CSV_BLOCK_ROWS` rows): the same bytes as
     ``csv_text(rows, …)`` in one piece, without holding a 36,000-row table's text (tens of MB
-    at a thousand runs) in memory. The columns are fixed first from all rows, as csv_text does.
+    at a thousand runs) in memory. The columns are fixed first from all rows, as csv_text does
+    (``rows`` is iterated twice: a list, or a :class:`~mvtest.reduce.spill.RowStream` that
+    makes its rows anew each time and is never held whole).
     """
     present = {k for r in rows for k in r}
     last = [c for c in appended if c in present and c not in columns]
@@ -783,10 +846,16 @@ def _write_csv_if_changed(
     tmp = temp_name(path)
     try:
         with tmp.open("w", encoding="utf-8") as fh:
-            for i in range(0, max(len(rows), 1), CSV_BLOCK_ROWS):
-                text = csv_text(rows[i : i + CSV_BLOCK_ROWS], cols)
-                if i:
+            it = iter(rows)
+            first = True
+            while True:
+                block = list(itertools.islice(it, CSV_BLOCK_ROWS))
+                if not block and not first:
+                    break
+                text = csv_text(block, cols)
+                if not first:
                     text = text[text.index("\n") + 1 :]  # the header once
+                first = False
                 fh.write(text)
                 if same:
                     same = old.read(len(text)) == text

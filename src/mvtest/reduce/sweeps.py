@@ -22,7 +22,7 @@ Rows made from sweeps carry ``source = "sweep"``, the ladder's ``source = "ladde
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
@@ -749,11 +749,15 @@ def add_to_tables(
         from mvtest.reduce.settings import ReduceSettings
 
         settings = ReduceSettings()
+    # (a streamed table, reduce.spill.RowStream, is made with its source column and the
+    # sweeps' rows in place: harmonics_rows, campbell_source)
     for name in ("harmonics", "critical_speeds", "harmonic_model", "orbits"):
-        for row in tables.get(name, []):
-            row["source"] = SOURCE_LADDER
-    for row in tables["campbell_test"]:
-        row["source"] = SOURCE_SWEEP if row.get("kind") == "sweep" else SOURCE_LADDER
+        if isinstance(tables.get(name, []), list):
+            for row in tables.get(name, []):
+                row["source"] = SOURCE_LADDER
+    if isinstance(tables["campbell_test"], list):
+        for row in tables["campbell_test"]:
+            row["source"] = campbell_source(row)
     ladder_crit = list(tables.get("critical_speeds", []))
     # in the tables' key order (the ladder's rows are in it already: a stable sort keeps them
     # where they are; a sweep's row comes after the ladder's of equal keys)
@@ -767,11 +771,36 @@ def add_to_tables(
     tables["sweep_maps"] = []
     if not sweeps:
         return
+    streamed = not isinstance(tables["harmonics"], list)
     for r in sweeps:
         for name in ("harmonics", "critical_speeds", "order_tracks", "sweep_maps"):
+            if name == "harmonics" and streamed:
+                continue
             add = [{**row, "source": SOURCE_SWEEP} for row in r.sweep.get(name, [])]
             tables[name].extend(add)
     # every table in its declared key order (stable: the ladder's rows keep their order); a
     # sweep's critical speed comes right after the ladder's of the same load (source sorts)
-    for name in ("harmonics", "critical_speeds"):
+    for name in ("critical_speeds",) if streamed else ("harmonics", "critical_speeds"):
         tables[name] = _key_sorted(tables[name], SCHEMAS[name].sort_keys)
+
+
+def campbell_source(row: Mapping[str, Any]) -> str:
+    """A ``campbell_test.csv`` row's ``source``: ``sweep`` for a sweep run's peak."""
+    return SOURCE_SWEEP if row.get("kind") == "sweep" else SOURCE_LADDER
+
+
+def harmonics_rows(results: Sequence[Any]) -> Iterator[dict[str, Any]]:
+    """``harmonics.csv``'s rows, with their ``source``, in the table's order, run by run.
+
+    ``results`` in run-id order: each run's ladder rows, then its sweep's. That is the
+    order :func:`add_to_tables` gives a list of them (a stable sort by ``run_id`` of the
+    ladder's rows followed by the sweeps'), made without holding the table.
+    """
+    # (every row names its own run: per_run makes a run's rows, _sweep_rows sets run_id)
+    for r in results:
+        for h in r.harmonics:
+            h["source"] = SOURCE_LADDER
+            yield h
+        sweep = getattr(r, "sweep", None)
+        for h in sweep.get("harmonics", []) if sweep else ():
+            yield {**h, "source": SOURCE_SWEEP}
