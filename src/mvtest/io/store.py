@@ -1090,6 +1090,16 @@ class Store:
             raise
         self._index_lines = len(index)
 
+    def forget_index(self) -> None:
+        """Drop the parsed index of a read-only store (its summaries: ~1-4 KiB per run).
+
+        For a reader done with the summaries (reduce, before it reduces: its memory stays
+        flat in the number of runs); the index is read again if asked for. A writer keeps it
+        (it holds the entries not yet saved).
+        """
+        if self.mode == "r":
+            self._index = None
+
     def run_summaries(self) -> dict[str, dict[str, Any]]:
         """Every complete run's summary (:data:`SUMMARY_KEYS`), by run id, sorted.
 

@@ -309,6 +309,107 @@ def _batches(todo: list[str], workers: int) -> list[list[str]]:
     return [todo[i : i + size] for i in range(0, len(todo), size)]
 
 
+#: Pause the Dask workers' statistical profiler while reduce's tasks run (then resume it):
+#: sampling every thread's stack every 10 ms cost ~8 % of the workers' CPU on these tasks of
+#: a few tens of milliseconds per run (benchmarks/bench_reduce.py; docs/reduced.md).
+DASK_PAUSE_PROFILER = True
+
+_PROFILER_CALLBACKS = ("profile", "profile-cycle")
+
+
+def _prepare_worker(pause: bool, dask_worker: Any = None) -> list[str]:
+    """On a Dask worker (``Client.run``): pause or resume its profiler; what was paused.
+
+    Being called imports this module there, so a worker's first batch does not also pay for
+    importing mvtest's reduction (numpy, h5py, the dsp): the session runs it at connection,
+    while the client still lists the runs.
+    """
+    if dask_worker is None:
+        return []
+    callbacks = getattr(dask_worker, "periodic_callbacks", {})
+    if pause:
+        paused = [n for n in _PROFILER_CALLBACKS if n in callbacks and callbacks[n].is_running()]
+        for n in paused:
+            callbacks[n].stop()
+        dask_worker._mvtest_paused_profiler = paused
+        return paused
+    paused = getattr(dask_worker, "_mvtest_paused_profiler", [])
+    for n in paused:
+        if n in callbacks and not callbacks[n].is_running():
+            callbacks[n].start()
+    dask_worker._mvtest_paused_profiler = []
+    return paused
+
+
+class _DaskSession:
+    """A Dask client to ``address``, made in a background thread from the start of a reduce.
+
+    Importing ``distributed`` and connecting (a few tenths of a second) then overlap with the
+    options' checks and the listing of the runs, and the workers import mvtest's reduction
+    before their first batch (:func:`_prepare_worker`). :meth:`client` waits for the
+    connection and raises its error (``ReduceError``: no ``distributed``, scheduler not
+    reached); a reduction with nothing to reduce never asks, so never fails for it.
+    :meth:`close` resumes the workers' profilers and closes the client (a connection still
+    under way is closed by its thread when it completes).
+    """
+
+    def __init__(self, address: str):
+        self.address = address
+        self._client: Any = None
+        self._error: BaseException | None = None
+        self._closed = False
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._connect, name="mvtest-dask", daemon=True)
+        self._thread.start()
+
+    def _connect(self) -> None:
+        try:
+            from distributed import Client
+        except ImportError:
+            self._error = ReduceError(
+                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')"
+            )
+            return
+        try:
+            client = Client(self.address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError) as exc:
+            self._error = ReduceError(f"cannot reach the Dask scheduler {self.address}: {exc}")
+            return
+        except BaseException as exc:  # e.g. a malformed address: raised where it is used
+            self._error = exc
+            return
+        with self._lock:
+            if self._closed:  # the reduce ended meanwhile
+                client.close()
+                return
+            self._client = client
+        with contextlib.suppress(Exception):  # an unprepared worker still runs the tasks
+            client.run(_prepare_worker, DASK_PAUSE_PROFILER)
+
+    def client(self) -> Any:
+        """The connected client (waits for the connection); raises its error."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._client
+
+    def close(self) -> None:
+        """Resume the workers' profilers and close the client (idempotent)."""
+        with self._lock:
+            self._closed = True
+            connected = self._client is not None
+        if not connected:
+            return  # not connected (yet): the thread closes a late connection itself
+        self._thread.join()  # the workers' preparation (quick) is over
+        client, self._client = self._client, None
+        try:
+            if DASK_PAUSE_PROFILER:
+                with contextlib.suppress(Exception):
+                    client.run(_prepare_worker, False)
+        finally:
+            client.close()
+
+
 def _cached(
     store: Store, run_id: str, fingerprint: str, run_hash: str, have: set[str]
 ) -> RunResult | None:
@@ -372,43 +473,37 @@ def _execute(
     rig: Mapping[str, Any],
     chunks: Mapping[str, int | None],
     jobs: int,
-    scheduler: str | None,
+    scheduler: _DaskSession | None,
     fps: Mapping[str, str],
     run_hash: str,
 ) -> Iterator[RunResult | tuple[str, str]]:
     if not todo:
         return
-    if scheduler:
-        try:
-            from distributed import Client
-            from distributed import as_completed as dask_completed
-        except ImportError:
-            raise ReduceError(
-                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')"
-            ) from None
-        try:
-            client = Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
-        except (OSError, TimeoutError) as exc:
-            raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
-        try:
-            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-            futures = [
-                client.submit(
-                    _task_batch,
-                    str(root),
-                    [(rid, chunks[rid], fps[rid]) for rid in batch],
-                    settings,
-                    dict(rig),
-                    run_hash,
-                    key=f"mvtest-reduce-{batch[0]}-{len(batch)}-{os.getpid()}",
-                    pure=False,
-                )
-                for batch in _batches(todo, n_workers)
-            ]
-            for fut in dask_completed(futures):
-                yield from fut.result()
-        finally:
-            client.close()
+    if scheduler is not None:
+        from distributed import as_completed as dask_completed  # imported by the session
+
+        client = scheduler.client()  # the connection (made meanwhile), or its error
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        futures = [
+            client.submit(
+                _task_batch,
+                str(root),
+                [(rid, chunks[rid], fps[rid]) for rid in batch],
+                settings,
+                dict(rig),
+                run_hash,
+                key=f"mvtest-reduce-{batch[0]}-{len(batch)}-{os.getpid()}",
+                pure=False,
+            )
+            for batch in _batches(todo, n_workers)
+        ]
+        # results fetched in the background as batches finish (not one blocking round trip
+        # each); a batch consumed is released, so the workers do not hold every result
+        done = dask_completed(futures, with_results=True)
+        del futures
+        for fut, batch_results in done:
+            fut.release()
+            yield from batch_results
         return
     if jobs <= 1 or len(todo) == 1:
         try:
@@ -492,6 +587,21 @@ def reduce_store(
         raise ReduceError(f"--jobs must be >= 1, got {jobs}")
     if chunk_samples is not None and chunk_samples < 1:
         raise ReduceError(f"--chunk-samples must be >= 1, got {chunk_samples}")
+    # the Dask client (import of distributed, connection, workers' warm-up) is made in a
+    # thread while this process checks the options and lists the runs: it was serial before
+    session = _DaskSession(scheduler) if scheduler else None
+    try:
+        return _reduce_store(
+            store_path, settings, out_dir, model_config, jobs, session, chunk_samples, progress
+        )
+    finally:
+        if session is not None:
+            session.close()
+
+
+def _reduce_store(
+    store_path, settings, out_dir, model_config, jobs, scheduler, chunk_samples, progress
+):
     if model_config is not None:
         _file_hash(model_config)  # fail before any run is read
         model_matcher(str(model_config))  # a config that does not load: nothing written
@@ -564,7 +674,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     # a run the index could not summarise but whose file reads: its summary from the file
     infos = {rid: summaries[rid] if rid in summaries else store.run_info(rid) for rid in run_ids}
     chunks = {rid: _chunk_for(infos[rid], chunk_samples) for rid in run_ids}
-    del summaries, infos  # ~2 KiB per run, not needed further
+    del summaries, infos  # ~1-4 KiB per run, not needed further (nor the store's copy)
+    store.forget_index()
     if not run_ids:
         raise ReduceError(
             f"store {store.root} holds no runs (run `mvtest ingest` first)"

@@ -143,7 +143,8 @@ class SpilledResult:
 class RowStream:
     """A table's rows made on demand, each time it is iterated (never held as a list).
 
-    ``make()`` returns a fresh iterator of the rows. After :meth:`detach` (the spill it reads
+    ``make()`` returns a fresh iterator of the rows. No ``len()`` (``list()`` would make the
+    rows twice to size itself): count by iterating. After :meth:`detach` (the spill it reads
     from is gone) the rows are read back from the CSV written from them, numbers as floats,
     empty cells as NaN (as ``ReduceSummary`` reads the tables of a no-op reduction).
     """
@@ -156,9 +157,6 @@ class RowStream:
         if self._csv is None:
             return iter(self._make())
         return _csv_rows(self._csv)
-
-    def __len__(self) -> int:
-        return sum(1 for _ in self)
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         for k, row in enumerate(self):
