@@ -46,9 +46,11 @@ class RunSpill:
     def __init__(self, directory: str | os.PathLike[str]):
         self.path = temp_name(Path(directory) / "campaign-rows.spill")
         self._fh = open(self.path, "w+b")  # noqa: SIM115 (closed by close())
-        self._where: dict[str, tuple[int, int]] = {}
+        # run_id -> (offset, length) of each field, in _FIELDS order: a pass over one table
+        # unpickles that table's rows only
+        self._where: dict[str, tuple[tuple[int, int], ...]] = {}
         self._end = 0
-        self._last: tuple[str, dict[str, Any]] | None = None  # one run's rows, read back
+        self._last: dict[str, tuple[str, Any]] = {}  # field -> the last run's, read back
 
     def __enter__(self) -> RunSpill:
         return self
@@ -62,26 +64,30 @@ class RunSpill:
             self._fh.close()
         with contextlib.suppress(OSError):
             self.path.unlink()
-        self._last = None
+        self._last = {}
 
     def add(self, res: RunResult) -> SpilledResult:
         """Write ``res``'s rows to the file; the light result that reads them back."""
-        blob = pickle.dumps({k: getattr(res, k) for k in _FIELDS}, protocol=pickle.HIGHEST_PROTOCOL)
+        blobs = [pickle.dumps(getattr(res, k), protocol=pickle.HIGHEST_PROTOCOL) for k in _FIELDS]
         self._fh.seek(self._end)
-        self._fh.write(blob)
-        self._where[res.run_id] = (self._end, len(blob))
-        self._end += len(blob)
+        self._fh.write(b"".join(blobs))
+        where = []
+        for b in blobs:
+            where.append((self._end, len(b)))
+            self._end += len(b)
+        self._where[res.run_id] = tuple(where)
         return SpilledResult(self, res)
 
-    def load(self, run_id: str) -> dict[str, Any]:
-        """The spilled fields of ``run_id`` (the last run read is kept: loops ask twice)."""
-        if self._last is not None and self._last[0] == run_id:
-            return self._last[1]
-        off, n = self._where[run_id]
+    def load(self, run_id: str, name: str) -> Any:
+        """The spilled field ``name`` of ``run_id`` (the last run's is kept: loops ask twice)."""
+        last = self._last.get(name)
+        if last is not None and last[0] == run_id:
+            return last[1]
+        off, n = self._where[run_id][_FIELDS.index(name)]
         self._fh.seek(off)
-        fields = pickle.loads(self._fh.read(n))
-        self._last = (run_id, fields)
-        return fields
+        value = pickle.loads(self._fh.read(n))
+        self._last[name] = (run_id, value)
+        return value
 
 
 class SpilledResult:
@@ -108,35 +114,34 @@ class SpilledResult:
     @property
     def harmonics(self) -> list[dict[str, Any]]:
         """``harmonics.csv`` rows (read back)."""
-        return self._spill.load(self.run_id)["harmonics"]
+        return self._spill.load(self.run_id, "harmonics")
 
     @property
     def band_rms(self) -> list[dict[str, Any]]:
         """``band_rms.csv`` rows (read back)."""
-        return self._spill.load(self.run_id)["band_rms"]
+        return self._spill.load(self.run_id, "band_rms")
 
     @property
     def peaks(self) -> list[dict[str, Any]]:
         """Spectral peaks (read back)."""
-        return self._spill.load(self.run_id)["peaks"]
+        return self._spill.load(self.run_id, "peaks")
 
     @property
     def record_rms(self) -> dict[str, float]:
         """Quantity → the record's rms (read back)."""
-        return self._spill.load(self.run_id)["record_rms"]
+        return self._spill.load(self.run_id, "record_rms")
 
     @property
     def sweep(self) -> dict[str, Any]:
         """A sweep run's order analysis rows (read back; ``{}`` for other runs)."""
         # most runs are no sweep: answered without reading the file
-        return self._spill.load(self.run_id)["sweep"] if self._has_sweep else {}
+        return self._spill.load(self.run_id, "sweep") if self._has_sweep else {}
 
     def tables(self) -> dict[str, Any]:
         """As :meth:`RunResult.tables`."""
-        fields = self._spill.load(self.run_id)
-        out = {"row": self.row, **{k: fields[k] for k in _FIELDS if k != "sweep"}}
-        if fields["sweep"]:
-            out["sweep"] = fields["sweep"]
+        out = {"row": self.row, **{k: self._spill.load(self.run_id, k) for k in _FIELDS[:-1]}}
+        if self._has_sweep:
+            out["sweep"] = self.sweep
         return out
 
 
