@@ -324,3 +324,42 @@ def test_dask_session_pauses_and_resumes_only_what_ran():
     assert w.periodic_callbacks["profile"].running
     assert not w.periodic_callbacks["profile-cycle"].running
     assert P._prepare_worker(True) == []  # not on a worker: nothing
+
+
+def test_heap_thresholds_for_a_batch_then_the_processs_own(monkeypatch):
+    # a Dask nanny's MALLOC_TRIM_THRESHOLD_ fixes glibc's thresholds: a batch runs with the
+    # adaptive ceiling (32 MiB mmap, 64 MiB trim), then the process' own values and a trim;
+    # without the variable nothing is touched
+    calls = []
+
+    class FakeLibc:
+        def mallopt(self, param, value):
+            calls.append((param, value))
+            return 1
+
+        def malloc_trim(self, pad):
+            calls.append(("trim", pad))
+            return 1
+
+    monkeypatch.setattr(P, "_glibc", lambda: FakeLibc())
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with P._heap_for_batch():
+        pass
+    assert calls == []
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    with pytest.raises(RuntimeError), P._heap_for_batch():
+        assert calls == [(-3, 32 << 20), (-1, 64 << 20)]
+        raise RuntimeError  # restored on error too
+    assert calls[2:] == [(-1, 65536), (-3, 128 << 10), ("trim", 0)]
+
+
+def test_heap_thresholds_with_the_real_c_library(monkeypatch):
+    # on glibc the calls succeed (mallopt returns 1) and a batch still reduces normally
+    libc = P._glibc()
+    if libc is None:
+        pytest.skip("not glibc: _heap_for_batch does nothing")  # (macOS, musl)
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    with P._heap_for_batch():
+        x = np.ones(1 << 20).sum()  # an 8 MiB array from the heap
+    assert x == float(1 << 20)
+    assert libc.mallopt(-3, P._ADAPTIVE_MMAP_MAX) == 1 and libc.mallopt(-3, 128 << 10) == 1

@@ -292,7 +292,57 @@ def _task_batch(
     same order, so runs travel in small batches (:func:`_batches`). Each run's result file is
     still written as soon as that run is reduced.
     """
-    return [_task(root, rid, settings, rig, ch, fp, run_hash) for rid, ch, fp in items]
+    with _heap_for_batch():
+        return [_task(root, rid, settings, rig, ch, fp, run_hash) for rid, ch, fp in items]
+
+
+#: glibc ``mallopt`` parameters (malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: glibc's own ceiling of its adaptive mmap threshold on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX).
+_ADAPTIVE_MMAP_MAX = 32 << 20
+
+
+@contextlib.contextmanager
+def _heap_for_batch() -> Iterator[None]:
+    """The adaptive heap of glibc while a batch runs in a process with fixed thresholds.
+
+    A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand memory
+    back to the OS). A fixed threshold also turns off glibc's adaptive mmap threshold, so
+    every array above 128 KiB is a fresh ``mmap`` and its pages are faulted in again each
+    time: reduce's per-run temporaries (segments, spectra, design matrices) then cost ~30 %
+    more CPU (benchmarks/bench_reduce.py ``--cases jobs``: ``--jobs 2`` with that variable
+    set, 4.9 s against 3.8 s). For the batch the thresholds are those glibc adapts up to
+    (32 MiB); after it, the process' own ones again and a ``malloc_trim``, so between
+    batches the worker holds no more than before. Elsewhere (no such variable, not glibc)
+    nothing is done.
+    """
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    libc = _glibc() if trim else None
+    if libc is None:
+        yield
+        return
+    mmap_default = int(os.environ.get("MALLOC_MMAP_THRESHOLD_", 128 << 10))
+    libc.mallopt(_M_MMAP_THRESHOLD, _ADAPTIVE_MMAP_MAX)
+    libc.mallopt(_M_TRIM_THRESHOLD, 2 * _ADAPTIVE_MMAP_MAX)
+    try:
+        yield
+    finally:
+        with contextlib.suppress(ValueError):
+            libc.mallopt(_M_TRIM_THRESHOLD, int(trim))
+        libc.mallopt(_M_MMAP_THRESHOLD, mmap_default)
+        libc.malloc_trim(0)
+
+
+def _glibc() -> Any:
+    """The C library if it is glibc (has ``mallopt`` and ``malloc_trim``), else None."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None)
+        libc.mallopt, libc.malloc_trim  # noqa: B018 (glibc only)
+    except (OSError, AttributeError):
+        return None
+    return libc
 
 
 #: At most this many runs per pool or Dask task; fewer when there are few runs per worker.
