@@ -23,13 +23,14 @@ import csv
 import dataclasses
 import hashlib
 import io
+import itertools
 import json
 import math
 import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,7 @@ from mvtest.io.tempfiles import clean_stale, temp_name
 from mvtest.reduce.campaign import CampaignTables, build_tables, model_matcher
 from mvtest.reduce.per_run import RunResult, reduce_run
 from mvtest.reduce.settings import ReduceSettings
+from mvtest.reduce.spill import RowStream, RunSpill
 from mvtest.tables_schema import APPENDED, COLUMNS  # the tables' one declaration
 
 _STATE = "reduce-state.json"
@@ -69,6 +71,10 @@ def _chunk_for(summary: Mapping[str, Any], chunk_samples: int | None) -> int | N
 
 #: Version of the campaign-table code; bump to rebuild every store's tables once.
 TABLES_VERSION = 2  # 2: issue 8 (Table 1 by quantity, record rms, MDF = the law)
+
+#: From this many runs on, reduce keeps the runs' rows on disk until the tables are written
+#: (:mod:`mvtest.reduce.spill`; below, ~40 KiB per run in memory costs less than the file).
+SPILL_MIN_RUNS = 200
 
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT_S = 20.0
@@ -286,7 +292,57 @@ def _task_batch(
     same order, so runs travel in small batches (:func:`_batches`). Each run's result file is
     still written as soon as that run is reduced.
     """
-    return [_task(root, rid, settings, rig, ch, fp, run_hash) for rid, ch, fp in items]
+    with _heap_for_batch():
+        return [_task(root, rid, settings, rig, ch, fp, run_hash) for rid, ch, fp in items]
+
+
+#: glibc ``mallopt`` parameters (malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: glibc's own ceiling of its adaptive mmap threshold on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX).
+_ADAPTIVE_MMAP_MAX = 32 << 20
+
+
+@contextlib.contextmanager
+def _heap_for_batch() -> Iterator[None]:
+    """The adaptive heap of glibc while a batch runs in a process with fixed thresholds.
+
+    A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand memory
+    back to the OS). A fixed threshold also turns off glibc's adaptive mmap threshold, so
+    every array above 128 KiB is a fresh ``mmap`` and its pages are faulted in again each
+    time: reduce's per-run temporaries (segments, spectra, design matrices) then cost ~30 %
+    more CPU (benchmarks/bench_reduce.py ``--cases jobs``: ``--jobs 2`` with that variable
+    set, 4.9 s against 3.8 s). For the batch the thresholds are those glibc adapts up to
+    (32 MiB); after it, the process' own ones again and a ``malloc_trim``, so between
+    batches the worker holds no more than before. Elsewhere (no such variable, not glibc)
+    nothing is done.
+    """
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    libc = _glibc() if trim else None
+    if libc is None:
+        yield
+        return
+    mmap_default = int(os.environ.get("MALLOC_MMAP_THRESHOLD_", 128 << 10))
+    libc.mallopt(_M_MMAP_THRESHOLD, _ADAPTIVE_MMAP_MAX)
+    libc.mallopt(_M_TRIM_THRESHOLD, 2 * _ADAPTIVE_MMAP_MAX)
+    try:
+        yield
+    finally:
+        with contextlib.suppress(ValueError):
+            libc.mallopt(_M_TRIM_THRESHOLD, int(trim))
+        libc.mallopt(_M_MMAP_THRESHOLD, mmap_default)
+        libc.malloc_trim(0)
+
+
+def _glibc() -> Any:
+    """The C library if it is glibc (has ``mallopt`` and ``malloc_trim``), else None."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None)
+        libc.mallopt, libc.malloc_trim  # noqa: B018 (glibc only)
+    except (OSError, AttributeError):
+        return None
+    return libc
 
 
 #: At most this many runs per pool or Dask task; fewer when there are few runs per worker.
@@ -301,6 +357,107 @@ def _batches(todo: list[str], workers: int) -> list[list[str]]:
     """
     size = max(1, min(MAX_BATCH_RUNS, len(todo) // (4 * max(1, workers))))
     return [todo[i : i + size] for i in range(0, len(todo), size)]
+
+
+#: Pause the Dask workers' statistical profiler while reduce's tasks run (then resume it):
+#: sampling every thread's stack every 10 ms cost ~8 % of the workers' CPU on these tasks of
+#: a few tens of milliseconds per run (benchmarks/bench_reduce.py; docs/reduced.md).
+DASK_PAUSE_PROFILER = True
+
+_PROFILER_CALLBACKS = ("profile", "profile-cycle")
+
+
+def _prepare_worker(pause: bool, dask_worker: Any = None) -> list[str]:
+    """On a Dask worker (``Client.run``): pause or resume its profiler; what was paused.
+
+    Being called imports this module there, so a worker's first batch does not also pay for
+    importing mvtest's reduction (numpy, h5py, the dsp): the session runs it at connection,
+    while the client still lists the runs.
+    """
+    if dask_worker is None:
+        return []
+    callbacks = getattr(dask_worker, "periodic_callbacks", {})
+    if pause:
+        paused = [n for n in _PROFILER_CALLBACKS if n in callbacks and callbacks[n].is_running()]
+        for n in paused:
+            callbacks[n].stop()
+        dask_worker._mvtest_paused_profiler = paused
+        return paused
+    paused = getattr(dask_worker, "_mvtest_paused_profiler", [])
+    for n in paused:
+        if n in callbacks and not callbacks[n].is_running():
+            callbacks[n].start()
+    dask_worker._mvtest_paused_profiler = []
+    return paused
+
+
+class _DaskSession:
+    """A Dask client to ``address``, made in a background thread from the start of a reduce.
+
+    Importing ``distributed`` and connecting (a few tenths of a second) then overlap with the
+    options' checks and the listing of the runs, and the workers import mvtest's reduction
+    before their first batch (:func:`_prepare_worker`). :meth:`client` waits for the
+    connection and raises its error (``ReduceError``: no ``distributed``, scheduler not
+    reached); a reduction with nothing to reduce never asks, so never fails for it.
+    :meth:`close` resumes the workers' profilers and closes the client (a connection still
+    under way is closed by its thread when it completes).
+    """
+
+    def __init__(self, address: str):
+        self.address = address
+        self._client: Any = None
+        self._error: BaseException | None = None
+        self._closed = False
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._connect, name="mvtest-dask", daemon=True)
+        self._thread.start()
+
+    def _connect(self) -> None:
+        try:
+            from distributed import Client
+        except ImportError:
+            self._error = ReduceError(
+                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')"
+            )
+            return
+        try:
+            client = Client(self.address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError) as exc:
+            self._error = ReduceError(f"cannot reach the Dask scheduler {self.address}: {exc}")
+            return
+        except BaseException as exc:  # e.g. a malformed address: raised where it is used
+            self._error = exc
+            return
+        with self._lock:
+            if self._closed:  # the reduce ended meanwhile
+                client.close()
+                return
+            self._client = client
+        with contextlib.suppress(Exception):  # an unprepared worker still runs the tasks
+            client.run(_prepare_worker, DASK_PAUSE_PROFILER)
+
+    def client(self) -> Any:
+        """The connected client (waits for the connection); raises its error."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._client
+
+    def close(self) -> None:
+        """Resume the workers' profilers and close the client (idempotent)."""
+        with self._lock:
+            self._closed = True
+            connected = self._client is not None
+        if not connected:
+            return  # not connected (yet): the thread closes a late connection itself
+        self._thread.join()  # the workers' preparation (quick) is over
+        client, self._client = self._client, None
+        try:
+            if DASK_PAUSE_PROFILER:
+                with contextlib.suppress(Exception):
+                    client.run(_prepare_worker, False)
+        finally:
+            client.close()
 
 
 def _cached(
@@ -366,43 +523,37 @@ def _execute(
     rig: Mapping[str, Any],
     chunks: Mapping[str, int | None],
     jobs: int,
-    scheduler: str | None,
+    scheduler: _DaskSession | None,
     fps: Mapping[str, str],
     run_hash: str,
 ) -> Iterator[RunResult | tuple[str, str]]:
     if not todo:
         return
-    if scheduler:
-        try:
-            from distributed import Client
-            from distributed import as_completed as dask_completed
-        except ImportError:
-            raise ReduceError(
-                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')"
-            ) from None
-        try:
-            client = Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
-        except (OSError, TimeoutError) as exc:
-            raise ReduceError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
-        try:
-            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-            futures = [
-                client.submit(
-                    _task_batch,
-                    str(root),
-                    [(rid, chunks[rid], fps[rid]) for rid in batch],
-                    settings,
-                    dict(rig),
-                    run_hash,
-                    key=f"mvtest-reduce-{batch[0]}-{len(batch)}-{os.getpid()}",
-                    pure=False,
-                )
-                for batch in _batches(todo, n_workers)
-            ]
-            for fut in dask_completed(futures):
-                yield from fut.result()
-        finally:
-            client.close()
+    if scheduler is not None:
+        from distributed import as_completed as dask_completed  # imported by the session
+
+        client = scheduler.client()  # the connection (made meanwhile), or its error
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        futures = [
+            client.submit(
+                _task_batch,
+                str(root),
+                [(rid, chunks[rid], fps[rid]) for rid in batch],
+                settings,
+                dict(rig),
+                run_hash,
+                key=f"mvtest-reduce-{batch[0]}-{len(batch)}-{os.getpid()}",
+                pure=False,
+            )
+            for batch in _batches(todo, n_workers)
+        ]
+        # results fetched in the background as batches finish (not one blocking round trip
+        # each); a batch consumed is released, so the workers do not hold every result
+        done = dask_completed(futures, with_results=True)
+        del futures
+        for fut, batch_results in done:
+            fut.release()
+            yield from batch_results
         return
     if jobs <= 1 or len(todo) == 1:
         try:
@@ -486,6 +637,21 @@ def reduce_store(
         raise ReduceError(f"--jobs must be >= 1, got {jobs}")
     if chunk_samples is not None and chunk_samples < 1:
         raise ReduceError(f"--chunk-samples must be >= 1, got {chunk_samples}")
+    # the Dask client (import of distributed, connection, workers' warm-up) is made in a
+    # thread while this process checks the options and lists the runs: it was serial before
+    session = _DaskSession(scheduler) if scheduler else None
+    try:
+        return _reduce_store(
+            store_path, settings, out_dir, model_config, jobs, session, chunk_samples, progress
+        )
+    finally:
+        if session is not None:
+            session.close()
+
+
+def _reduce_store(
+    store_path, settings, out_dir, model_config, jobs, scheduler, chunk_samples, progress
+):
     if model_config is not None:
         _file_hash(model_config)  # fail before any run is read
         model_matcher(str(model_config))  # a config that does not load: nothing written
@@ -558,6 +724,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     # a run the index could not summarise but whose file reads: its summary from the file
     infos = {rid: summaries[rid] if rid in summaries else store.run_info(rid) for rid in run_ids}
     chunks = {rid: _chunk_for(infos[rid], chunk_samples) for rid in run_ids}
+    del summaries, infos  # ~1-4 KiB per run, not needed further (nor the store's copy)
+    store.forget_index()
     if not run_ids:
         raise ReduceError(
             f"store {store.root} holds no runs (run `mvtest ingest` first)"
@@ -572,7 +740,59 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     out = Path(out_dir) if out_dir is not None else store.reduced_dir
     run_hash = settings.run_hash()
     total = len(run_ids)
-    results: dict[str, RunResult] = {}
+    # above SPILL_MIN_RUNS runs, each run's rows go to a temporary file as the run finishes
+    # (reduce.spill): what is held per run is its runs.csv row (flat memory)
+    with RunSpill(store.reduced_dir) if total >= SPILL_MIN_RUNS else _no_spill() as spill:
+        return _reduce_runs(
+            store,
+            settings,
+            out,
+            model_config,
+            jobs,
+            scheduler,
+            progress,
+            run_ids,
+            fingerprints,
+            damaged,
+            chunks,
+            rig,
+            note,
+            run_hash,
+            spill,
+        )
+
+
+@contextlib.contextmanager
+def _no_spill() -> Iterator[None]:
+    yield None
+
+
+def _reduce_runs(
+    store,
+    settings,
+    out,
+    model_config,
+    jobs,
+    scheduler,
+    progress,
+    run_ids,
+    fingerprints,
+    damaged,
+    chunks,
+    rig,
+    note,
+    run_hash,
+    spill,
+):
+    total = len(run_ids)
+
+    def keep(res: RunResult) -> Any:
+        if spill is None:
+            return _share_strings(res, strings)
+        res.row = {k: strings.setdefault(v, v) if type(v) is str else v for k, v in res.row.items()}
+        return spill.add(res)
+
+    results: dict[str, Any] = {}
     strings: dict[str, str] = {}  # one object per distinct string of the rows
     todo = []
     have = set(store.result_keys("spectra/"))
@@ -581,7 +801,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         if cached is None:
             todo.append(rid)
         else:
-            results[rid] = _share_strings(cached, strings)
+            results[rid] = keep(cached)
             progress("cached", len(results), total, rid)
     failed: list[tuple[str, str]] = sorted(damaged.items())
     reduced: list[str] = []
@@ -599,7 +819,7 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
             )
             continue
         # saved by the task, spectra dropped; the rows' strings shared (memory per run)
-        results[res.run_id] = _share_strings(res, strings)
+        results[res.run_id] = keep(res)
         reduced.append(res.run_id)
         progress("reduced", len(results) + len(failed), total, res.run_id)
     if not results:
@@ -645,6 +865,8 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
         _write_csv_if_changed(
             out / f"{name}.csv", rows, COLUMNS.get(name, ()), APPENDED.get(name, ())
         )
+        if isinstance(rows, RowStream):  # its source (the spill) goes: read the CSV from now on
+            rows.detach(out / f"{name}.csv")
     # the campaign arrays: written, then made durable together (one batched fsync pass)
     store.write_results(tables.arrays.items())
     store.write_result(
@@ -764,7 +986,7 @@ CSV_BLOCK_ROWS = 2000
 
 def _write_csv_if_changed(
     path: Path,
-    rows: list[Mapping[str, Any]],
+    rows: Iterable[Mapping[str, Any]],
     columns: tuple[str, ...],
     appended: tuple[str, ...] = (),
 ) -> bool:
@@ -772,7 +994,9 @@ def _write_csv_if_changed(
 
     Written and compared block by block (:data:`CSV_BLOCK_ROWS` rows): the same bytes as
     ``csv_text(rows, …)`` in one piece, without holding a 36,000-row table's text (tens of MB
-    at a thousand runs) in memory. The columns are fixed first from all rows, as csv_text does.
+    at a thousand runs) in memory. The columns are fixed first from all rows, as csv_text does
+    (``rows`` is iterated twice: a list, or a :class:`~mvtest.reduce.spill.RowStream` that
+    makes its rows anew each time and is never held whole).
     """
     present = {k for r in rows for k in r}
     last = [c for c in appended if c in present and c not in columns]
@@ -783,10 +1007,16 @@ def _write_csv_if_changed(
     tmp = temp_name(path)
     try:
         with tmp.open("w", encoding="utf-8") as fh:
-            for i in range(0, max(len(rows), 1), CSV_BLOCK_ROWS):
-                text = csv_text(rows[i : i + CSV_BLOCK_ROWS], cols)
-                if i:
+            it = iter(rows)
+            first = True
+            while True:
+                block = list(itertools.islice(it, CSV_BLOCK_ROWS))
+                if not block and not first:
+                    break
+                text = csv_text(block, cols)
+                if not first:
                     text = text[text.index("\n") + 1 :]  # the header once
+                first = False
                 fh.write(text)
                 if same:
                     same = old.read(len(text)) == text
