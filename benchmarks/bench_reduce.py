@@ -9,8 +9,8 @@ Stores are prepared once under ``--work`` (kept between invocations; delete it t
 ``sample`` (sample_data ingested: 111 runs), ``full`` (``mvtest simulate --preset full``: 345
 runs), ``long600`` / ``long3600`` (one seismic spin run of 600 s / 3,600 s at 10 kHz, 4
 accelerometers, no tacho: the spin comes from the spectrum; with both, a 10 s one too, whose
-time is taken as the process' fixed cost for the net linearity line), ``scale`` (50 and 1,000 synthetic
-4 s runs) and ``jobs`` (300 synthetic 10 s runs).
+time is taken as the process' fixed cost for the net linearity line), ``scale`` (50 and 1,000
+synthetic 4 s runs) and ``jobs`` (300 synthetic 10 s runs).
 
 Measured, alternately and best of ``--repeat``, each a fresh process (start-up and imports
 included), page cache warm, ``STORE/reduced`` deleted before every mvtest repeat (cold result
