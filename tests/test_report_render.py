@@ -110,6 +110,16 @@ def _pdf_objects(data: bytes) -> dict[int, bytes]:
     return objs
 
 
+def _image_rgb(img: bytes) -> np.ndarray:
+    """The RGB pixels of one PDF image object (a FlateDecode stream of width x height x 3)."""
+    w = int(re.search(rb"/Width (\d+)", img).group(1))
+    h = int(re.search(rb"/Height (\d+)", img).group(1))
+    n = int(re.search(rb"/Length (\d+)", img).group(1))
+    body = img[img.index(b"stream\n") + 7 :]
+    assert body[n:] == b"\nendstream"
+    return np.frombuffer(zlib.decompress(body[:n]), np.uint8).reshape(h, w, 3)
+
+
 def test_combined_pdf_pages_are_the_png_pixels(store, tmp_path):
     from PIL import Image
 
@@ -122,12 +132,7 @@ def test_combined_pdf_pages_are_the_png_pixels(store, tmp_path):
     assert len(pages) == len(drawn)
     # round trip: the page image decompresses to the figure's PNG pixels, exactly
     for f, img in zip(drawn, images, strict=True):
-        w = int(re.search(rb"/Width (\d+)", img).group(1))
-        h = int(re.search(rb"/Height (\d+)", img).group(1))
-        n = int(re.search(rb"/Length (\d+)", img).group(1))
-        body = img[img.index(b"stream\n") + 7 :]
-        assert body[n:] == b"\nendstream"
-        rgb = np.frombuffer(zlib.decompress(body[:n]), np.uint8).reshape(h, w, 3)
+        rgb = _image_rgb(img)
         png = next(p for p in f.files if p.endswith(".png"))
         with Image.open(png) as im:
             assert np.array_equal(rgb, np.asarray(im.convert("RGB"))), f.id
@@ -160,13 +165,7 @@ def test_report_pdf_figure_pages_hold_the_png_pixels_and_vector_stays_available(
     assert len(refs) == len(drawn)
     seen = []
     for k in refs:
-        img = objs[k]
-        w = int(re.search(rb"/Width (\d+)", img).group(1))
-        h = int(re.search(rb"/Height (\d+)", img).group(1))
-        n = int(re.search(rb"/Length (\d+)", img).group(1))
-        body = img[img.index(b"stream\n") + 7 :]
-        assert body[n:] == b"\nendstream"
-        rgb = np.frombuffer(zlib.decompress(body[:n]), np.uint8).reshape(h, w, 3)
+        rgb = _image_rgb(objs[k])
         # round trip: exactly one figure's PNG pixels (the page order is the document's)
         match = [fid for fid, px in pngs.items() if px.shape == rgb.shape and (px == rgb).all()]
         assert len(match) == 1, match

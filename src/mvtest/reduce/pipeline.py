@@ -742,7 +742,11 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
     total = len(run_ids)
     # above SPILL_MIN_RUNS runs, each run's rows go to a temporary file as the run finishes
     # (reduce.spill): what is held per run is its runs.csv row (flat memory)
-    with RunSpill(store.reduced_dir) if total >= SPILL_MIN_RUNS else _no_spill() as spill:
+    with (
+        RunSpill(store.reduced_dir)
+        if total >= SPILL_MIN_RUNS
+        else contextlib.nullcontext() as spill
+    ):
         return _reduce_runs(
             store,
             settings,
@@ -760,11 +764,6 @@ def _reduce(store, settings, out_dir, model_config, jobs, scheduler, chunk_sampl
             run_hash,
             spill,
         )
-
-
-@contextlib.contextmanager
-def _no_spill() -> Iterator[None]:
-    yield None
 
 
 def _reduce_runs(
