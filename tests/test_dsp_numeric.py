@@ -146,3 +146,101 @@ def test_dsp_and_reduce_import_no_heavy_scipy():
     heavy = {"scipy.signal", "scipy.stats", "scipy.ndimage", "scipy.optimize", "pandas"}
     heavy |= {"matplotlib", "scipy.special"}
     assert not heavy & mods, heavy & mods
+
+
+def _vk_band(nd: int, p: int, r2: float) -> np.ndarray:
+    """Upper banded ``I + r² D_pᵀ D_p`` (the Vold–Kalman normal equations), built densely."""
+    coef = {1: [1.0, -1.0], 2: [1.0, -2.0, 1.0], 3: [-1.0, 3.0, -3.0, 1.0]}[p]
+    dmat = np.zeros((nd - p, nd))
+    for i in range(nd - p):
+        dmat[i, i : i + p + 1] = coef
+    a = np.eye(nd) + r2 * dmat.T @ dmat
+    ab = np.zeros((p + 1, nd))
+    for k in range(p + 1):
+        ab[p - k, k:] = np.diagonal(a, k)
+    return a, ab
+
+
+@pytest.mark.parametrize("p", [1, 2, 3])
+@pytest.mark.parametrize("extra", [1, 2, 7, 403])  # rows beyond the band: nd = p + extra
+@pytest.mark.parametrize("r2", [0.0, 1.0, 124.0, 1e6])
+def test_solveh_banded_upper_against_dense_and_scipy(p, extra, r2):
+    """Banded LDLᵀ against numpy.linalg.solve (dense LU) and scipy.linalg.solveh_banded
+    (LAPACK pbsv). Three backward-stable solvers of one system differ by ≲ cond(A) · ε · n^½
+    relative (normwise, per right-hand side): the tolerance is 16 × that. A wrong band index
+    or factor is off by O(1), not by a multiple of ε."""
+    from scipy.linalg import solveh_banded
+
+    nd = p + extra  # 124: the sample coast-downs' weight (1 Hz at 40.96 Hz, p = 2)
+    a, ab = _vk_band(nd, p, r2)
+    rng = np.random.default_rng(nd + 10 * p)
+    b = rng.standard_normal((nd, 5)) + 1j * rng.standard_normal((nd, 5))
+    x = _numeric.solveh_banded_upper(ab, b)
+    assert x.shape == b.shape and x.dtype == complex
+    tol = 16.0 * np.linalg.cond(a) * np.finfo(float).eps * math.sqrt(nd)
+    ref = np.linalg.solve(a, b)
+    scale = np.linalg.norm(ref, axis=0)
+    assert np.all(np.linalg.norm(x - ref, axis=0) <= tol * scale)
+    sp = solveh_banded(ab, np.concatenate([b.real, b.imag], axis=1))
+    sp = sp[:, :5] + 1j * sp[:, 5:]
+    assert np.all(np.linalg.norm(x - sp, axis=0) <= tol * scale)
+    # a real vector right-hand side keeps its shape and kind; the residual is ~ε small
+    xr = _numeric.solveh_banded_upper(ab, b[:, 0].real)
+    assert xr.shape == (nd,) and xr.dtype == float
+    assert np.linalg.norm(a @ xr - b[:, 0].real) <= tol * np.linalg.norm(a) * np.linalg.norm(xr)
+
+
+def test_solveh_banded_upper_random_spd_band():
+    """A random SPD band (not Toeplitz): the same dense reference and tolerance."""
+    rng = np.random.default_rng(3)
+    nd, p = 60, 3
+    m = np.zeros((nd, nd))
+    for k in range(p + 1):
+        m += np.diag(rng.standard_normal(nd - k), -k)
+    a = m @ m.T + 0.1 * np.eye(nd)  # SPD, half-bandwidth 2p
+    q = 2 * p
+    ab = np.zeros((q + 1, nd))
+    for k in range(q + 1):
+        ab[q - k, k:] = np.diagonal(a, k)
+    b = rng.standard_normal((nd, 3))
+    x = _numeric.solveh_banded_upper(ab, b)
+    tol = 16.0 * np.linalg.cond(a) * np.finfo(float).eps * math.sqrt(nd)
+    ref = np.linalg.solve(a, b)
+    assert np.all(np.linalg.norm(x - ref, axis=0) <= tol * np.linalg.norm(ref, axis=0))
+
+
+def test_solveh_banded_upper_bad_input():
+    ab = np.array([[0.0, 2.0], [1.0, 1.0]])  # [[1, 2], [2, 1]]: indefinite
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        _numeric.solveh_banded_upper(ab, np.ones(2))
+    with pytest.raises(ValueError, match="b has 3 rows, the matrix 2"):
+        _numeric.solveh_banded_upper(np.ones((2, 2)), np.ones(3))
+
+
+def test_next_fast_len_equals_scipy():
+    """The 11-smooth length search equals scipy.fft.next_fast_len (complex) exactly."""
+    from scipy import fft as sfft
+
+    for n in list(range(0, 5000)) + [10**6 + 1, 2**31 + 1, 3 * 7**9 + 1, 123456789]:
+        assert _numeric.next_fast_len(n) == sfft.next_fast_len(n), n
+    with pytest.raises(ValueError, match="target must be >= 0"):
+        _numeric.next_fast_len(-1)
+
+
+def test_sweep_order_analysis_imports_no_scipy():
+    """A coast-down's Vold–Kalman envelopes and the sweep-rate simulation load no scipy at all
+    (scipy.linalg alone cost ~0.1 s, scipy.fft ~60 ms of every reduce of a sweep)."""
+    code = (
+        "import sys, json, numpy as np, mvtest.reduce;"
+        "from mvtest.dsp import orders as O;"
+        "fs = 1024.0; t = np.arange(10240) / fs; f = 80.0 - 3.0 * t;"
+        "th = 2 * np.pi * (80.0 * t - 1.5 * t * t);"
+        "k = slice(None, None, 64);"
+        "prof = O.SpeedProfile(t[k], th[k], f[k], 0 * f[k], O.SOURCE_TACHO);"
+        "O.vold_kalman_orders(np.cos(th)[None], fs, prof, (1.0, 2.0));"
+        "O.imbalance_sweep_track(prof, t[100::500], 8, 1e-3, 50.0, 0.05);"
+        "print(json.dumps(sorted(sys.modules)))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    mods = json.loads(out.stdout)
+    assert not [m for m in mods if m == "scipy" or m.startswith("scipy.")]

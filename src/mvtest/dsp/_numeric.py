@@ -297,3 +297,121 @@ def chi2_median(nu: float) -> float:
             break
         x = x_new
     return 2.0 * x
+
+
+def solveh_banded_upper(ab: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``A x = b`` for a symmetric positive definite banded ``A`` (banded LDLᵀ).
+
+    :func:`scipy.linalg.solveh_banded` (upper form) without its import: scipy.linalg costs
+    ~0.1 s of start-up (it pulls scipy._lib's array-API layer), more than the solve it does
+    here — a Vold–Kalman system of a few thousand rows, half-bandwidth 2 or 3.
+
+    Parameters
+    ----------
+    ab : numpy.ndarray
+        ``A`` in upper banded storage, shape (p + 1, n): ``ab[p + i − j, j] = A[i, j]`` for
+        ``i ≤ j`` (the layout of solveh_banded's ``lower=False``).
+    b : numpy.ndarray
+        Right-hand sides, shape (n,) or (n, k); real or complex (a complex ``b`` is solved as
+        its real and imaginary parts, with the one real factorisation).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x``, the shape and kind of ``b``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``A`` is not positive definite (a pivot ``≤ 0``).
+
+    Notes
+    -----
+    ``A = L D Lᵀ``, ``L`` unit lower triangular with ``p`` sub-diagonals: the factorisation
+    is a scalar loop over the rows (``O(n p²)`` flops in plain Python floats, cheaper than
+    numpy calls on scalars); the two substitutions are ``O(n p)`` vector operations over the
+    right-hand sides. Backward stable as Cholesky is for SPD matrices (no pivoting needed):
+    the error is ``~ cond(A) · ε`` relative (tests/test_dsp_numeric.py).
+    """
+    ab = np.asarray(ab, dtype=float)
+    p = ab.shape[0] - 1
+    n = ab.shape[1]
+    bb = np.asarray(b)
+    if bb.shape[0] != n:
+        raise ValueError(f"b has {bb.shape[0]} rows, the matrix {n}")
+    # band[k][j] = A[j - k, j]: the k-th super-diagonal, as lists of Python floats
+    band = [ab[p - k].tolist() for k in range(p + 1)]
+    d = [0.0] * n
+    # low[k][i] = L[i, i - k] (k = 1 … p); low[0] unused
+    low = [[0.0] * n for _ in range(p + 1)]
+    for j in range(n):
+        s = band[0][j]
+        for k in range(1, min(p, j) + 1):
+            lk = low[k][j]
+            s -= lk * lk * d[j - k]
+        if not s > 0.0:
+            raise np.linalg.LinAlgError(f"matrix not positive definite (pivot {j}: {s!r})")
+        d[j] = s
+        for i in range(j + 1, min(j + p, n - 1) + 1):
+            # L[i, j] = (A[j, i] − Σ_{k<j} L[i, k] L[j, k] d_k) / d_j over the shared band
+            t = band[i - j][i]
+            for k in range(max(i - p, 0), j):
+                t -= low[i - k][i] * low[j - k][j] * d[k]
+            low[i - j][i] = t / d[j]
+    x = np.array(bb, dtype=np.result_type(bb.dtype, float), order="C", copy=True)
+    if n == 0:
+        return x
+    out = x
+    if np.iscomplexobj(x):  # real and imaginary parts side by side: real products only
+        x = x.reshape(n, -1).view(float)
+    # forward: L y = b, rows in order; the p sub-diagonal factors of row j as one small vector
+    lr = np.zeros((n, p))  # lr[j, p − k] = L[j, j − k]
+    for k in range(1, p + 1):
+        lr[k:, p - k] = low[k][k:]
+    for j in range(1, n):
+        k0 = max(0, j - p)
+        x[j] -= lr[j, p - (j - k0) :] @ x[k0:j]
+    x /= np.asarray(d).reshape((n,) + (1,) * (x.ndim - 1))
+    # backward: Lᵀ x = y, rows in reverse; row j needs L[j + k, j] = low[k][j + k]
+    ur = np.zeros((n, p))  # ur[j, k − 1] = L[j + k, j]
+    for k in range(1, p + 1):
+        ur[: n - k, k - 1] = low[k][k:]
+    for j in range(n - 2, -1, -1):
+        k1 = min(n, j + p + 1)
+        x[j] -= ur[j, : k1 - j - 1] @ x[j + 1 : k1]
+    return out
+
+
+def next_fast_len(target: int) -> int:
+    """Smallest 11-smooth integer ``≥ target`` (a length pocketfft transforms fast).
+
+    :func:`scipy.fft.next_fast_len` of a complex transform (``real=False``: pocketfft's
+    ``good_size`` over the factors 2, 3, 5, 7, 11), without importing scipy.fft (~60 ms of
+    start-up: it pulls scipy.special). numpy's FFT is pocketfft too (numpy ≥ 1.17), fast on
+    the same lengths.
+    """
+    n = int(target)
+    if n < 0:
+        raise ValueError(f"target must be >= 0, got {target!r}")
+    if n <= 6:  # 0 … 6 are all 11-smooth (scipy returns them as they are)
+        return n
+    best = 2 * n
+    f11 = 1
+    while f11 < best:
+        f7 = f11
+        while f7 < best:
+            f5 = f7
+            while f5 < best:
+                f3 = f5
+                while f3 < best:
+                    f2 = f3
+                    while f2 < n:
+                        f2 *= 2
+                    if f2 == n:
+                        return n
+                    best = min(best, f2)
+                    f3 *= 3
+                f5 *= 5
+            f7 *= 7
+        f11 *= 11
+    return best

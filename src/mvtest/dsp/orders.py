@@ -10,8 +10,8 @@ vibration itself (:func:`speed_from_vibration`). On top of a profile:
   bin). Chunked: the record may be any sliceable ``(channels, n)`` object (array, memmap,
   HDF5 dataset) and only a chunk is in memory at a time.
 * :func:`vold_kalman_order` — 2nd-generation Vold–Kalman extraction of one order's complex
-  envelope, phase-referenced to the profile's angle (banded least squares,
-  :func:`scipy.linalg.solveh_banded`).
+  envelope, phase-referenced to the profile's angle (banded least squares: a numpy banded
+  LDLᵀ, :func:`mvtest.dsp._numeric.solveh_banded_upper`).
 * :func:`rpm_frequency_map` — short-time PSDs binned by speed (a cascade from one record).
 
 Conventions: the spin angle θ is 0 at the tacho's rising edge (a profile from the vibration
@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvtest.dsp._common import DspError, as_signal, check_fs, check_positive
+from mvtest.dsp._numeric import next_fast_len, solveh_banded_upper
 
 #: Profile sources (``SpeedProfile.source``).
 SOURCE_TACHO = "tacho"
@@ -815,8 +816,9 @@ def vold_kalman_order(
     solve ``y`` is decimated to ``fs/q ≥ 40 × bandwidth`` by a 3-stage boxcar (CIC: its
     nulls fall on every alias of the passband): at the full rate the weight ``r²`` would reach
     10¹²–10¹⁹ and the banded Cholesky lose all digits. The normal equations
-    ``(I + r² D_pᵀ D_p) (a/2) = y`` are banded (half-bandwidth ``p``), solved by
-    :func:`scipy.linalg.solveh_banded`; ``r²`` from ``bandwidth_hz`` at the envelope rate,
+    ``(I + r² D_pᵀ D_p) (a/2) = y`` are banded (half-bandwidth ``p``), solved by a banded
+    LDLᵀ (:func:`mvtest.dsp._numeric.solveh_banded_upper`, scipy.linalg.solveh_banded's
+    arithmetic without its ~0.1 s import); ``r²`` from ``bandwidth_hz`` at the envelope rate,
     :func:`vold_kalman_weight`. Response to a line ``Δf`` off the order:
     :func:`vold_kalman_response`.
     """
@@ -867,8 +869,6 @@ def vold_kalman_orders(
     ``h_k`` the taps ``kq … kq + q − 1`` — so a chunk needs the two rows after it, no state.
     All channels and orders share one banded factorisation (one solve, many right-hand sides).
     """
-    from scipy.linalg import solveh_banded  # the sweep path only
-
     fs = check_fs(fs_hz)
     one = np.ndim(x) == 1
     n = int(np.shape(x)[-1])
@@ -893,6 +893,7 @@ def vold_kalman_orders(
     hk = h.reshape(_VK_CIC_STAGES, q)
     extra = _VK_CIC_STAGES - 1  # rows of q samples each output needs after its own
     z = np.empty((nch, ords.size, nd), dtype=complex)
+    zr = z.view(float).reshape(nch, ords.size, nd, 2)  # (real, imaginary) of z, in place
     per = max(1, int(chunk_samples) // q)  # outputs per chunk
     for j0 in range(0, nd, per):
         j1 = min(nd, j0 + per)
@@ -905,14 +906,17 @@ def vold_kalman_orders(
             zz = np.concatenate(
                 [zz, np.zeros(zz.shape[:-1] + (b - a - zz.shape[-1],), dtype=complex)], axis=-1
             )
-        rows = zz.reshape(nch, ords.size, j1 - j0 + extra, q)
+        # the taps are real: filter the real and imaginary parts as one real array (a view).
+        # A complex @ real product goes to a complex BLAS gemv, whose threads cost 30-150 ms
+        # to wake on a loaded 2-core machine — ~100x the arithmetic
+        rows = zz.view(float).reshape(nch, ords.size, j1 - j0 + extra, q, 2).swapaxes(-1, -2)
         acc = rows[:, :, : j1 - j0] @ hk[0]
         for k in range(1, _VK_CIC_STAGES):
             acc += rows[:, :, k : k + j1 - j0] @ hk[k]
-        z[:, :, j0:j1] = acc
+        zr[:, :, j0:j1] = acc
     t = (np.arange(nd) * q + (_VK_CIC_STAGES * (q - 1) / 2.0 if q > 1 else 0.0)) / fs
     r2 = vold_kalman_weight(bw, fs / q, p)
-    # DᵀD of the p-th difference operator ((nd − p) × nd), upper banded form for solveh_banded
+    # DᵀD of the p-th difference operator ((nd − p) × nd), upper banded form
     coef = np.array([1.0, -2.0, 1.0]) if p == 2 else np.array([-1.0, 3.0, -3.0, 1.0])
     ab = np.zeros((p + 1, nd))
     nrow = nd - p
@@ -922,11 +926,9 @@ def vold_kalman_orders(
             sd[j : j + nrow] += coef[j] * coef[j + i]
         ab[p - i, i:] = r2 * sd
     ab[p] += 1.0
-    flat = z.reshape(-1, nd)
-    rhs = np.concatenate([flat.real, flat.imag]).T  # (nd, 2 × channels × orders)
-    half = solveh_banded(ab, rhs, check_finite=False)
-    m = flat.shape[0]
-    env = 2.0 * (half[:, :m] + 1j * half[:, m:]).T.reshape(nch, ords.size, nd)
+    # one factorisation, every channel and order a (complex) right-hand side: (nd, ch × orders)
+    half = solveh_banded_upper(ab, z.reshape(-1, nd).T)
+    env = 2.0 * half.T.reshape(nch, ords.size, nd)
     return [[OrderEnvelope(t, env[c, k], fs / q, bw) for k in range(ords.size)] for c in range(nch)]
 
 
@@ -1064,8 +1066,6 @@ def imbalance_sweep_track(
     initial speed (the steady state the sweep starts from) and with as much zero padding (no
     wrap-around). The 1× envelope ``F e^{−iθ}`` is averaged over each block.
     """
-    from scipy import fft as sfft  # the sweep path only
-
     c = float(coefficient)
     fn = check_positive("natural_hz", natural_hz)
     z = check_positive("damping_ratio", damping_ratio)
@@ -1082,11 +1082,13 @@ def imbalance_sweep_track(
     spd = profile.speed_at(t)
     th = profile.angle_at(t)
     force = c * spd**2 * np.exp(1j * th)
-    m = sfft.next_fast_len(n + int(settle * fs))
-    nu = sfft.fftfreq(m, 1.0 / fs)
+    # numpy's FFT (pocketfft, as scipy.fft) on scipy.fft.next_fast_len's length: the same
+    # padding, so the same circular wrap of the response tail — results equal to rounding
+    m = next_fast_len(n + int(settle * fs))
+    nu = np.fft.fftfreq(m, 1.0 / fs)
     r = nu / fn
     h = (1.0 + 2j * z * r) / (1.0 - r * r + 2j * z * r)
-    resp = sfft.ifft(sfft.fft(force, m) * h)[:n]
+    resp = np.fft.ifft(np.fft.fft(force, m) * h)[:n]
     env = resp * np.exp(-1j * th)
     cs = np.concatenate([[0.0], np.cumsum(env)])
     half = 0.5 * block_revs / profile.speed_at(tc)
