@@ -380,3 +380,27 @@ def test_kistler_sweep_gives_both_planes():
     for q in ("Fx", "Fy"):
         assert abs(crit[q]["critical_speed_rpm"] - _truth_rpm()) < 10.0, q
     assert {r["plane"] for r in payload["critical_speeds"]} == {"xz", "yz"}
+
+
+def test_sweep_payload_packed_by_columns_round_trips():
+    """A sweep's big tables travel by columns; sweep_table gives back equal rows in the same
+    key order, from the packed form, its JSON round trip (the cache) and the row form an older
+    cache holds. Rows of differing keys stay rows."""
+    import json
+
+    from mvtest.reduce.sweeps import _pack, sweep_table
+
+    rows = [
+        {"run_id": "a", "order": 1.0, "amplitude": 0.5 * k, "phase_deg": math.nan, "n": k}
+        for k in range(5)
+    ]
+    packed = _pack(rows)
+    assert isinstance(packed, dict) and len(json.dumps(packed)) < len(json.dumps(rows))
+    cached = json.loads(json.dumps({"h": packed}))
+    for payload in ({"h": packed}, cached, {"h": rows}):
+        got = sweep_table(payload, "h")
+        assert [list(r) for r in got] == [list(r) for r in rows]
+        assert json.dumps(got) == json.dumps(rows)  # equal values (NaN included)
+    mixed = [{"a": 1.0}, {"a": 2.0, "b": 3.0}]
+    assert _pack(mixed) is mixed and sweep_table({"m": mixed}, "m") == mixed
+    assert _pack([]) == [] and sweep_table({}, "h") == [] and sweep_table(None, "h") == []

@@ -555,6 +555,37 @@ def _reduce(src: _Source, tacho, lead, settings: Any, chunk: int | None):
     return payload, arrays
 
 
+#: Key of a table stored by columns in a sweep's payload (:func:`_pack`).
+_PACKED = "packed_columns"
+#: The payload's tables :func:`attach` keeps by columns in ``res.sweep``.
+_PACKED_TABLES = ("order_tracks", "harmonics", "sweep_maps")
+
+
+def _pack(rows: list[dict[str, Any]]) -> list[dict[str, Any]] | dict[str, Any]:
+    """Rows of one key set as ``{"packed_columns": keys, "values": [column, …]}``.
+
+    A sweep's tables are thousands of rows of the same keys: stored as rows, the result
+    record's JSON repeats every key per row (1.3 MB and ~55 ms of canonicalising and encoding
+    per sample coast-down); by columns it is half of that. Rows of differing keys stay rows.
+    :func:`sweep_table` gives the rows back, equal and in the same key order.
+    """
+    if not rows:
+        return rows
+    keys = list(rows[0])
+    if any(list(r) != keys for r in rows):
+        return rows
+    return {_PACKED: keys, "values": [[r[k] for r in rows] for k in keys]}
+
+
+def sweep_table(sweep: Mapping[str, Any] | None, name: str) -> list[dict[str, Any]]:
+    """Rows of the table ``name`` of a sweep's payload (``res.sweep``), packed or not."""
+    t = sweep.get(name, []) if sweep else []
+    if isinstance(t, Mapping) and _PACKED in t:
+        keys = t[_PACKED]
+        return [dict(zip(keys, vals, strict=True)) for vals in zip(*t["values"], strict=True)]
+    return list(t)
+
+
 def attach(
     res: Any,
     run: Any,
@@ -578,7 +609,8 @@ def attach(
         payload, arrays = reduce_sweep_streamed(store, run_id, rig, settings, int(chunk_samples))
     else:
         payload, arrays = reduce_sweep(store.read_run(run_id), rig, settings)
-    res.sweep = payload
+    # the result keeps the big tables by columns (its cache record is JSON): sweep_table reads
+    res.sweep = {k: _pack(v) if k in _PACKED_TABLES else v for k, v in payload.items()}
     res.peaks = list(payload["peaks"])
     res.row.update(payload["profile"])
     res.spectra.update(arrays)
@@ -612,11 +644,11 @@ def harmonic_model(
     rows: list[dict[str, Any]] = []
     for res in sorted(sweeps, key=lambda r: r.run_id):
         own: dict[str, float] = {}
-        for r in res.sweep.get("critical_speeds", []):
+        for r in sweep_table(res.sweep, "critical_speeds"):
             if r["quantity"] in FORCES and math.isfinite(r["critical_speed_rpm"]):
                 own[r["plane"]] = min(own.get(r["plane"], math.inf), r["critical_speed_rpm"])
         lines: dict[tuple, list[dict[str, Any]]] = {}
-        for h in res.sweep.get("harmonics", []):
+        for h in sweep_table(res.sweep, "harmonics"):
             if h["quantity"] in PLANE_OF:
                 lines.setdefault((h["quantity"], float(h["order"])), []).append(h)
         for (q, order), hs in sorted(lines.items()):
@@ -662,7 +694,7 @@ def orbits(sweeps: Sequence[Any]) -> list[dict[str, Any]]:
 
     tracks: dict[tuple, dict[str, list]] = {}
     for res in sorted(sweeps, key=lambda r: r.run_id):
-        for h in res.sweep.get("harmonics", []):
+        for h in sweep_table(res.sweep, "harmonics"):
             if float(h["order"]) != 1.0 or h["quantity"] not in PLANE_OF:
                 continue
             k = (h["system"], h["configuration"], h["added_mass_kg"], h["quantity"])
@@ -776,7 +808,7 @@ def add_to_tables(
         for name in ("harmonics", "critical_speeds", "order_tracks", "sweep_maps"):
             if name == "harmonics" and streamed:
                 continue
-            add = [{**row, "source": SOURCE_SWEEP} for row in r.sweep.get(name, [])]
+            add = [{**row, "source": SOURCE_SWEEP} for row in sweep_table(r.sweep, name)]
             tables[name].extend(add)
     # every table in its declared key order (stable: the ladder's rows keep their order); a
     # sweep's critical speed comes right after the ladder's of the same load (source sorts)
@@ -802,5 +834,5 @@ def harmonics_rows(results: Sequence[Any]) -> Iterator[dict[str, Any]]:
             h["source"] = SOURCE_LADDER
             yield h
         sweep = getattr(r, "sweep", None)
-        for h in sweep.get("harmonics", []) if sweep else ():
+        for h in sweep_table(sweep, "harmonics"):
             yield {**h, "source": SOURCE_SWEEP}
