@@ -163,7 +163,7 @@ def _vk_band(nd: int, p: int, r2: float) -> np.ndarray:
 
 @pytest.mark.parametrize("p", [1, 2, 3])
 @pytest.mark.parametrize("extra", [1, 2, 7, 403])  # rows beyond the band: nd = p + extra
-@pytest.mark.parametrize("r2", [0.0, 1.0, 124.0, 1e6])
+@pytest.mark.parametrize("r2", [0.0, 1.0, 751.0, 1e6])
 def test_solveh_banded_upper_against_dense_and_scipy(p, extra, r2):
     """Banded LDLᵀ against numpy.linalg.solve (dense LU) and scipy.linalg.solveh_banded
     (LAPACK pbsv). Three backward-stable solvers of one system differ by ≲ cond(A) · ε · n^½
@@ -171,7 +171,7 @@ def test_solveh_banded_upper_against_dense_and_scipy(p, extra, r2):
     or factor is off by O(1), not by a multiple of ε."""
     from scipy.linalg import solveh_banded
 
-    nd = p + extra  # 124: the sample coast-downs' weight (1 Hz at 40.96 Hz, p = 2)
+    nd = p + extra  # r² 751: the sample coast-downs (1 Hz at 40.96 Hz, p = 2)
     a, ab = _vk_band(nd, p, r2)
     rng = np.random.default_rng(nd + 10 * p)
     b = rng.standard_normal((nd, 5)) + 1j * rng.standard_normal((nd, 5))

@@ -376,3 +376,26 @@ def test_imbalance_sweep_track_is_the_steady_curve_when_slow():
     got = O.imbalance_sweep_track(prof, tc, 8, C_IMB, FN, ZETA)
     want = transmitted_imbalance_response(prof.speed_at(tc), C_IMB, FN, ZETA)
     np.testing.assert_allclose(got, want, rtol=5e-3)
+
+
+def test_vold_kalman_long_record_solver_agrees_with_the_numpy_one(record, monkeypatch):
+    """Above _VK_NUMPY_ROWS envelope samples the banded system goes to scipy.linalg (LAPACK's
+    Cholesky): forced here on a short record, the envelopes equal the numpy LDLᵀ's to
+    ~cond(A)·ε. cond(A) ≤ 1 + 16 r² (the 2nd difference's DᵀD has norm ≤ 16); the tolerance is
+    16 × cond · ε relative to the envelope's peak."""
+    t, th, x = record
+    prof = O.speed_from_tacho(_tacho(th, 0.002), FS)
+    fast = O.vold_kalman_orders(x, FS, prof, (1.0, 2.0))
+    monkeypatch.setattr(O, "_VK_NUMPY_ROWS", 0)
+
+    def not_here(*a, **k):
+        raise AssertionError("the numpy solver was used above the row limit")
+
+    monkeypatch.setattr(O, "solveh_banded_upper", not_here)
+    slow = O.vold_kalman_orders(x, FS, prof, (1.0, 2.0))
+    q = O._vk_decimation(FS, 1.0)
+    cond = 1.0 + 16.0 * O.vold_kalman_weight(1.0, FS / q, 2)
+    for ch_f, ch_s in zip(fast, slow, strict=True):
+        for a, b in zip(ch_f, ch_s, strict=True):
+            peak = np.max(np.abs(b.envelope))
+            assert np.max(np.abs(a.envelope - b.envelope)) <= 16 * cond * 2.2e-16 * peak

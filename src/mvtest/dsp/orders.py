@@ -723,6 +723,12 @@ _VK_RATE_PER_BW = 40.0
 _VK_CIC_STAGES = 3
 
 
+#: Envelope samples up to which the Vold–Kalman system is solved in numpy (a row loop, ~4 µs
+#: a row); above, scipy.linalg.solveh_banded (~100 ms of import, then ~0.4 µs a row): the two
+#: cost the same near 25,000 rows — a 10 min record at 1 Hz bandwidth.
+_VK_NUMPY_ROWS = 25_000
+
+
 def _vk_decimation(fs: float, bandwidth_hz: float) -> int:
     return max(1, int(fs // (_VK_RATE_PER_BW * bandwidth_hz)))
 
@@ -927,7 +933,15 @@ def vold_kalman_orders(
         ab[p - i, i:] = r2 * sd
     ab[p] += 1.0
     # one factorisation, every channel and order a (complex) right-hand side: (nd, ch × orders)
-    half = solveh_banded_upper(ab, z.reshape(-1, nd).T)
+    rhs = z.reshape(-1, nd).T
+    if nd <= _VK_NUMPY_ROWS:
+        half = solveh_banded_upper(ab, rhs)
+    else:  # a long record: LAPACK's banded Cholesky repays scipy.linalg's import
+        from scipy.linalg import solveh_banded
+
+        m = rhs.shape[1]  # real and imaginary parts side by side, as before issue 9
+        sol = solveh_banded(ab, np.concatenate([rhs.real, rhs.imag], axis=1), check_finite=False)
+        half = sol[:, :m] + 1j * sol[:, m:]
     env = 2.0 * half.T.reshape(nch, ords.size, nd)
     return [[OrderEnvelope(t, env[c, k], fs / q, bw) for k in range(ords.size)] for c in range(nch)]
 
