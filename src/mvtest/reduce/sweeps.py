@@ -21,6 +21,7 @@ Rows made from sweeps carry ``source = "sweep"``, the ladder's ``source = "ladde
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -577,13 +578,24 @@ def _pack(rows: list[dict[str, Any]]) -> list[dict[str, Any]] | dict[str, Any]:
     return {_PACKED: keys, "values": [[r[k] for r in rows] for k in keys]}
 
 
-def sweep_table(sweep: Mapping[str, Any] | None, name: str) -> list[dict[str, Any]]:
-    """Rows of the table ``name`` of a sweep's payload (``res.sweep``), packed or not."""
+def sweep_table(
+    sweep: Mapping[str, Any] | None, name: str, source: str | None = None
+) -> list[dict[str, Any]]:
+    """Rows of the table ``name`` of a sweep's payload (``res.sweep``), packed or not.
+
+    New dicts (the payload is not changed); with ``source``, each ends with that ``source``
+    key (as ``{**row, "source": source}``).
+    """
     t = sweep.get(name, []) if sweep else []
     if isinstance(t, Mapping) and _PACKED in t:
-        keys = t[_PACKED]
-        return [dict(zip(keys, vals, strict=True)) for vals in zip(*t["values"], strict=True)]
-    return list(t)
+        keys, cols = list(t[_PACKED]), list(t["values"])
+        if source is not None:
+            keys.append("source")
+            cols.append(itertools.repeat(source))
+        return [dict(zip(keys, vals)) for vals in zip(*cols)]  # noqa: B905 (a repeat)
+    if source is not None:
+        return [{**row, "source": source} for row in t]
+    return [dict(row) for row in t]
 
 
 def attach(
@@ -808,8 +820,7 @@ def add_to_tables(
         for name in ("harmonics", "critical_speeds", "order_tracks", "sweep_maps"):
             if name == "harmonics" and streamed:
                 continue
-            add = [{**row, "source": SOURCE_SWEEP} for row in sweep_table(r.sweep, name)]
-            tables[name].extend(add)
+            tables[name].extend(sweep_table(r.sweep, name, SOURCE_SWEEP))
     # every table in its declared key order (stable: the ladder's rows keep their order); a
     # sweep's critical speed comes right after the ladder's of the same load (source sorts)
     for name in ("critical_speeds",) if streamed else ("harmonics", "critical_speeds"):
@@ -833,6 +844,4 @@ def harmonics_rows(results: Sequence[Any]) -> Iterator[dict[str, Any]]:
         for h in r.harmonics:
             h["source"] = SOURCE_LADDER
             yield h
-        sweep = getattr(r, "sweep", None)
-        for h in sweep_table(sweep, "harmonics"):
-            yield {**h, "source": SOURCE_SWEEP}
+        yield from sweep_table(getattr(r, "sweep", None), "harmonics", SOURCE_SWEEP)
