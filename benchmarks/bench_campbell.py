@@ -30,7 +30,10 @@ import tempfile
 import time
 from pathlib import Path
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "paper-wheel.toml"
+from _bytecode import use_bytecode_cache
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "paper-wheel.toml"
 
 # The bare baseline: numpy only, the coupled matrices written out inline (DOF order
 # x_w, y_w, z_w, θ_w, φ_w, x_c, y_c, z_c, θ_c, φ_c; springs s_x, s_y, s_z, r_θ, r_φ).
@@ -103,6 +106,7 @@ def main() -> None:
     step = 10000.0 / (n - 1)
     py = sys.executable
     with tempfile.TemporaryDirectory() as tmp:
+        use_bytecode_cache(Path(tmp) / "pycache", ROOT / "src")
         mv = [py, "-m", "mvtest"]
         camp = [*mv, "model", "campbell", str(CONFIG), "--coupled", "-q"]
         camp += ["--speeds", f"0:10000:{step:.10g}"]

@@ -42,6 +42,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _bytecode import bytecode_env  # noqa: E402
+
 from _campaign_factory import RIG  # noqa: E402
 from mvtest.simulate.writers import write_csv, write_mat, write_tdms, write_uff58  # noqa: E402
 
@@ -195,8 +197,7 @@ def use_bytecode_cache(root: Path) -> None:
     timing by :func:`warm_up`.
     """
     global ENV
-    ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    ENV["PYTHONPYCACHEPREFIX"] = str(root / "pycache")
+    ENV = bytecode_env(root / "pycache")
 
 
 def warm_up(root: Path, manifest: Path, files: list[Path], fmt: str) -> None:

@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _bytecode import use_bytecode_cache
 
 FS_HZ = 10_000.0
 N_CH = 4
@@ -183,6 +184,7 @@ def main() -> None:
         run(args.path, args.n, args.chunk, args.out)
         return
     with tempfile.TemporaryDirectory() as d:
+        use_bytecode_cache(Path(d) / "pycache", Path(__file__).resolve().parents[1] / "src")
         path = Path(d) / "sweep.f64"
         n = write_record(path, args.seconds, args.chunk)
         best = {"baseline": (math.inf, 0.0), "mvtest": (math.inf, 0.0)}

@@ -45,6 +45,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _bytecode import use_bytecode_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -357,6 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     SRC = a.src.resolve()
     a.work.mkdir(parents=True, exist_ok=True)
+    use_bytecode_cache(a.work / "pycache", SRC)
     cases = a.cases.split(",")
     if "sample" in cases:
         case_campaign("sample_data", campaign_store(a.work, "sample"), a.work, a.repeat, 1.0)

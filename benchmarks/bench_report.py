@@ -35,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _bytecode import use_bytecode_cache
+
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "sample_data" / "campaign.toml"
 MODEL = ROOT / "configs" / "paper-wheel.toml"
@@ -130,6 +132,7 @@ def main() -> None:
     args = ap.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix="bench-report-"))
     work.mkdir(parents=True, exist_ok=True)
+    use_bytecode_cache(work / "pycache", ROOT / "src", *([args.against] if args.against else []))
     print(f"work: {work}; cpus: {os.cpu_count()}")
     jobs = [] if args.jobs is None else ["--jobs", str(args.jobs)]
 

@@ -25,8 +25,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _bytecode import use_bytecode_cache
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
 from _campaign_factory import RIG  # noqa: E402
 
 FS_HZ = 256.0
@@ -65,6 +67,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     root = Path(tempfile.mkdtemp(prefix="mvtest-bench-scale-"))
+    use_bytecode_cache(root / "pycache", ROOT / "src")
     mv = [sys.executable, "-m", "mvtest"]
     try:
         t0 = time.perf_counter()
