@@ -95,7 +95,8 @@ def test_serial_ingest_writes_in_one_thread_and_reports_a_run_only_once_committe
 ):
     # jobs=1 overlaps the write of run k with reading run k+1: the writes run in the writer
     # thread, one at a time, and "ingested" is reported only when the run's final file exists
-    # (a crash after the report cannot lose it) and no temp file of it is left.
+    # (a crash after the report cannot lose it) and no temp file of it is left. (A later run
+    # may be staged by then: its batch's sync pass runs on the writer while the next is read.)
     store = tmp_path / "store"
     writes: list[str] = []
     in_flight = [0, 0]  # now, max
@@ -116,14 +117,73 @@ def test_serial_ingest_writes_in_one_thread_and_reports_a_run_only_once_committe
     def progress(done, total, rid, status):
         if status == "ingested":
             names = [p.name for p in (store / "runs").iterdir()]
-            seen.append((rid, f"{rid}.h5" in names, any(".tmp-" in n for n in names)))
+            seen.append((rid, f"{rid}.h5" in names, any(f".{rid}.h5.tmp-" in n for n in names)))
 
     summary = ingest_campaign(campaign, store, progress=progress)
     ids = ["run-00", "run-01", "run-02"]
     assert summary.ingested == ids
     assert seen == [(rid, True, False) for rid in ids]
+    assert not [p for p in (store / "runs").iterdir() if ".tmp-" in p.name]
     assert len(writes) == 3 and all(w.startswith("mvtest-write") for w in writes)
     assert in_flight[1] == 1
+
+
+def test_serial_ingest_commits_full_batches_on_the_writer_and_reports_them_in_order(
+    campaign: Path, tmp_path: Path, monkeypatch
+):
+    # Batches of 1, 2, ...: run-00's batch is committed on the writer thread (the reading goes
+    # on meanwhile), the last one by ingest_campaign itself; every run is reported once, in
+    # the manifest's order, only after the commit that holds it has returned.
+    store = tmp_path / "store"
+    commits: list[tuple[str, list[str]]] = []
+    committed: set[str] = set()
+    real_commit = Store.commit_staged
+
+    def commit_staged(self):
+        ids = real_commit(self)
+        commits.append((threading.current_thread().name, ids))
+        committed.update(ids)
+        return ids
+
+    monkeypatch.setattr(Store, "commit_staged", commit_staged)
+    reported: list[tuple[str, bool]] = []
+
+    def progress(done, total, rid, status):
+        if status == "ingested":
+            reported.append((rid, rid in committed))
+
+    summary = ingest_campaign(campaign, store, progress=progress)
+    ids = ["run-00", "run-01", "run-02"]
+    assert summary.ingested == ids
+    assert reported == [(rid, True) for rid in ids]
+    assert [c[1] for c in commits] == [["run-00"], ["run-01", "run-02"]]
+    assert commits[0][0].startswith("mvtest-write")
+
+
+def test_a_commit_failing_on_the_writer_ends_the_ingest_and_reports_none_of_its_runs(
+    campaign: Path, tmp_path: Path, monkeypatch
+):
+    # The first batch's sync pass fails on the writer thread (an OSError, not a StoreError:
+    # the disk): the ingest raises it, no run is reported, no temp file is left.
+    store = tmp_path / "store"
+    real_commit = Store.commit_staged
+
+    def commit_staged(self):
+        if threading.current_thread().name.startswith("mvtest-write"):
+            for tmp, _final, _summary in self._staged:
+                tmp.unlink()  # as the real one cleans up when its sync fails
+            self._staged = []
+            raise OSError(28, "No space left on device (test)")
+        return real_commit(self)
+
+    monkeypatch.setattr(Store, "commit_staged", commit_staged)
+    reported: list[str] = []
+    with pytest.raises(OSError, match="No space left on device"):
+        ingest_campaign(campaign, store, progress=lambda d, t, rid, st: reported.append(st))
+    assert "ingested" not in reported
+    assert not [p for p in (store / "runs").iterdir() if ".tmp-" in p.name]
+    with Store.open(store) as s:
+        assert s.run_ids() == []
 
 
 def test_reingesting_an_unchanged_campaign_skips_everything_and_touches_nothing(

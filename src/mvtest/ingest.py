@@ -205,6 +205,12 @@ class _Batches:
     ``settle_later`` queues a run's outcome; outcomes wait while any run written before them
     is still staged in the store, so the callbacks keep the manifest's order and a run is
     reported ("ingested", or counted in ``--json``) only after its sync.
+
+    With a ``committer`` (the serial ingest's writer thread, set by :func:`_ingest_serial`) a
+    full batch's sync pass runs there, behind the writes already queued and before the next
+    ones, while this thread reads the next run: its outcomes are settled once that pass has
+    returned (checked at every :meth:`add`; :meth:`flush` waits for it). A commit's error is
+    raised here at that check, before any later run is settled.
     """
 
     def __init__(
@@ -219,13 +225,21 @@ class _Batches:
         self.limit = 1
         self.bytes = 0
         self.since: float | None = None
+        #: Where a full batch is committed without waiting (None: here, at once).
+        self.committer: cf.Executor | None = None
+        #: The commit in flight on the committer and the outcomes that wait for it.
+        self.committing: tuple[cf.Future[list[str]], list[tuple[str, str, str | None]]] | None
+        self.committing = None
 
     def add(self, rid: str, status: str, run: Run | None = None, nbytes: int = 0) -> None:
+        if self.committing is not None and self.committing[0].done():
+            self._settle_committed()
         entry = None if run is None else str(run.provenance.get("manifest_entry_sha256", ""))
         self.queue.append((rid, status, entry))
         if not self.store.staged:
-            self.flush()  # nothing waits for a sync: report at once
-            return
+            if self.committing is None:
+                self.flush()  # nothing waits for a sync: report at once
+            return  # else settled after the commit in flight, in order
         if nbytes:
             self.bytes += nbytes
             if self.since is None:
@@ -235,15 +249,35 @@ class _Batches:
             or self.bytes >= BATCH_BYTES
             or time.monotonic() - (self.since or 0.0) >= BATCH_SECONDS
         ):
-            self.flush()
+            self.flush(wait=False)
 
-    def flush(self) -> None:
-        """Commit the staged runs (one sync pass), then settle everything queued, in order."""
-        if self.store.staged:
-            self.store.commit_staged()
-            self.limit = min(2 * self.limit, BATCH_RUNS)
+    def _settle_committed(self) -> None:
+        """Wait for the commit in flight (raising its error), then settle the runs it held."""
+        assert self.committing is not None
+        fut, queue = self.committing
+        self.committing = None
+        fut.result()
+        self._settle(queue)
+
+    def flush(self, wait: bool = True) -> None:
+        """Commit the staged runs (one sync pass), then settle everything queued, in order.
+
+        With ``wait=False`` and a :attr:`committer`, the sync pass is handed to the committer
+        and the queued runs are settled once it has returned (:class:`_Batches`).
+        """
+        if self.committing is not None:
+            self._settle_committed()  # an earlier batch first: the order of the reports
         self.bytes, self.since = 0, None
         queue, self.queue = self.queue, []
+        if self.store.staged:
+            self.limit = min(2 * self.limit, BATCH_RUNS)
+            if not wait and self.committer is not None:
+                self.committing = (self.committer.submit(self.store.commit_staged), queue)
+                return
+            self.store.commit_staged()
+        self._settle(queue)
+
+    def _settle(self, queue: list[tuple[str, str, str | None]]) -> None:
         for rid, status, entry in queue:
             if entry is None:
                 self.settle(rid, status)
@@ -574,11 +608,12 @@ def _ingest_serial(
     written — hashlib releases the GIL, so on two cores the hashes cost little wall time. At
     most one write is in flight, so at most two runs are in memory — one when run k is larger
     than :data:`OVERLAP_BYTES` (it is written first).
-    Written runs are committed in batches (:class:`_Batches`: one sync pass for many runs) and
-    settled — "ingested", with the progress callback — only once committed, in the
-    manifest's order, so a run reported ingested survives a crash. The writer is this process,
-    under its lock; an exception other than a StoreError (disk full, a bug) ends the ingest
-    after the write in flight has finished (runs staged but not committed are discarded).
+    Written runs are committed in batches (:class:`_Batches`: one sync pass for many runs, made
+    on the writer thread while the next run is read) and settled — "ingested", with the
+    progress callback — only once committed, in the manifest's order, so a run reported
+    ingested survives a crash. The writer is this process, under its lock; an exception other
+    than a StoreError (disk full, a bug) ends the ingest after the write in flight has
+    finished (runs staged but not committed are discarded).
     """
     pending: tuple[str, Run, cf.Future[str]] | None = None
 
@@ -606,26 +641,33 @@ def _ingest_serial(
         cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-hash") as hasher,
         cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="mvtest-write") as writer,
     ):
-        for rid, early, job in plan:
-            if job is None:
+        # Full batches are committed on the writer, in its order (after the writes staged,
+        # before the next), while this thread reads on: the sync pass (mostly waiting for the
+        # disk) no longer stalls the reading. Settled only once it has returned.
+        batches.committer = writer
+        try:
+            for rid, early, job in plan:
+                if job is None:
+                    finish()
+                    batches.add(rid, early or "failed:")
+                    continue
+                if pending is not None and pending[1].data.nbytes > OVERLAP_BYTES:
+                    finish()
+                if progress is not None:
+                    progress(done(), total, rid, "reading")
+                built = _build(campaign, job, hasher)
                 finish()
-                batches.add(rid, early or "failed:")
-                continue
-            if pending is not None and pending[1].data.nbytes > OVERLAP_BYTES:
-                finish()
-            if progress is not None:
-                progress(done(), total, rid, "reading")
-            built = _build(campaign, job, hasher)
+                if isinstance(built, str):
+                    batches.add(rid, "failed:" + built)
+                    continue
+                run, data_sha256 = built
+                pending = (rid, run, writer.submit(stage, run, data_sha256))
+                # the writer's (and the hasher's) references are the only ones needed: two runs in
+                # memory at most
+                del run, built, data_sha256
             finish()
-            if isinstance(built, str):
-                batches.add(rid, "failed:" + built)
-                continue
-            run, data_sha256 = built
-            pending = (rid, run, writer.submit(stage, run, data_sha256))
-            # the writer's (and the hasher's) references are the only ones needed: two runs in
-            # memory at most
-            del run, built, data_sha256
-        finish()
+        finally:
+            batches.committer = None  # the last batch: committed by the caller, waited for
 
 
 def _ingest_parallel(
