@@ -397,7 +397,10 @@ class StreamingSpin:
             hi = int(math.ceil(o * nominal * (1 + search) / self.delta)) + 2 * _MARGIN_BINS
             bands.append((max(lo, 1), min(hi, jmax)))
         self.bands = bands
-        idx = np.unique(np.concatenate([np.arange(a, b + 1) for a, b in bands]))
+        # the bands' points, sorted, each once (np.unique's values: it would import numpy.ma,
+        # ~6 ms of every ingest's start-up)
+        idx = np.sort(np.concatenate([np.arange(a, b + 1) for a, b in bands]))
+        idx = idx[np.concatenate(([True], idx[1:] != idx[:-1]))]
         self.idx = idx
         self.nu = idx * self.delta
         self._y: np.ndarray | None = None
