@@ -146,8 +146,8 @@ def _png_rgb(path: str) -> np.ndarray:
 
 
 def test_report_pdf_figure_pages_hold_the_png_pixels_and_vector_stays_available(store, tmp_path):
-    raster = build_report(store, tmp_path / "raster", jobs=1)  # the default
-    vector = build_report(store, tmp_path / "vector", jobs=1, vector_pdf=True)
+    raster = build_report(store, tmp_path / "raster", jobs=1, vector_pdf=False)
+    vector = build_report(store, tmp_path / "vector", jobs=1)  # the default
     # the HTML, the figures and the tables do not depend on how report.pdf draws its figures
     a = raster.html.read_text(encoding="utf-8")
     b = vector.html.read_text(encoding="utf-8")

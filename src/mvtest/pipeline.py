@@ -85,7 +85,7 @@ def run_pipeline(
     detection_floors: str | os.PathLike[str] | None = None,
     interactive: bool = True,
     requirements: str | os.PathLike[str] | None = None,
-    vector_pdf: bool = False,
+    vector_pdf: bool = True,
 ) -> PipelineSummary:
     """Ingest a campaign, reduce the store, and write the report.
 
@@ -133,7 +133,7 @@ def run_pipeline(
         Passed to the report (``mvtest report --requirements``); default the manifest's.
     vector_pdf : bool
         Passed to the report (``mvtest report --vector-pdf/--raster-pdf``): report.pdf's
-        figure pages as vector drawings; default their PNG pixels.
+        figure pages as vector drawings (default) or their PNG pixels.
 
     Returns
     -------

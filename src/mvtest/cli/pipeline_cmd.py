@@ -198,10 +198,10 @@ def pipeline(
         bool,
         typer.Option(
             "--vector-pdf/--raster-pdf",
-            help="Report: report.pdf's figure pages as vector drawings (one more draw of every"
-            " figure) or as the figures' PNG pixels, as in the HTML.",
+            help="Report: report.pdf's figure pages as vector drawings (default) or as the"
+            " figures' PNG pixels, as in the HTML.",
         ),
-    ] = False,
+    ] = True,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")] = False,
     allow_outside: Annotated[

@@ -111,10 +111,10 @@ def report(
         bool,
         typer.Option(
             "--vector-pdf/--raster-pdf",
-            help="report.pdf's figure pages as vector drawings (one more draw of every figure)"
-            " or as the figures' PNG pixels, as in the HTML.",
+            help="report.pdf's figure pages as vector drawings (default) or as the figures'"
+            " PNG pixels, as in the HTML.",
         ),
-    ] = False,
+    ] = True,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:

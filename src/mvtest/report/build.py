@@ -4,7 +4,7 @@ Output layout (``OUT``)::
 
     OUT/report.html               self-contained (figures as base64 PNG, inline CSS)
     OUT/report.pdf                the document: A4, title page, summary, numbered figures
-                                  (their PNG pixels; vector drawings with ``vector_pdf``) and
+                                  (vector; their PNG pixels with ``vector_pdf=False``) and
                                   tables, provenance, page numbers (pdfdoc)
     OUT/report_figures.pdf        every figure, one per page (its PNG's pixels; rasterpdf)
     OUT/summary.json              the summary page as data (``report --json``'s ``summary``)
@@ -281,7 +281,7 @@ def build_report(
     detection_floors: Path | str | None = None,
     interactive: bool = True,
     requirements: Path | str | Requirements | None = None,
-    vector_pdf: bool = False,
+    vector_pdf: bool = True,
 ) -> ReportSummary:
     """Produce the test report of a reduced store.
 
@@ -334,9 +334,9 @@ def build_report(
         ``[requirements]`` table, docs/requirements.md). Default: the manifest's
         ``[requirements]``, as ingest stored it in campaign.json; none: no verdict.
     vector_pdf : bool
-        Draw the figure pages of ``report.pdf`` as vector drawings (another full draw of
-        every figure, about as long as its PNG). Default False: each figure page holds the
-        figure's PNG pixels (the ones in the HTML), with its label and caption as text.
+        Draw the figure pages of ``report.pdf`` as vector drawings (default). False: each
+        figure page holds the figure's PNG pixels (the ones in the HTML), with its label and
+        caption as text (measured on sample_data: no faster than vector pages, a larger file).
 
     Returns
     -------
@@ -506,7 +506,7 @@ def _build_report(
     detection_floors: Path | str | None,
     interactive: bool,
     requirements: Requirements | None,
-    vector_pdf: bool = False,
+    vector_pdf: bool = True,
 ) -> ReportSummary:
     reduced = load_reduced(store_path, reduced_dir=reduced_dir, opener=opener)
     try:
@@ -594,7 +594,7 @@ def _write_staged(
     jobs: int | None,
     interactive: bool,
     summary: dict[str, Any] | None,
-    vector_pdf: bool = False,
+    vector_pdf: bool = True,
 ) -> ReportSummary:
     """:func:`_write` into a staging folder beside ``OUT``, swapped into place when complete.
 
@@ -674,7 +674,7 @@ def _write(
     jobs: int | None = None,
     interactive: bool = True,
     summary: dict[str, Any] | None = None,
-    vector_pdf: bool = False,
+    vector_pdf: bool = True,
 ) -> ReportSummary:
     """Write every output into ``out``.
 
