@@ -87,16 +87,22 @@ def small(tmp_path_factory):
     return make_store(base / "pristine", _small_campaign(24))
 
 
-@pytest.mark.parametrize("jobs", [1, 2])
-def test_spilled_equals_in_memory_from_fresh_reductions(small, tmp_path, monkeypatch, jobs):
-    # every run reduced (not cached): in memory, serially, against spilled with 1 and 2 jobs
-    mem = tmp_path / "mem"
-    shutil.copytree(small, mem)
+def _in_memory_reference_and_a_spilling_copy(small, tmp_path, monkeypatch):
+    """(reference store reduced in memory, a fresh copy to reduce with every run spilled)."""
+    ref = tmp_path / "ref"
+    shutil.copytree(small, ref)
     monkeypatch.setattr(P, "SPILL_MIN_RUNS", 10**9)
-    reduce_store(mem, settings=SYSTEM)
+    reduce_store(ref, settings=SYSTEM)
     spl = tmp_path / "spill"
     shutil.copytree(small, spl)
     monkeypatch.setattr(P, "SPILL_MIN_RUNS", 0)
+    return ref, spl
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_spilled_equals_in_memory_from_fresh_reductions(small, tmp_path, monkeypatch, jobs):
+    # every run reduced (not cached): in memory, serially, against spilled with 1 and 2 jobs
+    mem, spl = _in_memory_reference_and_a_spilling_copy(small, tmp_path, monkeypatch)
     reduce_store(spl, settings=SYSTEM, jobs=jobs)
     assert _all_csv(spl / "reduced") == _all_csv(mem / "reduced")
     assert _leftovers(spl) == []
@@ -271,13 +277,7 @@ def test_dask_spilled_equals_serial_in_memory_and_resumes_the_profiler(
     # same bytes; the workers' profiler (paused while reduce's tasks run) runs again after
     from distributed import Client, LocalCluster
 
-    ref = tmp_path / "ref"
-    shutil.copytree(small, ref)
-    monkeypatch.setattr(P, "SPILL_MIN_RUNS", 10**9)
-    reduce_store(ref, settings=SYSTEM)
-    dst = tmp_path / "dask"
-    shutil.copytree(small, dst)
-    monkeypatch.setattr(P, "SPILL_MIN_RUNS", 0)
+    ref, dst = _in_memory_reference_and_a_spilling_copy(small, tmp_path, monkeypatch)
 
     def state(dask_worker):
         cb = dask_worker.periodic_callbacks
