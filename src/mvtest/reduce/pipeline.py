@@ -8,12 +8,13 @@ The campaign tables are rebuilt from the per-run results (no samples read) unles
 changed since the last reduction (same runs, fingerprints, full settings hash and model), in
 which case nothing is written.
 
-Execution: ``jobs=1`` reduces in this process; ``jobs>1`` in a process pool; ``scheduler`` sends
-each run as one task to a Dask distributed scheduler (workers must see the store's path). The
-results are the same in every mode: a run's reduction depends on nothing but its data, the rig
-and the settings. Each task writes its own run's result file (atomically) and returns the rows
-only; this process writes the campaign tables. Pool workers die with this process.
-Runs above :data:`STREAM_THRESHOLD_BYTES` are streamed by default (docs/reduced.md).
+Execution: ``jobs=1`` reduces in this process; ``jobs>1`` sends batches of consecutive runs
+(:func:`_batches`) to a process pool; ``scheduler`` sends the same batches as tasks to a Dask
+distributed scheduler (workers must see the store's path). The results are the same in every
+mode: a run's reduction depends on nothing but its data, the rig and the settings. Each task
+writes its runs' result files (atomically) and returns the rows only; this process writes the
+campaign tables (above :data:`SPILL_MIN_RUNS` runs, from rows spilled to a temporary file).
+Pool workers die with this process. Runs above :data:`STREAM_THRESHOLD_BYTES` are streamed by default (docs/reduced.md).
 """
 
 from __future__ import annotations
