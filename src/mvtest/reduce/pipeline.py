@@ -14,7 +14,8 @@ distributed scheduler (workers must see the store's path). The results are the s
 mode: a run's reduction depends on nothing but its data, the rig and the settings. Each task
 writes its runs' result files (atomically) and returns the rows only; this process writes the
 campaign tables (above :data:`SPILL_MIN_RUNS` runs, from rows spilled to a temporary file).
-Pool workers die with this process. Runs above :data:`STREAM_THRESHOLD_BYTES` are streamed by default (docs/reduced.md).
+Pool workers die with this process. Runs above :data:`STREAM_THRESHOLD_BYTES` are streamed by
+default (docs/reduced.md).
 """
 
 from __future__ import annotations
