@@ -65,6 +65,7 @@ from mvtest.errors import (
 )
 from mvtest.io.run import ChannelInfo, Run, RunMeta
 from mvtest.io.tempfiles import clean_stale, is_temp, temp_name
+from mvtest.io.tempfiles import fsync_dir as _fsync_dir
 
 __all__ = [
     "CHUNK_SAMPLES",
@@ -243,15 +244,6 @@ def chunk_length(n_samples: int) -> int:
 # ---------------------------------------------------------------------------------------------
 # small durable-file helpers
 # ---------------------------------------------------------------------------------------------
-def _fsync_dir(path: Path) -> None:
-    """Make a rename or unlink in ``path`` durable (the directory entry itself is data)."""
-    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def _fsync_file(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:

@@ -150,9 +150,18 @@ def clean_stale(directory: str | os.PathLike[str], *, recursive: bool = False) -
                 lost = True
         if lost:
             with contextlib.suppress(OSError):
-                fd = os.open(d, os.O_RDONLY | os.O_DIRECTORY)
-                try:
-                    os.fsync(fd)
-                finally:
-                    os.close(fd)
+                fsync_dir(d)
     return sorted(removed)
+
+
+def fsync_dir(path: Path | str) -> None:
+    """Make a rename or unlink in ``path`` durable (the directory entry itself is data).
+
+    Raises ``OSError`` as ``os.open``/``os.fsync`` do; callers for whom durability is a
+    courtesy (a clean-up) suppress it.
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -37,6 +37,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from mvtest.errors import ReportError
+from mvtest.io.tempfiles import fsync_dir
 
 #: The top-level names a report writes into ``OUT`` (``thumbnails`` only with --thumbnails).
 REPORT_NAMES: frozenset[str] = frozenset(
@@ -189,11 +190,7 @@ def _exchange(a: Path, b: Path) -> bool:
 
 def _fsync_dir(d: Path) -> None:
     with contextlib.suppress(OSError):
-        fd = os.open(d, os.O_RDONLY | os.O_DIRECTORY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        fsync_dir(d)
 
 
 def swap_into_place(stage: Path, out: Path) -> None:
