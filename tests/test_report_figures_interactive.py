@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from mvtest.report import build_report
+from mvtest.report.style import DPI_FILE, lay_out
 from mvtest.report.interactive import (
     INTERACTIVE_PREFIXES,
     decode_array,
@@ -91,9 +92,12 @@ def test_interactive_traces_hold_the_static_lines_data(report, specs):
         if fid != "fig12_amplitude_flexible":
             assert spec["layout"]["yaxis"]["type"] == "log"
         assert spec["layout"]["xaxis"]["title"]["text"] == f.figure.axes[0].get_xlabel()
-    # the 1× curves: two panels, two x axes on the matplotlib panels' positions
+    # the 1× curves: two panels, two x axes on the matplotlib panels' positions — as laid out
+    # for the PNG, by the worker that drew it: this process' copy is laid out here the same way
     lay = specs["fig12_amplitude_flexible"]["layout"]
-    ax0, ax1 = report.figure("fig12_amplitude_flexible").figure.axes[:2]
+    fig = report.figure("fig12_amplitude_flexible").figure
+    lay_out(fig, DPI_FILE)  # a no-op where this process drew it (its layout is frozen)
+    ax0, ax1 = fig.axes[:2]
     assert lay["xaxis"]["domain"][0] == pytest.approx(ax0.get_position().x0, abs=1e-4)
     assert lay["xaxis2"]["domain"][0] == pytest.approx(ax1.get_position().x0, abs=1e-4)
 
@@ -122,6 +126,29 @@ def test_plotly_figure_dict_and_json_agree(report):
     for t, b in zip(spec["data"], back["data"], strict=True):
         np.testing.assert_array_equal(decode_array(b["x"]), np.asarray(t["x"], float))
         np.testing.assert_array_equal(decode_array(b["y"]), np.asarray(t["y"], float))
+
+
+def test_given_axes_positions_place_the_axes_as_the_layout_does(report, specs, tmp_path):
+    # the HTML's specs were built from the drawing workers' positions (build_report's default
+    # jobs); this process' own copy laid out here (the independent reference) gives the same
+    # spec, axes domains included, to the JSON byte
+    from mvtest.report.render import render_figure
+
+    fid = "fig12_amplitude_flexible"
+    f = report.figure(fid)
+    lay_out(f.figure, DPI_FILE)
+    laid_out = figure_json(plotly_figure(f))
+    assert json.loads(laid_out) == specs[fid]
+    drawn = render_figure(f, tmp_path, ("png",))
+    assert len(drawn.axes_positions) == len(f.figure.axes)
+    assert figure_json(plotly_figure(f, drawn.axes_positions)) == laid_out
+    # a position that is not the layout's moves the plotly axis with it
+    moved = [list(p) for p in drawn.axes_positions]
+    moved[0][0] += 0.05
+    spec = plotly_figure(f, [tuple(p) for p in moved])
+    assert spec["layout"]["xaxis"]["domain"][0] == pytest.approx(moved[0][0], abs=1e-4)
+    with pytest.raises(ValueError, match=f"figure {fid}: 1 axes positions for"):
+        plotly_figure(f, drawn.axes_positions[:1])
 
 
 def test_plotly_js_is_embedded_once_and_the_csv_is_kept(report, specs):

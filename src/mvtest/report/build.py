@@ -679,9 +679,10 @@ def _write(
     """Write every output into ``out``.
 
     The document is planned first (its pages counted), so the worker processes that draw
-    each figure's PNG draw its ``report.pdf`` page too, while this process writes the CSVs,
-    builds the interactive figures and draws the document's text pages
-    (:func:`mvtest.report.render.render_figures`' ``meanwhile``).
+    each figure's PNG draw its ``report.pdf`` page too, while this process writes the CSVs
+    and draws the document's text pages (:func:`mvtest.report.render.render_figures`'
+    ``meanwhile``); the interactive figures follow, their axes where the workers laid them
+    out.
     """
     from mvtest.report.checks import auxiliary_configurations
     from mvtest.report.html import document_plan, render_html
@@ -733,11 +734,6 @@ def _write(
                 csv = tab_dir / f"{t.id}.csv"
                 t.data.to_csv(csv, index=False)
                 t.files = [str(csv)]
-        if interactive:
-            from mvtest.report.interactive import build_interactive
-
-            say("interactive figures")
-            specs.update(build_interactive(figures))
         say("report.pdf")
         for i in document.text_pages():
             text_pages[i] = document.draw(i)
@@ -745,6 +741,15 @@ def _write(
     drawn = render_figures(
         figures, fig_dir, fmts, jobs=jobs, progress=say, document=document, meanwhile=meanwhile
     )
+    if interactive:
+        from mvtest.report.interactive import build_interactive
+
+        say("interactive figures")
+        # placed where the PNGs' layout put the axes: the figures drawn by the workers are
+        # not laid out a second time in this process (that was ~2 s of a sample report)
+        specs.update(
+            build_interactive(figures, {fid: d.axes_positions for fid, d in drawn.items()})
+        )
     png_b64: dict[str, str] = {}
     pages = []
     doc_pages = dict(text_pages)

@@ -25,6 +25,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from matplotlib.transforms import Bbox
 
 from mvtest.report.figures import FigureResult
 from mvtest.report.style import DPI_FILE
@@ -150,13 +151,19 @@ def _mesh_trace(mesh: Any, xa: str, ya: str, cb_x: float) -> dict[str, Any] | No
     }
 
 
-def plotly_figure(f: FigureResult) -> dict[str, Any]:
+def plotly_figure(
+    f: FigureResult, positions: Sequence[tuple[float, float, float, float]] | None = None
+) -> dict[str, Any]:
     """The plotly figure (``{"data": [...], "layout": {...}}``) of a static report figure.
 
     Parameters
     ----------
     f : FigureResult
         A produced figure (``ok``), 2-D axes only (3-D axes are skipped).
+    positions : sequence of (x0, y0, x1, y1), optional
+        The figure's axes positions (figure fractions, ``fig.axes`` order) as laid out for its
+        PNG (:attr:`mvtest.report.render.Rendered.axes_positions`). Without them the figure is
+        laid out here, as its PNG was, unless it already is.
 
     Returns
     -------
@@ -164,7 +171,11 @@ def plotly_figure(f: FigureResult) -> dict[str, Any]:
         Traces and layout; arrays as numpy arrays (serialise with :func:`figure_json`).
     """
     fig = f.figure
-    engine = fig.get_layout_engine()
+    if positions is not None and len(positions) != len(fig.axes):
+        raise ValueError(
+            f"figure {f.id}: {len(positions)} axes positions for {len(fig.axes)} axes"
+        )
+    engine = fig.get_layout_engine() if positions is None else None
     if engine is not None:  # not drawn in this process (--jobs > 1): lay it out as its PNG is
         dpi = fig.dpi
         fig.set_dpi(DPI_FILE)
@@ -187,7 +198,10 @@ def plotly_figure(f: FigureResult) -> dict[str, Any]:
     axes = [ax for ax in fig.axes if not _axis_is_colorbar(ax) and ax.name != "3d"]
     for k, ax in enumerate(axes, 1):
         xa, ya = ("x", "y") if k == 1 else (f"x{k}", f"y{k}")
-        pos = ax.get_position()
+        if positions is None:
+            pos = ax.get_position()
+        else:  # where the process that drew the PNG laid the axes out
+            pos = Bbox(np.reshape(positions[fig.axes.index(ax)], (2, 2)))
         for key, lim, scale, label, dom in (
             ("xaxis", ax.get_xlim(), ax.get_xscale(), ax.get_xlabel(), (pos.x0, pos.x1)),
             ("yaxis", ax.get_ylim(), ax.get_yscale(), ax.get_ylabel(), (pos.y0, pos.y1)),
@@ -278,14 +292,26 @@ def decode_array(spec: Any) -> np.ndarray:
     return np.asarray(spec, dtype=float)
 
 
-def build_interactive(figures: Sequence[FigureResult]) -> dict[str, str]:
+def build_interactive(
+    figures: Sequence[FigureResult],
+    positions: Mapping[str, Sequence[tuple[float, float, float, float]]] | None = None,
+) -> dict[str, str]:
     """``{figure id: plotly JSON}`` for the produced figures :func:`wants_interactive`.
 
-    Call after the figures were drawn once (their layout is final, so the axes' positions
-    are those of the PNG).
+    Parameters
+    ----------
+    figures : sequence of FigureResult
+        The report's figures.
+    positions : mapping, optional
+        ``{figure id: axes positions}`` as laid out for the PNGs
+        (:attr:`mvtest.report.render.Rendered.axes_positions`): the figures drawn by other
+        processes are then not laid out a second time here (a constrained layout is a good
+        part of a figure's cost). Without them, call after the figures were drawn once in
+        this process, or each is laid out here.
     """
+    positions = positions or {}
     return {
-        f.id: figure_json(plotly_figure(f))
+        f.id: figure_json(plotly_figure(f, positions.get(f.id)))
         for f in figures
         if f.ok and f.figure is not None and wants_interactive(f.id)
     }

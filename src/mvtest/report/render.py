@@ -50,12 +50,18 @@ class Rendered:
         the pixels of its :data:`~mvtest.report.style.DPI_FILE` PNG on white.
     doc_page : bytes or None
         The figure's page of ``report.pdf`` (a one-page PDF), when a document was given.
+    axes_positions : tuple of (float, float, float, float)
+        ``ax.get_position().extents`` (figure fractions: x0, y0, x1, y1) of each of the
+        figure's axes, in ``fig.axes`` order, as laid out for the PNG: the interactive copy
+        places its axes there (:func:`mvtest.report.interactive.build_interactive`) without
+        laying the figure out again in the process that drew none of it.
     """
 
     files: tuple[str, ...]
     png_b64: str
     page: tuple[int, int, int, bytes]
     doc_page: bytes | None = None
+    axes_positions: tuple[tuple[float, float, float, float], ...] = ()
 
 
 def default_jobs() -> int:
@@ -106,6 +112,8 @@ def render_figure(
     png = _png_bytes(fig, DPI_FILE)
     page = _page(fig, png)  # before any other draw replaces the canvas's pixels
     freeze_layout(fig)
+    # before the document's page moves the axes about (it puts them back)
+    positions = tuple(tuple(float(v) for v in ax.get_position().extents) for ax in fig.axes)
     files: list[str] = []
     for fmt in fmts:
         path = fig_dir / f"{f.id}.{fmt}"
@@ -119,7 +127,7 @@ def render_figure(
     else:
         b64 = base64.b64encode(_png_bytes(fig, DPI_EMBED)).decode("ascii")
     doc_page = document.draw_figure(f.id, page) if document is not None else None
-    return Rendered(tuple(files), b64, page, doc_page)
+    return Rendered(tuple(files), b64, page, doc_page, positions)
 
 
 # The work of a pool: set in the parent just before the workers are forked (they inherit it),
@@ -166,7 +174,7 @@ def render_figures(
         its PNG (the layout then frozen), in the same process.
     meanwhile : callable, optional
         Work of this process done while the workers draw (the text pages of the document,
-        the CSVs, the interactive figures); called once, after the figures are drawn when
+        the CSVs); called once, after the figures are drawn when
         drawing is serial (as the workers', the parent's figures are then not drawn yet).
     """
     global _TASK
