@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from mvtest.report import build_report
-from mvtest.report.style import DPI_FILE, lay_out
 from mvtest.report.interactive import (
     INTERACTIVE_PREFIXES,
     decode_array,
@@ -23,6 +22,7 @@ from mvtest.report.interactive import (
     plotly_figure,
     wants_interactive,
 )
+from mvtest.report.style import DPI_FILE, lay_out
 
 sys.path.insert(0, str(Path(__file__).parent))
 import test_report_fixture as fx  # noqa: E402
