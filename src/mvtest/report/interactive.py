@@ -172,9 +172,7 @@ def plotly_figure(
     """
     fig = f.figure
     if positions is not None and len(positions) != len(fig.axes):
-        raise ValueError(
-            f"figure {f.id}: {len(positions)} axes positions for {len(fig.axes)} axes"
-        )
+        raise ValueError(f"figure {f.id}: {len(positions)} axes positions for {len(fig.axes)} axes")
     engine = fig.get_layout_engine() if positions is None else None
     if engine is not None:  # not drawn in this process (--jobs > 1): lay it out as its PNG is
         dpi = fig.dpi
