@@ -10,11 +10,13 @@ import io
 import re
 import zlib
 
+import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from mvtest.report.pdfmerge import add_image, merge_pdfs, read_objects
+from mvtest.report.rasterpdf import rgb_image_data
 
 
 def _one_page(text: str, size: tuple[float, float]) -> bytes:
@@ -28,6 +30,32 @@ def _one_page(text: str, size: tuple[float, float]) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="pdf", metadata={"Creator": "t", "CreationDate": None})
     return buf.getvalue()
+
+
+def decode_image_stream(w: int, h: int, data: bytes):
+    """The (h, w, 3) pixels of a PDF RGB image stream with PNG predictors (Predictor 15).
+
+    Decoded independently of mvtest: the stream wrapped back into a PNG (IHDR + IDAT + IEND)
+    and read by Pillow; a PDF reader applies the same PNG row filters.
+    """
+    import struct
+
+    import numpy as np
+    from PIL import Image
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        crc = struct.pack(">I", zlib.crc32(kind + body))
+        return struct.pack(">I", len(body)) + kind + body + crc
+
+    png = (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+        + chunk(b"IDAT", data)
+        + chunk(b"IEND", b"")
+    )
+    with Image.open(io.BytesIO(png)) as im:
+        assert im.mode == "RGB" and im.size == (w, h)
+        return np.asarray(im)
 
 
 def _pages(data: bytes) -> list[tuple[tuple[float, ...], bytes]]:
@@ -85,14 +113,19 @@ def test_not_a_matplotlib_pdf_is_refused():
 
 def test_add_image_draws_the_pixels_over_the_page_and_survives_a_merge():
     page = _one_page("caption", (4, 3))
-    rgb = bytes(range(2 * 3 * 3))  # 2 x 3 px, rows top first
-    out = add_image(page, (2, 3, zlib.compress(rgb)), (10.0, 20.0, 40.0, 60.0))
+    rgb = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(3, 2, 3)  # 2 x 3 px, rows top first
+    out = add_image(page, (2, 3, rgb_image_data(rgb)), (10.0, 20.0, 40.0, 60.0))
     for doc in (out, merge_pdfs([out, page])):
         objs, _, _ = read_objects(doc)  # the offsets of the rewritten file are right
         images = [b for b in objs.values() if b"/Width 2 /Height 3" in b]
         assert len(images) == 1
         n = int(re.search(rb"/Length (\d+)", images[0])[1])
-        assert zlib.decompress(images[0].split(b"stream\n", 1)[1][:n]) == rgb
+        assert (
+            b"/DecodeParms << /Predictor 15 /Colors 3 /BitsPerComponent 8 /Columns 2 >>"
+            in (images[0])
+        )
+        got = decode_image_stream(2, 3, images[0].split(b"stream\n", 1)[1][:n])
+        assert np.array_equal(got, rgb)
         (box, content), *_rest = _pages(doc)
         # matplotlib's own content first, untouched, inside q ... Q; the image drawn after
         assert content == b"q\n" + _pages(page)[0][1] + b"Q\n" + (
@@ -103,7 +136,7 @@ def test_add_image_draws_the_pixels_over_the_page_and_survives_a_merge():
 
 def test_add_image_refuses_what_is_not_a_one_page_matplotlib_pdf():
     page = _one_page("a", (3, 2))
-    img = (1, 1, zlib.compress(b"abc"))
+    img = (1, 1, rgb_image_data(np.zeros((1, 1, 3), np.uint8)))
     with pytest.raises(ValueError, match="one-page PDF, got 2 pages"):
         add_image(merge_pdfs([page, page]), img, (0, 0, 1, 1))
     # same-length edits keep the cross-reference offsets valid

@@ -10,7 +10,6 @@ from __future__ import annotations
 import io
 import re
 import sys
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -111,13 +110,16 @@ def _pdf_objects(data: bytes) -> dict[int, bytes]:
 
 
 def _image_rgb(img: bytes) -> np.ndarray:
-    """The RGB pixels of one PDF image object (a FlateDecode stream of width x height x 3)."""
+    """The RGB pixels of one PDF image object (FlateDecode, PNG predictors: width x height x 3)."""
     w = int(re.search(rb"/Width (\d+)", img).group(1))
     h = int(re.search(rb"/Height (\d+)", img).group(1))
     n = int(re.search(rb"/Length (\d+)", img).group(1))
     body = img[img.index(b"stream\n") + 7 :]
     assert body[n:] == b"\nendstream"
-    return np.frombuffer(zlib.decompress(body[:n]), np.uint8).reshape(h, w, 3)
+    assert f"/Predictor 15 /Colors 3 /BitsPerComponent 8 /Columns {w} >>".encode() in img
+    from test_report_pdfmerge import decode_image_stream
+
+    return decode_image_stream(w, h, body[:n])
 
 
 def test_combined_pdf_pages_are_the_png_pixels(store, tmp_path):
@@ -198,9 +200,12 @@ def test_report_pdf_figure_pages_hold_the_png_pixels_and_vector_stays_available(
 
 def test_one_draw_png_is_the_two_draw_savefig_png(store):
     """The layout run first (style.lay_out), then one draw: the bytes of savefig's own PNG."""
+    from PIL import Image
+
     from mvtest.report.data import load_reduced
     from mvtest.report.figures import ReportOptions, build_figures
-    from mvtest.report.render import _png_bytes
+    from mvtest.report.rasterpdf import png_image_data
+    from mvtest.report.render import _draw_png
     from mvtest.report.style import DPI_FILE, lay_out
 
     r = load_reduced(store)
@@ -209,31 +214,73 @@ def test_one_draw_png_is_the_two_draw_savefig_png(store):
     assert old and [f.id for f in old] == [f.id for f in new]
     for a, b in zip(old, new, strict=True):
         assert a.figure.get_layout_engine() is not None, a.id  # the case that matters
-        before = _png_bytes(a.figure, DPI_FILE)  # savefig: a dry draw for the layout, a draw
+        buf = io.BytesIO()  # savefig's own PNG: a dry draw for the layout, then a draw
+        a.figure.savefig(buf, format="png", dpi=DPI_FILE, metadata={"Software": "mvtest report"})
         lay_out(b.figure, DPI_FILE)
         assert b.figure.get_layout_engine() is None  # not even a placeholder: one draw
-        assert _png_bytes(b.figure, DPI_FILE) == before, a.id
+        png, page = _draw_png(b.figure, DPI_FILE)
+        with Image.open(buf) as ref, Image.open(io.BytesIO(png)) as got:
+            # the same pixels; a report figure is opaque, so its PNG is RGB
+            assert ref.mode == "RGBA" and got.mode == "RGB", a.id
+            want = np.asarray(ref)
+            assert (want[..., 3] == 255).all(), a.id
+            assert np.array_equal(np.asarray(got), want[..., :3]), a.id
+            assert got.info.get("Software") == "mvtest report"
+            assert got.info["dpi"] == ref.info["dpi"]  # pHYs: pixels per metre, as savefig's
+        # the PDF page's image is the PNG's own image data
+        assert page == (*png_image_data(png)[:2], DPI_FILE, png_image_data(png)[2]), a.id
 
 
 def test_raster_pdf_page_size_and_transparent_pixels_on_white(tmp_path):
     # a 144 x 72 px image at 144 dpi is 1 x 0.5 inch: 72 x 36 pt
-    rgb = bytes(range(256)) * (144 * 72 * 3 // 256)
-    write_raster_pdf(tmp_path / "a.pdf", [(144, 72, 144, zlib.compress(rgb))])
+    from mvtest.report.rasterpdf import rgb_image_data
+
+    rgb = np.resize(np.arange(256, dtype=np.uint8), (72, 144, 3))
+    write_raster_pdf(tmp_path / "a.pdf", [(144, 72, 144, rgb_image_data(rgb))])
     objs = _pdf_objects((tmp_path / "a.pdf").read_bytes())
     page = next(o for o in objs.values() if b"/Type /Page " in o)
     assert b"/MediaBox [0 0 72.0000 36.0000]" in page
     assert any(b"/Type /Catalog" in o for o in objs.values())
+    (img,) = [o for o in objs.values() if b"/Subtype /Image" in o]
+    assert np.array_equal(_image_rgb(img), rgb)
 
-    from mvtest.report.render import _page
+    from mvtest.report.render import _draw_png
     from mvtest.report.style import new_figure
 
     fig = new_figure(1.0, 1.0)
     fig.patch.set_alpha(0.0)  # transparent background: the page must show white
+    png, (w, h, dpi, data) = _draw_png(fig, 20)
+    from PIL import Image
+
+    with Image.open(io.BytesIO(png)) as im:
+        assert im.mode == "RGBA" and (np.asarray(im)[..., 3] == 0).all()  # the PNG keeps alpha
+    px = _image_rgb(rasterpdf_image(w, h, data))
+    assert (w, h, dpi) == (20, 20, 20) and (px == 255).all()
+
+
+def test_png_image_data_takes_only_an_rgb_png():
+    from PIL import Image
+
+    from mvtest.report.rasterpdf import png_image_data
+
+    with pytest.raises(ValueError, match="not a PNG"):
+        png_image_data(b"GIF89a")
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=20)
-    w, h, _dpi, data = _page(fig, buf.getvalue())
-    px = np.frombuffer(zlib.decompress(data), np.uint8).reshape(h, w, 3)
-    assert (w, h) == (20, 20) and (px == 255).all()
+    Image.new("RGBA", (3, 2)).save(buf, format="png")
+    with pytest.raises(ValueError, match="not an 8-bit RGB non-interlaced PNG"):
+        png_image_data(buf.getvalue())
+    buf = io.BytesIO()
+    Image.new("RGB", (3, 2), (1, 2, 3)).save(buf, format="png")
+    w, h, data = png_image_data(buf.getvalue())
+    assert (w, h) == (3, 2)
+    assert (_image_rgb(rasterpdf_image(w, h, data)) == (1, 2, 3)).all()
+
+
+def rasterpdf_image(w: int, h: int, data: bytes) -> bytes:
+    """A page's image object as write_raster_pdf writes it (for :func:`_image_rgb`)."""
+    from mvtest.report.rasterpdf import image_dict
+
+    return image_dict(w, h, len(data)) + b"\nstream\n" + data + b"\nendstream"
 
 
 # ---- the tables' schema ----------------------------------------------------------------------

@@ -20,6 +20,8 @@ import re
 import zlib
 from collections.abc import Sequence
 
+from mvtest.report.rasterpdf import image_dict
+
 _REF = re.compile(rb"(\d+) 0 R\b")
 _OBJ = re.compile(rb"(\d+) 0 obj\s")
 _STREAM = re.compile(rb"(?<=>>)\s*stream\r?\n")
@@ -176,7 +178,8 @@ def add_image(
     data : bytes
         A one-page PDF as matplotlib writes it (its resources hold an ``/XObject`` dict).
     image : (int, int, bytes)
-        ``(width_px, height_px, zlib(RGB rows, top row first, 3 bytes per pixel))``.
+        ``(width_px, height_px, data)``, data the RGB rows (top row first) as a PNG's image
+        data holds them (:func:`mvtest.report.rasterpdf.png_image_data`).
     rect_pt : (float, float, float, float)
         ``(x, y, width, height)`` of the image on the page, points from its lower left.
     name : str
@@ -202,13 +205,7 @@ def add_image(
     w, h, pixels = image
     x, y, pw, ph = rect_pt
     img_no, pre_no, post_no = max(objs) + 1, max(objs) + 2, max(objs) + 3
-    objs[img_no] = (
-        b"<< /Type /XObject /Subtype /Image /Width %d /Height %d /ColorSpace /DeviceRGB "
-        b"/BitsPerComponent 8 /Filter /FlateDecode /Length %d >>\nstream\n"
-        % (w, h, len(pixels))
-        + pixels
-        + b"\nendstream"
-    )
+    objs[img_no] = image_dict(w, h, len(pixels)) + b"\nstream\n" + pixels + b"\nendstream"
     # matplotlib's own content in q ... Q: the image is drawn in the page's default space
     pre = b"q\n"
     post = b"Q\nq %.4f 0 0 %.4f %.4f %.4f cm /%s Do Q\n" % (pw, ph, x, y, name.encode("ascii"))

@@ -1,18 +1,72 @@
 """``report_figures.pdf``: one page per figure, each page the figure's PNG pixels.
 
-The pages reuse the pixels already drawn for the PNG files and the HTML, so the PDF costs a
-compression per figure instead of another full draw of every figure. The vector copies are
-the per-figure ``<id>.pdf`` files (``mvtest report --formats pdf``).
+The pages reuse the PNGs already encoded for the figure files and the HTML: a PNG's image data
+(its IDAT chunks: zlib of the rows, each row behind its PNG filter byte) is a PDF FlateDecode
+stream with PNG predictors (``/DecodeParms << /Predictor 15 … >>``, PDF 1.2 and later), so a
+page costs neither another draw nor another compression. The vector copies are the per-figure
+``<id>.pdf`` files (``mvtest report --formats pdf``).
 
-The file is a minimal PDF 1.4: per page an image XObject (8-bit DeviceRGB, FlateDecode) drawn
-over the whole page, the page as large as the figure (pixels x 72 / dpi points). It holds no
-date, so the same figures give the same bytes.
+The file is a minimal PDF 1.4: per page an image XObject (8-bit DeviceRGB) drawn over the whole
+page, the page as large as the figure (pixels x 72 / dpi points). It holds no date, so the same
+figures give the same bytes.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def image_dict(width: int, height: int, length: int) -> bytes:
+    """The dictionary of an image XObject holding :func:`png_image_data` (8-bit RGB rows)."""
+    return (
+        b"<< /Type /XObject /Subtype /Image /Width %d /Height %d /ColorSpace /DeviceRGB "
+        b"/BitsPerComponent 8 /Filter /FlateDecode /DecodeParms << /Predictor 15 /Colors 3 "
+        b"/BitsPerComponent 8 /Columns %d >> /Length %d >>" % (width, height, width, length)
+    )
+
+
+def png_image_data(png: bytes) -> tuple[int, int, bytes]:
+    """``(width, height, data)`` of an 8-bit RGB, non-interlaced PNG: its IDAT chunks joined.
+
+    ``data`` is a PDF image stream as it is (:func:`image_dict`): no decoding, no second
+    compression.
+
+    Raises
+    ------
+    ValueError
+        Not such a PNG (a bug: the PNGs are mvtest's own).
+    """
+    if png[:8] != _PNG_SIGNATURE:
+        raise ValueError("not a PNG")
+    pos, idat, head = 8, [], None
+    while pos + 8 <= len(png):
+        n, kind = struct.unpack(">I4s", png[pos : pos + 8])
+        body = png[pos + 8 : pos + 8 + n]
+        if kind == b"IHDR":
+            head = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            idat.append(body)
+        elif kind == b"IEND":
+            break
+        pos += 12 + n
+    if head is None or head[2:] != (8, 2, 0, 0, 0) or not idat:
+        raise ValueError(f"not an 8-bit RGB non-interlaced PNG (IHDR {head})")
+    return head[0], head[1], b"".join(idat)
+
+
+def rgb_image_data(rgb: np.ndarray, level: int = 6) -> bytes:
+    """The image stream of ``rgb`` (height, width, 3) uint8: every row unfiltered, deflated."""
+    h, w, _ = rgb.shape
+    rows = np.zeros((h, 1 + 3 * w), dtype=np.uint8)  # filter byte 0 ("None") per row
+    rows[:, 1:] = rgb.reshape(h, 3 * w)
+    return zlib.compress(rows.tobytes(), level)
 
 
 def write_raster_pdf(
@@ -25,7 +79,8 @@ def write_raster_pdf(
     path : Path
         The PDF written (replaced).
     pages : sequence of (width_px, height_px, dpi, data)
-        ``data`` is the zlib-compressed RGB image, rows top to bottom, 3 bytes per pixel.
+        ``data`` is the RGB image, rows top to bottom, as a PNG holds them: each row behind
+        its PNG filter byte, deflated (:func:`png_image_data`, :func:`rgb_image_data`).
     creator : str
         The document's ``/Creator`` (ASCII, no parentheses or backslashes).
     """
@@ -41,14 +96,7 @@ def write_raster_pdf(
     kids = []
     for w, h, dpi, data in pages:
         pw, ph = w * 72.0 / dpi, h * 72.0 / dpi
-        img = add(
-            f"<< /Type /XObject /Subtype /Image /Width {w} /Height {h} /ColorSpace /DeviceRGB "
-            f"/BitsPerComponent 8 /Filter /FlateDecode /Length {len(data)} >>\nstream\n".encode(
-                "ascii"
-            )
-            + data
-            + b"\nendstream"
-        )
+        img = add(image_dict(w, h, len(data)) + b"\nstream\n" + data + b"\nendstream")
         draw = f"q {pw:.4f} 0 0 {ph:.4f} 0 0 cm /Im0 Do Q".encode("ascii")
         content = add(
             f"<< /Length {len(draw)} >>\nstream\n".encode("ascii") + draw + b"\nendstream"

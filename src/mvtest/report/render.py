@@ -3,8 +3,9 @@
 Drawing is what a report costs (a figure's layout, ticks and text are computed on every
 draw), so each figure is drawn as few times as its outputs need: the PNG at
 :data:`~mvtest.report.style.DPI_FILE` first (it fixes the constrained layout, which is then
-frozen), the SVG/PDF copies only when asked for, and the PNG's own pixels reused for the HTML
-(its bytes, base64) and for the page of ``report_figures.pdf`` (:mod:`mvtest.report.rasterpdf`).
+frozen), the SVG/PDF copies only when asked for, and the PNG reused for the HTML (its bytes,
+base64) and for the page of ``report_figures.pdf`` (its image data, as it is:
+:mod:`mvtest.report.rasterpdf`).
 
 With ``jobs > 1`` the figures are drawn by a pool of forked worker processes: the figures
 are built once in the parent (the report's summary keeps them) and each worker draws the ones
@@ -20,9 +21,7 @@ import base64
 import io
 import multiprocessing as mp
 import os
-import struct
 import warnings
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from mvtest.report.figures import FigureResult
+from mvtest.report.rasterpdf import png_image_data, rgb_image_data
 from mvtest.report.style import DPI_EMBED, DPI_FILE, freeze_layout, lay_out, save_figure
 
 
@@ -46,8 +46,10 @@ class Rendered:
         The PNG embedded in the HTML (base64): the ``<id>.png`` file's bytes when ``png``
         was asked for, else a PNG at :data:`~mvtest.report.style.DPI_EMBED`.
     page : tuple of (int, int, int, bytes)
-        ``(width_px, height_px, dpi, zlib(RGB rows))``: the figure's page of the combined PDF,
-        the pixels of its :data:`~mvtest.report.style.DPI_FILE` PNG on white.
+        ``(width_px, height_px, dpi, data)``: the figure's page of the combined PDF, the
+        pixels of its :data:`~mvtest.report.style.DPI_FILE` PNG on white; ``data`` the RGB
+        rows as a PNG holds them (:func:`mvtest.report.rasterpdf.png_image_data`), most
+        often the PNG's own image data.
     doc_page : bytes or None
         The figure's page of ``report.pdf`` (a one-page PDF), when a document was given.
     axes_positions : tuple of (float, float, float, float)
@@ -69,32 +71,45 @@ def default_jobs() -> int:
     return max(1, min(2, os.cpu_count() or 1))
 
 
-def _png_bytes(fig, dpi: float) -> bytes:  # noqa: ANN001
+def _encode_png(pixels: np.ndarray, dpi: float) -> bytes:
+    """A PNG of ``pixels`` (height, width, 3 or 4) uint8, with matplotlib's dpi and metadata.
+
+    As ``savefig(format="png")`` writes it (Pillow, its default compression), with the
+    ``Software`` text of :func:`mvtest.report.style.save_figure`.
+    """
+    from PIL import Image, PngImagePlugin  # matplotlib's own dependency
+
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", "mvtest report")
+    mode = "RGB" if pixels.shape[2] == 3 else "RGBA"
+    image = Image.frombuffer(mode, (pixels.shape[1], pixels.shape[0]), pixels, "raw", mode, 0, 1)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": "mvtest report"})
+    image.save(buf, format="png", pnginfo=info, dpi=(dpi, dpi))
     return buf.getvalue()
 
 
-def _page(fig, png: bytes) -> tuple[int, int, int, bytes]:  # noqa: ANN001
-    """The PNG's pixels composited on white, as deflated RGB rows for a PDF image.
+def _draw_png(fig, dpi: float) -> tuple[bytes, tuple[int, int, int, bytes]]:  # noqa: ANN001
+    """Draw ``fig`` at ``dpi``: its PNG, and its page of the PDFs (see :class:`Rendered`).
 
-    The pixels are the Agg buffer the PNG was just encoded from (no decoding); should the
-    canvas hold another size (it never does after ``savefig`` to PNG), the PNG is decoded.
+    A report figure is opaque, so its PNG is RGB (the pixels matplotlib's RGBA PNG holds, the
+    alpha channel all 255 left out), and the PNG's own image data is the page's image
+    (:func:`mvtest.report.rasterpdf.png_image_data`: no second compression). A figure with
+    transparent pixels keeps an RGBA PNG; its page is the pixels composited on white.
     """
-    w, h = struct.unpack(">II", png[16:24])  # the IHDR chunk: width, height
+    raw = io.BytesIO()
+    fig.savefig(raw, format="rgba", dpi=dpi)  # the draw a PNG would make, pixels only
     rgba = np.asarray(fig.canvas.buffer_rgba())
-    if rgba.shape[:2] != (h, w):
-        from PIL import Image  # matplotlib's own dependency
-
-        with Image.open(io.BytesIO(png)) as im:
-            rgba = np.asarray(im.convert("RGBA"))
+    if rgba.nbytes != raw.tell():  # the canvas holds another size: never after that draw
+        raise RuntimeError(f"canvas {rgba.shape} is not the figure drawn at {dpi} dpi")
     alpha = rgba[..., 3:4]
-    if alpha.min() == 255:  # a report figure is opaque: its RGB as it is
-        rgb = np.ascontiguousarray(rgba[..., :3])
-    else:  # "over" a white page, rounded
-        a = alpha.astype(np.uint16)
-        rgb = ((rgba[..., :3] * a + 255 * (255 - a) + 127) // 255).astype(np.uint8)
-    return w, h, DPI_FILE, zlib.compress(rgb.tobytes(), 6)
+    if alpha.min() == 255:
+        png = _encode_png(np.ascontiguousarray(rgba[..., :3]), dpi)
+        w, h, data = png_image_data(png)
+        return png, (w, h, int(dpi), data)
+    png = _encode_png(np.ascontiguousarray(rgba), dpi)
+    a = alpha.astype(np.uint16)  # "over" a white page, rounded
+    rgb = ((rgba[..., :3] * a + 255 * (255 - a) + 127) // 255).astype(np.uint8)
+    return png, (rgb.shape[1], rgb.shape[0], int(dpi), rgb_image_data(rgb))
 
 
 def render_figure(
@@ -109,8 +124,7 @@ def render_figure(
     """
     fig = f.figure
     lay_out(fig, DPI_FILE)  # the layout, then one draw (not savefig's two)
-    png = _png_bytes(fig, DPI_FILE)
-    page = _page(fig, png)  # before any other draw replaces the canvas's pixels
+    png, page = _draw_png(fig, DPI_FILE)
     freeze_layout(fig)
     # before the document's page moves the axes about (it puts them back)
     positions = tuple(tuple(float(v) for v in ax.get_position().extents) for ax in fig.axes)
@@ -125,7 +139,7 @@ def render_figure(
     if "png" in fmts:
         b64 = base64.b64encode(png).decode("ascii")
     else:
-        b64 = base64.b64encode(_png_bytes(fig, DPI_EMBED)).decode("ascii")
+        b64 = base64.b64encode(_draw_png(fig, DPI_EMBED)[0]).decode("ascii")
     doc_page = document.draw_figure(f.id, page) if document is not None else None
     return Rendered(tuple(files), b64, page, doc_page, positions)
 
