@@ -276,6 +276,27 @@ def test_png_image_data_takes_only_an_rgb_png():
     assert (_image_rgb(rasterpdf_image(w, h, data)) == (1, 2, 3)).all()
 
 
+def test_rgb_png_round_trip_through_pillow():
+    from PIL import Image
+
+    from mvtest.report.rasterpdf import png_image_data, rgb_png
+
+    rgb = np.random.default_rng(3).integers(0, 256, (7, 5, 3), dtype=np.uint8)
+    png = rgb_png(rgb[:, :, :], 150, {"Software": "mvtest report"})
+    with Image.open(io.BytesIO(png)) as im:
+        im.load()  # every chunk's CRC checked, the image data inflated
+        assert im.mode == "RGB" and np.array_equal(np.asarray(im), rgb)
+        assert im.info["Software"] == "mvtest report"
+        ref = io.BytesIO()
+        Image.fromarray(rgb).save(ref, format="png", dpi=(150, 150))
+        with Image.open(ref) as pil:
+            assert im.info["dpi"] == pil.info["dpi"]  # pHYs rounded as Pillow rounds it
+    # a strided view (the RGB of an RGBA canvas) is encoded as its pixels
+    rgba = np.concatenate([rgb, np.full((7, 5, 1), 255, np.uint8)], axis=2)
+    assert rgb_png(rgba[..., :3], 150) == rgb_png(rgb, 150)
+    assert png_image_data(png)[:2] == (5, 7)
+
+
 def rasterpdf_image(w: int, h: int, data: bytes) -> bytes:
     """A page's image object as write_raster_pdf writes it (for :func:`_image_rgb`)."""
     from mvtest.report.rasterpdf import image_dict

@@ -62,11 +62,39 @@ def png_image_data(png: bytes) -> tuple[int, int, bytes]:
 
 
 def rgb_image_data(rgb: np.ndarray, level: int = 6) -> bytes:
-    """The image stream of ``rgb`` (height, width, 3) uint8: every row unfiltered, deflated."""
+    """The image stream of ``rgb`` (height, width, 3) uint8: every row unfiltered, deflated.
+
+    A PNG's image data and a PDF image stream at once (:func:`image_dict`). Rows without a
+    PNG filter: on the report's figures (flat colours, thin lines) they deflate smaller than
+    Pillow's adaptive per-row filters, in half its time.
+    """
     h, w, _ = rgb.shape
     rows = np.zeros((h, 1 + 3 * w), dtype=np.uint8)  # filter byte 0 ("None") per row
     rows[:, 1:] = rgb.reshape(h, 3 * w)
     return zlib.compress(rows.tobytes(), level)
+
+
+def rgb_png(rgb: np.ndarray, dpi: float, text: dict[str, str] | None = None) -> bytes:
+    """An 8-bit RGB PNG of ``rgb`` (height, width, 3) uint8, with its dpi and text chunks.
+
+    The chunks Pillow writes for ``savefig``: IHDR, the text (``tEXt``, Latin-1), the
+    resolution (``pHYs``, pixels per metre rounded as Pillow rounds them), one IDAT
+    (:func:`rgb_image_data`), IEND.
+    """
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        crc = zlib.crc32(body, zlib.crc32(kind))
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", crc)
+
+    h, w, _ = rgb.shape
+    ppm = int(dpi / 0.0254 + 0.5)
+    parts = [_PNG_SIGNATURE, chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))]
+    for k, v in (text or {}).items():
+        parts.append(chunk(b"tEXt", k.encode("latin-1") + b"\0" + v.encode("latin-1")))
+    parts.append(chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)))
+    parts.append(chunk(b"IDAT", rgb_image_data(rgb)))
+    parts.append(chunk(b"IEND", b""))
+    return b"".join(parts)
 
 
 def write_raster_pdf(

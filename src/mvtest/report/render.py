@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from mvtest.report.figures import FigureResult
-from mvtest.report.rasterpdf import png_image_data, rgb_image_data
+from mvtest.report.rasterpdf import png_image_data, rgb_image_data, rgb_png
 from mvtest.report.style import DPI_EMBED, DPI_FILE, freeze_layout, lay_out, save_figure
 
 
@@ -71,18 +71,17 @@ def default_jobs() -> int:
     return max(1, min(2, os.cpu_count() or 1))
 
 
-def _encode_png(pixels: np.ndarray, dpi: float) -> bytes:
-    """A PNG of ``pixels`` (height, width, 3 or 4) uint8, with matplotlib's dpi and metadata.
+def _rgba_png(rgba: np.ndarray, dpi: float) -> bytes:
+    """A PNG of ``rgba`` (height, width, 4) uint8 as ``savefig(format="png")`` writes it.
 
-    As ``savefig(format="png")`` writes it (Pillow, its default compression), with the
-    ``Software`` text of :func:`mvtest.report.style.save_figure`.
+    Pillow, its default compression, matplotlib's dpi and the ``Software`` text of
+    :func:`mvtest.report.style.save_figure`.
     """
     from PIL import Image, PngImagePlugin  # matplotlib's own dependency
 
     info = PngImagePlugin.PngInfo()
     info.add_text("Software", "mvtest report")
-    mode = "RGB" if pixels.shape[2] == 3 else "RGBA"
-    image = Image.frombuffer(mode, (pixels.shape[1], pixels.shape[0]), pixels, "raw", mode, 0, 1)
+    image = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1)
     buf = io.BytesIO()
     image.save(buf, format="png", pnginfo=info, dpi=(dpi, dpi))
     return buf.getvalue()
@@ -92,9 +91,10 @@ def _draw_png(fig, dpi: float) -> tuple[bytes, tuple[int, int, int, bytes]]:  # 
     """Draw ``fig`` at ``dpi``: its PNG, and its page of the PDFs (see :class:`Rendered`).
 
     A report figure is opaque, so its PNG is RGB (the pixels matplotlib's RGBA PNG holds, the
-    alpha channel all 255 left out), and the PNG's own image data is the page's image
-    (:func:`mvtest.report.rasterpdf.png_image_data`: no second compression). A figure with
-    transparent pixels keeps an RGBA PNG; its page is the pixels composited on white.
+    alpha channel all 255 left out; :func:`mvtest.report.rasterpdf.rgb_png`), and the PNG's
+    own image data is the page's image (:func:`mvtest.report.rasterpdf.png_image_data`: no
+    second compression). A figure with transparent pixels keeps an RGBA PNG (Pillow); its
+    page is the pixels composited on white.
     """
     raw = io.BytesIO()
     fig.savefig(raw, format="rgba", dpi=dpi)  # the draw a PNG would make, pixels only
@@ -103,10 +103,10 @@ def _draw_png(fig, dpi: float) -> tuple[bytes, tuple[int, int, int, bytes]]:  # 
         raise RuntimeError(f"canvas {rgba.shape} is not the figure drawn at {dpi} dpi")
     alpha = rgba[..., 3:4]
     if alpha.min() == 255:
-        png = _encode_png(np.ascontiguousarray(rgba[..., :3]), dpi)
+        png = rgb_png(rgba[..., :3], dpi, {"Software": "mvtest report"})
         w, h, data = png_image_data(png)
         return png, (w, h, int(dpi), data)
-    png = _encode_png(np.ascontiguousarray(rgba), dpi)
+    png = _rgba_png(np.ascontiguousarray(rgba), dpi)
     a = alpha.astype(np.uint16)  # "over" a white page, rounded
     rgb = ((rgba[..., :3] * a + 255 * (255 - a) + 127) // 255).astype(np.uint8)
     return png, (rgb.shape[1], rgb.shape[0], int(dpi), rgb_image_data(rgb))
