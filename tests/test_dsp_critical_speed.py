@@ -204,3 +204,38 @@ def test_unsorted_input_and_its_noise_stay_paired():
     b = critical_speed_from_fit(lad[order], amp[order], noise[order])
     assert b.speed == pytest.approx(a.speed, rel=1e-12)
     assert b.speed_sigma == pytest.approx(a.speed_sigma, rel=1e-9)
+
+
+@pytest.mark.parametrize("zeta", [1e-4, 0.01, 0.05, 0.2, 0.3])
+def test_peak_ratio_is_the_maximum_of_the_transmitted_force_curve(zeta):
+    # independent reference: the curve's local maximum on a dense grid of r refined by a parabola
+    # through the top three samples; a grid step of 1e-5 r leaves ~1e-9 relative error at the
+    # peak of even the sharpest curve (ζ = 1e-4: curvature ~1/ζ² only affects the parabola's
+    # third-order error), so 1e-7 relative is a comfortable bound.
+    from mvtest.dsp.campaign import _peak_ratio
+
+    r = np.arange(0.5, 3.0, 1e-5)
+    c = transmitted_imbalance_response(r, 1.0, 1.0, zeta)
+    k = int(np.flatnonzero(np.diff(c) < 0)[0])  # the first local maximum (the curve rises
+    # again as r² beyond the resonance)
+    y0, y1, y2 = np.log(c[k - 1 : k + 2])
+    ref = r[k] + 1e-5 * 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)
+    assert _peak_ratio(zeta) == pytest.approx(ref, rel=1e-7)
+
+
+def test_peak_ratio_is_nan_without_a_peak_and_matches_the_polynomial_cubic():
+    # the cubic written out by hand against numpy.polynomial's own arithmetic (the form it
+    # replaced): the same coefficients, so the same roots (1e-14 relative: a few ulps)
+    from mvtest.dsp.campaign import _peak_ratio
+
+    assert math.isnan(_peak_ratio(0.5))  # heavy damping: the force curve only rises
+    P = np.polynomial.Polynomial
+    u = P([0.0, 1.0])
+    for zeta in (1e-3, 0.03, 0.1, 0.3):
+        a = 4.0 * zeta * zeta
+        n_, d_ = 1.0 + a * u, (1.0 - u) ** 2 + a * u
+        cubic = 2.0 * n_ * d_ + a * u * d_ - (2.0 * u + (a - 2.0)) * u * n_
+        roots = cubic.roots()
+        real = roots[(np.abs(roots.imag) <= 1e-9 * np.abs(roots)) & (roots.real > 0)].real
+        ref = math.sqrt(real[int(np.argmax(real**2 * n_(real) / d_(real)))])
+        assert _peak_ratio(zeta) == pytest.approx(ref, rel=1e-14)

@@ -244,19 +244,27 @@ def _peak_ratio(zeta: float) -> float:
 
     With ``u = r²``, ``a = 4ζ²``, ``N = 1 + a u``, ``D = (1 − u)² + a u``, the curve is
     ``∝ sqrt(u² N / D)``; ``d ln(u² N/D)/du = 0`` times ``u N D`` is the cubic
-    ``2 N D + a u D − (2u + a − 2) u N = 0``; the peak is its positive root of largest curve.
+    ``2 N D + a u D − (2u + a − 2) u N = 0``, i.e. ``a u³ + (2a² − 4a) u² + (4a − 2) u + 2``;
+    the peak is its positive root of largest curve.
+
+    The cubic's coefficients are written out term by term in the order the products and sums
+    of ``numpy.polynomial.Polynomial`` arithmetic form them (so its roots are the same to the
+    last bit), and its roots come from the same companion-matrix routine: building the
+    polynomial objects was ~1 ms per call, a few dozen calls per critical-speed fit.
     """
     a = 4.0 * zeta * zeta
-    P = np.polynomial.Polynomial
-    u = P([0.0, 1.0])
-    N = 1.0 + a * u
-    D = (1.0 - u) ** 2 + a * u
-    cubic = 2.0 * N * D + a * u * D - (2.0 * u + (a - 2.0)) * u * N
-    roots = cubic.roots()
+    am2 = a - 2.0  # D = 1 + (a − 2) u + u², N = 1 + a u
+    two_a = 2.0 * a
+    # 2 N D + a u D, coefficient by coefficient (each a sum of two products at most) …
+    s0, s1 = 2.0, (2.0 * am2 + two_a) + a
+    s2, s3 = (2.0 + two_a * am2) + a * am2, two_a + a
+    # … minus (2u + a − 2) u N = (a − 2) u + (2 + (a − 2) a) u² + 2a u³
+    cubic = np.array([s0, s1 - am2, s2 - (2.0 + am2 * a), s3 - two_a])
+    roots = np.polynomial.polynomial.polyroots(cubic)
     real = roots[(np.abs(roots.imag) <= 1e-9 * np.abs(roots)) & (roots.real > 0)].real
     if real.size == 0:
         return math.nan
-    g = real**2 * N(real) / D(real)
+    g = real**2 * (1.0 + a * real) / (1.0 + (am2 + real) * real)  # u² N(u) / D(u), Horner
     return float(math.sqrt(real[int(np.argmax(g))]))
 
 
