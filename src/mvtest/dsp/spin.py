@@ -197,10 +197,18 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     """
     xi = np.rint(x)
     xf = x - xi  # in [-1/2, 1/2]: sin(πu/2), cos(πu/2) keep relative precision near zeros
-    kk = j - xi.astype(np.int64)
+    xk = xi.astype(np.int64)
+    kk = j - xk
     u = kk - xf
     table = _half_angle_table(n)
-    if table is not None and kk.size and -2 * n <= kk.min() and kk.max() <= 2 * n:
+    # kk's range from its operands' (exact integers): two reductions of j and x, not of the
+    # broadcast product
+    if (
+        table is not None
+        and kk.size
+        and -2 * n <= np.min(j) - np.max(xk)
+        and np.max(j) - np.min(xk) <= 2 * n
+    ):
         half = table[kk + 2 * n] * np.exp(-1j * (np.pi / (2 * n)) * xf)  # e^{iθ/2}
         c0, s0 = half.real, half.imag
     else:
@@ -208,14 +216,15 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
         s0, c0 = np.sin(h), np.cos(h)
         half = c0 + 1j * s0
     e = _EXP4[kk & 3] * np.exp(0.5j * np.pi * xf)  # e^{−iπu/2} = cos(nθ/2) − i sin(nθ/2)
-    cn, sn = e.real, -e.imag
+    cn, msn = e.real, e.imag  # cos(nθ/2), −sin(nθ/2)
     # ½ D(θ) − ¼ (D(θ − a) + D(θ + a)), D the Dirichlet kernels, a = 2π/(n−1): they share the
     # phase e^{−i(n−1)θ/2} (a shift by a turns it by π, as it turns their numerators), and
     # with s = sin(a/2) the real factor reduces to ½ s² cos(θ/2) sin(θ/2 − nθ/2) /
     # (sin(θ/2) (sin²(θ/2) − s²))
     s2 = math.sin(math.pi / (n - 1)) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
-        amp = (0.5 * s2) * c0 * (cn * s0 - sn * c0) / (s0 * (s0 * s0 - s2))
+        # cn s0 − sn c0 as cn s0 + (−sn) c0: the same bits (negation is exact), one pass less
+        amp = (0.5 * s2) * c0 * (cn * s0 + msn * c0) / (s0 * (s0 * s0 - s2))
     near = np.abs(u) < _NEAR_STEPS
     amp[near] = 0.0
     out = e * half  # e^{−i(n−1)θ/2}
@@ -406,6 +415,10 @@ class StreamingSpin:
         self._y: np.ndarray | None = None
         self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
         self._band_sel: list[np.ndarray] | None = None
+        self._band_of: np.ndarray | None = None  # each grid point's band (the last it lies in)
+        self._power_ch: np.ndarray | None = None  # |y|² per channel and grid point
+        self._power: np.ndarray | None = None  # its channel sum
+        self._wsum2: float | None = None  # Σ w² of the record's window
         self._sum: np.ndarray | None = None
         self._sum2: np.ndarray | None = None
         self.n_samples = 0
@@ -485,6 +498,7 @@ class StreamingSpin:
             # the whole record at once: the half-bin grid is the 2N-point DFT of the windowed
             # record zero-padded to 2N, one real FFT per channel for every band
             self._y += np.fft.rfft(y, 2 * m, axis=-1)[:, self.idx]
+            self._power_ch = self._power = None
             return
         plan = self._plans.get(m)
         if plan is None:
@@ -496,6 +510,7 @@ class StreamingSpin:
         jj = self.idx.astype(np.int64)
         part *= np.exp(-2j * np.pi * ((jj * first) % self.two_n) / self.two_n)
         self._y += part
+        self._power_ch = self._power = None
 
     # -----------------------------------------------------------------------------------------
     def result(self) -> SpinEstimate:
@@ -550,6 +565,25 @@ class StreamingSpin:
             )
         return est
 
+    def _grid_power(self) -> tuple[np.ndarray, np.ndarray]:
+        """``|y|²`` per channel (channels, points) and its channel sum (points).
+
+        Computed once per estimate: the comb, every fit's floors and residual ratios ask.
+        """
+        if self._power is None:
+            self._power_ch = np.abs(self._y) ** 2
+            self._power = np.sum(self._power_ch, axis=0)
+        return self._power_ch, self._power
+
+    def _grid_band_of(self) -> np.ndarray:
+        """Each grid point's band: the index of the last band whose lower edge it reaches."""
+        if self._band_of is None:
+            band_of = np.zeros(self.nu.size, dtype=int)
+            for k, (a, _b) in enumerate(self.bands):
+                band_of[self.idx >= a] = k
+            self._band_of = band_of
+        return self._band_of
+
     def _band_floor(self, power: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
         """Median of ``power`` (..., points) over each order's band → (..., orders)."""
         if self._band_sel is None:  # the bands' grid points (fixed: computed once)
@@ -587,7 +621,7 @@ class StreamingSpin:
         return self._comb()
 
     def _comb(self) -> float:
-        power = np.sum(np.abs(self._y) ** 2, axis=0)
+        power = self._grid_power()[1]
         floor = np.maximum(self._band_floor(power), LINE_FLOOR * power.max())
         o = np.array(self.orders)
         step = self.delta / (2.0 * o.max())
@@ -1000,7 +1034,7 @@ class _Fit:
         sum for rows of channel sums, ``summed``): the rounding floor of exact data is no
         noise floor.
         """
-        peak = np.max(np.abs(self.e._y) ** 2, axis=-1, keepdims=True)
+        peak = np.max(self.e._grid_power()[0], axis=-1, keepdims=True)
         if summed:
             peak = np.sum(peak, axis=0, keepdims=True)
         return np.maximum(self.e._band_floor(res, self._keep()), rel * peak)
@@ -1020,13 +1054,10 @@ class _Fit:
         # the lower of the residual's and the data's floor: a poor fit raises the first, the
         # sidelobes of a very strong line the second
         # (both floors from one pass over the bands: the rows' medians are the rows' own)
-        both = np.stack([res, np.sum(np.abs(e._y) ** 2, axis=0)])
+        both = np.stack([res, e._grid_power()[1]])
         fl = self._floor(both, LINE_FLOOR, summed=True)
         floor = np.minimum(fl[0], fl[1])
-        band_of = np.zeros(e.nu.size, dtype=int)
-        for k, (a, _b) in enumerate(e.bands):
-            band_of[e.idx >= a] = k
-        return res / np.maximum(floor[band_of], 1e-300)
+        return res / np.maximum(floor[e._grid_band_of()], 1e-300)
 
     def contaminated(self, orders: Sequence[float]) -> bool:
         """Whether the window of any of ``orders`` holds a residual line (above ``DETECT_DB``)."""
@@ -1053,13 +1084,13 @@ class _Fit:
     def sigma(self) -> float:
         """1σ of f (Hz): sandwich covariance for white noise at each band's floor."""
         e = self.e
-        wsum2 = float(np.real(hann_dtft(0.0, e.fs_hz, e.n_total, power=2)))
+        if e._wsum2 is None:
+            e._wsum2 = float(np.real(hann_dtft(0.0, e.fs_hz, e.n_total, power=2)))
+        wsum2 = e._wsum2
         # per channel and band: noise variance of one sample, from the median residual power
         floor = self._floor(np.abs(self._residual_all()) ** 2, 1e-24) / (math.log(2.0) * wsum2)
         nu = e.nu[self.pts]
-        band_of = np.zeros(nu.size, dtype=int)
-        for k, (a, _b) in enumerate(e.bands):
-            band_of[e.idx[self.pts] >= a] = k
+        band_of = e._grid_band_of()[self.pts]
         # the correlations depend on ν_i ∓ ν_j only: evaluate the kernel once per distinct
         # value (the points sit on the half-bin grid, so most values repeat)
         # — integers of grid steps, so the distinct values come from a presence table over
