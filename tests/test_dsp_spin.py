@@ -302,3 +302,31 @@ def test_band_floor_leaves_its_cached_bands_whole():
     # exact: medians of integer ramps; without the exclusion the first band's median is lower
     assert np.array_equal(acc._band_floor(power), [np.median(power[s]) for s in whole])
     assert first[0] > np.median(power[whole[0]])
+
+
+@pytest.mark.parametrize("noise", [0.0, 1e-3, 0.3])
+def test_the_unevaluated_last_step_keeps_the_fully_evaluated_fit(monkeypatch, noise):
+    # reference: the same solve evaluating every step (_UNEVALUATED_STEP = 0, the former
+    # behaviour). The fitted spin must agree to 1e-10 record bins (the unevaluated step is
+    # < 1e-8 bins and the damped steps shrink ≥ 10³-fold per iteration: what it could leave
+    # is < 1e-11 bins, the solve's own stopping size) and σ to 1e-6 relative (σ is taken at
+    # the last evaluated point, < 1e-8 bins from the optimum: ~1e-8 relative measured).
+    from mvtest.dsp import spin as dsp_spin
+
+    rng = np.random.default_rng(3)
+    x = np.vstack([_signal(SPIN, LINES), 0.5 * _signal(SPIN, LINES)])
+    x = x + noise * rng.standard_normal(x.shape)
+    calls = []
+    evaluate = dsp_spin._Fit._evaluate
+    monkeypatch.setattr(
+        dsp_spin._Fit, "_evaluate", lambda self, theta: calls.append(1) or evaluate(self, theta)
+    )
+    fast = estimate_spin(x, FS, 5.0, ORDERS)
+    n_fast = len(calls)
+    monkeypatch.setattr(dsp_spin._Fit, "_UNEVALUATED_STEP", 0.0)
+    full = estimate_spin(x, FS, 5.0, ORDERS)
+    assert n_fast < len(calls) - n_fast  # the shortcut was taken (the test is not vacuous)
+    df = FS / N
+    assert abs(fast.spin_hz - full.spin_hz) <= 1e-10 * df
+    assert fast.sigma_hz == pytest.approx(full.sigma_hz, rel=1e-6)
+    assert fast.extra_lines_hz == pytest.approx(full.extra_lines_hz, abs=1e-10 * df)

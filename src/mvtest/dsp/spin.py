@@ -840,6 +840,13 @@ class _Fit:
     """Variable-projection least squares of the grid values around the lines (see module)."""
 
     _H = 1e-4  # finite-difference step of the nonlinear parameters (record bins)
+    #: A step of the solve below this (record bins) is taken without evaluating the model
+    #: there when the steps shrink fast enough that the next one, extrapolated geometrically
+    #: (step² / previous step), would be below the 1e-11 bins at which the solve stops anyway:
+    #: the fitted parameters are then those the evaluated step would have given, and the
+    #: projection, residual and sigma those of the last evaluated point, within this of the
+    #: optimum (sigma moves by ~1e-8 relative). It saves one of the ~4 evaluations of a fit.
+    _UNEVALUATED_STEP = 1e-8
 
     def __init__(
         self,
@@ -870,6 +877,7 @@ class _Fit:
         theta = np.concatenate([[f0], np.asarray(extra, dtype=float)]) / est.df
         self.ok = True
         self._final = None
+        self._final_theta: np.ndarray | None = None  # where _final was evaluated
         if solve:
             theta = self._solve(theta)
         self.theta = theta
@@ -967,13 +975,16 @@ class _Fit:
         """(coef, Q, designs at θ ± h) at the fitted parameters (from the solve if it ran)."""
         if self._final is None:
             self._final = self._evaluate(self.theta)[2]
+            self._final_theta = self.theta
         return self._final
 
     def _solve(self, theta: np.ndarray) -> np.ndarray:
         r, j, final = self._evaluate(theta)
+        final_theta = theta
         cost = float(np.sum(r * r))
         lam = 1e-3
         converged = False
+        prev = math.inf  # the last accepted step's size (bins)
         for _ in range(60):
             g = j.T @ r.ravel()
             h = j.T @ j
@@ -981,23 +992,30 @@ class _Fit:
             for _ in range(12):
                 step = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-300), g)
                 step = np.clip(step, -0.5, 0.5)  # at most half a bin per iteration
-                if np.max(np.abs(step)) < 1e-11:
+                size = np.max(np.abs(step))
+                if size < 1e-11:
                     # converged: a step this small is not worth its evaluation (at the
                     # rounding floor of the cost, trials were rejected again and again until
                     # the damping had grown a millionfold: half the fit's work)
+                    converged = True
+                    break
+                if size < self._UNEVALUATED_STEP and size * size < 1e-11 * prev:
+                    # the last step: taken, not evaluated (the next would be below 1e-11)
+                    final_theta = theta
+                    theta = theta + step
                     converged = True
                     break
                 r_new, j_new, f_new = self._evaluate(theta + step)
                 c_new = float(np.sum(r_new * r_new))
                 if c_new <= cost:
                     theta, r, cost, improved = theta + step, r_new, c_new, True
-                    j, final = j_new, f_new
+                    j, final, final_theta, prev = j_new, f_new, theta, size
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
             if converged or not improved:
                 break
-        self._final = final
+        self._final, self._final_theta = final, final_theta
         return theta
 
     # --- after the fit ------------------------------------------------------------------------
@@ -1006,15 +1024,14 @@ class _Fit:
         if self._residual_cache is None:
             e = self.e
             coef = self._at_theta()[0]
+            theta = self._final_theta  # the model where coef was fitted
             res = e._y.copy()
             # the model over the whole grid in blocks of points: the kernels of a long
             # record's grid (10^5 points × lines × shifts) would be hundreds of MB at once
             step = 8192
             for a in range(0, e.nu.size, step):
                 nu = e.nu[a : a + step]
-                m = (
-                    self._design(self.theta, nu, e.idx[a : a + step]) @ coef
-                )  # (2 × points, channels)
+                m = self._design(theta, nu, e.idx[a : a + step]) @ coef  # (2 × points, channels)
                 p = nu.size
                 res[:, a : a + step] -= (m[:p] + 1j * m[p:]).T
             self._residual_cache = res
