@@ -69,3 +69,36 @@ def test_csv_written_block_by_block_is_csv_text(tmp_path, n_rows):
         assert _write_csv_if_changed(path, rows, ("run_id", "a"), ("b",))
         assert path.read_text(encoding="utf-8") == csv_text(rows, ("run_id", "a"), ("b",))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]  # no temp file left
+
+
+def test_csv_text_is_the_csv_writers_text_for_awkward_cells():
+    # reference: the csv module writing every cell formatted by _fmt (the former csv_text).
+    # Cells and column names with commas, quotes, line breaks, a lone empty field, nan/inf,
+    # -0.0, bools, None, ints and tuples (str() with a comma): the plain-row shortcut must
+    # give the same text, quoting included
+    import csv
+    import io
+    import random
+
+    from mvtest.reduce.pipeline import _fmt, csv_text
+
+    def reference(rows, cols):
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(cols)
+        w.writerows([[_fmt(r.get(c)) for c in cols] for r in rows])
+        return buf.getvalue()
+
+    pool = ["a", "", "x,y", 'q"q', "a\nb", "c\rd", " s ", "é", 1.5, math.nan, math.inf, -0.0]
+    pool += [3, True, None, (1, 2), 1e300, np.float64(2.5), np.bool_(False)]
+    rng = random.Random(5)
+    for _ in range(2000):
+        cols = tuple(
+            rng.choice(["c", "d,e", 'f"', "g", "h\n", "i"]) + str(k)
+            for k in range(rng.randint(1, 4))
+        )
+        rows = [
+            {c: rng.choice(pool) for c in cols if rng.random() < 0.9}
+            for _ in range(rng.randint(0, 4))
+        ]
+        assert csv_text(rows, cols) == reference(rows, cols), (rows, cols)

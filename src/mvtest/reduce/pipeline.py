@@ -964,21 +964,67 @@ def csv_text(
     last = [c for c in appended if c in present and c not in columns]
     extra = sorted(present - set(columns) - set(last))
     cols = list(columns) + extra + last
+    return _csv_lines(rows, cols, [",".join(cols)] if _plain_line(cols) else None)
+
+
+def _plain_line(cells: list[str]) -> bool:
+    """Whether csv.writer would write ``cells`` joined by commas as they are (no quoting)."""
+    line = ",".join(cells)
+    return (
+        len(cells) > 1  # a lone empty field is written as ""
+        and line.count(",") == len(cells) - 1
+        and '"' not in line
+        and "\n" not in line
+        and "\r" not in line
+    )
+
+
+def _csv_lines(
+    rows: Iterable[Mapping[str, Any]], cols: list[str] | tuple[str, ...], header: list | None
+) -> str:
+    r"""The CSV text of ``rows`` (header first unless ``header`` is ``[]``), as csv.writer.
+
+    The two common cells (str, float) are formatted inline, as :func:`_fmt` does (a call per
+    cell was most of the time of the campaign tables, ~10^5 cells). A row none of whose cells
+    needs quoting (no comma, quote or line break: what the checks on its joined line show)
+    is joined directly; any other row, and a header that needs quoting, go through
+    ``csv.writer`` (excel dialect, ``\n`` line ends): the same text, without the writer's
+    per-cell work on the ~10^5 plain cells.
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(cols)
-    # the two common cells (str, float) formatted inline, as _fmt does: a call per cell was
-    # most of the time of the campaign tables (~10^5 cells)
-    w.writerows(
-        [
+    out: list[str] = []
+    if header is None:
+        w.writerow(cols)
+        out.append(buf.getvalue()[:-1])
+        buf.seek(0)
+        buf.truncate()
+    else:
+        out.extend(header)
+    ncomma = len(cols) - 1
+    for r in rows:
+        cells = [
             v
             if (t := type(v)) is str
             else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
             for v in map(r.get, cols)
         ]
-        for r in rows
-    )
-    return buf.getvalue()
+        line = ",".join(cells)
+        if (
+            ncomma > 0
+            and line.count(",") == ncomma
+            and '"' not in line
+            and "\n" not in line
+            and "\r" not in line
+        ):
+            out.append(line)
+        else:  # a cell to quote (or a lone empty cell): the writer's own text
+            w.writerow(cells)
+            out.append(buf.getvalue()[:-1])
+            buf.seek(0)
+            buf.truncate()
+    out.append("")
+    return "\n".join(out)
 
 
 #: Rows formatted and written at a time: the CSV text of a large table is never held whole.
@@ -1014,9 +1060,9 @@ def _write_csv_if_changed(
                 block = list(itertools.islice(it, CSV_BLOCK_ROWS))
                 if not block and not first:
                     break
-                text = csv_text(block, cols)
-                if not first:
-                    text = text[text.index("\n") + 1 :]  # the header once
+                # the header once; the columns are fixed (no second pass over the block's keys)
+                header = ([",".join(cols)] if _plain_line(list(cols)) else None) if first else []
+                text = _csv_lines(block, cols, header)
                 first = False
                 fh.write(text)
                 if same:
