@@ -1131,16 +1131,17 @@ class _Fit:
         # — integers of grid steps, so the distinct values come from a presence table over
         # their range instead of a sort of all (2P)² of them
         jp = self._j_pts
-        both = np.stack([jp[:, None] - jp[None, :], jp[:, None] + jp[None, :]])
-        c = _w2_on_grid(e.fs_hz, e.n_total, e.delta, both)
-        rm, im, rp, ip = c[0].real, c[0].imag, c[1].real, c[1].imag
+        cm = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] - jp[None, :])
+        cp = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] + jp[None, :])
+        rm, im, rp, ip = cm.real, cm.imag, cp.real, cp.imag
         p = nu.size
-        base = np.empty((2 * p, 2 * p))  # [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]] / 2
+        # twice the correlation: [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]]; its half
+        # is taken of b (scaling by ½ is exact: the same bits as halving every entry first)
+        base = np.empty((2 * p, 2 * p))
         np.add(rm, rp, out=base[:p, :p])
         np.subtract(ip, im, out=base[:p, p:])
         np.add(im, ip, out=base[p:, :p])
         np.subtract(rm, rp, out=base[p:, p:])
-        base /= 2
         coef, q, designs = self._at_theta()
         nch = self.z.shape[1]
         # projected Jacobian of each channel's model with respect to the nonlinear parameters
@@ -1157,7 +1158,7 @@ class _Fit:
         # not to the (2P)² correlation matrix, and every channel in one product
         s = np.sqrt(np.concatenate([floor[:, band_of], floor[:, band_of]], axis=1))  # (c, 2P)
         sj = s[:, :, None] * jc  # (c, 2P, k)
-        b = np.einsum("cpi,cpj->ij", sj, base @ sj)
+        b = np.einsum("cpi,cpj->ij", sj, base @ sj) * 0.5
         try:
             ainv = np.linalg.inv(a)
         except np.linalg.LinAlgError:
