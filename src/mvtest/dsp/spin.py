@@ -628,8 +628,11 @@ class StreamingSpin:
         lo, hi = self.nominal_hz * (1 - self.search), self.nominal_hz * (1 + self.search)
         cand = lo + np.arange(int(math.ceil((hi - lo) / step)) + 1) * step
         teeth = np.rint(np.outer(cand, o) / self.delta).astype(np.int64)
-        pos = np.searchsorted(self.idx, teeth)
-        tooth = power[np.clip(pos, 0, self.idx.size - 1)]
+        # np.clip(np.searchsorted(idx, teeth), 0, size − 1) by a table over idx's span: the
+        # same positions (below and above the span the clipped ends are the table's ends), a
+        # gather instead of a binary search per tooth
+        span = np.searchsorted(self.idx, np.arange(self.idx[0], self.idx[-1] + 1))
+        tooth = power[span[np.clip(teeth - self.idx[0], 0, span.size - 1)]]
         # each band with a line worth the name scores the fraction of its strongest power
         # that the tooth lands on: ≤ 1 per order, so no single line outweighs the comb
         peak = np.stack([power[sel].max() for sel in self._band_sel])  # (set by _band_floor)
