@@ -197,10 +197,18 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     """
     xi = np.rint(x)
     xf = x - xi  # in [-1/2, 1/2]: sin(πu/2), cos(πu/2) keep relative precision near zeros
-    kk = j - xi.astype(np.int64)
+    xk = xi.astype(np.int64)
+    kk = j - xk
     u = kk - xf
     table = _half_angle_table(n)
-    if table is not None and kk.size and -2 * n <= kk.min() and kk.max() <= 2 * n:
+    # kk's range from its operands' (exact integers): two reductions of j and x, not of the
+    # broadcast product
+    if (
+        table is not None
+        and kk.size
+        and -2 * n <= np.min(j) - np.max(xk)
+        and np.max(j) - np.min(xk) <= 2 * n
+    ):
         half = table[kk + 2 * n] * np.exp(-1j * (np.pi / (2 * n)) * xf)  # e^{iθ/2}
         c0, s0 = half.real, half.imag
     else:
@@ -208,14 +216,15 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
         s0, c0 = np.sin(h), np.cos(h)
         half = c0 + 1j * s0
     e = _EXP4[kk & 3] * np.exp(0.5j * np.pi * xf)  # e^{−iπu/2} = cos(nθ/2) − i sin(nθ/2)
-    cn, sn = e.real, -e.imag
+    cn, msn = e.real, e.imag  # cos(nθ/2), −sin(nθ/2)
     # ½ D(θ) − ¼ (D(θ − a) + D(θ + a)), D the Dirichlet kernels, a = 2π/(n−1): they share the
     # phase e^{−i(n−1)θ/2} (a shift by a turns it by π, as it turns their numerators), and
     # with s = sin(a/2) the real factor reduces to ½ s² cos(θ/2) sin(θ/2 − nθ/2) /
     # (sin(θ/2) (sin²(θ/2) − s²))
     s2 = math.sin(math.pi / (n - 1)) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
-        amp = (0.5 * s2) * c0 * (cn * s0 - sn * c0) / (s0 * (s0 * s0 - s2))
+        # cn s0 − sn c0 as cn s0 + (−sn) c0: the same bits (negation is exact), one pass less
+        amp = (0.5 * s2) * c0 * (cn * s0 + msn * c0) / (s0 * (s0 * s0 - s2))
     near = np.abs(u) < _NEAR_STEPS
     amp[near] = 0.0
     out = e * half  # e^{−i(n−1)θ/2}
@@ -406,6 +415,10 @@ class StreamingSpin:
         self._y: np.ndarray | None = None
         self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
         self._band_sel: list[np.ndarray] | None = None
+        self._band_of: np.ndarray | None = None  # each grid point's band (the last it lies in)
+        self._power_ch: np.ndarray | None = None  # |y|² per channel and grid point
+        self._power: np.ndarray | None = None  # its channel sum
+        self._wsum2: float | None = None  # Σ w² of the record's window
         self._sum: np.ndarray | None = None
         self._sum2: np.ndarray | None = None
         self.n_samples = 0
@@ -485,6 +498,7 @@ class StreamingSpin:
             # the whole record at once: the half-bin grid is the 2N-point DFT of the windowed
             # record zero-padded to 2N, one real FFT per channel for every band
             self._y += np.fft.rfft(y, 2 * m, axis=-1)[:, self.idx]
+            self._power_ch = self._power = None
             return
         plan = self._plans.get(m)
         if plan is None:
@@ -496,6 +510,7 @@ class StreamingSpin:
         jj = self.idx.astype(np.int64)
         part *= np.exp(-2j * np.pi * ((jj * first) % self.two_n) / self.two_n)
         self._y += part
+        self._power_ch = self._power = None
 
     # -----------------------------------------------------------------------------------------
     def result(self) -> SpinEstimate:
@@ -550,6 +565,25 @@ class StreamingSpin:
             )
         return est
 
+    def _grid_power(self) -> tuple[np.ndarray, np.ndarray]:
+        """``|y|²`` per channel (channels, points) and its channel sum (points).
+
+        Computed once per estimate: the comb, every fit's floors and residual ratios ask.
+        """
+        if self._power is None:
+            self._power_ch = np.abs(self._y) ** 2
+            self._power = np.sum(self._power_ch, axis=0)
+        return self._power_ch, self._power
+
+    def _grid_band_of(self) -> np.ndarray:
+        """Each grid point's band: the index of the last band whose lower edge it reaches."""
+        if self._band_of is None:
+            band_of = np.zeros(self.nu.size, dtype=int)
+            for k, (a, _b) in enumerate(self.bands):
+                band_of[self.idx >= a] = k
+            self._band_of = band_of
+        return self._band_of
+
     def _band_floor(self, power: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
         """Median of ``power`` (..., points) over each order's band → (..., orders)."""
         if self._band_sel is None:  # the bands' grid points (fixed: computed once)
@@ -587,15 +621,18 @@ class StreamingSpin:
         return self._comb()
 
     def _comb(self) -> float:
-        power = np.sum(np.abs(self._y) ** 2, axis=0)
+        power = self._grid_power()[1]
         floor = np.maximum(self._band_floor(power), LINE_FLOOR * power.max())
         o = np.array(self.orders)
         step = self.delta / (2.0 * o.max())
         lo, hi = self.nominal_hz * (1 - self.search), self.nominal_hz * (1 + self.search)
         cand = lo + np.arange(int(math.ceil((hi - lo) / step)) + 1) * step
         teeth = np.rint(np.outer(cand, o) / self.delta).astype(np.int64)
-        pos = np.searchsorted(self.idx, teeth)
-        tooth = power[np.clip(pos, 0, self.idx.size - 1)]
+        # np.clip(np.searchsorted(idx, teeth), 0, size − 1) by a table over idx's span: the
+        # same positions (below and above the span the clipped ends are the table's ends), a
+        # gather instead of a binary search per tooth
+        span = np.searchsorted(self.idx, np.arange(self.idx[0], self.idx[-1] + 1))
+        tooth = power[span[np.clip(teeth - self.idx[0], 0, span.size - 1)]]
         # each band with a line worth the name scores the fraction of its strongest power
         # that the tooth lands on: ≤ 1 per order, so no single line outweighs the comb
         peak = np.stack([power[sel].max() for sel in self._band_sel])  # (set by _band_floor)
@@ -806,6 +843,13 @@ class _Fit:
     """Variable-projection least squares of the grid values around the lines (see module)."""
 
     _H = 1e-4  # finite-difference step of the nonlinear parameters (record bins)
+    #: A step of the solve below this (record bins) is taken without evaluating the model
+    #: there when the steps shrink fast enough that the next one, extrapolated geometrically
+    #: (step² / previous step), would be below the 1e-11 bins at which the solve stops anyway:
+    #: the fitted parameters are then those the evaluated step would have given, and the
+    #: projection, residual and sigma those of the last evaluated point, within this of the
+    #: optimum (sigma moves by ~1e-8 relative). It saves one of the ~4 evaluations of a fit.
+    _UNEVALUATED_STEP = 1e-8
 
     def __init__(
         self,
@@ -828,6 +872,7 @@ class _Fit:
         self._residual_cache: np.ndarray | None = None
         self._keep_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
+        self._medians_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._mean_pts: np.ndarray | None = None  # the mean's column at the fit's points
         self._nu_pts = est.nu[self.pts]
         self._j_pts = est.idx[self.pts]
@@ -836,6 +881,7 @@ class _Fit:
         theta = np.concatenate([[f0], np.asarray(extra, dtype=float)]) / est.df
         self.ok = True
         self._final = None
+        self._final_theta: np.ndarray | None = None  # where _final was evaluated
         if solve:
             theta = self._solve(theta)
         self.theta = theta
@@ -933,13 +979,16 @@ class _Fit:
         """(coef, Q, designs at θ ± h) at the fitted parameters (from the solve if it ran)."""
         if self._final is None:
             self._final = self._evaluate(self.theta)[2]
+            self._final_theta = self.theta
         return self._final
 
     def _solve(self, theta: np.ndarray) -> np.ndarray:
         r, j, final = self._evaluate(theta)
+        final_theta = theta
         cost = float(np.sum(r * r))
         lam = 1e-3
         converged = False
+        prev = math.inf  # the last accepted step's size (bins)
         for _ in range(60):
             g = j.T @ r.ravel()
             h = j.T @ j
@@ -947,23 +996,30 @@ class _Fit:
             for _ in range(12):
                 step = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-300), g)
                 step = np.clip(step, -0.5, 0.5)  # at most half a bin per iteration
-                if np.max(np.abs(step)) < 1e-11:
+                size = np.max(np.abs(step))
+                if size < 1e-11:
                     # converged: a step this small is not worth its evaluation (at the
                     # rounding floor of the cost, trials were rejected again and again until
                     # the damping had grown a millionfold: half the fit's work)
+                    converged = True
+                    break
+                if size < self._UNEVALUATED_STEP and size * size < 1e-11 * prev:
+                    # the last step: taken, not evaluated (the next would be below 1e-11)
+                    final_theta = theta
+                    theta = theta + step
                     converged = True
                     break
                 r_new, j_new, f_new = self._evaluate(theta + step)
                 c_new = float(np.sum(r_new * r_new))
                 if c_new <= cost:
                     theta, r, cost, improved = theta + step, r_new, c_new, True
-                    j, final = j_new, f_new
+                    j, final, final_theta, prev = j_new, f_new, theta, size
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
             if converged or not improved:
                 break
-        self._final = final
+        self._final, self._final_theta = final, final_theta
         return theta
 
     # --- after the fit ------------------------------------------------------------------------
@@ -972,15 +1028,14 @@ class _Fit:
         if self._residual_cache is None:
             e = self.e
             coef = self._at_theta()[0]
+            theta = self._final_theta  # the model where coef was fitted
             res = e._y.copy()
             # the model over the whole grid in blocks of points: the kernels of a long
             # record's grid (10^5 points × lines × shifts) would be hundreds of MB at once
             step = 8192
             for a in range(0, e.nu.size, step):
                 nu = e.nu[a : a + step]
-                m = (
-                    self._design(self.theta, nu, e.idx[a : a + step]) @ coef
-                )  # (2 × points, channels)
+                m = self._design(theta, nu, e.idx[a : a + step]) @ coef  # (2 × points, channels)
                 p = nu.size
                 res[:, a : a + step] -= (m[:p] + 1j * m[p:]).T
             self._residual_cache = res
@@ -1000,10 +1055,26 @@ class _Fit:
         sum for rows of channel sums, ``summed``): the rounding floor of exact data is no
         noise floor.
         """
-        peak = np.max(np.abs(self.e._y) ** 2, axis=-1, keepdims=True)
+        peak = np.max(self.e._grid_power()[0], axis=-1, keepdims=True)
         if summed:
             peak = np.sum(peak, axis=0, keepdims=True)
         return np.maximum(self.e._band_floor(res, self._keep()), rel * peak)
+
+    def _band_medians(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(residual power per channel, its channel sum, band medians), lines excluded.
+
+        The medians are rows (2 + channels, bands): of the channel-summed residual power, of
+        the data's channel-summed power (the residual ratio's two floors) and of each
+        channel's residual power (sigma's floors), from one pass over the bands (a row's
+        median is its own: the values :meth:`_floor` gives each set of rows alone).
+        """
+        if self._medians_cache is None:
+            e = self.e
+            res_ch = np.abs(self._residual_all()) ** 2
+            res = np.sum(res_ch, axis=0)
+            rows = np.concatenate([res[None], e._grid_power()[1][None], res_ch])
+            self._medians_cache = (res_ch, res, e._band_floor(rows, self._keep()))
+        return self._medians_cache
 
     def _residual_ratio(self) -> np.ndarray:
         """Channel-summed residual power over the floor, at every grid point.
@@ -1016,17 +1087,13 @@ class _Fit:
 
     def _residual_ratio_uncached(self) -> np.ndarray:
         e = self.e
-        res = np.sum(np.abs(self._residual_all()) ** 2, axis=0)
+        _res_ch, res, med = self._band_medians()
         # the lower of the residual's and the data's floor: a poor fit raises the first, the
-        # sidelobes of a very strong line the second
-        # (both floors from one pass over the bands: the rows' medians are the rows' own)
-        both = np.stack([res, np.sum(np.abs(e._y) ** 2, axis=0)])
-        fl = self._floor(both, LINE_FLOOR, summed=True)
+        # sidelobes of a very strong line the second (as _floor(…, summed=True) of both rows)
+        peak = np.sum(np.max(e._grid_power()[0], axis=-1, keepdims=True), axis=0, keepdims=True)
+        fl = np.maximum(med[:2], LINE_FLOOR * peak)
         floor = np.minimum(fl[0], fl[1])
-        band_of = np.zeros(e.nu.size, dtype=int)
-        for k, (a, _b) in enumerate(e.bands):
-            band_of[e.idx >= a] = k
-        return res / np.maximum(floor[band_of], 1e-300)
+        return res / np.maximum(floor[e._grid_band_of()], 1e-300)
 
     def contaminated(self, orders: Sequence[float]) -> bool:
         """Whether the window of any of ``orders`` holds a residual line (above ``DETECT_DB``)."""
@@ -1053,28 +1120,31 @@ class _Fit:
     def sigma(self) -> float:
         """1σ of f (Hz): sandwich covariance for white noise at each band's floor."""
         e = self.e
-        wsum2 = float(np.real(hann_dtft(0.0, e.fs_hz, e.n_total, power=2)))
+        if e._wsum2 is None:
+            e._wsum2 = float(np.real(hann_dtft(0.0, e.fs_hz, e.n_total, power=2)))
+        wsum2 = e._wsum2
         # per channel and band: noise variance of one sample, from the median residual power
-        floor = self._floor(np.abs(self._residual_all()) ** 2, 1e-24) / (math.log(2.0) * wsum2)
+        # (as _floor(|residual|², 1e-24), from the medians the residual ratio took)
+        peak = np.max(e._grid_power()[0], axis=-1, keepdims=True)
+        floor = np.maximum(self._band_medians()[2][2:], 1e-24 * peak) / (math.log(2.0) * wsum2)
         nu = e.nu[self.pts]
-        band_of = np.zeros(nu.size, dtype=int)
-        for k, (a, _b) in enumerate(e.bands):
-            band_of[e.idx[self.pts] >= a] = k
+        band_of = e._grid_band_of()[self.pts]
         # the correlations depend on ν_i ∓ ν_j only: evaluate the kernel once per distinct
         # value (the points sit on the half-bin grid, so most values repeat)
         # — integers of grid steps, so the distinct values come from a presence table over
         # their range instead of a sort of all (2P)² of them
         jp = self._j_pts
-        both = np.stack([jp[:, None] - jp[None, :], jp[:, None] + jp[None, :]])
-        c = _w2_on_grid(e.fs_hz, e.n_total, e.delta, both)
-        rm, im, rp, ip = c[0].real, c[0].imag, c[1].real, c[1].imag
+        cm = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] - jp[None, :])
+        cp = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] + jp[None, :])
+        rm, im, rp, ip = cm.real, cm.imag, cp.real, cp.imag
         p = nu.size
-        base = np.empty((2 * p, 2 * p))  # [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]] / 2
+        # twice the correlation: [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]]; its half
+        # is taken of b (scaling by ½ is exact: the same bits as halving every entry first)
+        base = np.empty((2 * p, 2 * p))
         np.add(rm, rp, out=base[:p, :p])
         np.subtract(ip, im, out=base[:p, p:])
         np.add(im, ip, out=base[p:, :p])
         np.subtract(rm, rp, out=base[p:, p:])
-        base /= 2
         coef, q, designs = self._at_theta()
         nch = self.z.shape[1]
         # projected Jacobian of each channel's model with respect to the nonlinear parameters
@@ -1091,7 +1161,7 @@ class _Fit:
         # not to the (2P)² correlation matrix, and every channel in one product
         s = np.sqrt(np.concatenate([floor[:, band_of], floor[:, band_of]], axis=1))  # (c, 2P)
         sj = s[:, :, None] * jc  # (c, 2P, k)
-        b = np.einsum("cpi,cpj->ij", sj, base @ sj)
+        b = np.einsum("cpi,cpj->ij", sj, base @ sj) * 0.5
         try:
             ainv = np.linalg.inv(a)
         except np.linalg.LinAlgError:
