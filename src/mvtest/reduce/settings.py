@@ -44,7 +44,9 @@ DEFAULT_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
 #: 6: a sweep's harmonics carry noise_amplitude and snr_db (its harmonic model, issue 12).
 #: 7: a long record's noise floor from non-overlapping Kaiser segments (noise_welch_plan), the
 #:    spin fit's Kaufman Jacobian (spin_hz moves at <= 3e-11 relative): cached results redone.
-ALGORITHM_VERSION = 7
+#: 8: the spin fit's last, tiny step taken without its evaluation (spin_hz <= 1.1e-13,
+#:    spin_sigma_hz <= 3.2e-8 relative): a re-reduce gives the fresh bytes.
+ALGORITHM_VERSION = 8
 
 
 @dataclass(frozen=True)
