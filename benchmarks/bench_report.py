@@ -8,8 +8,9 @@ Everything is timed as a whole process (interpreter start and imports included),
    (the README's command) on a fresh store: its wall time, and the time of each stage
    (ingest, reduce, identify, report) from a second fresh run that records the pipeline's
    progress events.
-2. ``mvtest report S --out R --model ...`` alone on the reduced store, and again with
-   ``--vector-pdf`` (report.pdf's figure pages drawn as vectors instead of the PNGs' pixels).
+2. ``mvtest report S --out R --model ...`` alone on the reduced store (report.pdf's figure
+   pages drawn as vectors, the default), and again with ``--raster-pdf`` (those pages the
+   PNGs' pixels).
 3. The bare baseline: a process that imports only matplotlib (Agg), numpy and pandas, reads
    the same reduced CSVs, draws as many simple line figures as the report drew (one line of
    200 points each, labelled axes) and saves each once to PNG.
@@ -191,7 +192,7 @@ def main() -> None:
         rep_cpu.append(CPU[-1])
         n_fig = sum(f["status"] == "ok" for f in json.loads(text)["figures"])
         shutil.rmtree(out, ignore_errors=True)
-        vec.append(_run([*cmd, *jobs, "--vector-pdf", "-q"])[0])
+        vec.append(_run([*cmd, *jobs, "--raster-pdf", "-q"])[0])
         vec_cpu.append(CPU[-1])
         bdir = work / f"baseline{k}"
         shutil.rmtree(bdir, ignore_errors=True)
@@ -206,7 +207,7 @@ def main() -> None:
         f"{n_fig} figures"
     )
     print(
-        f"report --vector-pdf: {statistics.median(vec):.2f} s wall, "
+        f"report --raster-pdf: {statistics.median(vec):.2f} s wall, "
         f"{statistics.median(vec_cpu):.2f} s CPU"
     )
     print(f"bare baseline (read CSVs, {n_fig} line figures, one PNG each): {b:.2f} s wall")
