@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import functools
 import hashlib
 import io
 import itertools
@@ -394,72 +395,201 @@ def _prepare_worker(pause: bool, dask_worker: Any = None) -> list[str]:
 
 
 class _DaskSession:
-    """A Dask client to ``address``, made in a background thread from the start of a reduce.
+    """A Dask client to ``address``, held by a helper process started with the reduce.
 
-    Importing ``distributed`` and connecting (a few tenths of a second) then overlap with the
-    options' checks and the listing of the runs, and the workers import mvtest's reduction
-    before their first batch (:func:`_prepare_worker`). :meth:`client` waits for the
-    connection and raises its error (``ReduceError``: no ``distributed``, scheduler not
-    reached); a reduction with nothing to reduce never asks, so never fails for it.
-    :meth:`close` resumes the workers' profilers and closes the client (a connection still
-    under way is closed by its thread when it completes).
+    The client lives in a child process (:func:`_dask_client_process`; forked where the
+    platform can): importing ``distributed`` (~0.25 s of CPU) and connecting then run on
+    another core, beside this process' listing of the runs, instead of taking turns with it
+    for the GIL as a thread of this process did; its event loop and, at the end, the
+    interpreter's teardown of ``distributed`` stay off this process as well (a local 2-worker
+    cluster: ~0.35 s less per reduce, benchmarks/bench_reduce.py ``--cases jobs``). The
+    batches go to it over a pipe and their results come back as the tasks finish.
+    :meth:`client` waits for the connection and raises its error (``ReduceError``: no
+    ``distributed``, scheduler not reached); a reduction with nothing to reduce never asks,
+    so never fails for it. :meth:`close` has the workers' profilers resumed and the client
+    closed; the helper dies with this process.
     """
 
     def __init__(self, address: str):
+        import multiprocessing as mp
+
         self.address = address
-        self._client: Any = None
+        self.n_workers = 0
         self._error: BaseException | None = None
-        self._closed = False
-        self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._connect, name="mvtest-dask", daemon=True)
-        self._thread.start()
-
-    def _connect(self) -> None:
-        try:
-            from distributed import Client
-        except ImportError:
-            self._error = ReduceError(
-                "--scheduler needs dask.distributed (pip install 'mvtest[dask]')"
+        self._ready = self._finished = False
+        self._conn, child = mp.Pipe()
+        args = (address, child, os.getpid(), DASK_CONNECT_TIMEOUT_S, DASK_PAUSE_PROFILER)
+        self._proc: Any
+        if _fork_is_safe():
+            self._proc = mp.get_context("fork").Process(
+                target=_dask_client_process, args=(*args, True), name="mvtest-dask", daemon=True
             )
-            return
-        try:
-            client = Client(self.address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
-        except (OSError, TimeoutError) as exc:
-            self._error = ReduceError(f"cannot reach the Dask scheduler {self.address}: {exc}")
-            return
-        except BaseException as exc:  # e.g. a malformed address: raised where it is used
-            self._error = exc
-            return
-        with self._lock:
-            if self._closed:  # the reduce ended meanwhile
-                client.close()
-                return
-            self._client = client
-        with contextlib.suppress(Exception):  # an unprepared worker still runs the tasks
-            client.run(_prepare_worker, DASK_PAUSE_PROFILER)
+            self._proc.start()
+            child.close()
+        else:  # the same helper as a thread of this process (``distributed`` imported already)
+            self._proc = threading.Thread(
+                target=_dask_client_process, args=(*args, False), name="mvtest-dask", daemon=True
+            )
+            self._proc.start()
 
-    def client(self) -> Any:
-        """The connected client (waits for the connection); raises its error."""
-        self._thread.join()
+    def client(self) -> _DaskSession:
+        """The session, once connected (waits for the connection); raises its error."""
+        if not self._ready and self._error is None:
+            try:
+                msg = self._conn.recv()
+            except (EOFError, OSError):
+                msg = ("error", ReduceError(f"Dask client for {self.address} ended unexpectedly"))
+            if msg[0] == "ready":
+                self._ready, self.n_workers = True, int(msg[1])
+            else:
+                self._error = msg[1]
         if self._error is not None:
             raise self._error
-        return self._client
+        return self
+
+    def map(
+        self, keys: list[str], root: str, items: list[Any], kwargs: dict[str, Any]
+    ) -> Iterator[Any]:
+        """The results of ``_task_batch(root, batch, **kwargs)``, batch by batch as they end.
+
+        Each batch of ``items`` is a task named by its ``keys`` entry.
+        """
+        self._conn.send(("map", keys, root, items, kwargs))
+        for _ in keys:
+            kind, value = self._conn.recv()
+            if kind == "raise":
+                raise value
+            yield value
+
+    def finish(self) -> None:
+        """Ask the helper to resume the profilers and close the client; do not wait."""
+        if not self._finished:
+            self._finished = True
+            with contextlib.suppress(OSError, ValueError):
+                self._conn.send(("close",))  # a batch under way: the helper stops after it
 
     def close(self) -> None:
-        """Resume the workers' profilers and close the client (idempotent)."""
-        with self._lock:
-            self._closed = True
-            connected = self._client is not None
-        if not connected:
-            return  # not connected (yet): the thread closes a late connection itself
-        self._thread.join()  # the workers' preparation (quick) is over
-        client, self._client = self._client, None
+        """:meth:`finish`, and wait for the helper to end (idempotent)."""
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
         try:
-            if DASK_PAUSE_PROFILER:
+            self.finish()
+            proc.join(DASK_CLOSE_TIMEOUT_S)
+        finally:
+            if proc.is_alive() and hasattr(proc, "kill"):
+                # e.g. a long batch under way: the scheduler drops a lost client's tasks
+                proc.kill()
+                proc.join()
+            self._conn.close()
+
+
+def _fork_is_safe() -> bool:
+    """Whether the Dask client's helper can be a forked child of this process.
+
+    Linux only (fork is the platform's way there), and only from a process without other
+    threads and without ``distributed`` loaded: a fork copies its event loops and pools
+    without their threads. Otherwise the helper is a thread (``distributed`` imported
+    already costs nothing to import again).
+    """
+    import sys
+
+    return (
+        sys.platform.startswith("linux")
+        and threading.active_count() == 1
+        and "distributed" not in sys.modules
+    )
+
+
+#: Seconds :meth:`_DaskSession.close` waits for the client's helper to finish (after that it
+#: is killed: the scheduler releases its queued tasks; a paused profiler stays paused).
+DASK_CLOSE_TIMEOUT_S = 10.0
+
+
+def _send_exc(conn: Any, tag: str, exc: BaseException) -> None:
+    """Send ``(tag, exc)``; an exception that does not pickle goes as a ReduceError."""
+    import pickle
+
+    try:
+        conn.send((tag, exc))
+    except (pickle.PicklingError, TypeError, AttributeError):
+        conn.send((tag, ReduceError(f"Dask: {type(exc).__name__}: {exc}")))
+
+
+def _dask_client_process(
+    address: str, conn: Any, parent_pid: int, timeout_s: float, pause: bool, child: bool
+) -> None:
+    """The client's helper (:class:`_DaskSession`): connect, then run the batches it is sent.
+
+    ``child``: a forked process (dies with ``parent_pid``, ignores Ctrl-C: the reducing
+    process handles it and closes the session); else a thread of the reducing process.
+    """
+    if child:
+        _die_with_parent(parent_pid)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        client = _dask_connect(address, timeout_s)
+    except BaseException as exc:  # e.g. a malformed address: raised where it is used
+        _send_exc(conn, "error", exc)
+        if not child:
+            conn.close()
+        return
+    try:
+        with contextlib.suppress(Exception):  # an unprepared worker still runs the tasks
+            client.run(_prepare_worker, pause)
+        conn.send(("ready", len(client.scheduler_info().get("workers", {}))))
+        _dask_serve(client, conn)
+    finally:
+        try:
+            if pause:
                 with contextlib.suppress(Exception):
                     client.run(_prepare_worker, False)
         finally:
             client.close()
+            if not child:
+                conn.close()
+
+
+def _dask_connect(address: str, timeout_s: float) -> Any:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ReduceError(
+            "--scheduler needs dask.distributed (pip install 'mvtest[dask]')"
+        ) from None
+    try:
+        return Client(address, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError) as exc:
+        raise ReduceError(f"cannot reach the Dask scheduler {address}: {exc}") from None
+
+
+def _dask_serve(client: Any, conn: Any) -> None:
+    """Run each ``("map", keys, root, items, kwargs)`` received; send each batch's results."""
+    from distributed import as_completed
+
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return  # the reducing process is gone
+        if msg[0] != "map":
+            return  # "close"
+        _, keys, root, items, shared = msg
+        # one graph for all the batches (Client.map): one message and one scheduler update
+        # instead of one per batch; the shared arguments ride once in the function
+        futures = client.map(
+            functools.partial(_task_batch, root, **shared), items, key=keys, pure=False
+        )
+        done = as_completed(futures, with_results=True, raise_errors=False)
+        del futures
+        for fut, res in done:
+            if fut.status == "error":  # res: the task's (type, exception, traceback)
+                _send_exc(conn, "raise", res[1])
+                return
+            fut.release()  # a batch consumed is released: the workers do not hold every result
+            conn.send(("result", res))
+            if conn.poll():  # closed meanwhile (an interrupt): the batches left are dropped
+                return
 
 
 def _cached(
@@ -532,30 +662,17 @@ def _execute(
     if not todo:
         return
     if scheduler is not None:
-        from distributed import as_completed as dask_completed  # imported by the session
-
-        client = scheduler.client()  # the connection (made meanwhile), or its error
-        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        futures = [
-            client.submit(
-                _task_batch,
-                str(root),
-                [(rid, chunks[rid], fps[rid]) for rid in batch],
-                settings,
-                dict(rig),
-                run_hash,
-                key=f"mvtest-reduce-{batch[0]}-{len(batch)}-{os.getpid()}",
-                pure=False,
-            )
-            for batch in _batches(todo, n_workers)
-        ]
-        # results fetched in the background as batches finish (not one blocking round trip
-        # each); a batch consumed is released, so the workers do not hold every result
-        done = dask_completed(futures, with_results=True)
-        del futures
-        for fut, batch_results in done:
-            fut.release()
+        session = scheduler.client()  # the connection (made meanwhile), or its error
+        batches = _batches(todo, max(1, session.n_workers))
+        # results as the batches finish; a batch consumed is released on the cluster
+        for batch_results in session.map(
+            [f"mvtest-reduce-{b[0]}-{len(b)}-{os.getpid()}" for b in batches],
+            str(root),
+            [[(rid, chunks[rid], fps[rid]) for rid in batch] for batch in batches],
+            {"settings": settings, "rig": dict(rig), "run_hash": run_hash},
+        ):
             yield from batch_results
+        session.finish()  # the helper closes the client while this process writes the tables
         return
     if jobs <= 1 or len(todo) == 1:
         try:
