@@ -10,8 +10,9 @@ which case nothing is written.
 
 Execution: ``jobs=1`` reduces in this process; ``jobs>1`` sends batches of consecutive runs
 (:func:`_batches`) to a process pool; ``scheduler`` sends the same batches as tasks to a Dask
-distributed scheduler (workers must see the store's path). The results are the same in every
-mode: a run's reduction depends on nothing but its data, the rig and the settings. Each task
+distributed scheduler (workers must see the store's path), through a client held by a helper
+process (:class:`_DaskSession`). The results are the same in every mode: a run's reduction
+depends on nothing but its data, the rig and the settings. Each task
 writes its runs' result files (atomically) and returns the rows only; this process writes the
 campaign tables (above :data:`SPILL_MIN_RUNS` runs, from rows spilled to a temporary file).
 Pool workers die with this process. Runs above :data:`STREAM_THRESHOLD_BYTES` are streamed by
