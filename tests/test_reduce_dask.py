@@ -158,15 +158,20 @@ def test_fork_is_safe_only_alone_and_without_distributed(monkeypatch):
 
 
 _UNREACHABLE = """
-import sys
+import sys, time
 import mvtest.reduce.pipeline as P
 from mvtest.errors import ReduceError
-P.DASK_CONNECT_TIMEOUT_S = 1.0
+P.DASK_CONNECT_TIMEOUT_S = 5.0
 assert P._fork_is_safe()
 try:
     P.reduce_store(sys.argv[1], scheduler="tcp://127.0.0.1:9")
 except ReduceError as exc:
     print("ReduceError:", exc)
+# every run cached: the scheduler is never needed, so neither waited for nor an error
+P.reduce_store(sys.argv[1])
+t = time.perf_counter()
+s = P.reduce_store(sys.argv[1], scheduler="tcp://127.0.0.1:9")
+print("no-op", s.runs_reduced, s.runs_unchanged, time.perf_counter() - t < P.DASK_CONNECT_TIMEOUT_S)
 """
 
 
@@ -186,7 +191,9 @@ def test_an_unreachable_scheduler_is_one_line_from_either_helper(campaign, tmp_p
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert proc.stdout.startswith("ReduceError: cannot reach the Dask scheduler tcp://127.0.0.1:9")
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("ReduceError: cannot reach the Dask scheduler tcp://127.0.0.1:9")
+    assert lines[1] == "no-op 0 10 True"
     # the same from the helper thread, asked twice: the same error
     monkeypatch.setattr(P, "DASK_CONNECT_TIMEOUT_S", 1.0)
     monkeypatch.setattr(P, "_fork_is_safe", lambda: False)

@@ -470,18 +470,24 @@ class _DaskSession:
                 self._conn.send(("close",))  # a batch under way: the helper stops after it
 
     def close(self) -> None:
-        """:meth:`finish`, and wait for the helper to end (idempotent)."""
+        """:meth:`finish`, and wait for the helper to end (idempotent).
+
+        A helper still connecting (the session was never asked for its client: nothing to
+        reduce) is not waited for: it ends by itself once connected (the closed pipe), with
+        the profilers resumed and its client closed.
+        """
         proc, self._proc = self._proc, None
         if proc is None:
             return
         try:
             self.finish()
-            proc.join(DASK_CLOSE_TIMEOUT_S)
+            if self._ready:
+                proc.join(DASK_CLOSE_TIMEOUT_S)
+                if proc.is_alive() and hasattr(proc, "kill"):
+                    # e.g. a long batch under way: the scheduler drops a lost client's tasks
+                    proc.kill()
+                    proc.join()
         finally:
-            if proc.is_alive() and hasattr(proc, "kill"):
-                # e.g. a long batch under way: the scheduler drops a lost client's tasks
-                proc.kill()
-                proc.join()
             self._conn.close()
 
 
@@ -538,8 +544,9 @@ def _dask_client_process(
     try:
         with contextlib.suppress(Exception):  # an unprepared worker still runs the tasks
             client.run(_prepare_worker, pause)
-        conn.send(("ready", len(client.scheduler_info().get("workers", {}))))
-        _dask_serve(client, conn)
+        with contextlib.suppress(OSError):  # OSError: the reduce ended meanwhile
+            conn.send(("ready", len(client.scheduler_info().get("workers", {}))))
+            _dask_serve(client, conn)
     finally:
         try:
             if pause:
