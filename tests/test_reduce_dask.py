@@ -204,3 +204,55 @@ def test_an_unreachable_scheduler_is_one_line_from_either_helper(campaign, tmp_p
                 session.client()
     finally:
         session.close()
+
+
+@pytest.mark.slow
+def test_a_helper_gone_before_the_batches_is_one_line(campaign, cluster, monkeypatch):
+    # the helper ended (here: told to close before any batch): the reduce says so, it does
+    # not hang on the pipe nor raise a bare EOFError
+    pristine, _serial = campaign
+    monkeypatch.setattr(P, "_fork_is_safe", lambda: False)
+    session = P._DaskSession(cluster.scheduler_address)
+    try:
+        session.client()
+        session.finish()
+        session._proc.join(30)
+        assert not session._proc.is_alive()
+        with pytest.raises(ReduceError, match="ended before the batches did"):
+            list(
+                session.map(
+                    ["mvtest-test-gone-1"],
+                    str(pristine),
+                    [[("s00", None, None)]],
+                    {"settings": SYSTEM, "rig": {}, "run_hash": None},
+                )
+            )
+    finally:
+        session.close()
+
+
+def test_a_cancelled_task_is_a_reduce_error_not_a_result(monkeypatch):
+    # a batch whose worker or scheduler was lost is cancelled: it has no rows to give, and
+    # the helper says which one instead of passing its (empty) outcome on as results
+    import multiprocessing as mp
+
+    import distributed
+
+    class Fut:
+        key, status = "mvtest-reduce-s00-1-1", "cancelled"
+
+        def release(self):
+            raise AssertionError("a cancelled batch is not consumed as a result")
+
+    class Client:
+        def map(self, *a, **k):
+            return [Fut()]
+
+    monkeypatch.setattr(distributed, "as_completed", lambda futs, **kw: [(f, None) for f in futs])
+    ours, theirs = mp.Pipe()
+    ours.send(("map", ["mvtest-reduce-s00-1-1"], "/store", [[("s00", None, None)]], {}))
+    P._dask_serve(Client(), theirs)
+    kind, exc = ours.recv()
+    assert kind == "raise" and isinstance(exc, ReduceError)
+    with pytest.raises(ReduceError, match="Dask task mvtest-reduce-s00-1-1 cancelled: no result"):
+        raise exc

@@ -455,12 +455,25 @@ class _DaskSession:
 
         Each batch of ``items`` is a task named by its ``keys`` entry.
         """
-        self._conn.send(("map", keys, root, items, kwargs))
-        for _ in keys:
-            kind, value = self._conn.recv()
+        for _ in self._send_map(keys, root, items, kwargs):
+            try:
+                kind, value = self._conn.recv()
+            except (EOFError, OSError):
+                raise ReduceError(
+                    f"the Dask client for {self.address} ended before the batches did"
+                ) from None
             if kind == "raise":
                 raise value
             yield value
+
+    def _send_map(self, keys: list[str], *args: Any) -> list[str]:
+        try:
+            self._conn.send(("map", keys, *args))
+        except OSError:
+            raise ReduceError(
+                f"the Dask client for {self.address} ended before the batches did"
+            ) from None
+        return keys
 
     def finish(self) -> None:
         """Ask the helper to resume the profilers and close the client; do not wait."""
@@ -544,9 +557,15 @@ def _dask_client_process(
     try:
         with contextlib.suppress(Exception):  # an unprepared worker still runs the tasks
             client.run(_prepare_worker, pause)
-        with contextlib.suppress(OSError):  # OSError: the reduce ended meanwhile
+        try:
             conn.send(("ready", len(client.scheduler_info().get("workers", {}))))
+        except OSError:
+            return  # the reduce ended meanwhile
+        try:
             _dask_serve(client, conn)
+        except Exception as exc:  # e.g. the scheduler lost: the reduce raises it
+            with contextlib.suppress(OSError):
+                _send_exc(conn, "raise", exc)
     finally:
         try:
             if pause:
@@ -591,8 +610,15 @@ def _dask_serve(client: Any, conn: Any) -> None:
         done = as_completed(futures, with_results=True, raise_errors=False)
         del futures
         for fut, res in done:
-            if fut.status == "error":  # res: the task's (type, exception, traceback)
-                _send_exc(conn, "raise", res[1])
+            if fut.status != "finished":
+                # an error: res is the task's (type, exception, traceback); a cancelled task
+                # (its worker or the scheduler lost) has no result to give
+                exc = res[1] if fut.status == "error" and isinstance(res, tuple) else None
+                _send_exc(
+                    conn,
+                    "raise",
+                    exc or ReduceError(f"Dask task {fut.key} {fut.status}: no result"),
+                )
                 return
             fut.release()  # a batch consumed is released: the workers do not hold every result
             conn.send(("result", res))
