@@ -403,7 +403,7 @@ class _DaskSession:
     another core, beside this process' listing of the runs, instead of taking turns with it
     for the GIL as a thread of this process did; its event loop and, at the end, the
     interpreter's teardown of ``distributed`` stay off this process as well (a local 2-worker
-    cluster: ~0.35 s less per reduce, benchmarks/bench_reduce.py ``--cases jobs``). The
+    cluster, 300 runs of 10 s: 4.24 s -> 3.64 s per reduce, docs/reduced.md). The
     batches go to it over a pipe and their results come back as the tasks finish.
     :meth:`client` waits for the connection and raises its error (``ReduceError``: no
     ``distributed``, scheduler not reached); a reduction with nothing to reduce never asks,
