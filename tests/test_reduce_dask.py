@@ -77,22 +77,28 @@ print(json.dumps({
 """
 
 
+def _fresh_process(script: str, *args: object, timeout: float) -> subprocess.CompletedProcess:
+    """``script`` run by a fresh interpreter (no ``distributed`` imported, one thread), with
+    the sources under test first on its path."""
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]),
+    }
+    return subprocess.run(
+        [sys.executable, "-c", script, *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+    )
+
+
 @pytest.mark.slow
 def test_forked_helper_from_a_fresh_process_gives_the_serial_bytes(campaign, cluster, tmp_path):
     pristine, serial = campaign
     dst = tmp_path / "fresh"
     shutil.copytree(pristine, dst)
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]),
-    }
-    proc = subprocess.run(
-        [sys.executable, "-c", _FRESH, str(dst), cluster.scheduler_address],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-    )
+    proc = _fresh_process(_FRESH, dst, cluster.scheduler_address, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["forked"] is True
@@ -179,17 +185,7 @@ def test_an_unreachable_scheduler_is_one_line_from_either_helper(campaign, tmp_p
     pristine, _serial = campaign
     dst = tmp_path / "unreachable"
     shutil.copytree(pristine, dst)
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]),
-    }
-    proc = subprocess.run(
-        [sys.executable, "-c", _UNREACHABLE, str(dst)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=120,
-    )
+    proc = _fresh_process(_UNREACHABLE, dst, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = proc.stdout.splitlines()
     assert lines[0].startswith("ReduceError: cannot reach the Dask scheduler tcp://127.0.0.1:9")
