@@ -872,7 +872,7 @@ class _Fit:
         self._residual_cache: np.ndarray | None = None
         self._keep_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
-        self._medians_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._medians_cache: tuple[np.ndarray, np.ndarray] | None = None
         self._mean_pts: np.ndarray | None = None  # the mean's column at the fit's points
         self._nu_pts = est.nu[self.pts]
         self._j_pts = est.idx[self.pts]
@@ -1048,32 +1048,31 @@ class _Fit:
             self._keep_cache = dist > _FLOOR_EXCLUDE_BINS * self.e.df
         return self._keep_cache
 
-    def _floor(self, res: np.ndarray, rel: float, *, summed: bool = False) -> np.ndarray:
-        """Median residual power (..., points) per band, lines excluded → (..., bands).
+    def _floored(self, medians: np.ndarray, rel: float, *, summed: bool = False) -> np.ndarray:
+        """Band medians (..., bands) bounded below by ``rel`` times the peak grid power.
 
-        Bounded below by ``rel`` times the peak grid power (of the channel, or of the channel
-        sum for rows of channel sums, ``summed``): the rounding floor of exact data is no
-        noise floor.
+        The peak of the channel, or of the channel sum for rows of channel sums (``summed``):
+        the rounding floor of exact data is no noise floor.
         """
         peak = np.max(self.e._grid_power()[0], axis=-1, keepdims=True)
         if summed:
             peak = np.sum(peak, axis=0, keepdims=True)
-        return np.maximum(self.e._band_floor(res, self._keep()), rel * peak)
+        return np.maximum(medians, rel * peak)
 
-    def _band_medians(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(residual power per channel, its channel sum, band medians), lines excluded.
+    def _band_medians(self) -> tuple[np.ndarray, np.ndarray]:
+        """(channel-summed residual power, band medians), lines excluded.
 
         The medians are rows (2 + channels, bands): of the channel-summed residual power, of
         the data's channel-summed power (the residual ratio's two floors) and of each
         channel's residual power (sigma's floors), from one pass over the bands (a row's
-        median is its own: the values :meth:`_floor` gives each set of rows alone).
+        median is its own: the values each set of rows would give alone).
         """
         if self._medians_cache is None:
             e = self.e
             res_ch = np.abs(self._residual_all()) ** 2
             res = np.sum(res_ch, axis=0)
             rows = np.concatenate([res[None], e._grid_power()[1][None], res_ch])
-            self._medians_cache = (res_ch, res, e._band_floor(rows, self._keep()))
+            self._medians_cache = (res, e._band_floor(rows, self._keep()))
         return self._medians_cache
 
     def _residual_ratio(self) -> np.ndarray:
@@ -1087,11 +1086,10 @@ class _Fit:
 
     def _residual_ratio_uncached(self) -> np.ndarray:
         e = self.e
-        _res_ch, res, med = self._band_medians()
+        res, med = self._band_medians()
         # the lower of the residual's and the data's floor: a poor fit raises the first, the
-        # sidelobes of a very strong line the second (as _floor(…, summed=True) of both rows)
-        peak = np.sum(np.max(e._grid_power()[0], axis=-1, keepdims=True), axis=0, keepdims=True)
-        fl = np.maximum(med[:2], LINE_FLOOR * peak)
+        # sidelobes of a very strong line the second
+        fl = self._floored(med[:2], LINE_FLOOR, summed=True)
         floor = np.minimum(fl[0], fl[1])
         return res / np.maximum(floor[e._grid_band_of()], 1e-300)
 
@@ -1124,9 +1122,8 @@ class _Fit:
             e._wsum2 = float(np.real(hann_dtft(0.0, e.fs_hz, e.n_total, power=2)))
         wsum2 = e._wsum2
         # per channel and band: noise variance of one sample, from the median residual power
-        # (as _floor(|residual|², 1e-24), from the medians the residual ratio took)
-        peak = np.max(e._grid_power()[0], axis=-1, keepdims=True)
-        floor = np.maximum(self._band_medians()[2][2:], 1e-24 * peak) / (math.log(2.0) * wsum2)
+        # (from the medians the residual ratio took)
+        floor = self._floored(self._band_medians()[1][2:], 1e-24) / (math.log(2.0) * wsum2)
         nu = e.nu[self.pts]
         band_of = e._grid_band_of()[self.pts]
         # the correlations depend on ν_i ∓ ν_j only: evaluate the kernel once per distinct

@@ -179,7 +179,7 @@ def add_image(
         A one-page PDF as matplotlib writes it (its resources hold an ``/XObject`` dict).
     image : (int, int, bytes)
         ``(width_px, height_px, data)``, data the RGB rows (top row first) as a PNG's image
-        data holds them (:func:`mvtest.report.rasterpdf.png_image_data`).
+        data holds them (:func:`mvtest.report.rasterpdf.rgb_image_data`).
     rect_pt : (float, float, float, float)
         ``(x, y, width, height)`` of the image on the page, points from its lower left.
     name : str

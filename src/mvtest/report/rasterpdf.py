@@ -77,22 +77,30 @@ def rgb_image_data(rgb: np.ndarray, level: int = 6) -> bytes:
 def rgb_png(rgb: np.ndarray, dpi: float, text: dict[str, str] | None = None) -> bytes:
     """An 8-bit RGB PNG of ``rgb`` (height, width, 3) uint8, with its dpi and text chunks.
 
+    :func:`image_png` of :func:`rgb_image_data`.
+    """
+    return image_png(rgb.shape[1], rgb.shape[0], rgb_image_data(rgb), dpi, text)
+
+
+def image_png(
+    width: int, height: int, data: bytes, dpi: float, text: dict[str, str] | None = None
+) -> bytes:
+    """The 8-bit RGB PNG whose image data is ``data`` (:func:`rgb_image_data`).
+
     The chunks Pillow writes for ``savefig``: IHDR, the text (``tEXt``, Latin-1), the
-    resolution (``pHYs``, pixels per metre rounded as Pillow rounds them), one IDAT
-    (:func:`rgb_image_data`), IEND.
+    resolution (``pHYs``, pixels per metre rounded as Pillow rounds them), one IDAT, IEND.
     """
 
     def chunk(kind: bytes, body: bytes) -> bytes:
         crc = zlib.crc32(body, zlib.crc32(kind))
         return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", crc)
 
-    h, w, _ = rgb.shape
     ppm = int(dpi / 0.0254 + 0.5)
-    parts = [_PNG_SIGNATURE, chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))]
+    parts = [_PNG_SIGNATURE, chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))]
     for k, v in (text or {}).items():
         parts.append(chunk(b"tEXt", k.encode("latin-1") + b"\0" + v.encode("latin-1")))
     parts.append(chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)))
-    parts.append(chunk(b"IDAT", rgb_image_data(rgb)))
+    parts.append(chunk(b"IDAT", data))
     parts.append(chunk(b"IEND", b""))
     return b"".join(parts)
 

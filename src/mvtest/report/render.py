@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from mvtest.report.figures import FigureResult
-from mvtest.report.rasterpdf import png_image_data, rgb_image_data, rgb_png
+from mvtest.report.rasterpdf import image_png, rgb_image_data
 from mvtest.report.style import DPI_EMBED, DPI_FILE, freeze_layout, lay_out, save_figure
 
 
@@ -48,7 +48,7 @@ class Rendered:
     page : tuple of (int, int, int, bytes)
         ``(width_px, height_px, dpi, data)``: the figure's page of the combined PDF, the
         pixels of its :data:`~mvtest.report.style.DPI_FILE` PNG on white; ``data`` the RGB
-        rows as a PNG holds them (:func:`mvtest.report.rasterpdf.png_image_data`), most
+        rows as a PNG holds them (:func:`mvtest.report.rasterpdf.rgb_image_data`), most
         often the PNG's own image data.
     doc_page : bytes or None
         The figure's page of ``report.pdf`` (a one-page PDF), when a document was given.
@@ -91,8 +91,8 @@ def _draw_png(fig, dpi: float) -> tuple[bytes, tuple[int, int, int, bytes]]:  # 
     """Draw ``fig`` at ``dpi``: its PNG, and its page of the PDFs (see :class:`Rendered`).
 
     A report figure is opaque, so its PNG is RGB (the pixels matplotlib's RGBA PNG holds, the
-    alpha channel all 255 left out; :func:`mvtest.report.rasterpdf.rgb_png`), and the PNG's
-    own image data is the page's image (:func:`mvtest.report.rasterpdf.png_image_data`: no
+    alpha channel all 255 left out; :func:`mvtest.report.rasterpdf.image_png`), and the PNG's
+    own image data is the page's image (:func:`mvtest.report.rasterpdf.rgb_image_data`: no
     second compression). A figure with transparent pixels keeps an RGBA PNG (Pillow); its
     page is the pixels composited on white.
     """
@@ -102,14 +102,14 @@ def _draw_png(fig, dpi: float) -> tuple[bytes, tuple[int, int, int, bytes]]:  # 
     if rgba.nbytes != raw.tell():  # the canvas holds another size: never after that draw
         raise RuntimeError(f"canvas {rgba.shape} is not the figure drawn at {dpi} dpi")
     alpha = rgba[..., 3:4]
+    h, w = rgba.shape[:2]
     if alpha.min() == 255:
-        png = rgb_png(rgba[..., :3], dpi, {"Software": "mvtest report"})
-        w, h, data = png_image_data(png)
-        return png, (w, h, int(dpi), data)
+        data = rgb_image_data(rgba[..., :3])  # the PNG's image data and the page's image
+        return image_png(w, h, data, dpi, {"Software": "mvtest report"}), (w, h, int(dpi), data)
     png = _rgba_png(np.ascontiguousarray(rgba), dpi)
     a = alpha.astype(np.uint16)  # "over" a white page, rounded
     rgb = ((rgba[..., :3] * a + 255 * (255 - a) + 127) // 255).astype(np.uint8)
-    return png, (rgb.shape[1], rgb.shape[0], int(dpi), rgb_image_data(rgb))
+    return png, (w, h, int(dpi), rgb_image_data(rgb))
 
 
 def render_figure(
