@@ -455,7 +455,13 @@ class _DaskSession:
 
         Each batch of ``items`` is a task named by its ``keys`` entry.
         """
-        for _ in self._send_map(keys, root, items, kwargs):
+        try:
+            self._conn.send(("map", keys, root, items, kwargs))
+        except OSError:
+            raise ReduceError(
+                f"the Dask client for {self.address} ended before the batches did"
+            ) from None
+        for _ in keys:  # one message per batch
             try:
                 kind, value = self._conn.recv()
             except (EOFError, OSError):
@@ -465,15 +471,6 @@ class _DaskSession:
             if kind == "raise":
                 raise value
             yield value
-
-    def _send_map(self, keys: list[str], *args: Any) -> list[str]:
-        try:
-            self._conn.send(("map", keys, *args))
-        except OSError:
-            raise ReduceError(
-                f"the Dask client for {self.address} ended before the batches did"
-            ) from None
-        return keys
 
     def finish(self) -> None:
         """Ask the helper to resume the profilers and close the client; do not wait."""
@@ -1115,65 +1112,52 @@ def csv_text(
     last = [c for c in appended if c in present and c not in columns]
     extra = sorted(present - set(columns) - set(last))
     cols = list(columns) + extra + last
-    return _csv_lines(rows, cols, [",".join(cols)] if _plain_line(cols) else None)
-
-
-def _plain_line(cells: list[str]) -> bool:
-    """Whether csv.writer would write ``cells`` joined by commas as they are (no quoting)."""
-    line = ",".join(cells)
-    return (
-        len(cells) > 1  # a lone empty field is written as ""
-        and line.count(",") == len(cells) - 1
-        and '"' not in line
-        and "\n" not in line
-        and "\r" not in line
-    )
+    return _csv_lines(rows, cols, header=True)
 
 
 def _csv_lines(
-    rows: Iterable[Mapping[str, Any]], cols: list[str] | tuple[str, ...], header: list | None
+    rows: Iterable[Mapping[str, Any]], cols: list[str] | tuple[str, ...], *, header: bool
 ) -> str:
-    r"""The CSV text of ``rows`` (header first unless ``header`` is ``[]``), as csv.writer.
+    r"""The CSV text of ``rows`` (the ``cols`` header line first if ``header``), as csv.writer.
 
     The two common cells (str, float) are formatted inline, as :func:`_fmt` does (a call per
-    cell was most of the time of the campaign tables, ~10^5 cells). A row none of whose cells
-    needs quoting (no comma, quote or line break: what the checks on its joined line show)
-    is joined directly; any other row, and a header that needs quoting, go through
-    ``csv.writer`` (excel dialect, ``\n`` line ends): the same text, without the writer's
-    per-cell work on the ~10^5 plain cells.
+    cell was most of the time of the campaign tables, ~10^5 cells). A line none of whose cells
+    needs quoting (no comma, quote or line break: what the checks on its joined text show)
+    is joined directly; any other line goes through ``csv.writer`` (excel dialect, ``\n``
+    line ends): the same text, without the writer's per-cell work on the ~10^5 plain cells.
     """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     out: list[str] = []
-    if header is None:
-        w.writerow(cols)
-        out.append(buf.getvalue()[:-1])
-        buf.seek(0)
-        buf.truncate()
-    else:
-        out.extend(header)
     ncomma = len(cols) - 1
-    for r in rows:
-        cells = [
-            v
-            if (t := type(v)) is str
-            else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
-            for v in map(r.get, cols)
-        ]
+
+    def emit(cells: list[str]) -> None:
         line = ",".join(cells)
         if (
-            ncomma > 0
+            ncomma > 0  # a lone empty field is written as ""
             and line.count(",") == ncomma
             and '"' not in line
             and "\n" not in line
             and "\r" not in line
         ):
             out.append(line)
-        else:  # a cell to quote (or a lone empty cell): the writer's own text
+        else:  # a cell to quote: the writer's own text
             w.writerow(cells)
             out.append(buf.getvalue()[:-1])
             buf.seek(0)
             buf.truncate()
+
+    if header:
+        emit(list(cols))
+    for r in rows:
+        emit(
+            [
+                v
+                if (t := type(v)) is str
+                else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
+                for v in map(r.get, cols)
+            ]
+        )
     out.append("")
     return "\n".join(out)
 
@@ -1212,8 +1196,7 @@ def _write_csv_if_changed(
                 if not block and not first:
                     break
                 # the header once; the columns are fixed (no second pass over the block's keys)
-                header = ([",".join(cols)] if _plain_line(list(cols)) else None) if first else []
-                text = _csv_lines(block, cols, header)
+                text = _csv_lines(block, cols, header=first)
                 first = False
                 fh.write(text)
                 if same:
