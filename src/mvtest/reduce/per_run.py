@@ -223,8 +223,8 @@ class _Accumulator:
     ) -> None:
         if self.mixed is not None:
             self.mixed.update(channels)
-        for u, take in self._take.items():
-            if self.mixed is None:
+        else:
+            for u, take in self._take.items():
                 self.welch[u].update(values[take])
         self.record.update(values)
         if m_axial is not None:
