@@ -445,31 +445,28 @@ class WelchWorkspace:
     def __init__(self) -> None:
         self.release()
 
+    def _buffer(self, name: str, n: int, dtype: type = float) -> np.ndarray:
+        """The flat buffer ``name``, at least ``n`` elements (grown, never shrunk)."""
+        buf = self._bufs.get(name)
+        if buf is None or buf.size < n:
+            buf = self._bufs[name] = np.empty(n, dtype=dtype)
+        return buf
+
     def take(self, n_power: int, n_seg: int, n_spec: int) -> tuple[np.ndarray, ...]:
         """Flat buffers: float of ``n_power`` and ``n_seg``, complex of ``n_spec`` elements."""
-        if self._power.size < n_power:
-            self._power = np.empty(n_power)
-        if self._seg.size < n_seg:
-            self._seg = np.empty(n_seg)
-        if self._spec.size < n_spec:
-            self._spec = np.empty(n_spec, dtype=complex)
-        return self._power, self._seg, self._spec
+        return (
+            self._buffer("power", n_power),
+            self._buffer("seg", n_seg),
+            self._buffer("spec", n_spec, complex),
+        )
 
     def scratch(self, n_float: int, n_complex: int) -> tuple[np.ndarray, np.ndarray]:
         """Two more flat buffers (float, complex) for combining spectra (``mix``)."""
-        if self._f.size < n_float:
-            self._f = np.empty(n_float)
-        if self._c.size < n_complex:
-            self._c = np.empty(n_complex, dtype=complex)
-        return self._f, self._c
+        return self._buffer("f", n_float), self._buffer("c", n_complex, complex)
 
     def release(self) -> None:
         """Drop the buffers (they are rebuilt if an accumulator is updated again)."""
-        self._power = np.empty(0)
-        self._seg = np.empty(0)
-        self._spec = np.empty(0, dtype=complex)
-        self._f = np.empty(0)
-        self._c = np.empty(0, dtype=complex)
+        self._bufs: dict[str, np.ndarray] = {}
 
 
 class StreamingWelch:

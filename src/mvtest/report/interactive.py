@@ -28,7 +28,7 @@ import numpy as np
 from matplotlib.transforms import Bbox
 
 from mvtest.report.figures import FigureResult
-from mvtest.report.style import DPI_FILE
+from mvtest.report.style import DPI_FILE, run_layout
 
 #: Figure ids (prefixes) drawn interactively.
 INTERACTIVE_PREFIXES: tuple[str, ...] = (
@@ -173,14 +173,8 @@ def plotly_figure(
     fig = f.figure
     if positions is not None and len(positions) != len(fig.axes):
         raise ValueError(f"figure {f.id}: {len(positions)} axes positions for {len(fig.axes)} axes")
-    engine = fig.get_layout_engine() if positions is None else None
-    if engine is not None:  # not drawn in this process (--jobs > 1): lay it out as its PNG is
-        dpi = fig.dpi
-        fig.set_dpi(DPI_FILE)
-        try:
-            engine.execute(fig)
-        finally:
-            fig.set_dpi(dpi)
+    if positions is None:  # not drawn in this process (--jobs > 1): lay it out as its PNG is
+        run_layout(fig, DPI_FILE)
     _w, h = fig.get_size_inches()
     data: list[dict[str, Any]] = []
     layout: dict[str, Any] = {

@@ -121,16 +121,25 @@ def lay_out(fig: Figure, dpi: float) -> None:
     draws once and writes the same pixels (tests/test_report_render.py compares the bytes);
     so does every later output of the figure.
     """
+    if run_layout(fig, dpi):
+        _drop_layout_engine(fig)
+
+
+def run_layout(fig: Figure, dpi: float) -> bool:
+    """Run the figure's layout engine once at ``dpi``, keeping the engine; False if none.
+
+    Text extents are measured in pixels, so the layout is that of a draw at ``dpi``.
+    """
     engine = fig.get_layout_engine()
     if engine is None:
-        return
+        return False
     dpi0 = fig.dpi
     fig.dpi = dpi
     try:
         engine.execute(fig)
     finally:
         fig.dpi = dpi0
-    _drop_layout_engine(fig)
+    return True
 
 
 def save_figure(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]:
