@@ -354,3 +354,57 @@ def test_reduced_tables_follow_their_schema(sample_reduced):
         assert keys and set(keys) <= set(df.columns), name
         # ascending in the sort keys: a stable sort leaves the rows where they are
         assert (df.sort_values(keys, kind="stable").index == df.index).all(), name
+
+
+def _titled(fixed: bool, scale: float, top: bool, width_in: float):
+    """A one-axes report figure laid out and drawn at DPI_FILE: (fig, ax, RGBA pixels).
+
+    ``fixed``: titled by :func:`style_axes` (y = 1); else matplotlib's automatic placement.
+    """
+    from mvtest.report.style import DPI_FILE, FONT_SIZE, lay_out, new_figure, style_axes
+
+    title = "A rather long title that spans most of the width of these axes"
+    fig = new_figure(width_in, 3.0)
+    ax = fig.add_subplot(111)
+    ax.plot([0.0, 1.0, 2.0], [scale, 3.0 * scale, 2.0 * scale])
+    style_axes(ax, "time (s)", "force (N)", title if fixed else None)
+    if not fixed:
+        ax.set_title(title, fontsize=FONT_SIZE + 1)
+    if top:
+        ax.xaxis.tick_top()
+        ax.xaxis.set_label_position("top")
+    lay_out(fig, DPI_FILE)
+    fig.savefig(io.BytesIO(), format="rgba", dpi=DPI_FILE)
+    return fig, ax, np.asarray(fig.canvas.buffer_rgba()).copy()
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-9, 1e9])
+def test_fixed_title_is_where_matplotlib_places_it(scale):
+    """Ticks at the bottom (a report axes), an offset text or none: the title fixed at the top
+    of the axes gives the pixels of matplotlib's own (per-draw) placement, exactly."""
+    fixed = _titled(True, scale, False, 6.0)
+    auto = _titled(False, scale, False, 6.0)
+    assert fixed[1]._autotitlepos is False and auto[1]._autotitlepos  # what is compared
+    assert (scale != 1.0) == bool(fixed[1].yaxis.offsetText.get_text())
+    assert np.array_equal(fixed[2], auto[2])
+
+
+@pytest.mark.parametrize(("scale", "top"), [(1e-9, False), (1e9, False), (1.0, True)])
+def test_fixed_title_clears_an_offset_text_or_top_ticks(scale, top):
+    """On narrow axes the y offset text (``1e-9``) reaches the title, as do tick labels at the
+    top: the title is moved above them. Checked on the drawn figure's extents at its
+    dpi (tolerance 0.01 px: the extents are floats of the same renderer)."""
+    from mvtest.report.style import DPI_FILE
+
+    fig, ax, _ = _titled(True, scale, top, 3.2)
+    fig.dpi = DPI_FILE  # as drawn (the offset text's place is in pixels of the last draw)
+    r = fig.canvas.get_renderer()
+    low = ax.title.get_window_extent(r).ymin
+    if top:
+        reach = ax.xaxis.get_tightbbox(r).ymax
+    else:
+        ax.yaxis.get_tightbbox(r)
+        reach = ax.yaxis.offsetText.get_window_extent(r).ymax
+    assert ax.title.get_position()[1] > 1.0  # it was moved
+    assert low >= reach - 0.01
+    assert ax.title.get_window_extent(r).ymax <= fig.bbox.ymax + 0.01  # room made for it

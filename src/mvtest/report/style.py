@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -44,10 +45,17 @@ def style_axes(ax, xlabel: str, ylabel: str, title: str | None = None) -> None: 
     """Labels (with units), grid and font sizes, the same on every axes."""
     ax.set_xlabel(xlabel, fontsize=FONT_SIZE)
     ax.set_ylabel(ylabel, fontsize=FONT_SIZE)
+    flat = getattr(ax, "name", "") != "3d"
     if title:
-        ax.set_title(title, fontsize=FONT_SIZE + 1)
+        # On a 2-D axes the title is placed at the top of the axes (y = 1) once, instead of
+        # matplotlib's automatic placement, which measures the axes' tick labels again on
+        # every draw and every layout pass (~15 % of drawing a report figure). With the
+        # ticks at the bottom, the automatic place is this one; a y-axis offset text that
+        # would reach the title moves it after the layout (:func:`lay_out`). A 3-D axes
+        # keeps the automatic placement (its title starts lower and is moved up).
+        ax.set_title(title, fontsize=FONT_SIZE + 1, **({"y": 1.0} if flat else {}))
     ax.tick_params(labelsize=FONT_SIZE - 1)
-    if getattr(ax, "name", "") != "3d":
+    if flat:
         ax.grid(True, which="major", alpha=0.35, linewidth=0.6)
         ax.grid(True, which="minor", alpha=0.15, linewidth=0.4)
 
@@ -122,7 +130,57 @@ def lay_out(fig: Figure, dpi: float) -> None:
     so does every later output of the figure.
     """
     if run_layout(fig, dpi):
+        moved = _clear_titles(fig, dpi, fig.axes)
+        if moved:  # the layout makes room for the titles moved, which are then placed again
+            run_layout(fig, dpi)
+            for ax in moved:
+                ax.title.set_y(1.0)
+            _clear_titles(fig, dpi, moved)
         _drop_layout_engine(fig)
+
+
+def _clear_titles(fig: Figure, dpi: float, axes: list) -> list:
+    """Move each fixed (``y = 1``) 2-D title of ``axes`` above what reaches it; those moved.
+
+    What matplotlib's automatic placement would avoid, for a report axes (ticks at the
+    bottom): the y axis' offset text (``1e-7``, ``+3e3``) where it meets the title, and the
+    x axis' tick labels or label when they are at the top. The title's lower edge is put at
+    their top, as matplotlib does. Measured at ``dpi`` (text extents are in pixels), after
+    the layout has placed the axes and their ticks.
+    """
+    moved = []
+    dpi0 = fig.dpi
+    fig.dpi = dpi
+    try:
+        renderer = fig.canvas.get_renderer()
+        for ax in axes:
+            title = ax.title
+            if getattr(ax, "name", "") == "3d" or not title.get_text():
+                continue
+            if title.get_position()[1] != 1.0:  # placed by matplotlib, or by hand
+                continue
+            top = -np.inf
+            xaxis = ax.xaxis
+            if xaxis.get_ticks_position() in ("top", "unknown") or (
+                xaxis.get_label_position() == "top"
+            ):
+                bb = xaxis.get_tightbbox(renderer)
+                if bb is not None:
+                    top = bb.ymax
+            offset = ax.yaxis.offsetText  # its text set by the layout's tick update
+            if offset.get_visible() and offset.get_text():
+                ax.yaxis.get_tightbbox(renderer)  # the offset text placed where it is drawn
+                bb = offset.get_window_extent(renderer)
+                if bb.overlaps(title.get_window_extent(renderer)):
+                    top = max(top, bb.ymax)
+            low = title.get_window_extent(renderer).ymin
+            if np.isfinite(top) and low < top:
+                _, y = ax.transAxes.inverted().transform((0.0, 1.0 * ax.bbox.ymax + top - low))
+                title.set_y(float(y))
+                moved.append(ax)
+    finally:
+        fig.dpi = dpi0
+    return moved
 
 
 def run_layout(fig: Figure, dpi: float) -> bool:
