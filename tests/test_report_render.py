@@ -408,3 +408,60 @@ def test_fixed_title_clears_an_offset_text_or_top_ticks(scale, top):
     assert ax.title.get_position()[1] > 1.0  # it was moved
     assert low >= reach - 0.01
     assert ax.title.get_window_extent(r).ymax <= fig.bbox.ymax + 0.01  # room made for it
+
+
+def test_plain_log_labels_read_as_the_mathtext_ones():
+    """The labels of a log axis as plain text: decades, a labelled minor tick (2×10ⁿ), the
+    plain numbers matplotlib writes near 1, and what has no plain form left as mathtext."""
+    from mvtest.report.style import plain_label
+
+    assert plain_label(r"$\mathdefault{10^{-3}}$") == "10⁻³"
+    assert plain_label(r"$\mathdefault{10^{12}}$") == "10¹²"
+    assert plain_label(r"$\mathdefault{2\times10^{3}}$") == "2×10³"
+    assert plain_label(r"$\mathdefault{1}$") == "1"
+    assert plain_label(r"$\mathdefault{-10^{2}}$") == "\N{MINUS SIGN}10²"
+    assert plain_label(r"$\mathdefault{10^{2.50}}$") == r"$\mathdefault{10^{2.50}}$"
+    assert plain_label("3.5") == "3.5"
+
+
+def test_report_log_axes_draw_no_mathtext_and_label_the_same_ticks():
+    """Every log axis of a figure, colour bar included: after plain_log_labels the drawn tick
+    labels hold no mathtext, and the same ticks are labelled as before, with the same values
+    (each plain label read back as a number, to 1e-12 relative: the label's digits)."""
+    from matplotlib.colors import LogNorm
+
+    from mvtest.report.style import DPI_FILE, lay_out, new_figure, plain_log_labels
+
+    def draw(plain: bool):
+        fig = new_figure(6.0, 3.0)
+        ax = fig.add_subplot(111)
+        ax.loglog([1e-4, 3e2], [2e-9, 5e-1])
+        im = ax.imshow([[1e-6, 1.0]], norm=LogNorm(), extent=(1e-4, 3e2, 2e-9, 5e-1))
+        fig.colorbar(im, ax=ax)
+        if plain:
+            plain_log_labels(fig)
+        lay_out(fig, DPI_FILE)
+        fig.savefig(io.BytesIO(), format="rgba", dpi=DPI_FILE)
+        return [
+            [(t.get_loc(), t.label1.get_text()) for t in axis.get_major_ticks()]
+            for a in fig.axes
+            for axis in (a.xaxis, a.yaxis)
+        ]
+
+    def value(label: str) -> float:
+        sup = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
+        mant, _, exp = label.replace("\N{MINUS SIGN}", "-").partition("10")
+        if not exp:
+            return float(label)
+        return (float(mant.rstrip("×")) if mant else 1.0) * 10.0 ** int(exp.translate(sup))
+
+    before, after = draw(False), draw(True)
+    assert any("$" in lab for axis in before for _, lab in axis)  # mathtext to begin with
+    assert len(before) == len(after) == 4  # the axes and the colour bar, x and y each
+    for b, a in zip(before, after, strict=True):
+        assert [loc for loc, _ in b] == [loc for loc, _ in a]
+        for (loc, lb), (_, la) in zip(b, a, strict=True):
+            assert "$" not in la
+            assert bool(lb) == bool(la)
+            if la:
+                assert value(la) == pytest.approx(loc, rel=1e-12)

@@ -7,11 +7,13 @@ caller and figures are garbage-collected like ordinary objects.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import Formatter, LogFormatterMathtext
 
 #: Colours by role, used the same way in every figure (colour-blind-safe Okabe-Ito set).
 COLORS: dict[str, str] = {
@@ -92,6 +94,74 @@ def figure_legend(fig: Figure, ncol: int = 2) -> None:
             fontsize=FONT_SIZE - 1,
             framealpha=0.85,
         )
+
+
+#: Exponent digits and sign as Unicode superscripts.
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+_EXPONENT = re.compile(r"\^\{(-?[0-9]+)\}")
+
+
+def plain_label(label: str) -> str:
+    r"""A log tick label written as matplotlib's mathtext, as plain text.
+
+    ``$\mathdefault{10^{-3}}$`` → ``10⁻³``, ``$\mathdefault{2\times10^{3}}$`` →
+    ``2×10³``, ``$\mathdefault{1}$`` → ``1``; anything else is returned as it is.
+    """
+    if not (label.startswith("$\\mathdefault{") and label.endswith("}$")):
+        return label
+    body = label[len("$\\mathdefault{") : -2].replace("\\times", "×")
+    body = _EXPONENT.sub(lambda m: m.group(1).translate(_SUPERSCRIPT), body)
+    # what is left must be plain (a non-decade exponent such as ^{2.50} stays mathtext)
+    return body.replace("-", "\N{MINUS SIGN}") if not re.search(r"[\\^{}$]", body) else label
+
+
+class PlainLogLabels(Formatter):
+    """A log axis' tick labels as plain text (``10⁻³``), not mathtext (``$10^{-3}$``).
+
+    Wraps the axis' own formatter (which keeps choosing which ticks are labelled) and
+    rewrites each label with :func:`plain_label`. The labels read the same; parsing
+    mathtext was ~7 % of drawing a report figure, as matplotlib's parse cache (50 entries)
+    holds fewer labels than a report draws.
+
+    Parameters
+    ----------
+    inner : matplotlib.ticker.Formatter
+        The axis' formatter (a :class:`~matplotlib.ticker.LogFormatterMathtext`).
+    """
+
+    def __init__(self, inner: Formatter) -> None:
+        self.inner = inner
+
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        """The label of the tick at ``x``."""
+        return plain_label(self.inner(x, pos))
+
+    def set_locs(self, locs) -> None:  # noqa: ANN001
+        """The ticks' locations, passed on (which ticks are labelled depends on them)."""
+        self.inner.set_locs(locs)
+
+    def format_data(self, value: float) -> str:
+        """The full-precision label of ``value``."""
+        return plain_label(self.inner.format_data(value))
+
+    def format_data_short(self, value: float) -> str:
+        """The short label of ``value`` (a cursor's read-out)."""
+        return self.inner.format_data_short(value)
+
+
+def plain_log_labels(fig: Figure) -> None:
+    """Give every log axis of ``fig`` (colour bars included) :class:`PlainLogLabels`."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", None)):
+            if axis is None:
+                continue
+            for get, put in (
+                (axis.get_major_formatter, axis.set_major_formatter),
+                (axis.get_minor_formatter, axis.set_minor_formatter),
+            ):
+                fmt = get()
+                if isinstance(fmt, LogFormatterMathtext):
+                    put(PlainLogLabels(fmt))
 
 
 def freeze_layout(fig: Figure) -> None:

@@ -66,6 +66,7 @@ from mvtest.report.figures.trends import (
     harmonic_law,
 )
 from mvtest.report.modelctx import ModelContext
+from mvtest.report.style import plain_log_labels
 
 __all__ = [
     "BUILDERS",
@@ -140,4 +141,7 @@ def build_figures(
                 raise
             break
         out.extend(figs)
+    for f in out:
+        if f.figure is not None:  # before any draw: every copy of a figure reads the same
+            plain_log_labels(f.figure)
     return out
