@@ -1,4 +1,4 @@
-"""``mvtest.report.pdfmerge``: one-page matplotlib PDFs joined into one document (report.pdf).
+"""``mvtest.report.pdfmerge``: one-page PDFs joined into one document (report.pdf).
 
 The reference is each input itself: the merged document must hold every input page, in order,
 with its page size and its content stream byte for byte (decompressed), every reference

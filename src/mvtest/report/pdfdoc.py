@@ -1,4 +1,4 @@
-"""``report.pdf``: the report as a document on A4 pages (matplotlib, vector).
+"""``report.pdf``: the report as a document on A4 pages (vector figures, composed text).
 
 Pages, all A4 portrait (595.3 × 841.9 pt), each with the campaign and "page i of N" at the
 foot: a title page (campaign, verdict, provenance digest, contents with page numbers), the
@@ -10,6 +10,13 @@ so the PDF and the HTML say the same "Figure 3".
 A figure with figure-level artists (text, legend or image on the figure rather than its axes)
 cannot be moved that way; its page holds its PNG pixels instead (the DPI_FILE image already
 drawn), said in its caption.
+
+Only the figures are drawn by matplotlib. Every text of the document (the text pages, and a
+figure page's title, caption and foot) is composed by :mod:`mvtest.report.pdftext` in
+Helvetica (Symbol for Greek letters and mathematical signs), fonts a PDF reader has, not
+embedded: drawing ~2,200 text lines through matplotlib figures was ~4 s of a sample
+report's CPU. A vector figure page is matplotlib's PDF of the figure with the text drawn
+over it (:func:`mvtest.report.pdftext.overlay`).
 
 The file holds no date (``CreationDate`` off): the same report gives the same bytes.
 """
@@ -23,8 +30,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from mvtest.report.html import (
     SUMMARY_TABLES,
@@ -35,7 +40,8 @@ from mvtest.report.html import (
     summary_rows,
     verdict_sentence,
 )
-from mvtest.report.pdfmerge import add_image, merge_pdfs
+from mvtest.report.pdfmerge import merge_pdfs
+from mvtest.report.pdftext import TextPage, overlay
 from mvtest.report.style import lay_out
 from mvtest.report.tables import display_table
 
@@ -51,10 +57,8 @@ FONT = 8.0
 TABLE_FONT_MAX, TABLE_FONT_MIN = 7.0, 4.5
 
 
-def _page() -> Figure:
-    fig = Figure(figsize=A4_IN)
-    FigureCanvasAgg(fig)
-    return fig
+def _page() -> TextPage:
+    return TextPage(A4_IN)
 
 
 def _wrap(text: str, width_in: float, size: float) -> list[str]:
@@ -70,10 +74,10 @@ class _Doc:
 
     def __init__(self, campaign: str) -> None:
         self.campaign = campaign
-        self.pages: list[Callable[[Figure], None] | tuple[str, Any]] = []
+        self.pages: list[Callable[[TextPage], None] | tuple[str, Any]] = []
         self.anchors: list[tuple[str, int]] = []  # (heading, page number)
 
-    def add(self, draw: Callable[[Figure], None], heading: str | None = None) -> None:
+    def add(self, draw: Callable[[TextPage], None], heading: str | None = None) -> None:
         if heading is not None:
             self.anchors.append((heading, len(self.pages) + 1))
         self.pages.append(draw)
@@ -83,23 +87,21 @@ class _Doc:
             self.anchors.append((heading, len(self.pages) + 1))
         self.pages.append(("figure", it))
 
-    def foot(self, fig: Figure, i: int) -> list[Any]:
+    def foot(self, page: TextPage, i: int) -> None:
         w, h = A4_IN
-        return [
-            fig.text(MARGIN_IN / w, 0.35 / h, self.campaign, fontsize=7, color="#555"),
-            fig.text(
-                1 - MARGIN_IN / w,
-                0.35 / h,
-                f"page {i} of {len(self.pages)}",
-                fontsize=7,
-                color="#555",
-                ha="right",
-            ),
-        ]
+        page.text(MARGIN_IN, h - 0.35, self.campaign, 7, color="#555")
+        page.text(
+            w - MARGIN_IN,
+            h - 0.35,
+            f"page {i} of {len(self.pages)}",
+            7,
+            color="#555",
+            align="right",
+        )
 
 
 def _text_lines(
-    fig: Figure, lines: Sequence[tuple[str, float, str]], top_in: float = MARGIN_IN
+    page: TextPage, lines: Sequence[tuple[str, float, str]], top_in: float = MARGIN_IN
 ) -> float:
     """Draw ``(text, size, weight)`` lines from ``top_in`` down; returns the y reached (in)."""
     w, h = A4_IN
@@ -107,7 +109,7 @@ def _text_lines(
     for text, size, weight in lines:
         for ln in _wrap(text, w - 2 * MARGIN_IN, size):
             y += size * 1.35 / 72
-            fig.text(MARGIN_IN / w, 1 - y / h, ln, fontsize=size, weight=weight, va="baseline")
+            page.text(MARGIN_IN, y, ln, size, bold=weight == "bold")
         y += size * 0.4 / 72
     return y
 
@@ -184,9 +186,8 @@ def _table_pages(
     for k, chunk in enumerate(chunks):
         lines = [*first_lines, *cap] if k == 0 else [(f"{label} (continued)", 8.0, "bold")]
 
-        def draw(fig: Figure, chunk=chunk, lines=lines) -> None:
-            w, h = A4_IN
-            y = _text_lines(fig, lines) + 0.08
+        def draw(page: TextPage, chunk=chunk, lines=lines) -> None:
+            y = _text_lines(page, lines) + 0.08
             x0 = MARGIN_IN
             xs = np.concatenate([[x0], x0 + np.cumsum(widths)])
 
@@ -196,20 +197,20 @@ def _table_pages(
                     right = numeric[j] and not bold
                     x = xs[j + 1] - 0.03 if right else xs[j] + 0.03
                     for m, ln in enumerate(c):
-                        fig.text(
-                            x / w,
-                            1 - (y + (m + 0.85) * lh) / h,
+                        page.text(
+                            x,
+                            y + (m + 0.85) * lh,
                             ln,
-                            fontsize=size,
-                            ha="right" if right else "left",
-                            weight="bold" if bold else "normal",
+                            size,
+                            bold=bold,
+                            align="right" if right else "left",
                         )
                 y2 = y + n * lh + 0.03
-                fig.add_artist(_hline(fig, xs[0] / w, xs[-1] / w, 1 - y2 / h, 0.8 if bold else 0.3))
+                page.rule(xs[0], xs[-1], y2, 0.8 if bold else 0.3)
                 return y2
 
             if head:
-                fig.add_artist(_hline(fig, xs[0] / w, xs[-1] / w, 1 - y / h, 0.8))
+                page.rule(xs[0], xs[-1], y, 0.8)
                 y = row(head, y, True)
             for i in chunk:
                 y = row(body[i], y, False)
@@ -217,18 +218,12 @@ def _table_pages(
         doc.add(draw, heading if k == 0 else None)
 
 
-def _hline(fig: Figure, x0: float, x1: float, y: float, lw: float) -> Any:
-    from matplotlib.lines import Line2D
-
-    return Line2D([x0, x1], [y, y], transform=fig.transFigure, color="#444", linewidth=lw)
-
-
-def _movable(fig: Figure) -> bool:
+def _movable(fig: Any) -> bool:
     """Whether a figure's content is all in its axes (so it can be moved onto a page)."""
     return not (fig.texts or fig.legends or fig.images or fig.lines or fig.patches or fig.subfigs)
 
 
-def _savefig_pdf(fig: Figure) -> bytes:
+def _savefig_pdf(fig: Any) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="pdf", metadata=_METADATA)
     return buf.getvalue()
@@ -255,56 +250,41 @@ def _figure_onto_page(doc: _Doc, i: int, it: Item, page: Any, vector: bool) -> b
             x0 = (x_off + pos.x0 * fw * s) / w
             y0 = 1 - (top + (1 - pos.y0) * fh * s) / h
             ax.set_position([x0, y0, pos.width * fw * s / w, pos.height * fh * s / h])
-        added = _caption_texts(fig, title, caption, top + fh * s + 0.15)
-        added += doc.foot(fig, i)
         try:
-            return _savefig_pdf(fig)
+            drawn = _savefig_pdf(fig)
         finally:
-            for a in added:
-                a.remove()
             fig.set_size_inches(fw, fh)
             for ax, orig, pos in saved:
                 ax.set_position(orig, which="original")
                 ax.set_position(pos, which="active")
-        return
+        pg = _page()
+        _caption_texts(pg, title, caption, top + fh * s + 0.15)
+        doc.foot(pg, i)
+        return overlay(drawn, pg)
     pg = _page()
     top = MARGIN_IN + 0.45
     note = ""
-    rect = None
     if page is not None:
         pw, ph, dpi, data = page
         iw, ih = pw / dpi, ph / dpi
         s = min(1.0, box_w / iw, (h - 2 * MARGIN_IN - 2.5) / ih)
-        # the figure's pixels are placed into the page's PDF as they are (add_image): no
-        # decoding and no second compression, the page itself has only text to draw
-        rect = ((MARGIN_IN + (box_w - iw * s) / 2) * 72, (h - top - ih * s) * 72)
-        rect += (iw * s * 72, ih * s * 72)
+        # the figure's pixels are placed into the page's PDF as they are: no decoding and
+        # no second compression
+        pg.image((pw, ph, data), MARGIN_IN + (box_w - iw * s) / 2, top, iw * s, ih * s)
         top += ih * s
         note = f" (Figure as pixels, {dpi} dpi.)"
     _caption_texts(pg, title, caption + note, top + 0.15)
     doc.foot(pg, i)
-    if rect is None:
-        return _savefig_pdf(pg)
-    return add_image(_savefig_pdf(pg), (pw, ph, data), rect)
+    return pg.pdf()
 
 
-def _caption_texts(fig: Figure, title: str, caption: str, y_in: float) -> list[Any]:
-    w, h = A4_IN
-    out = [
-        fig.text(
-            MARGIN_IN / w,
-            1 - (MARGIN_IN + 0.2) / h,
-            title,
-            fontsize=10,
-            weight="bold",
-            va="baseline",
-        )
-    ]
+def _caption_texts(page: TextPage, title: str, caption: str, y_in: float) -> None:
+    w, _ = A4_IN
+    page.text(MARGIN_IN, MARGIN_IN + 0.2, title, 10, bold=True)
     y = y_in
     for ln in _wrap(caption, w - 2 * MARGIN_IN, FONT):
         y += FONT * 1.35 / 72
-        out.append(fig.text(MARGIN_IN / w, 1 - y / h, ln, fontsize=FONT, va="baseline"))
-    return out
+        page.text(MARGIN_IN, y, ln, FONT)
 
 
 class DocumentPages:
@@ -345,7 +325,7 @@ class DocumentPages:
         self.vector = vector
         self.doc = doc = _Doc(campaign)
         contents_at = len(doc.pages)
-        doc.add(lambda fig: None)  # the title page, drawn last (it lists the page numbers)
+        doc.add(lambda page: None)  # the title page, drawn last (it lists the page numbers)
         tabs = summary_rows(summary)
         first = [("Summary", 14.0, "bold"), (verdict_sentence(summary), 9.0, "bold")]
         first += [(s, 8.0, "normal") for s in intro]
@@ -404,7 +384,7 @@ class DocumentPages:
             heading="Provenance",
         )
 
-        def title_page(fig: Figure) -> None:
+        def title_page(page: TextPage) -> None:
             lines = [
                 (title, 18.0, "bold"),
                 (verdict_sentence(summary), 10.0, "bold"),
@@ -426,7 +406,7 @@ class DocumentPages:
                 ("Contents", 12.0, "bold"),
             ]
             lines += [(f"{hd} — page {p}", 9.0, "normal") for hd, p in doc.anchors]
-            _text_lines(fig, lines, top_in=MARGIN_IN + 0.8)
+            _text_lines(page, lines, top_in=MARGIN_IN + 0.8)
 
         doc.pages[contents_at] = title_page
         #: figure id -> its page number (1-based)
@@ -448,10 +428,10 @@ class DocumentPages:
         p = self.doc.pages[i - 1]
         if isinstance(p, tuple):
             return _figure_onto_page(self.doc, i, p[1], raster, self.vector)
-        fig = _page()
-        p(fig)
-        self.doc.foot(fig, i)
-        return _savefig_pdf(fig)
+        pg = _page()
+        p(pg)
+        self.doc.foot(pg, i)
+        return pg.pdf()
 
     def draw_figure(self, fid: str, raster: Any = None) -> bytes | None:
         """The page of figure ``fid`` (None if the document has none for it)."""

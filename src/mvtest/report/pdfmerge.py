@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import re
 import zlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from mvtest.report.rasterpdf import image_dict
 
@@ -140,7 +140,7 @@ def merge_pdfs(pages: Sequence[bytes], creator: str = "mvtest report") -> bytes:
     return bytes(buf)
 
 
-def _serialize(objs: dict[int, bytes], root: int, info: int | None) -> bytes:
+def serialize(objs: dict[int, bytes], root: int, info: int | None) -> bytes:
     """A PDF of ``objs`` under their own numbers (a gap is written as ``null``)."""
     buf = bytearray(b"%PDF-1.4\n%\xac\xdc \xab\xba\n")
     offsets = []
@@ -161,6 +161,61 @@ def _serialize(objs: dict[int, bytes], root: int, info: int | None) -> bytes:
     return bytes(buf)
 
 
+def extend_page(data: bytes, content: bytes, resources: Mapping[str, Mapping[str, bytes]]) -> bytes:
+    """A one-page matplotlib PDF with ``content`` drawn over its page.
+
+    The page's own content is kept byte for byte, inside ``q ... Q`` (so ``content`` is drawn
+    in the page's default space); ``content`` follows as a stream of its own.
+
+    Parameters
+    ----------
+    data : bytes
+        A one-page PDF as matplotlib writes it (indirect ``/Resources`` whose ``/Font`` and
+        ``/XObject`` are indirect dictionaries).
+    content : bytes
+        Content-stream operators (uncompressed).
+    resources : mapping
+        ``{"Font" or "XObject": {resource name: object body}}``: the objects ``content``
+        names, added to the page's resources under new object numbers.
+
+    Raises
+    ------
+    ValueError
+        ``data`` is not such a PDF (a bug: the inputs are mvtest's own).
+    """
+    objs, root, info = read_objects(data)
+    pages = [k for k, b in objs.items() if re.search(rb"/Type /Page\b(?!s)", b)]
+    if len(pages) != 1:
+        raise ValueError(f"extend_page needs a one-page PDF, got {len(pages)} pages")
+    page = objs[pages[0]]
+    res_m = re.search(rb"/Resources (\d+) 0 R", page)
+    cont_m = re.search(rb"/Contents (\d+) 0 R", page)
+    if res_m is None or cont_m is None:
+        raise ValueError("a page without indirect /Resources or /Contents")
+    n = max(objs)
+    for kind, entries in resources.items():
+        d_m = re.search(rb"/%s (\d+) 0 R" % kind.encode("ascii"), objs[int(res_m.group(1))])
+        if d_m is None or not objs.get(int(d_m.group(1)), b"").startswith(b"<<"):
+            raise ValueError(f"page resources without an /{kind} dictionary")
+        refs = b""
+        for name, body in entries.items():
+            n += 1
+            objs[n] = body
+            refs += b"/%s %d 0 R " % (name.encode("ascii"), n)
+        d = int(d_m.group(1))
+        objs[d] = b"<< " + refs + objs[d][2:].lstrip()
+    pre_no, post_no = n + 1, n + 2
+    # matplotlib's own content in q ... Q: its graphics state does not leak into ours
+    for k, text in ((pre_no, b"q\n"), (post_no, b"Q\n" + content)):
+        z = zlib.compress(text)
+        objs[k] = b"<< /Length %d /Filter /FlateDecode >>\nstream\n" % len(z) + z + b"\nendstream"
+    objs[pages[0]] = page.replace(
+        cont_m.group(0),
+        b"/Contents [ %d 0 R %s %d 0 R ]" % (pre_no, cont_m.group(0)[10:], post_no),
+    )
+    return serialize(objs, root, info)
+
+
 def add_image(
     data: bytes,
     image: tuple[int, int, bytes],
@@ -169,9 +224,8 @@ def add_image(
 ) -> bytes:
     """A one-page matplotlib PDF with an RGB image drawn over its page, in ``rect_pt``.
 
-    Used for the raster figure pages of ``report.pdf``: the page's text is drawn by
-    matplotlib, the figure is its already-compressed PNG pixels, copied as they are (no
-    decoding, no second compression).
+    The image is its already-compressed PNG pixels, copied as they are (no decoding, no
+    second compression); :func:`extend_page` draws it.
 
     Parameters
     ----------
@@ -190,32 +244,8 @@ def add_image(
     ValueError
         ``data`` is not such a PDF (a bug: the inputs are mvtest's own).
     """
-    objs, root, info = read_objects(data)
-    pages = [k for k, b in objs.items() if re.search(rb"/Type /Page\b(?!s)", b)]
-    if len(pages) != 1:
-        raise ValueError(f"add_image needs a one-page PDF, got {len(pages)} pages")
-    page = objs[pages[0]]
-    res_m = re.search(rb"/Resources (\d+) 0 R", page)
-    cont_m = re.search(rb"/Contents (\d+) 0 R", page)
-    if res_m is None or cont_m is None:
-        raise ValueError("a page without indirect /Resources or /Contents")
-    xo_m = re.search(rb"/XObject (\d+) 0 R", objs[int(res_m.group(1))])
-    if xo_m is None or not objs.get(int(xo_m.group(1)), b"").startswith(b"<<"):
-        raise ValueError("page resources without an /XObject dictionary")
     w, h, pixels = image
     x, y, pw, ph = rect_pt
-    img_no, pre_no, post_no = max(objs) + 1, max(objs) + 2, max(objs) + 3
-    objs[img_no] = image_dict(w, h, len(pixels)) + b"\nstream\n" + pixels + b"\nendstream"
-    # matplotlib's own content in q ... Q: the image is drawn in the page's default space
-    pre = b"q\n"
-    post = b"Q\nq %.4f 0 0 %.4f %.4f %.4f cm /%s Do Q\n" % (pw, ph, x, y, name.encode("ascii"))
-    for k, text in ((pre_no, pre), (post_no, post)):
-        z = zlib.compress(text)
-        objs[k] = b"<< /Length %d /Filter /FlateDecode >>\nstream\n" % len(z) + z + b"\nendstream"
-    xo = int(xo_m.group(1))
-    objs[xo] = b"<< /%s %d 0 R " % (name.encode("ascii"), img_no) + objs[xo][2:].lstrip()
-    objs[pages[0]] = page.replace(
-        cont_m.group(0),
-        b"/Contents [ %d 0 R %s %d 0 R ]" % (pre_no, cont_m.group(0)[10:], post_no),
-    )
-    return _serialize(objs, root, info)
+    img = image_dict(w, h, len(pixels)) + b"\nstream\n" + pixels + b"\nendstream"
+    draw = b"q %.4f 0 0 %.4f %.4f %.4f cm /%s Do Q\n" % (pw, ph, x, y, name.encode("ascii"))
+    return extend_page(data, draw, {"XObject": {name: img}})
