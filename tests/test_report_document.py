@@ -1,6 +1,6 @@
 """The report as a document: the summary page (and its JSON), failed and missing runs, the
-table of contents, numbering, engineering-unit tables, report.pdf (A4, page count) and the
-page in headless Chromium at 390 px."""
+table of contents, numbering, engineering-unit tables, report.pdf (A4, page count, its
+text) and the page in headless Chromium at 390 px."""
 
 from __future__ import annotations
 
@@ -242,7 +242,7 @@ def test_pdf_is_a4_with_every_page_counted(doc):
     pdf = rep.document_pdf
     assert pdf == rep.out_dir / "report.pdf" and pdf.read_bytes()[:5] == b"%PDF-"
     sizes = _pdf_pages(pdf)
-    # matplotlib writes the MediaBox per page: A4 is 595.3 × 841.9 pt (8.27 × 11.69 in × 72)
+    # the MediaBox per page: A4 is 595.3 × 841.9 pt (8.27 × 11.69 in × 72)
     assert len(sizes) == rep.pdf_pages
     assert all(abs(w - 8.27 * 72) < 0.1 and abs(h - 11.69 * 72) < 0.1 for w, h in sizes), set(sizes)
     count = re.search(rb"/Type\s*/Pages.*?/Count\s+(\d+)", pdf.read_bytes(), re.S)
@@ -250,8 +250,44 @@ def test_pdf_is_a4_with_every_page_counted(doc):
     n_fig = sum(f.ok for f in rep.figures)
     # title + summary (≥ 1) + one page per figure + tables (≥ 1 each) + provenance
     assert rep.pdf_pages >= 1 + 1 + n_fig + sum(t.ok for t in rep.tables) + 1
-    # vector figure pages: text is drawn as text (the captions' words are in the content)
-    assert b"/Font" in pdf.read_bytes()
+    # the text is text, in the standard fonts, not embedded (test_pdf_text_holds_every_...)
+    assert b"/BaseFont /Helvetica /Encoding /WinAnsiEncoding" in pdf.read_bytes()
+
+
+def test_pdf_text_holds_every_caption_and_summary_cell(doc):
+    """report.pdf's text, read back from its content streams (test_report_pdftext's reader),
+    holds each figure's number, title and caption as the HTML has them, and every cell of
+    the three summary tables (compared without whitespace: the PDF wraps lines)."""
+    from mvtest.report.html import SUMMARY_TABLES, summary_rows
+    from test_report_pdftext import page_lines
+
+    rep, _ = doc
+    pages = page_lines(rep.document_pdf.read_bytes())
+    assert len(pages) == rep.pdf_pages
+    flat = ["".join("".join(ln.text.split()) for ln in p) for p in pages]
+    every = "".join(flat)
+    captions = [c for c in _parse(rep.html).captions if c.startswith("Figure")]
+    assert len(captions) == sum(f.ok for f in rep.figures)
+    for c in captions:
+        cut = c.index(".", c.rindex("configuration: ")) + 1  # the HTML adds file links after
+        want = "".join(c[:cut].split())
+        assert sum(want in p for p in flat) == 1, c[:80]  # on one page, once
+    tabs = summary_rows(rep.summary)
+    n_cells = 0
+    for tid, _title in SUMMARY_TABLES:
+        _headers, rows, _numeric = tabs[tid]
+        for row in rows:
+            for v in row:
+                text = "".join(f"• {s}" for s in v) if isinstance(v, list) else str(v)
+                assert "".join(text.split()) in every, (tid, text)
+                n_cells += bool(text.strip())
+    assert n_cells > 20
+    # every page has its foot, the page number right-aligned at the margin
+    for i, p in enumerate(pages, start=1):
+        foot = [ln for ln in p if ln.text == f"page {i} of {len(pages)}"]
+        assert len(foot) == 1 and foot[0].x + foot[0].width() == pytest.approx(
+            (8.27 - 0.6) * 72, abs=0.01
+        )
 
 
 def test_display_tables_engineering_units_words_and_natural_order():
