@@ -5,7 +5,8 @@ Output layout (``OUT``)::
     OUT/report.html               self-contained (figures as base64 PNG, inline CSS)
     OUT/report.pdf                the document: A4, title page, summary, numbered figures
                                   (vector; their PNG pixels with ``vector_pdf=False``) and
-                                  tables, provenance, page numbers (pdfdoc)
+                                  tables, provenance, page numbers (pdfdoc; its
+                                  text in Helvetica/Symbol, pdftext)
     OUT/report_figures.pdf        every figure, one per page (its PNG's pixels; rasterpdf)
     OUT/summary.json              the summary page as data (``report --json``'s ``summary``)
     OUT/figures/<id>.png|svg|pdf  each figure in the requested formats

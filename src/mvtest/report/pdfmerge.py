@@ -1,4 +1,4 @@
-"""Concatenate single-page PDFs written by matplotlib into one document.
+"""Concatenate single-page PDFs (matplotlib's, :mod:`mvtest.report.pdftext`'s) into one.
 
 ``report.pdf``'s pages are drawn one by one, each to its own small PDF, so that the figure
 pages can be drawn by the same worker processes that draw the figures' PNGs, in parallel,
@@ -7,11 +7,15 @@ joins them: every object of every input is copied under a new number (its refere
 renumbered), each input's page gets the new page tree as its parent, and each input's own
 catalog, page tree and info dictionary are dropped.
 
-It reads only what matplotlib's PDF backend writes: a classic cross-reference table,
-``N 0 obj ... endobj`` objects, streams whose dictionary precedes the ``stream`` keyword
-(their data copied byte for byte, never parsed). It is not a general PDF parser: anything
-else is refused with a ``ValueError`` (a bug, not a user's input: the inputs are mvtest's own).
-The output holds no date, so the same pages give the same bytes.
+:func:`extend_page` draws more content over a one-page matplotlib PDF: an image
+(:func:`add_image`) or text (:func:`mvtest.report.pdftext.overlay`, the captions of the vector
+figure pages of ``report.pdf``).
+
+It reads only what matplotlib's PDF backend and :mod:`mvtest.report.pdftext` write: a classic
+cross-reference table, ``N 0 obj ... endobj`` objects, streams whose dictionary precedes the
+``stream`` keyword (their data copied byte for byte, never parsed). It is not a general PDF
+parser: anything else is refused with a ``ValueError`` (a bug, not a user's input: the inputs
+are mvtest's own). The output holds no date, so the same pages give the same bytes.
 """
 
 from __future__ import annotations
