@@ -14,7 +14,7 @@ drawn), said in its caption.
 Only the figures are drawn by matplotlib. Every text of the document (the text pages, and a
 figure page's title, caption and foot) is composed by :mod:`mvtest.report.pdftext` in
 Helvetica (Symbol for Greek letters and mathematical signs), fonts a PDF reader has, not
-embedded: drawing ~2,200 text lines through matplotlib figures was ~4 s of a sample
+embedded: drawing ~2,200 text lines through matplotlib figures was 2.5–3.5 s of a sample
 report's CPU. A vector figure page is matplotlib's PDF of the figure with the text drawn
 over it (:func:`mvtest.report.pdftext.overlay`).
 

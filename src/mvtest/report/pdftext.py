@@ -1,8 +1,9 @@
 """One-page PDFs of text, composed without matplotlib (``report.pdf``'s text).
 
 ``report.pdf``'s pages are text (title page, tables, captions, page feet) or a figure under
-its caption. Drawing ~2,200 text lines through matplotlib figures cost ~4 s of a sample
-report's CPU; here a page is a short content stream of ``Tj`` operators written directly.
+its caption. Drawing their ~2,200 text lines through matplotlib figures cost 2.5–3.5 s of a
+sample report's CPU (1.5 ms a page now); here a page is a short content stream of ``Tj``
+operators written directly.
 
 A :class:`TextPage` collects text runs, horizontal rules and at most one RGB image, then
 becomes a one-page PDF (:meth:`TextPage.pdf`) or is drawn over a one-page matplotlib PDF
