@@ -686,6 +686,7 @@ def _write(
     out.
     """
     from mvtest.report.checks import auxiliary_configurations
+    from mvtest.report.csvfile import write_frame_csv
     from mvtest.report.html import document_plan, render_html
     from mvtest.report.pdfdoc import DocumentPages
     from mvtest.report.rasterpdf import write_raster_pdf
@@ -728,12 +729,12 @@ def _write(
         for f in figures:
             if f.ok and f.figure is not None and f.data is not None:
                 csv = fig_dir / f"{f.id}.csv"
-                f.data.to_csv(csv, index=False)
+                write_frame_csv(f.data, csv)
                 csvs[f.id] = csv
         for t in tables:
             if t.ok and t.data is not None:
                 csv = tab_dir / f"{t.id}.csv"
-                t.data.to_csv(csv, index=False)
+                write_frame_csv(t.data, csv)
                 t.files = [str(csv)]
         say("report.pdf")
         for i in document.text_pages():
