@@ -47,6 +47,7 @@ from mvtest.errors import MvtestError, ReduceError, StoreError
 from mvtest.io.store import Store
 from mvtest.io.systems import inertia_note, resolve_inertia
 from mvtest.io.tempfiles import clean_stale, temp_name
+from mvtest.reduce import sweeps
 from mvtest.reduce.campaign import CampaignTables, build_tables, model_matcher
 from mvtest.reduce.per_run import RunResult, reduce_run
 from mvtest.reduce.settings import ReduceSettings
@@ -639,6 +640,12 @@ def _cached(
         tables = json.loads(attrs["tables_json"])
     except (KeyError, TypeError, ValueError):
         return None
+    if sweeps.cache_needs_arrays(tables.get("sweep")):  # a sweep's float columns: arrays
+        try:
+            arrays, _ = store.read_result(key)
+            tables["sweep"] = sweeps.cache_decode(tables["sweep"], arrays)
+        except (StoreError, OSError, ValueError, KeyError, TypeError):
+            return None
     return RunResult.from_cache(run_id, fingerprint, tables)
 
 
@@ -666,14 +673,20 @@ def _save(store: Store, res: RunResult, run_hash: str) -> None:
     # Not fsync'd: a derived result lost to a power cut is simply reduced again, and two
     # fsyncs per run were most of reduce's cost (benchmarks/bench_reduce.py). The rows go in
     # as one JSON string: thousands of small values would each be an attribute.
+    # A sweep's float columns go in as arrays (sweeps.cache_encode): ~10^5 floats spelled in
+    # JSON were most of its cost.
+    tables, arrays = res.tables(), res.spectra
+    if res.sweep:
+        tables["sweep"], extra = sweeps.cache_encode(res.sweep)
+        arrays = {**arrays, **extra}
     store.write_result(
         f"spectra/{res.run_id}",
-        res.spectra,
+        arrays,
         {
             **res.spectra_attrs,
             "fingerprint": res.fingerprint,
             "settings_hash": run_hash,
-            "tables_json": json.dumps(res.tables(), allow_nan=True),
+            "tables_json": json.dumps(tables, allow_nan=True),
         },
         durable=False,
     )

@@ -240,7 +240,7 @@ def _orders(settings: Any, prof: dsp_orders.SpeedProfile, fs: float) -> list[flo
 
 
 def reduce_sweep(
-    run: Any, rig: Mapping[str, Any], settings: Any
+    run: Any, rig: Mapping[str, Any], settings: Any, *, packed: bool = False
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Order analysis of one sweep run.
 
@@ -252,11 +252,14 @@ def reduce_sweep(
         ``store.campaign()["rig"]``.
     settings : mvtest.reduce.settings.ReduceSettings
         ``orders`` and ``inertia`` are used.
+    packed : bool
+        ``order_tracks``, ``harmonics`` and ``sweep_maps`` by columns (:func:`sweep_table`
+        reads them), as :func:`attach` keeps them; else lists of row dicts.
 
     Returns
     -------
     payload : dict
-        JSON-able rows: ``order_tracks``, ``harmonics``, ``critical_speeds``, ``sweep_maps``,
+        Rows: ``order_tracks``, ``harmonics``, ``critical_speeds``, ``sweep_maps``,
         ``peaks`` (Campbell crossings) and ``profile`` (speed source and summary).
     arrays : dict
         The maps, for the run's ``spectra/<run_id>`` result (docs/sweeps.md).
@@ -266,11 +269,18 @@ def reduce_sweep(
     x = np.vstack([loads.values[q] for q in qs])
     tacho = run.channel(TACHO) if run.has_channel(TACHO) else None
     src = _Source(run.run_id, run.meta, float(run.fs_hz), x, qs, loads.units, loads.method)
-    return _reduce(src, tacho, lambda: loads.values[qs[0]], settings, None)
+    out = _reduce(src, tacho, lambda: loads.values[qs[0]], settings, None)
+    return out if packed else _rows(out)
 
 
 def reduce_sweep_streamed(
-    store: Any, run_id: str, rig: Mapping[str, Any], settings: Any, chunk_samples: int
+    store: Any,
+    run_id: str,
+    rig: Mapping[str, Any],
+    settings: Any,
+    chunk_samples: int,
+    *,
+    packed: bool = False,
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """:func:`reduce_sweep` of a stored run read ``chunk_samples`` at a time (bounded memory).
 
@@ -313,7 +323,8 @@ def reduce_sweep_streamed(
         }
     )
     src = _Source(run_id, meta, float(info["fs_hz"]), x, qs, recipe.units(), recipe.method)
-    return _reduce(src, tacho, lambda: x.row(0), settings, int(chunk_samples))
+    out = _reduce(src, tacho, lambda: x.row(0), settings, int(chunk_samples))
+    return out if packed else _rows(out)
 
 
 @dataclass(frozen=True)
@@ -371,69 +382,10 @@ def _reduce(src: _Source, tacho, lead, settings: Any, chunk: int | None):
     except DspError as exc:
         raise ReduceError(f"run {rid}: sweep order analysis: {exc}") from None
     units = src.units
-    common = {
-        "run_id": rid,
-        "system": m.system,
-        "configuration": m.configuration,
-    }
     speed_rpm = tr.speed_hz * 60.0
     sigma_rpm = tr.speed_sigma_hz * 60.0
     noise_amp = line_noise(tr, orders)
-    tracks: list[dict[str, Any]] = []
-    harm: list[dict[str, Any]] = []
-    for i, q in enumerate(qs):
-        plane = PLANE_OF.get(q, m.plane)
-        for k, o in enumerate(orders):
-            amp, ph = tr.amplitude[i, k], tr.phase_deg[i, k]
-            env = envs[(q, o)]
-            for method, a_row, p_row in (
-                ("cot", amp, ph),
-                ("vold_kalman", np.abs(env), np.angle(env, deg=True)),
-            ):
-                for b in range(tr.time_s.size):
-                    tracks.append(
-                        {
-                            **common,
-                            "plane": plane,
-                            "quantity": q,
-                            "method": method,
-                            "order": o,
-                            "time_s": float(tr.time_s[b]),
-                            "speed_rpm": float(speed_rpm[b]),
-                            "speed_sigma_rpm": float(sigma_rpm[b]),
-                            "frequency_hz": float(o * tr.speed_hz[b]),
-                            "amplitude": float(a_row[b]),
-                            "unit": units[q],
-                            "phase_deg": float(p_row[b]),
-                        }
-                    )
-            nz = noise_amp[i, k]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                snr = 20.0 * np.log10(amp / nz)
-            for b in range(tr.time_s.size):
-                harm.append(
-                    {
-                        **common,
-                        "plane": plane,
-                        "speed_rpm": float(speed_rpm[b]),
-                        "spin_hz": float(tr.speed_hz[b]),
-                        "order": o,
-                        "frequency_hz": float(o * tr.speed_hz[b]),
-                        "quantity": q,
-                        "amplitude": float(amp[b]),
-                        "unit": units[q],
-                        "phase_deg": float(ph[b]),
-                        "snr_db": float(snr[b]) if np.isfinite(snr[b]) else math.nan,
-                        "noise_amplitude": float(nz[b]),
-                        "phase_ref": prof.source,
-                        "added_mass_kg": float(m.added_mass_kg),
-                        "repeat": int(m.repeat),
-                        "kind": m.kind,
-                        "load_method": src.load_method,
-                        "method": "cot",
-                        "time_s": float(tr.time_s[b]),
-                    }
-                )
+    tracks, harm = _track_tables(src, prof, orders, tr, envs, speed_rpm, sigma_rpm, noise_amp)
     k1 = orders.index(1.0)
     crit_rows, peaks = [], []
     step = float(np.median(np.abs(np.diff(speed_rpm)))) if speed_rpm.size > 1 else math.nan
@@ -499,6 +451,7 @@ def _reduce(src: _Source, tacho, lead, settings: Any, chunk: int | None):
                     "spin_hz": r.speed_hz,
                 }
             )
+    common = {"run_id": rid, "system": m.system, "configuration": m.configuration}
     maps: list[dict[str, Any]] = []
     half = np.flatnonzero(
         (np.abs(tr.map_orders * 2 - np.rint(tr.map_orders * 2)) < 1e-9)
@@ -549,11 +502,100 @@ def _reduce(src: _Source, tacho, lead, settings: Any, chunk: int | None):
         "order_tracks": tracks,
         "harmonics": harm,
         "critical_speeds": crit_rows,
-        "sweep_maps": maps,
+        "sweep_maps": _pack(maps),
         "peaks": peaks,
         "profile": profile,
     }
     return payload, arrays
+
+
+def _track_tables(src, prof, orders, tr, envs, speed_rpm, sigma_rpm, noise_amp):
+    """``order_tracks`` and ``harmonics`` of a sweep, packed by columns (:func:`_packed`).
+
+    The same rows, in the same order and key order, as one dict per (load, order, [method,]
+    block) would give (``float(...)`` of each value: a float64 array's elements are those
+    floats); made as arrays, never as ~10^5 dicts. Float columns are float64 arrays, the
+    others lists.
+    """
+    rid, m, qs, units = src.run_id, src.meta, src.quantities, src.units
+    nb = int(tr.time_s.size)
+    nk = len(orders)
+    planes = [PLANE_OF.get(q, m.plane) for q in qs]
+    # order_tracks: (load, order, method) segments of nb blocks, cot then vold_kalman
+    amp_seg, ph_seg, freq_seg, order_seg = [], [], [], []
+    for i, q in enumerate(qs):
+        for k, o in enumerate(orders):
+            env = envs[(q, o)]
+            f = o * tr.speed_hz
+            amp_seg += [tr.amplitude[i, k], np.abs(env)]
+            ph_seg += [tr.phase_deg[i, k], np.angle(env, deg=True)]
+            freq_seg += [f, f]
+            order_seg += [o, o]
+    nseg = len(qs) * nk * 2
+
+    def per_load(vals, per):  # one value per load, each repeated over ``per`` rows
+        return [v for v in vals for _ in range(per)]
+
+    tracks = _packed(
+        {
+            "run_id": [rid] * (nseg * nb),
+            "system": [m.system] * (nseg * nb),
+            "configuration": [m.configuration] * (nseg * nb),
+            "plane": per_load(planes, 2 * nk * nb),
+            "quantity": per_load(qs, 2 * nk * nb),
+            "method": [
+                meth for _ in range(len(qs) * nk) for meth in ("cot",) * nb + ("vold_kalman",) * nb
+            ],
+            "order": np.repeat(np.array(order_seg, dtype=float), nb),
+            "time_s": np.tile(np.asarray(tr.time_s, dtype=float), nseg),
+            "speed_rpm": np.tile(speed_rpm, nseg),
+            "speed_sigma_rpm": np.tile(sigma_rpm, nseg),
+            "frequency_hz": np.concatenate(freq_seg),
+            "amplitude": np.concatenate(amp_seg),
+            "unit": per_load([units[q] for q in qs], 2 * nk * nb),
+            "phase_deg": np.concatenate(ph_seg),
+        },
+        nseg * nb,
+    )
+    # harmonics: the COT rows, (load, order) segments of nb blocks
+    nh = len(qs) * nk * nb
+    with np.errstate(divide="ignore", invalid="ignore"):
+        snr = 20.0 * np.log10(tr.amplitude / noise_amp)  # (loads, orders, blocks)
+    snr = np.where(np.isfinite(snr), snr, math.nan)
+    harm = _packed(
+        {
+            "run_id": [rid] * nh,
+            "system": [m.system] * nh,
+            "configuration": [m.configuration] * nh,
+            "plane": per_load(planes, nk * nb),
+            "speed_rpm": np.tile(speed_rpm, len(qs) * nk),
+            "spin_hz": np.tile(np.asarray(tr.speed_hz, dtype=float), len(qs) * nk),
+            "order": np.repeat(np.array([o for _ in qs for o in orders], dtype=float), nb),
+            "frequency_hz": np.concatenate([o * tr.speed_hz for _ in qs for o in orders]),
+            "quantity": per_load(qs, nk * nb),
+            "amplitude": np.asarray(tr.amplitude, dtype=float).reshape(-1),
+            "unit": per_load([units[q] for q in qs], nk * nb),
+            "phase_deg": np.asarray(tr.phase_deg, dtype=float).reshape(-1),
+            "snr_db": snr.reshape(-1),
+            "noise_amplitude": np.asarray(noise_amp, dtype=float).reshape(-1),
+            "phase_ref": [prof.source] * nh,
+            "added_mass_kg": [float(m.added_mass_kg)] * nh,
+            "repeat": [int(m.repeat)] * nh,
+            "kind": [m.kind] * nh,
+            "load_method": [src.load_method] * nh,
+            "method": ["cot"] * nh,
+            "time_s": np.tile(np.asarray(tr.time_s, dtype=float), len(qs) * nk),
+        },
+        nh,
+    )
+    return tracks, harm
+
+
+def _packed(columns: dict[str, Any], n: int) -> dict[str, Any] | list:
+    """``n`` rows given by columns, in :func:`_pack`'s form (``[]`` when ``n`` is 0)."""
+    if n == 0:
+        return []
+    return {_PACKED: list(columns), "values": list(columns.values())}
 
 
 #: Key of a table stored by columns in a sweep's payload (:func:`_pack`).
@@ -578,6 +620,14 @@ def _pack(rows: list[dict[str, Any]]) -> list[dict[str, Any]] | dict[str, Any]:
     return {_PACKED: keys, "values": [[r[k] for r in rows] for k in keys]}
 
 
+def _rows(out):
+    """``(payload, arrays)`` with the packed tables as lists of row dicts."""
+    payload, arrays = out
+    return {
+        k: sweep_table(payload, k) if k in _PACKED_TABLES else v for k, v in payload.items()
+    }, arrays
+
+
 def sweep_table(
     sweep: Mapping[str, Any] | None, name: str, source: str | None = None
 ) -> list[dict[str, Any]]:
@@ -588,7 +638,9 @@ def sweep_table(
     """
     t = sweep.get(name, []) if sweep else []
     if isinstance(t, Mapping) and _PACKED in t:
-        keys, cols = list(t[_PACKED]), list(t["values"])
+        keys = list(t[_PACKED])
+        # a float64 array's elements as the Python floats a row holds
+        cols = [c.tolist() if isinstance(c, np.ndarray) else c for c in t["values"]]
         if source is not None:
             keys.append("source")
             cols.append(itertools.repeat(source))
@@ -596,6 +648,72 @@ def sweep_table(
     if source is not None:
         return [{**row, "source": source} for row in t]
     return [dict(row) for row in t]
+
+
+#: Prefix of the result arrays that hold a sweep's float columns in its cache record
+#: (:func:`cache_encode`), beside the maps in ``spectra/<run_id>``.
+CACHE_ARRAY_PREFIX = "sweep_rows_"
+
+
+def cache_encode(sweep: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """A sweep's payload (``res.sweep``) as a JSON-able dict and float64 arrays, for the cache.
+
+    Every float column of a packed table goes to an array (``sweep_rows_<table>_<j>``: its
+    exact bits, where JSON would spell ~10^5 floats in text, most of a coast-down's cost to
+    encode and decode), every other column is run-length encoded (``[[value, count], …]``:
+    the run id, units, methods … repeat over thousands of rows). :func:`cache_decode` gives
+    the payload back, equal value for value. Tables not packed stay as they are.
+    """
+    out = dict(sweep)
+    arrays: dict[str, np.ndarray] = {}
+    for name in _PACKED_TABLES:
+        t = sweep.get(name)
+        if not (isinstance(t, Mapping) and _PACKED in t):
+            continue
+        cols: list[dict[str, Any]] = []
+        for j, c in enumerate(t["values"]):
+            if isinstance(c, np.ndarray) and c.dtype == np.float64 and c.ndim == 1:
+                a = c
+            elif isinstance(c, list) and c and all(type(v) is float for v in c):
+                a = np.array(c, dtype=np.float64)  # Python floats are float64: exact
+            else:
+                cols.append({"runs": [[v, len(list(g))] for v, g in itertools.groupby(c)]})
+                continue
+            key = f"{CACHE_ARRAY_PREFIX}{name}_{j}"
+            arrays[key] = a
+            cols.append({"array": key})
+        out[name] = {_PACKED: list(t[_PACKED]), "columns": cols}
+    return out, arrays
+
+
+def cache_needs_arrays(sweep: Mapping[str, Any] | None) -> bool:
+    """Whether a cached sweep payload refers to arrays (:func:`cache_encode`)."""
+    return bool(sweep) and any(
+        isinstance(sweep.get(n), Mapping) and "columns" in sweep[n] for n in _PACKED_TABLES
+    )
+
+
+def cache_decode(sweep: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """The payload :func:`cache_encode` stored, from its JSON part and the result's arrays.
+
+    Raises
+    ------
+    KeyError
+        An array it names is not in ``arrays`` (the record is not this payload's).
+    """
+    out = dict(sweep)
+    for name in _PACKED_TABLES:
+        t = sweep.get(name)
+        if not (isinstance(t, Mapping) and "columns" in t):
+            continue
+        vals: list[Any] = []
+        for c in t["columns"]:
+            if "array" in c:
+                vals.append(np.asarray(arrays[c["array"]], dtype=np.float64))
+            else:
+                vals.append([v for v, k in c["runs"] for _ in range(int(k))])
+        out[name] = {_PACKED: list(t[_PACKED]), "values": vals}
+    return out
 
 
 def attach(
@@ -616,13 +734,16 @@ def attach(
     lines smeared over the sweep, not modes): ``res.peaks`` is replaced by them.
     """
     if run is not None:
-        payload, arrays = reduce_sweep(run, rig, settings)
+        payload, arrays = reduce_sweep(run, rig, settings, packed=True)
     elif chunk_samples is not None and chunk_samples < int(store.run_info(run_id)["n_samples"]):
-        payload, arrays = reduce_sweep_streamed(store, run_id, rig, settings, int(chunk_samples))
+        payload, arrays = reduce_sweep_streamed(
+            store, run_id, rig, settings, int(chunk_samples), packed=True
+        )
     else:
-        payload, arrays = reduce_sweep(store.read_run(run_id), rig, settings)
-    # the result keeps the big tables by columns (its cache record is JSON): sweep_table reads
-    res.sweep = {k: _pack(v) if k in _PACKED_TABLES else v for k, v in payload.items()}
+        payload, arrays = reduce_sweep(store.read_run(run_id), rig, settings, packed=True)
+    # the result keeps the big tables by columns (float64 arrays in its cache record, the
+    # rest JSON: :func:`cache_encode`); sweep_table reads them
+    res.sweep = payload
     res.peaks = list(payload["peaks"])
     res.row.update(payload["profile"])
     res.spectra.update(arrays)
