@@ -404,3 +404,67 @@ def test_sweep_payload_packed_by_columns_round_trips():
     mixed = [{"a": 1.0}, {"a": 2.0, "b": 3.0}]
     assert _pack(mixed) is mixed and sweep_table({"m": mixed}, "m") == mixed
     assert _pack([]) == [] and sweep_table({}, "h") == [] and sweep_table(None, "h") == []
+
+
+def test_sweep_rows_made_by_columns_follow_the_row_layout():
+    """order_tracks / harmonics, made as columns: every row's values agree with each other by
+    their definitions (f = order × speed, rpm = 60 × spin, SNR = 20 log10(A / noise)), the rows
+    run load by load, order by order, COT then Vold–Kalman, block by block, and the COT rows
+    of order_tracks are the harmonics rows. Relative 1e-12: one product or quotient apart."""
+    from mvtest.reduce import sweeps
+
+    payload, _ = sweeps.reduce_sweep(sweep_run(), RIG, SET)
+    packed, _ = sweeps.reduce_sweep(sweep_run(), RIG, SET, packed=True)
+    tracks, harm = payload["order_tracks"], payload["harmonics"]
+    assert sweeps.sweep_table(packed, "order_tracks") == tracks
+    assert sweeps.sweep_table(packed, "harmonics") == harm
+    assert all(type(r["amplitude"]) is float and type(r["repeat"]) is int for r in harm)
+    key = [(r["quantity"], r["order"], r["method"]) for r in tracks]
+    segments = list(dict.fromkeys(key))
+    nb = len(tracks) // len(segments)
+    assert key == [s for s in segments for _ in range(nb)]  # contiguous segments of nb blocks
+    assert [s[2] for s in segments[:2]] == ["cot", "vold_kalman"]
+    cot = [r for r in tracks if r["method"] == "cot"]
+    assert len(cot) == len(harm)
+    for t, h in zip(cot, harm, strict=True):
+        for k in ("quantity", "order", "time_s", "speed_rpm", "amplitude", "phase_deg", "unit"):
+            assert t[k] == h[k], k
+        assert math.isclose(h["speed_rpm"], 60.0 * h["spin_hz"], rel_tol=1e-12)
+        assert math.isclose(h["frequency_hz"], h["order"] * h["spin_hz"], rel_tol=1e-12)
+        snr = 20.0 * math.log10(h["amplitude"] / h["noise_amplitude"])
+        assert math.isclose(h["snr_db"], snr, rel_tol=1e-12, abs_tol=1e-12)
+    for r in tracks:
+        assert math.isclose(r["frequency_hz"], r["order"] * r["speed_rpm"] / 60.0, rel_tol=1e-12)
+
+
+def test_sweep_cache_record_round_trips():
+    """The cache record of a sweep: float columns as float64 arrays, the rest run-length
+    encoded in a small JSON; decoded, the same rows (equal values and types, NaN included,
+    same key order). A record whose array is missing is refused (the run is reduced again)."""
+    import json
+
+    from mvtest.reduce import sweeps
+
+    packed, _ = sweeps.reduce_sweep(sweep_run(), RIG, SET, packed=True)
+    packed["sweep_maps"]["values"][0] = list(packed["sweep_maps"]["values"][0])
+    enc, arrays = sweeps.cache_encode(packed)
+    text = json.dumps(enc, allow_nan=True)
+    rows_text = json.dumps(sweeps._rows((packed, {}))[0], allow_nan=True)
+    assert len(text) < 0.02 * len(rows_text)  # no float spelled in text
+    assert arrays and all(
+        k.startswith(sweeps.CACHE_ARRAY_PREFIX) and a.dtype == np.float64 for k, a in arrays.items()
+    )
+    assert sweeps.cache_needs_arrays(json.loads(text)) and not sweeps.cache_needs_arrays(packed)
+    back = sweeps.cache_decode(json.loads(text), {k: a.copy() for k, a in arrays.items()})
+    for name in ("order_tracks", "harmonics", "sweep_maps"):
+        a, b = sweeps.sweep_table(packed, name), sweeps.sweep_table(back, name)
+        assert [list(r) for r in a] == [list(r) for r in b]
+        assert json.dumps(a, allow_nan=True) == json.dumps(b, allow_nan=True)
+        assert [[type(v) for v in r.values()] for r in a] == [
+            [type(v) for v in r.values()] for r in b
+        ]
+    assert json.dumps(back["critical_speeds"]) == json.dumps(packed["critical_speeds"])
+    missing = dict(arrays)
+    missing.pop(next(iter(missing)))
+    with pytest.raises(KeyError, match=sweeps.CACHE_ARRAY_PREFIX):
+        sweeps.cache_decode(json.loads(text), missing)
