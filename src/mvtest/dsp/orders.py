@@ -102,13 +102,15 @@ class SpeedProfile:
         out *= s
         out += c0[i]
         if t.size and (np.min(t) < self.time_s[0] or np.max(t) > self.time_s[-1]):
-            lo, hi = t < self.time_s[0], t > self.time_s[-1]
-            out = np.where(
-                lo, self.angle_rad[0] + _TWO_PI * self.speed_hz[0] * (t - self.time_s[0]), out
-            )
-            out = np.where(
-                hi, self.angle_rad[-1] + _TWO_PI * self.speed_hz[-1] * (t - self.time_s[-1]), out
-            )
+            # outside the knots: the end speed's line, evaluated at those times only
+            out = np.array(out, dtype=float, ndmin=1)
+            tf = t.reshape(out.shape)
+            for lo, k in ((tf < self.time_s[0], 0), (tf > self.time_s[-1], -1)):
+                if np.any(lo):
+                    out[lo] = self.angle_rad[k] + _TWO_PI * self.speed_hz[k] * (
+                        tf[lo] - self.time_s[k]
+                    )
+            return out.reshape(t.shape)
         return out
 
     def speed_at(self, t) -> np.ndarray:
@@ -1094,16 +1096,23 @@ def imbalance_sweep_track(
     n = int(math.ceil((t1 - t0) * fs))
     t = t0 + np.arange(n) / fs
     spd = profile.speed_at(t)
-    th = profile.angle_at(t)
-    force = c * spd**2 * np.exp(1j * th)
+    rot = np.exp(1j * profile.angle_at(t))  # e^{iθ}
+    force = c * spd**2 * rot
     # numpy's FFT (pocketfft, as scipy.fft) on scipy.fft.next_fast_len's length: the same
     # padding, so the same circular wrap of the response tail — results equal to rounding
     m = next_fast_len(n + int(settle * fs))
     nu = np.fft.fftfreq(m, 1.0 / fs)
     r = nu / fn
-    h = (1.0 + 2j * z * r) / (1.0 - r * r + 2j * z * r)
-    resp = np.fft.ifft(np.fft.fft(force, m) * h)[:n]
-    env = resp * np.exp(-1j * th)
+    # H = (1 + 2iζr) / (1 − r² + 2iζr), the 2iζr term made once and the rest in place: the
+    # same operations on the same values as the expression written out (the same bits)
+    w = 2j * z * r
+    den = np.add(1.0 - r * r, w)
+    w += 1.0
+    w /= den
+    spec = np.fft.fft(force, m)
+    spec *= w
+    # × e^{−iθ} as the conjugate of e^{iθ}: cos and sin are even and odd to the bit
+    env = np.fft.ifft(spec)[:n] * np.conj(rot)
     cs = np.concatenate([[0.0], np.cumsum(env)])
     half = 0.5 * block_revs / profile.speed_at(tc)
     i0 = np.clip(np.rint((tc - half - t0) * fs).astype(int), 0, n)
