@@ -399,3 +399,25 @@ def test_vold_kalman_long_record_solver_agrees_with_the_numpy_one(record, monkey
         for a, b in zip(ch_f, ch_s, strict=True):
             peak = np.max(np.abs(b.envelope))
             assert np.max(np.abs(a.envelope - b.envelope)) <= 16 * cond * 2.2e-16 * peak
+
+
+def test_angle_at_outside_the_knots_is_the_end_speeds_line():
+    """Outside its knots the profile's angle is the end knot's angle + 2π f_end (t − t_end)
+    (closed form), at those times only; inside, the Hermite values; any shape of ``t`` is kept
+    (scalar, 1-D, 2-D). Tolerance 1e-12 rad: one product and sum of O(10) rad."""
+    p = O.SpeedProfile(
+        np.array([0.0, 1.0, 2.0]),
+        np.array([0.0, 6.5, 13.5]),
+        np.array([1.0, 1.1, 1.2]),
+        np.zeros(3),
+        O.SOURCE_TACHO,
+    )
+    t = np.array([[-1.5, 0.25], [2.75, 1.5]])
+    got = p.angle_at(t)
+    assert got.shape == t.shape
+    assert abs(got[0, 0] - (0.0 + 2 * np.pi * 1.0 * -1.5)) < 1e-12
+    assert abs(got[1, 0] - (13.5 + 2 * np.pi * 1.2 * 0.75)) < 1e-12
+    inside = p.angle_at(np.array([0.25, 1.5]))
+    assert np.array_equal(got[:, 1], inside)
+    assert np.shape(p.angle_at(-1.0)) == () and abs(float(p.angle_at(-1.0)) + 2 * np.pi) < 1e-12
+    assert abs(float(p.angle_at(3.0)) - (13.5 + 2 * np.pi * 1.2)) < 1e-12
