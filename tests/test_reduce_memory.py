@@ -102,3 +102,21 @@ def test_csv_text_is_the_csv_writers_text_for_awkward_cells():
             for _ in range(rng.randint(0, 4))
         ]
         assert csv_text(rows, cols) == reference(rows, cols), (rows, cols)
+    # columns of one type (formatted a column at a time): all str, all finite float, floats
+    # with a nan or an inf among them, numpy floats; more rows; no column at all
+    for _ in range(300):
+        cols = tuple(f"c{k}" for k in range(rng.randint(1, 4)))
+        kind = [rng.choice(["str", "float", "nonfinite", "np", "mixed"]) for _ in cols]
+        cell = {
+            "str": lambda: rng.choice(["a", "", "x,y", 'q"q', "é"]),
+            "float": lambda: rng.choice([1.5, -0.0, 1e300, 5e-324, 0.1 * rng.random()]),
+            "nonfinite": lambda: rng.choice([1.5, math.nan, math.inf, -math.inf]),
+            "np": lambda: np.float64(rng.random()),
+            "mixed": lambda: rng.choice(pool),
+        }
+        rows = [
+            {c: cell[k]() for c, k in zip(cols, kind, strict=True)}
+            for _ in range(rng.randint(0, 12))
+        ]
+        assert csv_text(rows, cols) == reference(rows, cols), (rows, cols)
+    assert csv_text([{}, {}], ()) == reference([{}, {}], ())

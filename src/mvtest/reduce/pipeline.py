@@ -34,7 +34,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -1144,7 +1144,7 @@ def _csv_lines(
     out: list[str] = []
     ncomma = len(cols) - 1
 
-    def emit(cells: list[str]) -> None:
+    def emit(cells: Sequence[str]) -> None:
         line = ",".join(cells)
         if (
             ncomma > 0  # a lone empty field is written as ""
@@ -1162,17 +1162,47 @@ def _csv_lines(
 
     if header:
         emit(list(cols))
-    for r in rows:
-        emit(
-            [
-                v
-                if (t := type(v)) is str
-                else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
-                for v in map(r.get, cols)
-            ]
+    rows = rows if isinstance(rows, list) else list(rows)
+    if rows:
+        # column by column: each cell's value and text by C-level maps where a column is all
+        # str or all finite float (a sweep's tables: ~10^6 cells), per cell otherwise
+        get = (
+            (lambda c: list(map(dict.get, rows, itertools.repeat(c))))
+            if all(type(r) is dict for r in rows)
+            else (lambda c: [r.get(c) for r in rows])
         )
+        texts = [_column_text(get(c)) for c in cols]
+        if ncomma > 0 and not any(_needs_quoting(t) for t in texts):
+            out.extend(map(",".join, zip(*texts, strict=True)))  # no cell to quote: joined
+        else:
+            for cells in zip(*texts, strict=True):
+                emit(cells)
+        if not cols:  # (no column: an empty line per row, as the writer gives)
+            for _ in rows:
+                emit(())
     out.append("")
     return "\n".join(out)
+
+
+def _needs_quoting(texts: list[str]) -> bool:
+    """Whether a cell of the column holds a comma, quote or line break (csv.writer quotes it)."""
+    joined = "".join(texts)
+    return "," in joined or '"' in joined or "\n" in joined or "\r" in joined
+
+
+def _column_text(col: list[Any]) -> list[str]:
+    """:func:`_fmt` of every cell of one column (the same text), a column of one type at once."""
+    types = set(map(type, col))
+    if types == {str}:
+        return col
+    if types == {float} and all(map(math.isfinite, col)):
+        return list(map(float.__repr__, col))
+    return [
+        v
+        if (t := type(v)) is str
+        else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
+        for v in col
+    ]
 
 
 #: Rows formatted and written at a time: the CSV text of a large table is never held whole.
