@@ -1110,10 +1110,20 @@ def imbalance_sweep_track(
     w += 1.0
     w /= den
     spec = np.fft.fft(force, m)
+    del force
     spec *= w
-    # × e^{−iθ} as the conjugate of e^{iθ}: cos and sin are even and odd to the bit
-    env = np.fft.ifft(spec)[:n] * np.conj(rot)
-    cs = np.concatenate([[0.0], np.cumsum(env)])
+    del w
+    resp = np.fft.ifft(spec)[:n]
+    del spec
+    # e^{−iθ} as the conjugate of e^{iθ} (cos and sin are even and odd to the bit), times the
+    # response in place, e^{−iθ} the first operand: the product numpy made of the expression
+    # before (its temporary elision), bit for bit — a complex product is not (FMA)
+    env = np.conjugate(rot, out=rot)
+    env *= resp
+    del resp
+    cs = np.empty(n + 1, dtype=complex)  # [0, cumsum(env)]
+    cs[0] = 0.0
+    np.cumsum(env, out=cs[1:])
     half = 0.5 * block_revs / profile.speed_at(tc)
     i0 = np.clip(np.rint((tc - half - t0) * fs).astype(int), 0, n)
     i1 = np.clip(np.rint((tc + half - t0) * fs).astype(int), 1, n)

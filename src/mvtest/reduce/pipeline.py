@@ -1113,6 +1113,14 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _keys(rows: Iterable[Mapping[str, Any]]) -> set[str]:
+    """Every key of the rows (a set updated row by row: its keys at C speed, no row held)."""
+    out: set[str] = set()
+    for r in rows:
+        out.update(r)
+    return out
+
+
 def csv_text(
     rows: list[Mapping[str, Any]], columns: tuple[str, ...], appended: tuple[str, ...] = ()
 ) -> str:
@@ -1121,7 +1129,7 @@ def csv_text(
     ``appended`` (:data:`APPENDED`) are the columns added to a contract after its existing
     ones; only those present in the rows are written.
     """
-    present = {k for r in rows for k in r}
+    present = _keys(rows)
     last = [c for c in appended if c in present and c not in columns]
     extra = sorted(present - set(columns) - set(last))
     cols = list(columns) + extra + last
@@ -1223,7 +1231,7 @@ def _write_csv_if_changed(
     (``rows`` is iterated twice: a list, or a :class:`~mvtest.reduce.spill.RowStream` that
     makes its rows anew each time and is never held whole).
     """
-    present = {k for r in rows for k in r}
+    present = _keys(rows)
     last = [c for c in appended if c in present and c not in columns]
     cols = tuple(columns) + tuple(sorted(present - set(columns) - set(last))) + tuple(last)
     # text mode both ways, as Path.write_text / read_text: the platform's line ends on disk
