@@ -388,7 +388,7 @@ def test_sweep_payload_packed_by_columns_round_trips():
     cache holds. Rows of differing keys stay rows."""
     import json
 
-    from mvtest.reduce.sweeps import _pack, sweep_table
+    from mvtest.reduce.sweeps import _pack, _some_columns, sweep_table
 
     rows = [
         {"run_id": "a", "order": 1.0, "amplitude": 0.5 * k, "phase_deg": math.nan, "n": k}
@@ -401,8 +401,13 @@ def test_sweep_payload_packed_by_columns_round_trips():
         got = sweep_table(payload, "h")
         assert [list(r) for r in got] == [list(r) for r in rows]
         assert json.dumps(got) == json.dumps(rows)  # equal values (NaN included)
+        # the lighter reader: each row with only the keys asked for (and present)
+        assert _some_columns(payload, "h", ("n", "amplitude", "absent")) == [
+            {"n": r["n"], "amplitude": r["amplitude"]} for r in rows
+        ]
     mixed = [{"a": 1.0}, {"a": 2.0, "b": 3.0}]
     assert _pack(mixed) is mixed and sweep_table({"m": mixed}, "m") == mixed
+    assert _some_columns({"m": mixed}, "m", ("b",)) == [{}, {"b": 3.0}]
     assert _pack([]) == [] and sweep_table({}, "h") == [] and sweep_table(None, "h") == []
 
 

@@ -620,6 +620,20 @@ def _pack(rows: list[dict[str, Any]]) -> list[dict[str, Any]] | dict[str, Any]:
     return {_PACKED: keys, "values": [[r[k] for r in rows] for k in keys]}
 
 
+def _some_columns(sweep: Mapping[str, Any] | None, name: str, keys: Sequence[str]):
+    """Rows of the table ``name`` holding only those of ``keys`` they have.
+
+    A lighter :func:`sweep_table` (~10 of a harmonics row's 22 keys) for what reads only those.
+    """
+    t = sweep.get(name, []) if sweep else []
+    if isinstance(t, Mapping) and _PACKED in t:
+        have = dict(zip(t[_PACKED], t["values"], strict=True))
+        ks = [k for k in keys if k in have]
+        cols = [have[k].tolist() if isinstance(have[k], np.ndarray) else have[k] for k in ks]
+        return [dict(zip(ks, vals, strict=True)) for vals in zip(*cols, strict=True)]
+    return [{k: row[k] for k in keys if k in row} for row in t]
+
+
 def _rows(out):
     """``(payload, arrays)`` with the packed tables as lists of row dicts."""
     payload, arrays = out
@@ -749,6 +763,17 @@ def attach(
     res.spectra.update(arrays)
 
 
+#: The harmonics keys :func:`harmonic_model` and :func:`orbits` read.
+_MODEL_KEYS = (
+    "quantity", "order", "speed_rpm", "amplitude", "snr_db", "noise_amplitude", "system",
+    "configuration", "added_mass_kg",
+)  # fmt: skip
+_ORBIT_KEYS = (
+    "quantity", "order", "speed_rpm", "amplitude", "phase_deg", "phase_ref", "unit", "system",
+    "configuration", "added_mass_kg",
+)  # fmt: skip
+
+
 def harmonic_model(
     sweeps: Sequence[Any], ladder_crit: Sequence[Mapping[str, Any]], settings: Any
 ) -> list[dict[str, Any]]:
@@ -781,7 +806,7 @@ def harmonic_model(
             if r["quantity"] in FORCES and math.isfinite(r["critical_speed_rpm"]):
                 own[r["plane"]] = min(own.get(r["plane"], math.inf), r["critical_speed_rpm"])
         lines: dict[tuple, list[dict[str, Any]]] = {}
-        for h in sweep_table(res.sweep, "harmonics"):
+        for h in _some_columns(res.sweep, "harmonics", _MODEL_KEYS):
             if h["quantity"] in PLANE_OF:
                 lines.setdefault((h["quantity"], float(h["order"])), []).append(h)
         for (q, order), hs in sorted(lines.items()):
@@ -827,7 +852,7 @@ def orbits(sweeps: Sequence[Any]) -> list[dict[str, Any]]:
 
     tracks: dict[tuple, dict[str, list]] = {}
     for res in sorted(sweeps, key=lambda r: r.run_id):
-        for h in sweep_table(res.sweep, "harmonics"):
+        for h in _some_columns(res.sweep, "harmonics", _ORBIT_KEYS):
             if float(h["order"]) != 1.0 or h["quantity"] not in PLANE_OF:
                 continue
             k = (h["system"], h["configuration"], h["added_mass_kg"], h["quantity"])
