@@ -909,19 +909,22 @@ def vold_kalman_orders(
         blk = np.asarray(x[..., a : min(b, n)], dtype=float)
         blk = blk[None, :] if one else blk
         theta = profile.angle_at(np.arange(a, a + blk.shape[-1]) / fs)
-        zz = blk[:, None, :] * np.exp(-1j * ords[:, None] * theta[None, :])
-        if zz.shape[-1] < b - a:  # the taps past the record are zero: pad with anything
-            zz = np.concatenate(
-                [zz, np.zeros(zz.shape[:-1] + (b - a - zz.shape[-1],), dtype=complex)], axis=-1
-            )
-        # the taps are real: filter the real and imaginary parts as one real array (a view).
-        # A complex @ real product goes to a complex BLAS gemv, whose threads cost 30-150 ms
-        # to wake on a loaded 2-core machine — ~100x the arithmetic
-        rows = zz.view(float).reshape(nch, ords.size, j1 - j0 + extra, q, 2).swapaxes(-1, -2)
-        acc = rows[:, :, : j1 - j0] @ hk[0]
-        for k in range(1, _VK_CIC_STAGES):
-            acc += rows[:, :, k : k + j1 - j0] @ hk[k]
-        zr[:, :, j0:j1] = acc
+        for o in range(ords.size):  # an order at a time: one order's share of the temporaries
+            zz = blk[:, None, :] * np.exp(-1j * ords[o : o + 1, None] * theta[None, :])
+            if zz.shape[-1] < b - a:  # the taps past the record are zero: pad with anything
+                zz = np.concatenate(
+                    [zz, np.zeros(zz.shape[:-1] + (b - a - zz.shape[-1],), dtype=complex)],
+                    axis=-1,
+                )
+            # the taps are real: filter the real and imaginary parts as one real array (a
+            # view). A complex @ real product goes to a complex BLAS gemv, whose threads cost
+            # 30-150 ms to wake on a loaded 2-core machine — ~100x the arithmetic
+            rows = zz.view(float).reshape(nch, 1, j1 - j0 + extra, q, 2).swapaxes(-1, -2)
+            acc = rows[:, :, : j1 - j0] @ hk[0]
+            for k in range(1, _VK_CIC_STAGES):
+                acc += rows[:, :, k : k + j1 - j0] @ hk[k]
+            zr[:, o : o + 1, j0:j1] = acc
+            del zz, rows, acc
     t = (np.arange(nd) * q + (_VK_CIC_STAGES * (q - 1) / 2.0 if q > 1 else 0.0)) / fs
     r2 = vold_kalman_weight(bw, fs / q, p)
     # DᵀD of the p-th difference operator ((nd − p) × nd), upper banded form
