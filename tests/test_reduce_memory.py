@@ -55,9 +55,14 @@ def test_csv_written_block_by_block_is_csv_text(tmp_path, n_rows):
     # rows leaves the file alone, a change replaces it
     from mvtest.reduce.pipeline import _write_csv_if_changed, csv_text
 
+    # "t" repeats from block to block (a sweep's block times: the text memo), with a −0.0 and
+    # a 0.0 in the last rows (one memo key, two texts)
     rows = [
-        {"run_id": f"r{i}", "a": i * 0.1, "b": "x;y" if i % 7 else math.nan} for i in range(n_rows)
+        {"run_id": f"r{i}", "a": i * 0.1, "b": "x;y" if i % 7 else math.nan, "t": (i % 300) / 7}
+        for i in range(n_rows)
     ]
+    for r, z in zip(rows[-2:], (-0.0, 0.0), strict=False):
+        r["t"] = z
     if rows:
         rows[-1]["late"] = 1.5
     path = tmp_path / "t.csv"
@@ -106,10 +111,15 @@ def test_csv_text_is_the_csv_writers_text_for_awkward_cells():
     # with a nan or an inf among them, numpy floats; more rows; no column at all
     for _ in range(300):
         cols = tuple(f"c{k}" for k in range(rng.randint(1, 4)))
-        kind = [rng.choice(["str", "float", "nonfinite", "np", "mixed"]) for _ in cols]
+        kind = [
+            rng.choice(["str", "float", "repeated", "zeros", "nonfinite", "np", "mixed"])
+            for _ in cols
+        ]
         cell = {
             "str": lambda: rng.choice(["a", "", "x,y", 'q"q', "é"]),
             "float": lambda: rng.choice([1.5, -0.0, 1e300, 5e-324, 0.1 * rng.random()]),
+            "repeated": lambda: rng.choice([1.5, 2.25, 1e300, 5e-324, -7.0]),
+            "zeros": lambda: rng.choice([0.0, -0.0, 3.5]),
             "nonfinite": lambda: rng.choice([1.5, math.nan, math.inf, -math.inf]),
             "np": lambda: np.float64(rng.random()),
             "mixed": lambda: rng.choice(pool),
@@ -120,3 +130,7 @@ def test_csv_text_is_the_csv_writers_text_for_awkward_cells():
         ]
         assert csv_text(rows, cols) == reference(rows, cols), (rows, cols)
     assert csv_text([{}, {}], ()) == reference([{}, {}], ())
+    # a long column of repeats, with and without signed zeros (one key, two texts)
+    for vals in ([0.5, 1.0] * 20, [0.0, -0.0] * 20, [-0.0, 0.25] * 20, [2.5] * 40):
+        rows = [{"a": v} for v in vals]
+        assert csv_text(rows, ("a",)) == reference(rows, ("a",))

@@ -1137,7 +1137,11 @@ def csv_text(
 
 
 def _csv_lines(
-    rows: Iterable[Mapping[str, Any]], cols: list[str] | tuple[str, ...], *, header: bool
+    rows: Iterable[Mapping[str, Any]],
+    cols: list[str] | tuple[str, ...],
+    *,
+    header: bool,
+    memo: dict[str, dict[float, str] | None] | None = None,
 ) -> str:
     r"""The CSV text of ``rows`` (the ``cols`` header line first if ``header``), as csv.writer.
 
@@ -1146,6 +1150,8 @@ def _csv_lines(
     needs quoting (no comma, quote or line break: what the checks on its joined text show)
     is joined directly; any other line goes through ``csv.writer`` (excel dialect, ``\n``
     line ends): the same text, without the writer's per-cell work on the ~10^5 plain cells.
+    ``memo`` (column → float → text, kept by the caller from block to block): the texts of
+    a column's repeated floats (:func:`_column_text`).
     """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -1179,7 +1185,8 @@ def _csv_lines(
             if all(type(r) is dict for r in rows)
             else (lambda c: [r.get(c) for r in rows])
         )
-        texts = [_column_text(get(c)) for c in cols]
+        memo = {} if memo is None else memo
+        texts = [_column_text(get(c), memo, c) for c in cols]
         if ncomma > 0 and not any(_needs_quoting(t) for t in texts):
             out.extend(map(",".join, zip(*texts, strict=True)))  # no cell to quote: joined
         else:
@@ -1198,12 +1205,36 @@ def _needs_quoting(texts: list[str]) -> bool:
     return "," in joined or '"' in joined or "\n" in joined or "\r" in joined
 
 
-def _column_text(col: list[Any]) -> list[str]:
-    """:func:`_fmt` of every cell of one column (the same text), a column of one type at once."""
+#: Distinct floats a column's text memo holds at most (its strings: a few MB).
+CSV_MEMO_VALUES = 10_000
+
+
+def _column_text(col: list[Any], memo: dict[str, dict[float, str] | None], name: str) -> list[str]:
+    """:func:`_fmt` of every cell of one column (the same text), a column of one type at once.
+
+    An all-float column whose values repeat (a sweep's block times and speeds, once per load,
+    order and method) has each value's text made once: ``memo[name]``, carried from block to
+    block, until it would hold :data:`CSV_MEMO_VALUES` values or a block after the first
+    brings mostly new ones (then ``None``: that column's values are new each time, e.g.
+    amplitudes). Never with a zero in the column: 0.0 and −0.0 are one key but two texts.
+    """
     types = set(map(type, col))
     if types == {str}:
         return col
     if types == {float} and all(map(math.isfinite, col)):
+        text = memo.get(name, {})
+        if text is not None:
+            distinct = set(col)
+            new = distinct.difference(text)
+            if (
+                (not text or 2 * len(new) < len(col))  # (the first block seeds it)
+                and len(text) + len(new) <= CSV_MEMO_VALUES
+                and 0.0 not in distinct
+            ):
+                text.update((v, float.__repr__(v)) for v in new)
+                memo[name] = text
+                return list(map(text.__getitem__, col))
+            memo[name] = None
         return list(map(float.__repr__, col))
     return [
         v
@@ -1242,12 +1273,13 @@ def _write_csv_if_changed(
         with tmp.open("w", encoding="utf-8") as fh:
             it = iter(rows)
             first = True
+            memo: dict[str, dict[float, str] | None] = {}  # repeated floats' texts
             while True:
                 block = list(itertools.islice(it, CSV_BLOCK_ROWS))
                 if not block and not first:
                     break
                 # the header once; the columns are fixed (no second pass over the block's keys)
-                text = _csv_lines(block, cols, header=first)
+                text = _csv_lines(block, cols, header=first, memo=memo)
                 first = False
                 fh.write(text)
                 if same:
