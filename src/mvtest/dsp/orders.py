@@ -597,13 +597,19 @@ def computed_order_tracking(
             keep = (tc >= t_lo) & (tc <= t_hi)
             if np.any(keep):
                 start, tc = start[keep], tc[keep]
-                grid = (_TWO_PI * (start[:, None] + np.arange(N)[None, :] / S)).reshape(-1)
                 chunk = np.asarray(x[..., a:b], dtype=float)
                 chunk = chunk[None, :] if one else chunk
-                ang = np.empty((nch, grid.size))
-                for c in range(nch):
-                    ang[c] = np.interp(grid, theta, chunk[c])
-                spec = np.fft.rfft(ang.reshape(nch, start.size, N) * win, axis=-1)
+                # the angle grid, its samples and their spectra for a batch of blocks at a
+                # time (each block's values as from all at once: memory, not arithmetic)
+                spec = np.empty((nch, start.size, N // 2 + 1), dtype=complex)
+                rev_frac = np.arange(N)[None, :] / S
+                for g0 in range(0, start.size, _COT_BATCH_BLOCKS):
+                    g1 = min(start.size, g0 + _COT_BATCH_BLOCKS)
+                    grid = (_TWO_PI * (start[g0:g1, None] + rev_frac)).reshape(-1)
+                    for c in range(nch):
+                        ang = np.interp(grid, theta, chunk[c]).reshape(g1 - g0, N)
+                        ang *= win
+                        spec[c, g0:g1] = np.fft.rfft(ang, axis=-1)
                 spd = profile.speed_at(tc)
                 # linear interpolation is a triangle kernel: a line at f comes out
                 # × sinc²(f/fs); undone (the phase is untouched: the kernel is symmetric)
@@ -669,6 +675,9 @@ def computed_order_tracking(
         S,
     )
 
+
+#: Blocks of :func:`computed_order_tracking` resampled and transformed at a time.
+_COT_BATCH_BLOCKS = 256
 
 #: Samples between the points where :func:`_angle_fine` evaluates the Hermite angle.
 _ANGLE_STEP = 16
