@@ -204,6 +204,20 @@ def test_cot_chunking_does_not_change_results(record):
     np.testing.assert_allclose(a.time_s, b.time_s, rtol=1e-12)
 
 
+def test_cot_batches_of_blocks_do_not_change_results(record, monkeypatch):
+    # the 400 blocks of the record are resampled and transformed in batches (256 by default:
+    # the closed-form tests above span two); batches of 7 give the same tracks and map
+    # (1e-14 relative: the same arithmetic per block, FFT batching aside)
+    t, th, x = record
+    p = _exact_profile()
+    a = O.computed_order_tracking(x, FS, p, [1, 3])
+    monkeypatch.setattr(O, "_COT_BATCH_BLOCKS", 7)
+    b = O.computed_order_tracking(x, FS, p, [1, 3])
+    assert a.time_s.size > 256
+    for f in ("amplitude", "phase_deg", "map_mean_square"):
+        np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=1e-14, atol=1e-14)
+
+
 def test_order_map_parseval(record):
     # noise-free orders: each block's order bins sum to the block's mean square, Σ A²/2
     t, th, _ = record
