@@ -204,6 +204,20 @@ def test_cot_chunking_does_not_change_results(record):
     np.testing.assert_allclose(a.time_s, b.time_s, rtol=1e-12)
 
 
+def test_cot_batches_of_blocks_do_not_change_results(record, monkeypatch):
+    # the 400 blocks of the record are resampled and transformed in batches (256 by default:
+    # the closed-form tests above span two); batches of 7 give the same tracks and map
+    # (1e-14 relative: the same arithmetic per block, FFT batching aside)
+    t, th, x = record
+    p = _exact_profile()
+    a = O.computed_order_tracking(x, FS, p, [1, 3])
+    monkeypatch.setattr(O, "_COT_BATCH_BLOCKS", 7)
+    b = O.computed_order_tracking(x, FS, p, [1, 3])
+    assert a.time_s.size > 256
+    for f in ("amplitude", "phase_deg", "map_mean_square"):
+        np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=1e-14, atol=1e-14)
+
+
 def test_order_map_parseval(record):
     # noise-free orders: each block's order bins sum to the block's mean square, Σ A²/2
     t, th, _ = record
@@ -399,3 +413,25 @@ def test_vold_kalman_long_record_solver_agrees_with_the_numpy_one(record, monkey
         for a, b in zip(ch_f, ch_s, strict=True):
             peak = np.max(np.abs(b.envelope))
             assert np.max(np.abs(a.envelope - b.envelope)) <= 16 * cond * 2.2e-16 * peak
+
+
+def test_angle_at_outside_the_knots_is_the_end_speeds_line():
+    """Outside its knots the profile's angle is the end knot's angle + 2π f_end (t − t_end)
+    (closed form), at those times only; inside, the Hermite values; any shape of ``t`` is kept
+    (scalar, 1-D, 2-D). Tolerance 1e-12 rad: one product and sum of O(10) rad."""
+    p = O.SpeedProfile(
+        np.array([0.0, 1.0, 2.0]),
+        np.array([0.0, 6.5, 13.5]),
+        np.array([1.0, 1.1, 1.2]),
+        np.zeros(3),
+        O.SOURCE_TACHO,
+    )
+    t = np.array([[-1.5, 0.25], [2.75, 1.5]])
+    got = p.angle_at(t)
+    assert got.shape == t.shape
+    assert abs(got[0, 0] - (0.0 + 2 * np.pi * 1.0 * -1.5)) < 1e-12
+    assert abs(got[1, 0] - (13.5 + 2 * np.pi * 1.2 * 0.75)) < 1e-12
+    inside = p.angle_at(np.array([0.25, 1.5]))
+    assert np.array_equal(got[:, 1], inside)
+    assert np.shape(p.angle_at(-1.0)) == () and abs(float(p.angle_at(-1.0)) + 2 * np.pi) < 1e-12
+    assert abs(float(p.angle_at(3.0)) - (13.5 + 2 * np.pi * 1.2)) < 1e-12

@@ -102,13 +102,15 @@ class SpeedProfile:
         out *= s
         out += c0[i]
         if t.size and (np.min(t) < self.time_s[0] or np.max(t) > self.time_s[-1]):
-            lo, hi = t < self.time_s[0], t > self.time_s[-1]
-            out = np.where(
-                lo, self.angle_rad[0] + _TWO_PI * self.speed_hz[0] * (t - self.time_s[0]), out
-            )
-            out = np.where(
-                hi, self.angle_rad[-1] + _TWO_PI * self.speed_hz[-1] * (t - self.time_s[-1]), out
-            )
+            # outside the knots: the end speed's line, evaluated at those times only
+            out = np.array(out, dtype=float, ndmin=1)
+            tf = t.reshape(out.shape)
+            for lo, k in ((tf < self.time_s[0], 0), (tf > self.time_s[-1], -1)):
+                if np.any(lo):
+                    out[lo] = self.angle_rad[k] + _TWO_PI * self.speed_hz[k] * (
+                        tf[lo] - self.time_s[k]
+                    )
+            return out.reshape(t.shape)
         return out
 
     def speed_at(self, t) -> np.ndarray:
@@ -595,13 +597,19 @@ def computed_order_tracking(
             keep = (tc >= t_lo) & (tc <= t_hi)
             if np.any(keep):
                 start, tc = start[keep], tc[keep]
-                grid = (_TWO_PI * (start[:, None] + np.arange(N)[None, :] / S)).reshape(-1)
                 chunk = np.asarray(x[..., a:b], dtype=float)
                 chunk = chunk[None, :] if one else chunk
-                ang = np.empty((nch, grid.size))
-                for c in range(nch):
-                    ang[c] = np.interp(grid, theta, chunk[c])
-                spec = np.fft.rfft(ang.reshape(nch, start.size, N) * win, axis=-1)
+                # the angle grid, its samples and their spectra for a batch of blocks at a
+                # time (each block's values as from all at once: memory, not arithmetic)
+                spec = np.empty((nch, start.size, N // 2 + 1), dtype=complex)
+                rev_frac = np.arange(N)[None, :] / S
+                for g0 in range(0, start.size, _COT_BATCH_BLOCKS):
+                    g1 = min(start.size, g0 + _COT_BATCH_BLOCKS)
+                    grid = (_TWO_PI * (start[g0:g1, None] + rev_frac)).reshape(-1)
+                    for c in range(nch):
+                        ang = np.interp(grid, theta, chunk[c]).reshape(g1 - g0, N)
+                        ang *= win
+                        spec[c, g0:g1] = np.fft.rfft(ang, axis=-1)
                 spd = profile.speed_at(tc)
                 # linear interpolation is a triangle kernel: a line at f comes out
                 # × sinc²(f/fs); undone (the phase is untouched: the kernel is symmetric)
@@ -667,6 +675,9 @@ def computed_order_tracking(
         S,
     )
 
+
+#: Blocks of :func:`computed_order_tracking` resampled and transformed at a time.
+_COT_BATCH_BLOCKS = 256
 
 #: Samples between the points where :func:`_angle_fine` evaluates the Hermite angle.
 _ANGLE_STEP = 16
@@ -907,19 +918,22 @@ def vold_kalman_orders(
         blk = np.asarray(x[..., a : min(b, n)], dtype=float)
         blk = blk[None, :] if one else blk
         theta = profile.angle_at(np.arange(a, a + blk.shape[-1]) / fs)
-        zz = blk[:, None, :] * np.exp(-1j * ords[:, None] * theta[None, :])
-        if zz.shape[-1] < b - a:  # the taps past the record are zero: pad with anything
-            zz = np.concatenate(
-                [zz, np.zeros(zz.shape[:-1] + (b - a - zz.shape[-1],), dtype=complex)], axis=-1
-            )
-        # the taps are real: filter the real and imaginary parts as one real array (a view).
-        # A complex @ real product goes to a complex BLAS gemv, whose threads cost 30-150 ms
-        # to wake on a loaded 2-core machine — ~100x the arithmetic
-        rows = zz.view(float).reshape(nch, ords.size, j1 - j0 + extra, q, 2).swapaxes(-1, -2)
-        acc = rows[:, :, : j1 - j0] @ hk[0]
-        for k in range(1, _VK_CIC_STAGES):
-            acc += rows[:, :, k : k + j1 - j0] @ hk[k]
-        zr[:, :, j0:j1] = acc
+        for o in range(ords.size):  # an order at a time: one order's share of the temporaries
+            zz = blk[:, None, :] * np.exp(-1j * ords[o : o + 1, None] * theta[None, :])
+            if zz.shape[-1] < b - a:  # the taps past the record are zero: pad with anything
+                zz = np.concatenate(
+                    [zz, np.zeros(zz.shape[:-1] + (b - a - zz.shape[-1],), dtype=complex)],
+                    axis=-1,
+                )
+            # the taps are real: filter the real and imaginary parts as one real array (a
+            # view). A complex @ real product goes to a complex BLAS gemv, whose threads cost
+            # 30-150 ms to wake on a loaded 2-core machine — ~100x the arithmetic
+            rows = zz.view(float).reshape(nch, 1, j1 - j0 + extra, q, 2).swapaxes(-1, -2)
+            acc = rows[:, :, : j1 - j0] @ hk[0]
+            for k in range(1, _VK_CIC_STAGES):
+                acc += rows[:, :, k : k + j1 - j0] @ hk[k]
+            zr[:, o : o + 1, j0:j1] = acc
+            del zz, rows, acc
     t = (np.arange(nd) * q + (_VK_CIC_STAGES * (q - 1) / 2.0 if q > 1 else 0.0)) / fs
     r2 = vold_kalman_weight(bw, fs / q, p)
     # DᵀD of the p-th difference operator ((nd − p) × nd), upper banded form
@@ -1094,17 +1108,34 @@ def imbalance_sweep_track(
     n = int(math.ceil((t1 - t0) * fs))
     t = t0 + np.arange(n) / fs
     spd = profile.speed_at(t)
-    th = profile.angle_at(t)
-    force = c * spd**2 * np.exp(1j * th)
+    rot = np.exp(1j * profile.angle_at(t))  # e^{iθ}
+    force = c * spd**2 * rot
     # numpy's FFT (pocketfft, as scipy.fft) on scipy.fft.next_fast_len's length: the same
     # padding, so the same circular wrap of the response tail — results equal to rounding
     m = next_fast_len(n + int(settle * fs))
     nu = np.fft.fftfreq(m, 1.0 / fs)
     r = nu / fn
-    h = (1.0 + 2j * z * r) / (1.0 - r * r + 2j * z * r)
-    resp = np.fft.ifft(np.fft.fft(force, m) * h)[:n]
-    env = resp * np.exp(-1j * th)
-    cs = np.concatenate([[0.0], np.cumsum(env)])
+    # H = (1 + 2iζr) / (1 − r² + 2iζr), the 2iζr term made once and the rest in place: the
+    # same operations on the same values as the expression written out (the same bits)
+    w = 2j * z * r
+    den = np.add(1.0 - r * r, w)
+    w += 1.0
+    w /= den
+    spec = np.fft.fft(force, m)
+    del force
+    spec *= w
+    del w
+    resp = np.fft.ifft(spec)[:n]
+    del spec
+    # e^{−iθ} as the conjugate of e^{iθ} (cos and sin are even and odd to the bit), times the
+    # response in place, e^{−iθ} the first operand: the product numpy made of the expression
+    # before (its temporary elision), bit for bit — a complex product is not (FMA)
+    env = np.conjugate(rot, out=rot)
+    env *= resp
+    del resp
+    cs = np.empty(n + 1, dtype=complex)  # [0, cumsum(env)]
+    cs[0] = 0.0
+    np.cumsum(env, out=cs[1:])
     half = 0.5 * block_revs / profile.speed_at(tc)
     i0 = np.clip(np.rint((tc - half - t0) * fs).astype(int), 0, n)
     i1 = np.clip(np.rint((tc + half - t0) * fs).astype(int), 1, n)

@@ -34,7 +34,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +47,7 @@ from mvtest.errors import MvtestError, ReduceError, StoreError
 from mvtest.io.store import Store
 from mvtest.io.systems import inertia_note, resolve_inertia
 from mvtest.io.tempfiles import clean_stale, temp_name
+from mvtest.reduce import sweeps
 from mvtest.reduce.campaign import CampaignTables, build_tables, model_matcher
 from mvtest.reduce.per_run import RunResult, reduce_run
 from mvtest.reduce.settings import ReduceSettings
@@ -639,6 +640,12 @@ def _cached(
         tables = json.loads(attrs["tables_json"])
     except (KeyError, TypeError, ValueError):
         return None
+    if sweeps.cache_needs_arrays(tables.get("sweep")):  # a sweep's float columns: arrays
+        try:
+            arrays, _ = store.read_result(key)
+            tables["sweep"] = sweeps.cache_decode(tables["sweep"], arrays)
+        except (StoreError, OSError, ValueError, KeyError, TypeError):
+            return None
     return RunResult.from_cache(run_id, fingerprint, tables)
 
 
@@ -666,14 +673,20 @@ def _save(store: Store, res: RunResult, run_hash: str) -> None:
     # Not fsync'd: a derived result lost to a power cut is simply reduced again, and two
     # fsyncs per run were most of reduce's cost (benchmarks/bench_reduce.py). The rows go in
     # as one JSON string: thousands of small values would each be an attribute.
+    # A sweep's float columns go in as arrays (sweeps.cache_encode): ~10^5 floats spelled in
+    # JSON were most of its cost.
+    tables, arrays = res.tables(), res.spectra
+    if res.sweep:
+        tables["sweep"], extra = sweeps.cache_encode(res.sweep)
+        arrays = {**arrays, **extra}
     store.write_result(
         f"spectra/{res.run_id}",
-        res.spectra,
+        arrays,
         {
             **res.spectra_attrs,
             "fingerprint": res.fingerprint,
             "settings_hash": run_hash,
-            "tables_json": json.dumps(res.tables(), allow_nan=True),
+            "tables_json": json.dumps(tables, allow_nan=True),
         },
         durable=False,
     )
@@ -1100,6 +1113,14 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _keys(rows: Iterable[Mapping[str, Any]]) -> set[str]:
+    """Every key of the rows (a set updated row by row: its keys at C speed, no row held)."""
+    out: set[str] = set()
+    for r in rows:
+        out.update(r)
+    return out
+
+
 def csv_text(
     rows: list[Mapping[str, Any]], columns: tuple[str, ...], appended: tuple[str, ...] = ()
 ) -> str:
@@ -1108,7 +1129,7 @@ def csv_text(
     ``appended`` (:data:`APPENDED`) are the columns added to a contract after its existing
     ones; only those present in the rows are written.
     """
-    present = {k for r in rows for k in r}
+    present = _keys(rows)
     last = [c for c in appended if c in present and c not in columns]
     extra = sorted(present - set(columns) - set(last))
     cols = list(columns) + extra + last
@@ -1116,7 +1137,11 @@ def csv_text(
 
 
 def _csv_lines(
-    rows: Iterable[Mapping[str, Any]], cols: list[str] | tuple[str, ...], *, header: bool
+    rows: Iterable[Mapping[str, Any]],
+    cols: list[str] | tuple[str, ...],
+    *,
+    header: bool,
+    memo: dict[str, dict[float, str] | None] | None = None,
 ) -> str:
     r"""The CSV text of ``rows`` (the ``cols`` header line first if ``header``), as csv.writer.
 
@@ -1125,13 +1150,15 @@ def _csv_lines(
     needs quoting (no comma, quote or line break: what the checks on its joined text show)
     is joined directly; any other line goes through ``csv.writer`` (excel dialect, ``\n``
     line ends): the same text, without the writer's per-cell work on the ~10^5 plain cells.
+    ``memo`` (column → float → text, kept by the caller from block to block): the texts of
+    a column's repeated floats (:func:`_column_text`).
     """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     out: list[str] = []
     ncomma = len(cols) - 1
 
-    def emit(cells: list[str]) -> None:
+    def emit(cells: Sequence[str]) -> None:
         line = ",".join(cells)
         if (
             ncomma > 0  # a lone empty field is written as ""
@@ -1149,17 +1176,72 @@ def _csv_lines(
 
     if header:
         emit(list(cols))
-    for r in rows:
-        emit(
-            [
-                v
-                if (t := type(v)) is str
-                else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
-                for v in map(r.get, cols)
-            ]
+    rows = rows if isinstance(rows, list) else list(rows)
+    if rows:
+        # column by column: each cell's value and text by C-level maps where a column is all
+        # str or all finite float (a sweep's tables: ~10^6 cells), per cell otherwise
+        get = (
+            (lambda c: list(map(dict.get, rows, itertools.repeat(c))))
+            if all(type(r) is dict for r in rows)
+            else (lambda c: [r.get(c) for r in rows])
         )
+        memo = {} if memo is None else memo
+        texts = [_column_text(get(c), memo, c) for c in cols]
+        if ncomma > 0 and not any(_needs_quoting(t) for t in texts):
+            out.extend(map(",".join, zip(*texts, strict=True)))  # no cell to quote: joined
+        else:
+            for cells in zip(*texts, strict=True):
+                emit(cells)
+        if not cols:  # (no column: an empty line per row, as the writer gives)
+            for _ in rows:
+                emit(())
     out.append("")
     return "\n".join(out)
+
+
+def _needs_quoting(texts: list[str]) -> bool:
+    """Whether a cell of the column holds a comma, quote or line break (csv.writer quotes it)."""
+    joined = "".join(texts)
+    return "," in joined or '"' in joined or "\n" in joined or "\r" in joined
+
+
+#: Distinct floats a column's text memo holds at most (its strings: a few MB).
+CSV_MEMO_VALUES = 10_000
+
+
+def _column_text(col: list[Any], memo: dict[str, dict[float, str] | None], name: str) -> list[str]:
+    """:func:`_fmt` of every cell of one column (the same text), a column of one type at once.
+
+    An all-float column whose values repeat (a sweep's block times and speeds, once per load,
+    order and method) has each value's text made once: ``memo[name]``, carried from block to
+    block, until it would hold :data:`CSV_MEMO_VALUES` values or a block after the first
+    brings mostly new ones (then ``None``: that column's values are new each time, e.g.
+    amplitudes). Never with a zero in the column: 0.0 and −0.0 are one key but two texts.
+    """
+    types = set(map(type, col))
+    if types == {str}:
+        return col
+    if types == {float} and all(map(math.isfinite, col)):
+        text = memo.get(name, {})
+        if text is not None:
+            distinct = set(col)
+            new = distinct.difference(text)
+            if (
+                (not text or 2 * len(new) < len(col))  # (the first block seeds it)
+                and len(text) + len(new) <= CSV_MEMO_VALUES
+                and 0.0 not in distinct
+            ):
+                text.update((v, float.__repr__(v)) for v in new)
+                memo[name] = text
+                return list(map(text.__getitem__, col))
+            memo[name] = None
+        return list(map(float.__repr__, col))
+    return [
+        v
+        if (t := type(v)) is str
+        else ((repr(v) if v - v == 0.0 else "") if t is float else _fmt(v))
+        for v in col
+    ]
 
 
 #: Rows formatted and written at a time: the CSV text of a large table is never held whole.
@@ -1180,7 +1262,7 @@ def _write_csv_if_changed(
     (``rows`` is iterated twice: a list, or a :class:`~mvtest.reduce.spill.RowStream` that
     makes its rows anew each time and is never held whole).
     """
-    present = {k for r in rows for k in r}
+    present = _keys(rows)
     last = [c for c in appended if c in present and c not in columns]
     cols = tuple(columns) + tuple(sorted(present - set(columns) - set(last))) + tuple(last)
     # text mode both ways, as Path.write_text / read_text: the platform's line ends on disk
@@ -1191,12 +1273,13 @@ def _write_csv_if_changed(
         with tmp.open("w", encoding="utf-8") as fh:
             it = iter(rows)
             first = True
+            memo: dict[str, dict[float, str] | None] = {}  # repeated floats' texts
             while True:
                 block = list(itertools.islice(it, CSV_BLOCK_ROWS))
                 if not block and not first:
                     break
                 # the header once; the columns are fixed (no second pass over the block's keys)
-                text = _csv_lines(block, cols, header=first)
+                text = _csv_lines(block, cols, header=first, memo=memo)
                 first = False
                 fh.write(text)
                 if same:
