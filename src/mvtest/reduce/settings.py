@@ -46,7 +46,10 @@ DEFAULT_ORDERS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
 #:    spin fit's Kaufman Jacobian (spin_hz moves at <= 3e-11 relative): cached results redone.
 #: 8: the spin fit's last, tiny step taken without its evaluation (spin_hz <= 1.1e-13,
 #:    spin_sigma_hz <= 3.2e-8 relative): a re-reduce gives the fresh bytes.
-ALGORITHM_VERSION = 8
+#: 9: a sweep run's cached rows stored by columns (``sweep_rows_*`` arrays; numbers
+#:    unchanged): an older mvtest sees another version and redoes such a cache, never
+#:    misreads it.
+ALGORITHM_VERSION = 9
 
 
 @dataclass(frozen=True)
