@@ -1125,14 +1125,12 @@ def imbalance_sweep_track(
     del force
     spec *= w
     del w
-    resp = np.fft.ifft(spec)[:n]
-    del spec
-    # e^{−iθ} as the conjugate of e^{iθ} (cos and sin are even and odd to the bit), times the
-    # response in place, e^{−iθ} the first operand: the product numpy made of the expression
-    # before (its temporary elision), bit for bit — a complex product is not (FMA)
-    env = np.conjugate(rot, out=rot)
-    env *= resp
-    del resp
+    # × e^{−iθ} as the conjugate of e^{iθ}: cos and sin are even and odd to the bit. Written
+    # as this one expression on purpose: numpy picks the complex product's loop (SIMD with
+    # FMA, or not) by the operands' layout and overlap, and an in-place form of it changed
+    # the critical speeds in their last digits (~1e-12) on some records
+    env = np.fft.ifft(spec)[:n] * np.conj(rot)
+    del spec, rot
     cs = np.empty(n + 1, dtype=complex)  # [0, cumsum(env)]
     cs[0] = 0.0
     np.cumsum(env, out=cs[1:])
