@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from mvtest.errors import ConfigError, StoreError
+from mvtest.io.tempfiles import temp_name
 
 __all__ = [
     "IDENTIFIED_CONFIG_NAME",
@@ -372,7 +373,15 @@ def identify_from_store(
     if out is not None:
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(_config_text(res, command), encoding="utf-8")
+        # through a temporary name: a reader (the report of `mvtest pipeline`, which may run
+        # beside this) or a kill never sees half a config
+        tmp = temp_name(out)
+        try:
+            tmp.write_text(_config_text(res, command), encoding="utf-8")
+            os.replace(tmp, out)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         res.out = out
     return res
 

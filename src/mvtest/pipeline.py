@@ -10,14 +10,40 @@ With a model config, the wheel is identified from the reduced results after redu
 (:func:`mvtest.identify.identify_from_store`), written to ``STORE/reduced/identified-wheel.toml``
 and drawn beside the a-priori model in the report; an identification that cannot be made
 (e.g. no 1× response of the modelled configuration) is reported, not a failure.
+
+The identification (~0.9 s on sample_data: one core) runs in a forked child process started
+right after reduce, while this process goes on into the report: loading the results and the
+model, and building the figures that do not draw the identified model
+(:func:`mvtest.report.figures.build_figures` runs the two that do last). The report waits
+for the child where it first needs the identified model (a zero-argument callable given as
+``build_report(identified_config=...)``), so both cores work where one was idle. The outputs
+are the bytes of the serial order (the child writes ``identified-wheel.toml`` whole, through a
+temporary name; the report's results hash is taken after it): the child's result, failure
+(an :class:`~mvtest.errors.MvtestError`: status ``failed``) or crash (a bug: raised here with
+the child's traceback; a killed child: :class:`IdentifyProcessError`) is what the serial step
+gives. The fork happens with no lock and no HDF5 file open (ingest and reduce have closed
+theirs), and the child is always waited for, also when the report fails first. Without
+``fork`` (Windows) or inside a daemonic process (which may not have children) the step runs
+before the report, as it always did.
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
+#: Identify in a child process beside the report where the platform allows it (tests set it
+#: False to run the serial order the outputs are compared with).
+OVERLAP_IDENTIFY = True
+
+
+class IdentifyProcessError(RuntimeError):
+    """The identify step's child process crashed (a bug) or died before it reported."""
+
 
 #: ``progress(stage, detail)``: stage is "ingest", "reduce" or "report".
 StageProgress = Callable[[str, str], None]
@@ -181,40 +207,68 @@ def run_pipeline(
         progress=lambda event, done, total, run_id: say("reduce", f"{done}/{total} {run_id}"),
     )
     ident = None
+    child: _IdentifyChild | None = None
+    report_identified: Any = identified_config
     if identified_config is not None:
         ident = {"status": "given", "out": str(identified_config), "message": "--identified"}
     elif model_config is not None:
         configurations = tuple(getattr(reduce_settings, "model_configurations", ("flexible",)))
-        ident, identified_config = _identify(
-            store_path, reduced_dir, model_config, identify, configurations, say
-        )
+        if identify and _can_fork():
+            say("identify", str(model_config))
+            # reduce has returned: no store lock nor HDF5 file is open here for the child to
+            # inherit (an inherited flock would outlive this process' release of it)
+            child = _IdentifyChild(
+                (store_path, reduced_dir, model_config, configurations),
+                _identified_path(store_path, reduced_dir),
+            )
+            report_identified = child.config_path  # the report waits for it where needed
+        else:
+            ident, report_identified = _identify(
+                store_path, reduced_dir, model_config, identify, configurations, say
+            )
     report_kw: dict[str, Any] = {}
     if formats is not None:
         report_kw["formats"] = formats
     if requirements is not None:
         report_kw["requirements"] = requirements
-    reported = build_report(
-        store_path,
-        out_dir,
-        model_config=model_config,
-        identified_config=identified_config,
-        compare_speed_rpm=compare_speed_rpm,
-        reduced_dir=reduced_dir,
-        thumbnails=tuple(thumbnails),
-        thumbnails_dir=thumbnails_dir,
-        thumbnail_width_px=thumbnail_width_px,
-        usable_band_hz=usable_band_hz,
-        detection_floors=detection_floors,
-        interactive=interactive,
-        vector_pdf=vector_pdf,
-        progress=lambda detail: say("report", detail),
-        **report_kw,
-    )
+    try:
+        reported = build_report(
+            store_path,
+            out_dir,
+            model_config=model_config,
+            identified_config=report_identified,
+            compare_speed_rpm=compare_speed_rpm,
+            reduced_dir=reduced_dir,
+            thumbnails=tuple(thumbnails),
+            thumbnails_dir=thumbnails_dir,
+            thumbnail_width_px=thumbnail_width_px,
+            usable_band_hz=usable_band_hz,
+            detection_floors=detection_floors,
+            interactive=interactive,
+            vector_pdf=vector_pdf,
+            progress=lambda detail: say("report", detail),
+            **report_kw,
+        )
+        if child is not None:
+            ident = child.outcome()[0]  # collected by the report already; a crash raises
+    finally:
+        if child is not None:
+            # the report failed first: wait for the child as the serial order would have
+            # (its config written whole, or not at all), so none outlives this call
+            child.close()
     failed = [("ingest", r, m) for r, m in ingested.failed]
     failed += [("reduce", r, m) for r, m in reduced.failed]
     return PipelineSummary(
         ingest=ingested, reduce=reduced, report=reported, failed=failed, identify=ident
     )
+
+
+def _identified_path(store_path: Any, reduced_dir: Any) -> Path:
+    """Where the identify step writes the identified config."""
+    from mvtest.identify import IDENTIFIED_CONFIG_NAME
+
+    reduced = Path(reduced_dir) if reduced_dir is not None else Path(store_path) / "reduced"
+    return reduced / IDENTIFIED_CONFIG_NAME
 
 
 def _identify(
@@ -225,19 +279,24 @@ def _identify(
     configurations: tuple[str, ...],
     say: Callable[[str, str], None],
 ) -> tuple[dict[str, Any], Any]:
-    """The identify step: (its JSON entry, the config written or None)."""
-    from pathlib import Path
-
-    from mvtest.errors import MvtestError
-    from mvtest.identify import IDENTIFIED_CONFIG_NAME, identify_from_store
-
-    reduced = Path(reduced_dir) if reduced_dir is not None else Path(store_path) / "reduced"
-    out = reduced / IDENTIFIED_CONFIG_NAME
+    """The identify step, in this process: (its JSON entry, the config written or None)."""
+    out = _identified_path(store_path, reduced_dir)
     if not enabled:
         # a stale identification of an earlier run must not be drawn as this one's
         out.unlink(missing_ok=True)
         return {"status": "skipped", "out": None, "message": "--no-identify"}, None
     say("identify", str(model_config))
+    return _identify_now(store_path, reduced_dir, model_config, configurations)
+
+
+def _identify_now(
+    store_path: Any, reduced_dir: Any, model_config: Any, configurations: tuple[str, ...]
+) -> tuple[dict[str, Any], Path | None]:
+    """Identify and write the config: (the JSON entry, the config or None when it failed)."""
+    from mvtest.errors import MvtestError
+    from mvtest.identify import identify_from_store
+
+    out = _identified_path(store_path, reduced_dir)
     try:
         res = identify_from_store(
             reduced_dir if reduced_dir is not None else store_path,
@@ -250,3 +309,111 @@ def _identify(
         out.unlink(missing_ok=True)
         return {"status": "failed", "out": None, "message": str(exc)}, None
     return {"status": "ok", "message": "; ".join(res.notes), **res.to_dict()}, out
+
+
+def _can_fork() -> bool:
+    """Whether the identify step may run in a forked child (as :mod:`mvtest.report.render`)."""
+    return (
+        OVERLAP_IDENTIFY
+        and "fork" in mp.get_all_start_methods()
+        and not mp.current_process().daemon
+    )
+
+
+def _identify_child(conn: Any, args: tuple[Any, ...]) -> None:
+    """The child's work: :func:`_identify_now`, its outcome sent to the parent."""
+    import traceback
+
+    try:
+        msg: tuple[Any, ...] = ("ok", _identify_now(*args))
+    except BaseException as exc:  # a bug (MvtestError is a result): the parent raises it
+        msg = ("error", f"{type(exc).__name__}: {exc}", traceback.format_exc())
+    conn.send(msg)
+    conn.close()
+
+
+class _IdentifyChild:
+    """The identify step running in a forked child process while the report is built.
+
+    Parameters
+    ----------
+    args : tuple
+        :func:`_identify_now`'s arguments.
+    out : Path
+        The config it writes (to clean up a dead child's temporary file).
+    """
+
+    def __init__(self, args: tuple[Any, ...], out: Path) -> None:
+        import warnings
+
+        ctx = mp.get_context("fork")
+        self._conn, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_identify_child, args=(send, args), name="mvtest-identify")
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns that fork() in a multi-threaded process (BLAS threads) may
+            # deadlock; the child only fits with numpy/scipy and writes one file
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self._proc.start()
+        send.close()  # the child's end only: its exit is then an EOF here, never a hang
+        self._out = out
+        self._outcome: tuple[Any, ...] | None = None
+
+    def config_path(self) -> Path | None:
+        """Wait for the child; the config it wrote, or None (``build_report``'s callable)."""
+        return self.outcome()[1]
+
+    def outcome(self) -> tuple[dict[str, Any], Path | None]:
+        """Wait for the child (once): :func:`_identify_now`'s result.
+
+        Raises
+        ------
+        IdentifyProcessError
+            The child raised a non-MvtestError (a bug: its traceback is in the message) or
+            died before it reported (killed); raised again on every call.
+        """
+        if self._outcome is None:
+            self._outcome = self._collect()
+        if self._outcome[0] == "error":
+            raise IdentifyProcessError(self._outcome[1])
+        return self._outcome[1]
+
+    def close(self) -> None:
+        """Wait for the child and reap it, if not done yet; its outcome is kept, not raised."""
+        if self._outcome is None:
+            self._outcome = self._collect()
+
+    def _collect(self) -> tuple[Any, ...]:
+        try:
+            msg = self._conn.recv()
+        except EOFError:
+            msg = None  # the child ended without a word: killed
+        except BaseException:  # interrupted while waiting (Ctrl-C): stop the child, then go on
+            self._proc.kill()
+            self._proc.join()
+            self._conn.close()
+            self._outcome = ("error", "the identify step was interrupted")
+            raise
+        self._conn.close()
+        self._proc.join()
+        pid = self._proc.pid
+        if msg is None:
+            # a write cut short leaves its temporary file, never a half config
+            for tmp in self._out.parent.glob(f".{self._out.name}.tmp-{pid}-*"):
+                tmp.unlink(missing_ok=True)
+            code = self._proc.exitcode
+            how = f"exit code {code}"
+            if code is not None and code < 0:
+                import signal
+
+                how = f"killed by {signal.Signals(-code).name}"
+            return (
+                "error",
+                f"the identify step's process (pid {pid}) ended ({how}) before it "
+                "reported; no identification was made",
+            )
+        if msg[0] == "error":
+            return (
+                "error",
+                f"the identify step (process {pid}) raised {msg[1]}\nits traceback:\n{msg[2]}",
+            )
+        return msg

@@ -134,6 +134,9 @@ def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
 def _provenance(r: ReducedResults, model: ModelContext | None) -> dict[str, Any]:
     from mvtest import __version__
 
+    # first: a pending identified config (mvtest pipeline's child process) is then written,
+    # and the results hash below covers it as it covers every file of reduced/
+    identified = getattr(model, "identified", None)
     settings = r.settings()
     prov: dict[str, Any] = {
         "store": str(Path(r.store_path).absolute()),
@@ -148,10 +151,10 @@ def _provenance(r: ReducedResults, model: ModelContext | None) -> dict[str, Any]
         else f"{model.path.absolute()} (sha256 {model.sha256})",
         "model parameters (SI)": model.parameters() if model is not None else "(none)",
         "identified model config": "(none)"
-        if getattr(model, "identified", None) is None
-        else f"{model.identified.path.absolute()} (sha256 {model.identified.sha256})",
-        "identified model parameters (SI)": model.identified.parameters()
-        if getattr(model, "identified", None) is not None
+        if identified is None
+        else f"{identified.path.absolute()} (sha256 {identified.sha256})",
+        "identified model parameters (SI)": identified.parameters()
+        if identified is not None
         else "(none)",
         "reduce settings": {
             k: json.dumps(v, default=str) if isinstance(v, list | dict) else v
@@ -267,7 +270,7 @@ def build_report(
     out_dir: Path | str,
     *,
     model_config: Path | str | None = None,
-    identified_config: Path | str | None = None,
+    identified_config: Path | str | Callable[[], Path | str | None] | None = None,
     compare_speed_rpm: float = 2400.0,
     formats: str | Sequence[str] = DEFAULT_FORMATS,
     reduced_dir: Path | str | None = None,
@@ -294,11 +297,17 @@ def build_report(
         Where the report goes (created; existing report files are overwritten).
     model_config : path, optional
         A wheel config (TOML) for the model curves and the model columns of the tables.
-    identified_config : path, optional
+    identified_config : path or callable, optional
         The wheel identified from this test (``mvtest model fit --from-store``), drawn beside
         the a-priori ``model_config`` (Figs. 4, 12; Tables 1–2). Default: the reduced
         directory's ``identified-wheel.toml`` when it exists (``mvtest pipeline`` writes it)
         and a ``model_config`` is given. Without ``model_config`` it is the report's model.
+        A zero-argument callable returning the path (or None: no identified model, the
+        reduced directory's file is not looked for) is called once, when the report first
+        needs the identified model (after the figures that do not, before the provenance), so
+        it may still be writing the config meanwhile (``mvtest pipeline`` identifies in a
+        child process while the report is built); its exceptions propagate. Without
+        ``model_config`` it is called at once.
     compare_speed_rpm : float
         Speed of the flexible-vs-rigid comparison (Figs. 16-17), rpm.
     formats : str or sequence of str
@@ -494,7 +503,7 @@ def _build_report(
     say: Callable[[str], None],
     *,
     model_config: Path | str | None,
-    identified_config: Path | str | None,
+    identified_config: Path | str | Callable[[], Path | str | None] | None,
     compare_speed_rpm: float,
     reduced_dir: Path | str | None,
     band_hz: tuple[float, float],
@@ -517,6 +526,8 @@ def _build_report(
 
             found = Path(reduced.reduced_dir) / IDENTIFIED_CONFIG_NAME
             identified_config = found if found.is_file() else None
+        if model is None and callable(identified_config):
+            identified_config = identified_config()  # the report's model: needed at once
         if model is None and identified_config is not None:
             model = ModelContext.load(identified_config)
         elif model is not None:

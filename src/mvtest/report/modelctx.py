@@ -1,14 +1,20 @@
 """The optional model side of the report: a wheel config and the predictions drawn from it.
 
 Everything is computed on first use and cached, so a report without Figs. 4/7/12 never runs
-the model. A model routine that raises an :class:`~mvtest.errors.MvtestError` marks only the
-figure or table that needed it as missing (with the message); any other exception is a bug and
+the model. The identified model too may come later: :meth:`ModelContext.with_identified` takes
+a zero-argument callable, called when :attr:`ModelContext.identified` is first read
+(``mvtest pipeline`` identifies the wheel in a child process meanwhile, and the report waits
+for it only where a figure, a table or the provenance needs it).
+
+A model routine that raises an :class:`~mvtest.errors.MvtestError` marks only the figure or
+table that needed it as missing (with the message); any other exception is a bug and
 propagates.
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,14 +45,18 @@ class ModelContext:
         The :class:`mvtest.model.WheelParams` loaded from it.
     identified : ModelContext or None
         The model identified from this test (``mvtest model fit --from-store``), drawn beside
-        the a-priori one in Figs. 4 and 12 and given its own column in Tables 1–2.
+        the a-priori one in Figs. 4 and 12 and given its own column in Tables 1–2 (a
+        property: a pending source given to :meth:`with_identified` is resolved on first
+        read, once).
     """
 
     path: Path
     sha256: str
     params: Any
     _cache: dict[tuple, Any] = field(default_factory=dict, repr=False)
-    identified: ModelContext | None = None
+    _identified: ModelContext | None = field(default=None, repr=False)
+    #: the identified config still to come (``with_identified`` given a callable)
+    _pending: Callable[[], Path | str | None] | None = field(default=None, repr=False)
 
     @classmethod
     def load(cls, path: Path | str) -> ModelContext:
@@ -59,10 +69,38 @@ class ModelContext:
         params = load_wheel_config(path)
         return cls(path, hashlib.sha256(path.read_bytes()).hexdigest(), params)
 
-    def with_identified(self, path: Path | str | None) -> ModelContext:
-        """Attach the identified config at ``path`` (None: nothing attached); returns self."""
-        self.identified = None if path is None else ModelContext.load(path)
+    def with_identified(
+        self, path: Path | str | Callable[[], Path | str | None] | None
+    ) -> ModelContext:
+        """Attach the identified config at ``path``; returns self.
+
+        Parameters
+        ----------
+        path : path, callable or None
+            The identified wheel config; None: nothing attached. A zero-argument callable
+            returning the path (or None) is called on the first read of :attr:`identified`,
+            not now, so whatever makes the config can still be running; its exceptions
+            propagate from that read (and it is called again on the next one).
+        """
+        if callable(path):
+            self._identified, self._pending = None, path
+        else:
+            self._pending = None
+            self._identified = None if path is None else ModelContext.load(path)
         return self
+
+    @property
+    def identified(self) -> ModelContext | None:
+        """The identified model (see the class' Attributes); a pending one is loaded now."""
+        if self._pending is not None:
+            path = self._pending()  # may wait for the process that writes the config
+            self._identified = None if path is None else ModelContext.load(path)
+            self._pending = None  # only once it loaded: a failed source raises again
+        return self._identified
+
+    @identified.setter
+    def identified(self, value: ModelContext | None) -> None:
+        self._identified, self._pending = value, None
 
     @property
     def has_seismic(self) -> bool:

@@ -120,17 +120,32 @@ BUILDERS: tuple[
 )
 
 
+#: The builders that draw the identified model (``model.identified``): run after the others.
+NEEDS_IDENTIFIED: frozenset[Callable[..., list[FigureResult]]] = frozenset(
+    {fig_campbell, fig_amplitude}
+)
+
+
 def build_figures(
     r: ReducedResults, model: ModelContext | None, opts: ReportOptions
 ) -> list[FigureResult]:
     """Run every builder; the figures in the paper's order.
 
+    The builders that draw the identified model (:data:`NEEDS_IDENTIFIED`) run last, so an
+    identified config still being written (``mvtest pipeline`` identifies in a child process
+    meanwhile, :meth:`~mvtest.report.modelctx.ModelContext.with_identified`) is waited for
+    as late as possible. Only the order of execution changes: the figures are returned in
+    :data:`BUILDERS`' order, and each is the same whichever ran first (a builder reads the
+    results and the model, and writes nothing another builder reads).
+
     A builder that meets a damaged result file runs again without it (the file is then
     absent, :meth:`~mvtest.report.data.ReducedResults.result`): its figures say what is
     missing, the other figures are drawn, and the damage is in ``r.damaged``.
     """
-    out: list[FigureResult] = []
-    for b in BUILDERS:
+    built: dict[int, list[FigureResult]] = {}
+    order = sorted(range(len(BUILDERS)), key=lambda i: BUILDERS[i] in NEEDS_IDENTIFIED)
+    for i in order:
+        b = BUILDERS[i]
         while True:
             seen = len(r.damaged)
             try:
@@ -140,7 +155,8 @@ def build_figures(
                     continue  # one more key hidden: bounded by the number of results
                 raise
             break
-        out.extend(figs)
+        built[i] = figs
+    out = [f for i in range(len(BUILDERS)) for f in built[i]]
     for f in out:
         if f.figure is not None:  # before any draw: every copy of a figure reads the same
             plain_log_labels(f.figure)
