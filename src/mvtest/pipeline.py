@@ -45,7 +45,7 @@ class IdentifyProcessError(RuntimeError):
     """The identify step's child process crashed (a bug) or died before it reported."""
 
 
-#: ``progress(stage, detail)``: stage is "ingest", "reduce" or "report".
+#: ``progress(stage, detail)``: stage is "ingest", "reduce", "identify" or "report".
 StageProgress = Callable[[str, str], None]
 
 
@@ -206,6 +206,11 @@ def run_pipeline(
         chunk_samples=chunk_samples,
         progress=lambda event, done, total, run_id: say("reduce", f"{done}/{total} {run_id}"),
     )
+    report_kw: dict[str, Any] = {}
+    if formats is not None:
+        report_kw["formats"] = formats
+    if requirements is not None:
+        report_kw["requirements"] = requirements
     ident = None
     child: _IdentifyChild | None = None
     report_identified: Any = identified_config
@@ -226,11 +231,6 @@ def run_pipeline(
             ident, report_identified = _identify(
                 store_path, reduced_dir, model_config, identify, configurations, say
             )
-    report_kw: dict[str, Any] = {}
-    if formats is not None:
-        report_kw["formats"] = formats
-    if requirements is not None:
-        report_kw["requirements"] = requirements
     try:
         reported = build_report(
             store_path,
@@ -253,8 +253,8 @@ def run_pipeline(
             ident = child.outcome()[0]  # collected by the report already; a crash raises
     finally:
         if child is not None:
-            # the report failed first: wait for the child as the serial order would have
-            # (its config written whole, or not at all), so none outlives this call
+            # (a no-op once collected) the report failed first: wait for the child as the
+            # serial order would have (its config written whole), so none outlives this call
             child.close()
     failed = [("ingest", r, m) for r, m in ingested.failed]
     failed += [("reduce", r, m) for r, m in reduced.failed]
