@@ -283,6 +283,34 @@ def test_a_report_that_fails_first_still_reaps_the_child(work, tmp_path, monkeyp
     assert not list((store / "reduced").glob(f".{NAME}.tmp-*"))
 
 
+def test_an_interrupted_pipeline_stops_the_child_at_once(work, tmp_path, monkeypatch):
+    """Ctrl-C (KeyboardInterrupt) while the child fits: killed and reaped, no waiting."""
+    import time
+
+    manifest, store = work
+
+    def long_fit(*a, **k):
+        time.sleep(60)
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mvtest.identify, "identify_from_store", long_fit)
+    monkeypatch.setattr(pl, "OVERLAP_IDENTIFY", True)
+    old = signal.signal(signal.SIGALRM, interrupt)
+    t0 = time.monotonic()
+    signal.setitimer(signal.ITIMER_REAL, 1.0)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pl.run_pipeline(manifest, store, tmp_path / "rep", model_config=MODEL)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    assert time.monotonic() - t0 < 30  # not the child's 60 s
+    assert _children() == []
+    assert not list((store / "reduced").glob(f".{NAME}.tmp-*"))
+
+
 def test_without_fork_the_step_runs_before_the_report(work, tmp_path, monkeypatch):
     manifest, store = work
     monkeypatch.setattr(pl.mp, "get_all_start_methods", lambda: ["spawn"])  # as on Windows

@@ -251,11 +251,16 @@ def run_pipeline(
         )
         if child is not None:
             ident = child.outcome()[0]  # collected by the report already; a crash raises
-    finally:
+    except Exception:
         if child is not None:
-            # (a no-op once collected) the report failed first: wait for the child as the
-            # serial order would have (its config written whole), so none outlives this call
+            # the report failed first: wait for the child as the serial order would have
+            # (its config written whole), so none outlives this call
             child.close()
+        raise
+    except BaseException:
+        if child is not None:
+            child.stop()  # interrupted (Ctrl-C): no waiting for the fit
+        raise
     failed = [("ingest", r, m) for r, m in ingested.failed]
     failed += [("reduce", r, m) for r, m in reduced.failed]
     return PipelineSummary(
@@ -382,24 +387,28 @@ class _IdentifyChild:
         if self._outcome is None:
             self._outcome = self._collect()
 
+    def stop(self) -> None:
+        """Kill and reap the child, if not done yet (an interrupted pipeline)."""
+        if self._outcome is None:
+            self._proc.kill()
+            self._proc.join()
+            self._conn.close()
+            self._remove_temp()
+            self._outcome = ("error", "the identify step was interrupted")
+
     def _collect(self) -> tuple[Any, ...]:
         try:
             msg = self._conn.recv()
         except EOFError:
             msg = None  # the child ended without a word: killed
         except BaseException:  # interrupted while waiting (Ctrl-C): stop the child, then go on
-            self._proc.kill()
-            self._proc.join()
-            self._conn.close()
-            self._outcome = ("error", "the identify step was interrupted")
+            self.stop()
             raise
         self._conn.close()
         self._proc.join()
         pid = self._proc.pid
         if msg is None:
-            # a write cut short leaves its temporary file, never a half config
-            for tmp in self._out.parent.glob(f".{self._out.name}.tmp-{pid}-*"):
-                tmp.unlink(missing_ok=True)
+            self._remove_temp()
             code = self._proc.exitcode
             how = f"exit code {code}"
             if code is not None and code < 0:
@@ -417,3 +426,8 @@ class _IdentifyChild:
                 f"the identify step (process {pid}) raised {msg[1]}\nits traceback:\n{msg[2]}",
             )
         return msg
+
+    def _remove_temp(self) -> None:
+        """A dead child's write cut short leaves its temporary file (never a half config)."""
+        for tmp in self._out.parent.glob(f".{self._out.name}.tmp-{self._proc.pid}-*"):
+            tmp.unlink(missing_ok=True)
