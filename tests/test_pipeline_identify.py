@@ -83,13 +83,28 @@ def _deadline(seconds: int):
         signal.signal(signal.SIGALRM, old)
 
 
-def _children() -> list[str]:
+def _all_children() -> set[str]:
     """This process' child pids, from /proc (no process library), and multiprocessing's."""
-    kids: list[str] = []
+    kids = {str(p.pid) for p in mp.active_children()}  # (also reaps the finished ones)
     for task in Path(f"/proc/{os.getpid()}/task").iterdir():
         with open(task / "children") as fh:
-            kids += fh.read().split()
-    return kids + [str(p.pid) for p in mp.active_children()]
+            kids.update(fh.read().split())
+    return kids
+
+
+_BEFORE: set[str] = set()
+
+
+@pytest.fixture(autouse=True)
+def _children_before():
+    """The children other tests left (a resource tracker, a Dask nanny): not the pipeline's."""
+    _BEFORE.clear()
+    _BEFORE.update(_all_children())
+
+
+def _children() -> list[str]:
+    """The child processes started since the test began and still there (alive or zombie)."""
+    return sorted(_all_children() - _BEFORE)
 
 
 def _run(manifest: Path, store: Path, out: Path, *, overlap: bool, monkeypatch, **kw):
