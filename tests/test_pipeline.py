@@ -212,10 +212,16 @@ def test_pipeline_cli_passes_every_option_through(monkeypatch, tmp_path):
     assert str(p["thumbnails_dir"]) == str(tmp_path / "th") and p["thumbnail_width_px"] == 320
     assert p["usable_band_hz"] == 380.0 and p["interactive"] is False
     assert str(p["detection_floors"]) == "floors.toml"
-    # and the defaults: inertia auto, resolved per campaign by reduce_store
+    # and the defaults: inertia auto, resolved per campaign by reduce_store; ingest in this
+    # process, reduce with workers on both cores (one on a single core)
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
     res = runner.invoke(app, args[:8] + ["--quiet"])
     assert res.exit_code == 0, res.output
     assert seen["reduce"]["settings"].inertia == "auto"
+    assert (seen["ingest"]["jobs"], seen["reduce"]["jobs"]) == (1, 2)
+    monkeypatch.setattr("os.cpu_count", lambda: 1)
+    assert runner.invoke(app, args[:8] + ["--quiet"]).exit_code == 0
+    assert (seen["ingest"]["jobs"], seen["reduce"]["jobs"]) == (1, 1)
 
 
 def test_run_pipeline_gives_reduce_the_comparison_speed_without_settings(monkeypatch, tmp_path):

@@ -86,6 +86,11 @@ class PipelineSummary:
         }
 
 
+def auto_reduce_jobs() -> int:
+    """Reduce's worker processes in the pipeline when none is asked for: 2, or 1 on one core."""
+    return max(1, min(2, os.cpu_count() or 1))
+
+
 def run_pipeline(
     manifest_path: str | os.PathLike[str],
     store_path: str | os.PathLike[str],
@@ -94,7 +99,7 @@ def run_pipeline(
     model_config: str | os.PathLike[str] | None = None,
     replace: bool = False,
     reduce_settings: Any = None,
-    jobs: int = 1,
+    jobs: int | None = None,
     compare_speed_rpm: float = 2400.0,
     progress: StageProgress | None = None,
     identify: bool = True,
@@ -130,8 +135,11 @@ def run_pipeline(
     reduce_settings : mvtest.reduce.ReduceSettings, optional
         What reduce computes (its defaults otherwise, with ``compare_speed_rpm``; the inertia
         variant defaults to ``auto``: ``body`` when the manifest gives the seismic body).
-    jobs : int
-        Worker processes for ingest and reduce.
+    jobs : int, optional
+        Worker processes for ingest and reduce. Default: ingest in this process, reduce with
+        :func:`auto_reduce_jobs` workers (2, or 1 on one core, as the report draws its
+        figures). Measured on sample_data: workers do not speed ingest up (its runs are read
+        and written faster than workers are fed), while reduce takes ~0.75× the time.
     compare_speed_rpm : float
         Speed of the flexible-vs-rigid comparison (Figs. 16–17), rpm (the report's; reduce
         takes its own from ``reduce_settings``).
@@ -192,7 +200,7 @@ def run_pipeline(
         manifest_path,
         store_path,
         replace=replace,
-        jobs=jobs,
+        jobs=1 if jobs is None else jobs,
         progress=lambda done, total, run_id, status: say("ingest", f"{done}/{total} {run_id}"),
         allow_outside=allow_outside,
     )
@@ -201,7 +209,7 @@ def run_pipeline(
         settings=reduce_settings,
         out_dir=reduced_dir,
         model_config=model_config,
-        jobs=jobs,
+        jobs=auto_reduce_jobs() if jobs is None else jobs,
         scheduler=scheduler,
         chunk_samples=chunk_samples,
         progress=lambda event, done, total, run_id: say("reduce", f"{done}/{total} {run_id}"),

@@ -42,7 +42,16 @@ def pipeline(
     replace: Annotated[
         bool, typer.Option("--replace", help="Overwrite stored runs whose source changed.")
     ] = False,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes.")] = 1,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--jobs",
+            "-j",
+            min=1,
+            help="Worker processes of ingest and reduce [default: ingest 1, reduce 2 (1 on one"
+            " core)].",
+        ),
+    ] = None,
     compare_speed_rpm: Annotated[
         float, typer.Option("--compare-speed-rpm", help="Flexible-vs-rigid comparison speed.")
     ] = 2400.0,
