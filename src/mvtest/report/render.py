@@ -182,7 +182,8 @@ def render_figures(
     jobs : int, optional
         Worker processes; default :func:`default_jobs`. 1 draws in this process.
     progress : callable, optional
-        Called with ``"figure <id>"`` as each figure is done, in the figures' order.
+        Called with ``"figure <id>"`` as each figure is done (in the figures' order when
+        drawing is serial, as they finish when parallel).
     document : mvtest.report.pdfdoc.DocumentPages, optional
         Also draw each figure's page of ``report.pdf`` (``Rendered.doc_page``), right after
         its PNG (the layout then frozen), in the same process.
@@ -212,13 +213,24 @@ def render_figures(
             warnings.simplefilter("ignore", DeprecationWarning)
             pool = mp.get_context("fork").Pool(n)
         with pool:
-            # chunks of one: the figures' costs differ tenfold, so hand them out one by one
-            results = pool.imap(_render_index, todo, chunksize=1)
+            # chunks of one, the costliest first: the figures' costs differ tenfold, and a
+            # big one handed out last would be drawn alone while the other worker idles
+            results = pool.imap_unordered(_render_index, _costliest_first(figures, todo))
             if meanwhile is not None:
                 meanwhile()
+            done: dict[int, Rendered] = {}
             for i, rendered in results:
-                out[figures[i].id] = rendered
+                done[i] = rendered
                 say(f"figure {figures[i].id}")
     finally:
         _TASK = None
-    return out
+    return {figures[i].id: done[i] for i in todo}  # in the figures' order, as serial
+
+
+def _costliest_first(figures: Sequence[FigureResult], todo: list[int]) -> list[int]:
+    """``todo`` by a figure's drawing cost, largest first (ties in the figures' order).
+
+    The cost is taken as its number of axes: on the sample report a figure's layout and
+    draw take ~0.1–0.2 s per axes (an 8-axes rpm map ~1 s, a one-axes spectrum ~0.15 s).
+    """
+    return sorted(todo, key=lambda i: -len(figures[i].figure.axes))
