@@ -182,8 +182,9 @@ def render_figures(
     jobs : int, optional
         Worker processes; default :func:`default_jobs`. 1 draws in this process.
     progress : callable, optional
-        Called with ``"figure <id>"`` as each figure is done (in the figures' order when
-        drawing is serial, as they finish when parallel).
+        Called with ``"figure <id>"`` as each figure is done: in the figures' order when
+        drawing is serial, in the order they are handed out (costliest first) when parallel;
+        the same order on every run.
     document : mvtest.report.pdfdoc.DocumentPages, optional
         Also draw each figure's page of ``report.pdf`` (``Rendered.doc_page``), right after
         its PNG (the layout then frozen), in the same process.
@@ -214,8 +215,10 @@ def render_figures(
             pool = mp.get_context("fork").Pool(n)
         with pool:
             # chunks of one, the costliest first: the figures' costs differ tenfold, and a
-            # big one handed out last would be drawn alone while the other worker idles
-            results = pool.imap_unordered(_render_index, _costliest_first(figures, todo))
+            # big one handed out last would be drawn alone while the other worker idles.
+            # Taken back in that order (imap: a worker that is done takes the next figure
+            # at once either way), so the progress messages come in the same order each run
+            results = pool.imap(_render_index, _costliest_first(figures, todo))
             if meanwhile is not None:
                 meanwhile()
             done: dict[int, Rendered] = {}
