@@ -21,10 +21,9 @@ are mvtest's own). The output holds no date, so the same pages give the same byt
 from __future__ import annotations
 
 import re
-import zlib
 from collections.abc import Mapping, Sequence
 
-from mvtest.report.rasterpdf import image_dict
+from mvtest.report.rasterpdf import draw_image, flate_stream, image_object
 
 _REF = re.compile(rb"(\d+) 0 R\b")
 _OBJ = re.compile(rb"(\d+) 0 obj\s")
@@ -210,9 +209,7 @@ def extend_page(data: bytes, content: bytes, resources: Mapping[str, Mapping[str
         objs[d] = b"<< " + refs + objs[d][2:].lstrip()
     pre_no, post_no = n + 1, n + 2
     # matplotlib's own content in q ... Q: its graphics state does not leak into ours
-    for k, text in ((pre_no, b"q\n"), (post_no, b"Q\n" + content)):
-        z = zlib.compress(text)
-        objs[k] = b"<< /Length %d /Filter /FlateDecode >>\nstream\n" % len(z) + z + b"\nendstream"
+    objs[pre_no], objs[post_no] = flate_stream(b"q\n"), flate_stream(b"Q\n" + content)
     objs[pages[0]] = page.replace(
         cont_m.group(0),
         b"/Contents [ %d 0 R %s %d 0 R ]" % (pre_no, cont_m.group(0)[10:], post_no),
@@ -250,6 +247,5 @@ def add_image(
     """
     w, h, pixels = image
     x, y, pw, ph = rect_pt
-    img = image_dict(w, h, len(pixels)) + b"\nstream\n" + pixels + b"\nendstream"
-    draw = b"q %.4f 0 0 %.4f %.4f %.4f cm /%s Do Q\n" % (pw, ph, x, y, name.encode("ascii"))
-    return extend_page(data, draw, {"XObject": {name: img}})
+    draw = draw_image(name, x, y, pw, ph) + b"\n"
+    return extend_page(data, draw, {"XObject": {name: image_object(w, h, pixels)}})

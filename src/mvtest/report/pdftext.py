@@ -27,11 +27,10 @@ date: the same page gives the same bytes.
 from __future__ import annotations
 
 import functools
-import zlib
 from pathlib import Path
 
 from mvtest.report.pdfmerge import extend_page, serialize
-from mvtest.report.rasterpdf import image_dict
+from mvtest.report.rasterpdf import draw_image, flate_stream, image_object
 
 #: resource name -> BaseFont; the names are unlike matplotlib's (/F1 ...), so an overlay on a
 #: matplotlib page never takes one of its fonts
@@ -227,13 +226,12 @@ class TextPage:
             raise ValueError("a TextPage holds one image")
         self._image = image
         self._ops.append(
-            b"q %.4f 0 0 %.4f %.4f %.4f cm /%s Do Q"
-            % (
-                width_in * 72.0,
-                height_in * 72.0,
+            draw_image(
+                IMAGE_NAME,
                 self._x(x_in),
                 self._y(top_in + height_in),
-                IMAGE_NAME.encode(),
+                width_in * 72.0,
+                height_in * 72.0,
             )
         )
 
@@ -250,9 +248,7 @@ class TextPage:
         }
         out = {"Font": fonts}
         if self._image is not None:
-            w, h, data = self._image
-            img = image_dict(w, h, len(data)) + b"\nstream\n" + data + b"\nendstream"
-            out["XObject"] = {IMAGE_NAME: img}
+            out["XObject"] = {IMAGE_NAME: image_object(*self._image)}
         return out
 
     def pdf(self) -> bytes:
@@ -268,7 +264,6 @@ class TextPage:
                 n += 1
             res.append(b"/%s << %s >>" % (kind.encode(), b" ".join(refs)))
         objs[n] = b"<< /Creator (mvtest report) /Producer (mvtest) >>"
-        z = zlib.compress(self.content())
         objs[1] = b"<< /Type /Catalog /Pages 2 0 R >>"
         objs[2] = b"<< /Type /Pages /Kids [ 3 0 R ] /Count 1 >>"
         objs[3] = (
@@ -276,7 +271,7 @@ class TextPage:
             b"/ProcSet [ /PDF /Text /ImageC ] >> /Contents 4 0 R >>"
             % (self.width_in * 72.0, self.height_in * 72.0, b" ".join(res))
         )
-        objs[4] = b"<< /Length %d /Filter /FlateDecode >>\nstream\n" % len(z) + z + b"\nendstream"
+        objs[4] = flate_stream(self.content())
         return serialize(objs, 1, n)
 
 

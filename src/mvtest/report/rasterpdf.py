@@ -32,6 +32,28 @@ def image_dict(width: int, height: int, length: int) -> bytes:
     )
 
 
+def image_object(width: int, height: int, data: bytes) -> bytes:
+    """An image XObject's body: :func:`image_dict`, then ``data`` (PNG image data) as stream."""
+    return image_dict(width, height, len(data)) + b"\nstream\n" + data + b"\nendstream"
+
+
+def draw_image(name: str, x_pt: float, y_pt: float, width_pt: float, height_pt: float) -> bytes:
+    """The content operators drawing image XObject ``name`` in a box (points, lower left)."""
+    return b"q %.4f 0 0 %.4f %.4f %.4f cm /%s Do Q" % (
+        width_pt,
+        height_pt,
+        x_pt,
+        y_pt,
+        name.encode("ascii"),
+    )
+
+
+def flate_stream(content: bytes) -> bytes:
+    """The body of a stream object holding ``content`` deflated (zlib's default level)."""
+    z = zlib.compress(content)
+    return b"<< /Length %d /Filter /FlateDecode >>\nstream\n" % len(z) + z + b"\nendstream"
+
+
 def png_image_data(png: bytes) -> tuple[int, int, bytes]:
     """``(width, height, data)`` of an 8-bit RGB, non-interlaced PNG: its IDAT chunks joined.
 
@@ -132,7 +154,7 @@ def write_raster_pdf(
     kids = []
     for w, h, dpi, data in pages:
         pw, ph = w * 72.0 / dpi, h * 72.0 / dpi
-        img = add(image_dict(w, h, len(data)) + b"\nstream\n" + data + b"\nendstream")
+        img = add(image_object(w, h, data))
         draw = f"q {pw:.4f} 0 0 {ph:.4f} 0 0 cm /Im0 Do Q".encode("ascii")
         content = add(
             f"<< /Length {len(draw)} >>\nstream\n".encode("ascii") + draw + b"\nendstream"
