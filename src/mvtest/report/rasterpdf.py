@@ -22,6 +22,12 @@ import numpy as np
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
+#: zlib level of the figures' image data (:func:`rgb_image_data`). Measured on the 41 figures
+#: of the sample report (120 MB of rows): level 6 (zlib's default) 0.68 s of CPU for 5.95 MB,
+#: level 3 0.33 s for 6.59 MB, level 1 0.30 s for 7.02 MB. The pixels are the same at any
+#: level; 3 halves the cost for 11 % more bytes.
+PNG_DEFLATE_LEVEL = 3
+
 
 def image_dict(width: int, height: int, length: int) -> bytes:
     """The dictionary of an image XObject holding :func:`png_image_data` (8-bit RGB rows)."""
@@ -83,7 +89,7 @@ def png_image_data(png: bytes) -> tuple[int, int, bytes]:
     return head[0], head[1], b"".join(idat)
 
 
-def rgb_image_data(rgb: np.ndarray, level: int = 6) -> bytes:
+def rgb_image_data(rgb: np.ndarray, level: int = PNG_DEFLATE_LEVEL) -> bytes:
     """The image stream of ``rgb`` (height, width, 3) uint8: every row unfiltered, deflated.
 
     A PNG's image data and a PDF image stream at once (:func:`image_dict`). Rows without a
