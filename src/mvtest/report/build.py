@@ -518,7 +518,10 @@ def _build_report(
     requirements: Requirements | None,
     vector_pdf: bool = True,
 ) -> ReportSummary:
+    from mvtest.report.render import FigureDrawers, can_draw_in_workers
+
     reduced = load_reduced(store_path, reduced_dir=reduced_dir, opener=opener)
+    drawers: FigureDrawers | None = None
     try:
         model = ModelContext.load(model_config) if model_config is not None else None
         if identified_config is None and model is not None:
@@ -539,7 +542,12 @@ def _build_report(
             detection_floors=None if detection_floors is None else str(detection_floors),
         )
         say("figures")
-        figures = build_figures(reduced, model, opts)
+        if drawers is None and can_draw_in_workers(jobs):
+            # drawn by workers as they are built (the costliest first: DRAW_FIRST)
+            drawers = FigureDrawers(fmts, jobs, vector_page=vector_pdf)
+        figures = build_figures(
+            reduced, model, opts, on_built=drawers.add if drawers is not None else None
+        )
         say("tables")
         tables = build_tables(reduced, model)
         known = {f.id for f in figures}
@@ -555,28 +563,37 @@ def _build_report(
         prov["requirements"] = req.source if req is not None else "(none)"
         say("summary")
         summary = build_summary(reduced, req, loads)
+    except BaseException:
+        if drawers is not None:
+            drawers.close()
+        raise
     finally:
         close = getattr(reduced.source, "close", None)
         if callable(close):
             close()
-    result = _write_staged(
-        out,
-        real,
-        reduced,
-        figures,
-        tables,
-        prov,
-        fmts,
-        thumbnails,
-        thumbnails_dir,
-        thumbnail_width_px,
-        say,
-        loads,
-        jobs,
-        interactive,
-        summary,
-        vector_pdf,
-    )
+    try:
+        result = _write_staged(
+            out,
+            real,
+            reduced,
+            figures,
+            tables,
+            prov,
+            fmts,
+            thumbnails,
+            thumbnails_dir,
+            thumbnail_width_px,
+            say,
+            loads,
+            jobs,
+            interactive,
+            summary,
+            vector_pdf,
+            drawers,
+        )
+    finally:
+        if drawers is not None:
+            drawers.close()
     result.damaged = [reduced.damaged[k] for k in sorted(reduced.damaged)]
     return result
 
@@ -607,6 +624,7 @@ def _write_staged(
     interactive: bool,
     summary: dict[str, Any] | None,
     vector_pdf: bool = True,
+    drawers: Any = None,
 ) -> ReportSummary:
     """:func:`_write` into a staging folder beside ``OUT``, swapped into place when complete.
 
@@ -654,6 +672,7 @@ def _write_staged(
                 interactive,
                 summary,
                 vector_pdf,
+                drawers,
             )
         except OSError as exc:
             env = environment_failure(exc, stage)
@@ -687,6 +706,7 @@ def _write(
     interactive: bool = True,
     summary: dict[str, Any] | None = None,
     vector_pdf: bool = True,
+    drawers: Any = None,
 ) -> ReportSummary:
     """Write every output into ``out``.
 
@@ -751,9 +771,12 @@ def _write(
         for i in document.text_pages():
             text_pages[i] = document.draw(i)
 
-    drawn = render_figures(
-        figures, fig_dir, fmts, jobs=jobs, progress=say, document=document, meanwhile=meanwhile
-    )
+    if drawers is not None:  # drawing since the figures were built
+        drawn = drawers.finish(fig_dir, document, progress=say, meanwhile=meanwhile)
+    else:
+        drawn = render_figures(
+            figures, fig_dir, fmts, jobs=jobs, progress=say, document=document, meanwhile=meanwhile
+        )
     if interactive:
         from mvtest.report.interactive import build_interactive
 

@@ -229,38 +229,71 @@ def _savefig_pdf(fig: Any) -> bytes:
     return buf.getvalue()
 
 
-def _figure_onto_page(doc: _Doc, i: int, it: Item, page: Any, vector: bool) -> bytes:
-    """One figure page: the figure at its own size under its label, the caption below."""
+def _figure_box(fig: Any) -> tuple[float, float, float]:
+    """``(scale, x_off_in, top_in)`` of a figure drawn at its own size onto an A4 page."""
+    w, h = A4_IN
+    box_w = w - 2 * MARGIN_IN
+    fw, fh = fig.get_size_inches()
+    s = min(1.0, box_w / fw, (h - 2 * MARGIN_IN - 2.5) / fh)
+    return s, MARGIN_IN + (box_w - fw * s) / 2, MARGIN_IN + 0.45
+
+
+def figure_page_drawing(fig: Any, vector: bool = True) -> bytes | None:
+    """The figure drawn as vectors onto an A4 page (a one-page PDF), or None.
+
+    None where the page shows the figure's pixels instead: ``vector`` False, no figure, or a
+    figure with content outside its axes (which cannot be moved onto the page). The drawing
+    depends on the figure alone, not on the document (its numbering, caption and foot are
+    added by :meth:`DocumentPages.draw_figure`), so it can be made before the document is
+    planned, in the process that drew the figure's PNG (:mod:`mvtest.report.render`).
+    """
+    if not (vector and fig is not None and _movable(fig)):
+        return None
+    if fig.get_layout_engine() is not None:  # not laid out yet: once, then kept
+        lay_out(fig, fig.dpi)
+    w, h = A4_IN
+    fw, fh = fig.get_size_inches()
+    s, x_off, top = _figure_box(fig)
+    saved = [(ax, ax.get_position(original=True), ax.get_position()) for ax in fig.axes]
+    fig.set_size_inches(w, h)
+    for ax, _orig, pos in saved:
+        x0 = (x_off + pos.x0 * fw * s) / w
+        y0 = 1 - (top + (1 - pos.y0) * fh * s) / h
+        ax.set_position([x0, y0, pos.width * fw * s / w, pos.height * fh * s / h])
+    try:
+        return _savefig_pdf(fig)
+    finally:
+        fig.set_size_inches(fw, fh)
+        for ax, orig, pos in saved:
+            ax.set_position(orig, which="original")
+            ax.set_position(pos, which="active")
+
+
+#: ``drawing`` not given to :func:`_figure_onto_page`: made there.
+_NOT_DRAWN: Any = object()
+
+
+def _figure_onto_page(
+    doc: _Doc, i: int, it: Item, page: Any, vector: bool, drawing: Any = _NOT_DRAWN
+) -> bytes:
+    """One figure page: the figure at its own size under its label, the caption below.
+
+    ``drawing`` is :func:`figure_page_drawing` of the figure if it was made already.
+    """
     f = it.obj
     fig = f.figure
     w, h = A4_IN
     box_w = w - 2 * MARGIN_IN
     title = f"{it.label}. {f.title}."
     caption = figure_caption(it)
-    if vector and fig is not None and _movable(fig):
-        if fig.get_layout_engine() is not None:  # not laid out yet: once, then kept
-            lay_out(fig, fig.dpi)
-        fw, fh = fig.get_size_inches()
-        s = min(1.0, box_w / fw, (h - 2 * MARGIN_IN - 2.5) / fh)
-        x_off = MARGIN_IN + (box_w - fw * s) / 2
-        top = MARGIN_IN + 0.45
-        saved = [(ax, ax.get_position(original=True), ax.get_position()) for ax in fig.axes]
-        fig.set_size_inches(w, h)
-        for ax, _orig, pos in saved:
-            x0 = (x_off + pos.x0 * fw * s) / w
-            y0 = 1 - (top + (1 - pos.y0) * fh * s) / h
-            ax.set_position([x0, y0, pos.width * fw * s / w, pos.height * fh * s / h])
-        try:
-            drawn = _savefig_pdf(fig)
-        finally:
-            fig.set_size_inches(fw, fh)
-            for ax, orig, pos in saved:
-                ax.set_position(orig, which="original")
-                ax.set_position(pos, which="active")
+    if drawing is _NOT_DRAWN:
+        drawing = figure_page_drawing(fig, vector)
+    if drawing is not None:
+        s, _x_off, top = _figure_box(fig)
         pg = _page()
-        _caption_texts(pg, title, caption, top + fh * s + 0.15)
+        _caption_texts(pg, title, caption, top + fig.get_size_inches()[1] * s + 0.15)
         doc.foot(pg, i)
-        return overlay(drawn, pg)
+        return overlay(drawing, pg)
     pg = _page()
     top = MARGIN_IN + 0.45
     note = ""
@@ -423,20 +456,24 @@ class DocumentPages:
         """The page numbers that are not figure pages."""
         return [i for i, p in enumerate(self.doc.pages, start=1) if not isinstance(p, tuple)]
 
-    def draw(self, i: int, raster: Any = None) -> bytes:
-        """Page ``i`` (1-based) as a one-page PDF; ``raster`` is a figure page's fallback."""
+    def draw(self, i: int, raster: Any = None, drawing: Any = _NOT_DRAWN) -> bytes:
+        """Page ``i`` (1-based) as a one-page PDF.
+
+        ``raster`` is a figure page's fallback (its PNG's pixels); ``drawing`` its
+        :func:`figure_page_drawing` (made here if not given).
+        """
         p = self.doc.pages[i - 1]
         if isinstance(p, tuple):
-            return _figure_onto_page(self.doc, i, p[1], raster, self.vector)
+            return _figure_onto_page(self.doc, i, p[1], raster, self.vector, drawing)
         pg = _page()
         p(pg)
         self.doc.foot(pg, i)
         return pg.pdf()
 
-    def draw_figure(self, fid: str, raster: Any = None) -> bytes | None:
+    def draw_figure(self, fid: str, raster: Any = None, drawing: Any = _NOT_DRAWN) -> bytes | None:
         """The page of figure ``fid`` (None if the document has none for it)."""
         i = self.figure_pages.get(fid)
-        return None if i is None else self.draw(i, raster)
+        return None if i is None else self.draw(i, raster, drawing)
 
     def write(
         self,

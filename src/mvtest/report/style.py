@@ -7,6 +7,7 @@ caller and figures are garbage-collected like ordinary objects.
 
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path
 
@@ -275,11 +276,29 @@ def save_figure(fig: Figure, stem: Path, formats: tuple[str, ...]) -> list[Path]
     out: list[Path] = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
-        fig.savefig(
-            path, format=fmt, dpi=DPI_FILE if fmt == "png" else None, metadata=_metadata(fmt)
-        )
+        path.write_bytes(figure_bytes(fig, fmt))
         out.append(path)
     return out
+
+
+def figure_bytes(fig: Figure, fmt: str) -> bytes:
+    """``fig`` as a ``fmt`` file's bytes (PNG at :data:`DPI_FILE`; fixed metadata).
+
+    The same figure gives the same bytes: no date, and an SVG's element ids hashed with a
+    fixed salt (matplotlib salts them with a random UUID unless ``svg.hashsalt`` is set).
+    """
+    import matplotlib as mpl
+
+    buf = io.BytesIO()
+    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
+        fig.savefig(
+            buf, format=fmt, dpi=DPI_FILE if fmt == "png" else None, metadata=_metadata(fmt)
+        )
+    return buf.getvalue()
+
+
+#: ``svg.hashsalt`` of the SVG copies: their ids the same on every run.
+SVG_HASH_SALT = "mvtest report"
 
 
 def _metadata(fmt: str) -> dict[str, str | None] | None:

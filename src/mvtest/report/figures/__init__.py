@@ -70,6 +70,7 @@ from mvtest.report.style import plain_log_labels
 
 __all__ = [
     "BUILDERS",
+    "DRAW_FIRST",
     "FigureResult",
     "ReportOptions",
     "build_figures",
@@ -126,8 +127,24 @@ NEEDS_IDENTIFIED: frozenset[Callable[..., list[FigureResult]]] = frozenset(
 )
 
 
+#: Builders whose figures cost the most to draw (rpm maps, cascades, trends against speed),
+#: run first: figures are drawn as soon as they are built (:class:`mvtest.report.render.
+#: FigureDrawers`), so the costliest are under way while the others are still being built.
+DRAW_FIRST: tuple[Callable[..., list[FigureResult]], ...] = (
+    fig_sweep_maps,
+    fig_cascades,
+    fig_rms_speed,
+    fig_sweep_orders,
+    fig_sweep_ladder,
+    fig_harmonic_orders,
+)
+
+
 def build_figures(
-    r: ReducedResults, model: ModelContext | None, opts: ReportOptions
+    r: ReducedResults,
+    model: ModelContext | None,
+    opts: ReportOptions,
+    on_built: Callable[[list[FigureResult]], None] | None = None,
 ) -> list[FigureResult]:
     """Run every builder; the figures in the paper's order.
 
@@ -138,12 +155,21 @@ def build_figures(
     :data:`BUILDERS`' order, and each is the same whichever ran first (a builder reads the
     results and the model, and writes nothing another builder reads).
 
+    The others run in :data:`DRAW_FIRST`'s order first, then in :data:`BUILDERS`' order.
+
     A builder that meets a damaged result file runs again without it (the file is then
     absent, :meth:`~mvtest.report.data.ReducedResults.result`): its figures say what is
     missing, the other figures are drawn, and the damage is in ``r.damaged``.
+
+    ``on_built`` is called with each builder's figures as soon as they are built (in the
+    order of execution), ready to be drawn.
     """
     built: dict[int, list[FigureResult]] = {}
-    order = sorted(range(len(BUILDERS)), key=lambda i: BUILDERS[i] in NEEDS_IDENTIFIED)
+    first = {b: k for k, b in enumerate(DRAW_FIRST)}
+    order = sorted(
+        range(len(BUILDERS)),
+        key=lambda i: (BUILDERS[i] in NEEDS_IDENTIFIED, first.get(BUILDERS[i], len(first)), i),
+    )
     for i in order:
         b = BUILDERS[i]
         while True:
@@ -155,9 +181,10 @@ def build_figures(
                     continue  # one more key hidden: bounded by the number of results
                 raise
             break
+        for f in figs:
+            if f.figure is not None:  # before any draw: every copy of a figure reads the same
+                plain_log_labels(f.figure)
         built[i] = figs
-    out = [f for i in range(len(BUILDERS)) for f in built[i]]
-    for f in out:
-        if f.figure is not None:  # before any draw: every copy of a figure reads the same
-            plain_log_labels(f.figure)
-    return out
+        if on_built is not None:
+            on_built(figs)
+    return [f for i in range(len(BUILDERS)) for f in built[i]]
