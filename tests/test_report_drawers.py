@@ -19,9 +19,13 @@ import numpy as np
 import pytest
 from matplotlib.artist import Artist
 
-from mvtest.errors import ReportError
 from mvtest.report.figures import FigureResult
-from mvtest.report.render import FigureDrawers, can_draw_in_workers, render_figure
+from mvtest.report.render import (
+    FigureDrawers,
+    FigureWorkerError,
+    can_draw_in_workers,
+    render_figure,
+)
 from mvtest.report.style import new_figure
 
 pytestmark = pytest.mark.skipif(not can_draw_in_workers(2), reason="needs fork")
@@ -94,7 +98,8 @@ def test_a_failing_or_killed_worker_is_one_error_and_no_worker_is_left(tmp_path,
     try:
         drawers.add([_figure(1), bad, _figure(2)])
         if kill:
-            with pytest.raises(ReportError, match=r"figure-drawing process ended unexpectedly"):
+            died = r"figure-drawing process ended unexpectedly .* f09"
+            with pytest.raises(FigureWorkerError, match=died):
                 drawers.finish(tmp_path)
         else:
             with pytest.raises(ValueError, match="boom while drawing"):

@@ -32,10 +32,18 @@ from typing import Any
 
 import numpy as np
 
-from mvtest.errors import ReportError
 from mvtest.report.figures import FigureResult
 from mvtest.report.rasterpdf import image_png, rgb_image_data
 from mvtest.report.style import DPI_EMBED, DPI_FILE, figure_bytes, freeze_layout, lay_out
+
+
+class FigureWorkerError(RuntimeError):
+    """A figure-drawing worker process died before it handed over its drawings.
+
+    Killed (a signal, the out-of-memory killer) or crashed below Python: the CLI reports it
+    as an internal error (exit code 5, one line naming the crash log), as the pipeline's
+    identify child (:class:`mvtest.pipeline.IdentifyProcessError`).
+    """
 
 
 @dataclass(frozen=True)
@@ -448,7 +456,7 @@ class FigureDrawers:
                 code = w.proc.exitcode
                 ids = ", ".join(self._figures[i].id for i in w.inflight) or "no figure"
                 self.close()
-                raise ReportError(
+                raise FigureWorkerError(
                     f"a figure-drawing process ended unexpectedly (exit code {code}) "
                     f"while drawing {ids}"
                 )
