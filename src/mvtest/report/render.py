@@ -21,6 +21,7 @@ drawing is serial.
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
 import multiprocessing as mp
 import os
@@ -306,8 +307,11 @@ def _draw_worker(conn, figures, fmts, vector_page, others) -> None:  # noqa: ANN
     except BaseException as exc:  # a bug: the parent raises it, as a pool would
         try:
             conn.send(("error", i, exc))
+        except (EOFError, OSError):
+            return  # the parent is gone
         except Exception:  # not picklable: its text
-            conn.send(("error", i, RuntimeError(f"{type(exc).__name__}: {exc}")))
+            with contextlib.suppress(OSError):
+                conn.send(("error", i, RuntimeError(f"{type(exc).__name__}: {exc}")))
 
 
 class FigureDrawers:
