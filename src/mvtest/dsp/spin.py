@@ -150,6 +150,9 @@ _EXP4 = np.array([1.0, -1j, -1.0, 1j])  # e^{−iπk/2} for k mod 4
 #: Grid kernels this close to a singular point of the Dirichlet kernels (half-bin steps; the
 #: singular points are at 0 and ±2n/(n−1)) are taken from :func:`hann_dtft` itself.
 _NEAR_STEPS = 4.0
+#: Kernel values per block of :meth:`_Fit._design_batch` (points × 2 × batch × lines): the
+#: temporaries of a block stay within a core's cache.
+_DESIGN_BLOCK = 8192
 
 
 #: ``e^{iπk/(2n)}`` for k = −2n … 2n, by record length n (:func:`_hann_on_grid`): a campaign's
@@ -171,7 +174,26 @@ def _half_angle_table(n: int) -> np.ndarray | None:
     return table
 
 
-def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _grid_tabled(j: np.ndarray, xk: np.ndarray, n: int) -> bool:
+    """Whether :func:`_hann_on_grid` takes ``e^{iθ/2}`` from the table for these operands.
+
+    ``xk`` are the lines' integer positions (``rint`` of x, as integers). The table serves
+    records up to :data:`_HALF_ANGLE_MAX_N` samples when every ``j − xk`` lies in
+    ``[−2n, 2n]``: that range from its operands' (exact integers), two reductions of j and
+    xk, not of the broadcast difference.
+    """
+    return bool(
+        n <= _HALF_ANGLE_MAX_N
+        and np.size(j)
+        and np.size(xk)
+        and -2 * n <= np.min(j) - np.max(xk)
+        and np.max(j) - np.min(xk) <= 2 * n
+    )
+
+
+def _hann_on_grid(
+    j: np.ndarray, x: np.ndarray, n: int, *, tabled: bool | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """``hann_dtft((j − x) δ, fs, n)`` on the half-bin grid δ = fs / (2n), to rounding.
 
     ``j`` (integer grid indices) and ``x`` (real positions in grid steps) broadcast together.
@@ -188,6 +210,10 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     of two small sines needs both from one argument, the values are left 0 and flagged in the
     returned mask: the caller takes them from :func:`hann_dtft` (its own frequencies).
 
+    ``tabled`` (default: decided here from ``j`` and ``x``) says whether the table serves, as
+    :func:`_grid_tabled` decides it: a caller that evaluates one set of points in blocks
+    passes the whole set's decision, so every block takes the path the whole would.
+
     Returns
     -------
     w : ndarray of complex
@@ -200,15 +226,10 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     xk = xi.astype(np.int64)
     kk = j - xk
     u = kk - xf
-    table = _half_angle_table(n)
-    # kk's range from its operands' (exact integers): two reductions of j and x, not of the
-    # broadcast product
-    if (
-        table is not None
-        and kk.size
-        and -2 * n <= np.min(j) - np.max(xk)
-        and np.max(j) - np.min(xk) <= 2 * n
-    ):
+    if tabled is None:
+        tabled = _grid_tabled(j, xk, n)
+    if tabled and kk.size:
+        table = _half_angle_table(n)
         half = table[kk + 2 * n] * np.exp(-1j * (np.pi / (2 * n)) * xf)  # e^{iθ/2}
         c0, s0 = half.real, half.imag
     else:
@@ -914,22 +935,18 @@ class _Fit:
         """Design matrices (B, 2 × points, 1 + 2 lines) for a batch of parameter vectors.
 
         ``nu`` are grid frequencies (Hz) and ``j`` their grid indices (``nu = j δ``). All
-        kernels of the batch in one :func:`_hann_on_grid` call (the fit evaluates the model
-        for the parameters, their finite-difference neighbours and trial steps, each a small
-        array, so the cost was the number of numpy calls rather than arithmetic); the few
-        next to a line from :func:`hann_dtft`.
+        kernels of the batch in one :func:`_hann_on_grid` call per block of points (the fit
+        evaluates the model for the parameters, their finite-difference neighbours and trial
+        steps, each a small array, so the cost was the number of numpy calls rather than
+        arithmetic; a whole grid's points go in blocks of :data:`_DESIGN_BLOCK` values); the
+        few next to a line from :func:`hann_dtft`.
         """
         e = self.e
         # the lines of every parameter vector at once: (o θ₀, extra θ) δf, as _lines
         lines = np.concatenate([thetas[:, :1] * self.o[None, :], thetas[:, 1:]], axis=1) * e.df
         x = lines / e.delta  # the lines' positions in grid steps
         both = np.stack([x, -x])[:, :, None, :]  # W(ν − F), W(ν + F): (2, B, 1, L)
-        w, near = _hann_on_grid(j[None, None, :, None], both, e.n_total)  # (2, B, P, L)
-        if near.any():
-            s, b, pt, li = np.nonzero(near)
-            sign = np.where(s == 0, -1.0, 1.0)
-            w[s, b, pt, li] = hann_dtft(nu[pt] + sign * lines[b, li], e.fs_hz, e.n_total)
-        wm, wp = w[0], w[1]
+        tabled = _grid_tabled(j, np.rint(both).astype(np.int64), e.n_total)  # for all blocks
         # columns [W(ν), W(ν − F) + W(ν + F), i (W(ν − F) − W(ν + F))], rows [Re; Im], written
         # in place (the same values as building the complex matrix and splitting it)
         p, nl = nu.size, lines.shape[1]
@@ -937,11 +954,23 @@ class _Fit:
         mean = self._mean_col(j)
         out[:, :p, 0] = mean.real
         out[:, p:, 0] = mean.imag
-        both_sum, diff = wm + wp, wm - wp
-        out[:, :p, 1 : 1 + nl] = both_sum.real
-        out[:, p:, 1 : 1 + nl] = both_sum.imag
-        np.negative(diff.imag, out=out[:, :p, 1 + nl :])  # Re(i d) = −Im d
-        out[:, p:, 1 + nl :] = diff.real  # Im(i d) = Re d
+        # the kernels in blocks of points whose temporaries stay in the CPU's cache (a whole
+        # grid's, 10^4 values × a dozen temporaries, took twice the time per value); every
+        # value is elementwise, so the matrix is the one of a single call
+        step = max(1, _DESIGN_BLOCK // (2 * thetas.shape[0] * max(nl, 1)))
+        for a in range(0, p, step):
+            b = min(a + step, p)
+            w, near = _hann_on_grid(j[None, None, a:b, None], both, e.n_total, tabled=tabled)
+            if near.any():
+                s, bt, pt, li = np.nonzero(near)
+                sign = np.where(s == 0, -1.0, 1.0)
+                w[s, bt, pt, li] = hann_dtft(nu[a + pt] + sign * lines[bt, li], e.fs_hz, e.n_total)
+            wm, wp = w[0], w[1]  # (B, points, L)
+            both_sum, diff = wm + wp, wm - wp
+            out[:, a:b, 1 : 1 + nl] = both_sum.real
+            out[:, p + a : p + b, 1 : 1 + nl] = both_sum.imag
+            np.negative(diff.imag, out=out[:, a:b, 1 + nl :])  # Re(i d) = −Im d
+            out[:, p + a : p + b, 1 + nl :] = diff.real  # Im(i d) = Re d
         return out
 
     def _design(self, theta: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
