@@ -291,6 +291,30 @@ def _w2_on_grid(fs_hz: float, n: int, delta: float, m: np.ndarray) -> np.ndarray
     return hann_dtft((uniq + lo) * delta, fs_hz, n, power=2)[slot[m - lo]]
 
 
+#: The mean's column ``W(j δ)`` at every grid index j = 0 … n − 1, by (fs, n): the grid of
+#: every run of a campaign's record length is a subset, so one table serves all their fits
+#: (bounded: short records only, a few lengths).
+_MEAN_TABLES: dict[tuple[float, int], np.ndarray] = {}
+
+
+def _mean_table(fs_hz: float, n: int, delta: float) -> np.ndarray | None:
+    """``hann_dtft(j δ, fs, n)`` for j = 0 … n − 1 (index j), or None for a long record.
+
+    The values are :func:`hann_dtft`'s own, element by element (``j δ`` the grid's
+    frequencies as :class:`StreamingSpin` forms them), computed once per record length
+    instead of once per run over its grid.
+    """
+    if n > _HALF_ANGLE_MAX_N:
+        return None
+    key = (float(fs_hz), int(n))
+    table = _MEAN_TABLES.get(key)
+    if table is None:
+        if len(_MEAN_TABLES) >= 4:  # a few record lengths at a time
+            _MEAN_TABLES.clear()
+        table = _MEAN_TABLES[key] = hann_dtft(np.arange(n) * delta, fs_hz, n)
+    return table
+
+
 class _Czt:
     """``Σ_s y[s] e^{−2πi (j0 + j) s / two_n}``, j = 0..k−1, for blocks of m samples (Bluestein).
 
@@ -435,7 +459,7 @@ class StreamingSpin:
         self.nu = idx * self.delta
         self._y: np.ndarray | None = None
         self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
-        self._band_sel: list[np.ndarray] | None = None
+        self._band_sel: list[slice] | None = None
         self._band_of: np.ndarray | None = None  # each grid point's band (the last it lies in)
         self._power_ch: np.ndarray | None = None  # |y|² per channel and grid point
         self._power: np.ndarray | None = None  # its channel sum
@@ -607,14 +631,25 @@ class StreamingSpin:
 
     def _band_floor(self, power: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
         """Median of ``power`` (..., points) over each order's band → (..., orders)."""
-        if self._band_sel is None:  # the bands' grid points (fixed: computed once)
-            self._band_sel = [(self.idx >= a) & (self.idx <= b) for a, b in self.bands]
         out = []
-        for sel in self._band_sel:
-            if keep is not None and np.count_nonzero(sel & keep) >= 8:
-                sel = sel & keep  # a new mask: the cached band stays whole for the next call
-            out.append(median_last(power[..., sel]))
+        # a band's points are a slice of the sorted grid: its values (and the kept ones among
+        # them) in the grid's order, as a mask over the whole grid would select them
+        for sel in self._band_slices():
+            band = power[..., sel]
+            if keep is not None:
+                k = keep[sel]
+                if np.count_nonzero(k) >= 8:
+                    band = band[..., k]
+            out.append(median_last(band))
         return np.stack(out, axis=-1)
+
+    def _band_slices(self) -> list[slice]:
+        """Each order's band as a slice of the grid (its points ``a ≤ idx ≤ b``, computed once)."""
+        if self._band_sel is None:
+            lo = np.searchsorted(self.idx, [a for a, _b in self.bands], side="left")
+            hi = np.searchsorted(self.idx, [b for _a, b in self.bands], side="right")
+            self._band_sel = [slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True)]
+        return self._band_sel
 
     def _check_complete(self) -> None:
         """Raise DspError unless every sample was seen and the signal is not constant."""
@@ -656,7 +691,7 @@ class StreamingSpin:
         tooth = power[span[np.clip(teeth - self.idx[0], 0, span.size - 1)]]
         # each band with a line worth the name scores the fraction of its strongest power
         # that the tooth lands on: ≤ 1 per order, so no single line outweighs the comb
-        peak = np.stack([power[sel].max() for sel in self._band_sel])  # (set by _band_floor)
+        peak = np.stack([power[sel].max() for sel in self._band_slices()])
         has_line = peak > 10.0 ** (DETECT_DB / 10.0) * floor
         self._has_line = tuple(bool(v) for v in has_line)
         score = np.sum(np.where(has_line, tooth / peak, 0.0), axis=1)
@@ -892,6 +927,7 @@ class _Fit:
         self.pts = np.flatnonzero(near <= _FIT_BINS * est.df)
         self._residual_cache: np.ndarray | None = None
         self._keep_cache: np.ndarray | None = None
+        self._dist_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
         self._medians_cache: tuple[np.ndarray, np.ndarray] | None = None
         self._mean_pts: np.ndarray | None = None  # the mean's column at the fit's points
@@ -927,6 +963,9 @@ class _Fit:
             if self._mean_pts is None:
                 self._mean_pts = self._mean_col(j.copy())
             return self._mean_pts
+        table = _mean_table(e.fs_hz, e.n_total, e.delta)
+        if table is not None:
+            return table[j]
         if e._mean_grid is None:
             e._mean_grid = hann_dtft(e.nu, e.fs_hz, e.n_total)
         return e._mean_grid[np.searchsorted(e.idx, j)]
@@ -1070,11 +1109,20 @@ class _Fit:
             self._residual_cache = res
         return self._residual_cache
 
+    def _line_distance(self) -> np.ndarray:
+        """Each grid point's distance to the nearest fitted line (Hz; computed once per fit).
+
+        The floor's exclusions (:meth:`_keep`) and the residual line's search window
+        (:meth:`residual_line`) both ask.
+        """
+        if self._dist_cache is None:
+            lines = self._lines(self.theta)
+            self._dist_cache = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
+        return self._dist_cache
+
     def _keep(self) -> np.ndarray:
         if self._keep_cache is None:
-            lines = self._lines(self.theta)
-            dist = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
-            self._keep_cache = dist > _FLOOR_EXCLUDE_BINS * self.e.df
+            self._keep_cache = self._line_distance() > _FLOOR_EXCLUDE_BINS * self.e.df
         return self._keep_cache
 
     def _floored(self, medians: np.ndarray, rel: float, *, summed: bool = False) -> np.ndarray:
@@ -1136,8 +1184,7 @@ class _Fit:
         """Frequency of the strongest residual peak near a line, if it is a line itself."""
         e = self.e
         ratio = self._residual_ratio()
-        lines = self._lines(self.theta)
-        near = np.min(np.abs(e.nu[:, None] - lines[None, :]), axis=1) <= _FIT_BINS * e.df
+        near = self._line_distance() <= _FIT_BINS * e.df
         ratio = np.where(near, ratio, 0.0)
         k = int(np.argmax(ratio))
         if ratio[k] <= 10.0 ** (DETECT_DB / 10.0):
