@@ -330,3 +330,56 @@ def test_the_unevaluated_last_step_keeps_the_fully_evaluated_fit(monkeypatch, no
     assert abs(fast.spin_hz - full.spin_hz) <= 1e-10 * df
     assert fast.sigma_hz == pytest.approx(full.sigma_hz, rel=1e-6)
     assert fast.extra_lines_hz == pytest.approx(full.extra_lines_hz, abs=1e-10 * df)
+
+
+def test_the_mean_table_is_hann_dtft_on_the_grid():
+    # the fit's mean column W(j δ), tabled once per record length, against the defining sum
+    # Σ w[k] e^{−2πi j δ k / fs} (tolerance 1e-10 absolute of a peak n/2 ≈ 2e3: rounding of
+    # n terms, as test_hann_dtft_equals_the_direct_sum) and, element by element, against
+    # hann_dtft at the grid's frequencies (the same computation: exactly equal)
+    from mvtest.dsp.spin import _mean_table
+
+    n = 1001
+    delta = FS / (2 * n)
+    table = _mean_table(FS, n, delta)
+    assert table.shape == (n,)
+    j = np.array([0, 1, 2, 3, 7, 40, 333, 999, 1000])
+    k = np.arange(n)
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * k / (n - 1))
+    direct = np.array([np.sum(w * np.exp(-2j * np.pi * v * delta * k / FS)) for v in j])
+    np.testing.assert_allclose(table[j], direct, rtol=0, atol=1e-10)
+    grid = np.arange(n // 3, n // 2)
+    assert np.array_equal(table[grid], hann_dtft(grid * delta, FS, n))
+    assert _mean_table(FS, (1 << 16) + 1, FS / (2 * ((1 << 16) + 1))) is None  # long: untabled
+
+
+def test_the_band_slices_are_the_bands_points():
+    # each order's band as a slice of the sorted grid must hold exactly its points a ≤ j ≤ b
+    # (the bands overlap at slow spins; every point once, in the grid's order)
+    acc = StreamingSpin(FS, N, 5.0, ORDERS)
+    for (a, b), band in zip(acc.bands, acc._band_slices(), strict=True):
+        assert np.array_equal(acc.idx[band], acc.idx[(acc.idx >= a) & (acc.idx <= b)])
+        assert acc.idx[band].size == b - a + 1
+
+
+def test_the_blocked_design_is_the_single_block_design(monkeypatch):
+    # the fit's designs are evaluated in blocks of points (cache-sized temporaries): every
+    # value is elementwise, so the matrix must be the single block's exactly, for the fit's
+    # batches and for a whole grid (blocks of one point at the extreme)
+    import mvtest.dsp.spin as spin_mod
+
+    rng = np.random.default_rng(11)
+    x = _signal(SPIN, LINES) + 0.01 * rng.normal(size=N)
+    acc = StreamingSpin(FS, N, 5.0, ORDERS)
+    acc.update(x)
+    fit = spin_mod._Fit(acc, acc.coarse_hz(), solve=False)
+    theta = np.array([fit.theta[0], fit.theta[0] * 1.000001, fit.theta[0] * 0.999999])[:, None]
+    cases = [(theta, fit._nu_pts, fit._j_pts), (theta[:1], acc.nu, acc.idx)]
+    whole = []
+    monkeypatch.setattr(spin_mod, "_DESIGN_BLOCK", 1 << 40)
+    for th, nu, j in cases:
+        whole.append(fit._design_batch(th, nu, j))
+    for block in (1, 97, 8192):
+        monkeypatch.setattr(spin_mod, "_DESIGN_BLOCK", block)
+        for (th, nu, j), ref in zip(cases, whole, strict=True):
+            assert np.array_equal(fit._design_batch(th, nu, j), ref)
