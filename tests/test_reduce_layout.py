@@ -260,3 +260,10 @@ def test_running_median_at_equals_the_whole_running_median():
         )
     with pytest.raises(ValueError, match="odd"):
         _numeric.running_median_at(p, 2, idx)
+    # the windows are gathered from the edge-padded record: no index, and a short record whose
+    # every window reaches both edges, give the whole running median's values too
+    assert _numeric.running_median_at(p, 129, np.zeros(0, dtype=int)).shape == (0,)
+    short = p[:7]
+    np.testing.assert_array_equal(
+        _numeric.running_median_at(short, 13, np.arange(7)), _numeric.running_median(short, 13)
+    )

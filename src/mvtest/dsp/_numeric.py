@@ -211,10 +211,13 @@ def running_median_at(p: np.ndarray, width: int, idx: np.ndarray) -> np.ndarray:
     if width == 1:
         return p[idx].copy()
     h = width // 2
-    padded = np.pad(p, h, mode="edge")
-    views = np.lib.stride_tricks.sliding_window_view(padded, width)
+    if p.size == 0:
+        raise ValueError("running median of an empty array")
+    # the edge-padded windows at idx gathered directly (the rows np.pad + sliding_window_view
+    # would give, without those wrappers' overhead: two short PSDs per run)
+    padded = np.concatenate([np.full(h, p[0]), p, np.full(h, p[-1])])
     # the median of an odd count is its middle order statistic: a partition, no mean
-    return np.partition(views[idx], h, axis=-1)[..., h]
+    return np.partition(padded[idx[..., None] + np.arange(width)], h, axis=-1)[..., h]
 
 
 def _log_gamma_prefactor(a: float, x: float) -> float:

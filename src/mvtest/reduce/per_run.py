@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -423,22 +423,22 @@ def _harmonics_by_quantity(res: list[Any], recipe: LoadRecipe) -> dict[str, list
     """Split 2-D Harmonic results (arrays over quantities) into per-quantity lists."""
     out: dict[str, list[Any]] = {q: [] for q in recipe.quantities}
     for h in res:
-        for i, q in enumerate(recipe.quantities):
-            out[q].append(
-                _HarmonicRow(
-                    h.order,
-                    h.frequency_hz,
-                    float(h.amplitude[i]),
-                    float(h.phase_deg[i]),
-                    float(h.snr_db[i]),
-                    float(h.noise_amplitude[i]),
-                )
-            )
+        # each field's values as Python floats at once (float(a[i]) each, the same values)
+        cols = zip(
+            np.asarray(h.amplitude, dtype=float).tolist(),
+            np.asarray(h.phase_deg, dtype=float).tolist(),
+            np.asarray(h.snr_db, dtype=float).tolist(),
+            np.asarray(h.noise_amplitude, dtype=float).tolist(),
+            strict=True,
+        )
+        for q, (amp, phase, snr, noise) in zip(recipe.quantities, cols, strict=True):
+            out[q].append(_HarmonicRow(h.order, h.frequency_hz, amp, phase, snr, noise))
     return out
 
 
-@dataclass(frozen=True)
-class _HarmonicRow:
+class _HarmonicRow(NamedTuple):
+    """One line of one quantity (a tuple: ~36 are made per run)."""
+
     order: float
     frequency_hz: float
     amplitude: float
@@ -871,7 +871,9 @@ def _spectral_peaks(
     p = np.asarray(psd, dtype=float)
     if p.size < 16:
         return []
-    sm = np.convolve(np.pad(p, 2, mode="edge"), np.ones(5) / 5.0, mode="valid")
+    # edge-padded by two samples each side (np.pad's "edge" values, without its overhead)
+    edge = np.concatenate([p[:1], p[:1], p, p[-1:], p[-1:]])
+    sm = np.convolve(edge, np.ones(5) / 5.0, mode="valid")
     idx = dsp_num.peaks_with_distance(sm, max(1, int(round(4.0 / df))))
     idx = idx[(idx >= 2) & (idx < p.size - 1)]
     # the floor is only ever read at the peaks: the running median there alone (same values)
