@@ -383,3 +383,15 @@ def test_the_blocked_design_is_the_single_block_design(monkeypatch):
         monkeypatch.setattr(spin_mod, "_DESIGN_BLOCK", block)
         for (th, nu, j), ref in zip(cases, whole, strict=True):
             assert np.array_equal(fit._design_batch(th, nu, j), ref)
+
+
+def test_the_record_window_is_the_symmetric_hann():
+    # the whole-record window kept per record length against numpy's symmetric Hann (the
+    # same formula: rounding only, 1e-15 of its peak 1), read-only (a campaign's runs share
+    # it), and none for a record too long to keep
+    from mvtest.dsp.spin import _HALF_ANGLE_MAX_N, _record_window
+
+    w = _record_window(4096)
+    np.testing.assert_allclose(w, np.hanning(4096), rtol=0, atol=1e-15)
+    assert not w.flags.writeable and _record_window(4096) is w
+    assert _record_window(_HALF_ANGLE_MAX_N + 1) is None

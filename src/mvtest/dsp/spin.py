@@ -315,6 +315,27 @@ def _mean_table(fs_hz: float, n: int, delta: float) -> np.ndarray | None:
     return table
 
 
+#: The whole-record Hann window by record length (short records: a campaign's runs share one).
+_RECORD_WINDOWS: dict[int, np.ndarray] = {}
+
+
+def _record_window(n: int) -> np.ndarray | None:
+    """``0.5 − 0.5 cos(2πk/(n−1))``, k = 0 … n − 1 (read-only), or None for a long record.
+
+    The values :meth:`StreamingSpin._transform` computes for a whole record, once per length.
+    """
+    if n > _HALF_ANGLE_MAX_N:
+        return None
+    w = _RECORD_WINDOWS.get(n)
+    if w is None:
+        if len(_RECORD_WINDOWS) >= 4:  # a few record lengths at a time
+            _RECORD_WINDOWS.clear()
+        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / (n - 1))
+        w.flags.writeable = False
+        _RECORD_WINDOWS[n] = w
+    return w
+
+
 class _Czt:
     """``Σ_s y[s] e^{−2πi (j0 + j) s / two_n}``, j = 0..k−1, for blocks of m samples (Bluestein).
 
@@ -533,8 +554,10 @@ class StreamingSpin:
     def _transform(self, x: np.ndarray, first: int, *, in_place: bool = False) -> None:
         """Add the grid DTFT of the block ``x`` whose first sample is ``first``."""
         m = x.shape[1]
-        k = first + np.arange(m)
-        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * k / (self.n_total - 1))
+        w = _record_window(self.n_total) if first == 0 and m == self.n_total else None
+        if w is None:
+            k = first + np.arange(m)
+            w = 0.5 - 0.5 * np.cos(2.0 * np.pi * k / (self.n_total - 1))
         if in_place:  # our own buffer: windowed where it lies
             x *= w
             y = x
