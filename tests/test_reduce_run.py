@@ -414,3 +414,42 @@ def test_inertia_auto_is_body_when_the_rig_gives_the_body_else_system():
     # a body variant asked for explicitly without the body keys is still an error
     with pytest.raises(ReduceError, match="run r: the store's rig.seismic has no body_mass_kg"):
         run_loads(run, no_body, "body")
+
+
+def test_line_setup_widens_the_noise_band_to_the_first_that_leaves_ten_bins():
+    # the contract, checked from its definition: the band is the first of spin/2 × 1.5^k whose
+    # noise Welch leaves every line ≥ 10 bins outside the excluded main lobes and DC (or one
+    # above fs/4), with that band's own plan; the one before it fails (where it was widened)
+    from mvtest.dsp import harmonics as dsp_harm
+    from mvtest.reduce.per_run import _line_setup
+
+    def free_min(fs, n, spin, band, orders):
+        nn, _ = dsp_harm.noise_welch_plan(fs, band, n)
+        df = fs / nn
+        f = np.arange(nn // 2 + 1) * df
+        lines = np.array(orders) * spin
+        lobe = np.abs(f[:, None] - lines[None, :]) <= dsp_harm.NOISE_EXCLUDE_BINS * df
+        excluded = (f < 2.0 * df) | np.any(lobe, axis=1)
+        return min(int(np.count_nonzero((np.abs(f - g) <= band / 2) & ~excluded)) for g in lines)
+
+    s = ReduceSettings()
+    widened = 0
+    for fs, n, spin in [
+        (1024.0, 2048, 2.0),
+        (1024.0, 2048, 5.0),
+        (1024.0, 4096, 3.3),
+        (1024.0, 1024, 8.0),
+        (1024.0, 8192, 20.0),
+        (1024.0, 4096, 60.0),
+    ]:
+        orders, band, nn, _ = _line_setup(fs, n, spin, s, "r")
+        bands = [spin / 2.0]
+        while bands[-1] < band:
+            bands.append(bands[-1] * 1.5)
+        k = bands.index(band)  # exactly one of the sequence
+        assert nn == dsp_harm.noise_welch_plan(fs, band, n)[0]
+        assert free_min(fs, n, spin, band, orders) >= 10 or band > fs / 4
+        if k:
+            widened += 1
+            assert free_min(fs, n, spin, bands[k - 1], orders) < 10
+    assert 0 < widened < 6  # both cases met: widened, and not

@@ -404,15 +404,19 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
     excl = getattr(dsp_harm, "NOISE_EXCLUDE_BINS", 6)
     freqs = np.array(orders) * spin_hz
     band = spin_hz / 2.0 if s.noise_band_hz is None else float(s.noise_band_hz)
+    bins = None  # (nperseg, distances, free of exclusions): the same while nperseg is
     for _ in range(16):
         noise_nperseg, noise_overlap = dsp_harm.noise_welch_plan(fs, band, n)
         if s.noise_band_hz is not None:
             break
-        df = fs / noise_nperseg
-        f = np.arange(noise_nperseg // 2 + 1) * df
-        dist = np.abs(f[:, None] - freqs)  # (bins, lines)
-        excluded = (f < 2.0 * df) | np.any(dist <= excl * df, axis=1)
-        free = np.count_nonzero((dist <= band / 2.0) & ~excluded[:, None], axis=0)
+        if bins is None or bins[0] != noise_nperseg:  # a short record's is capped at it
+            df = fs / noise_nperseg
+            f = np.arange(noise_nperseg // 2 + 1) * df
+            dist = np.abs(f[:, None] - freqs)  # (bins, lines)
+            excluded = (f < 2.0 * df) | np.any(dist <= excl * df, axis=1)
+            bins = (noise_nperseg, dist, ~excluded[:, None])
+        _nperseg, dist, kept = bins
+        free = np.count_nonzero((dist <= band / 2.0) & kept, axis=0)
         if int(free.min()) >= 10 or band > fs / 4:
             break
         band *= 1.5
