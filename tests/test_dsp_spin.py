@@ -395,3 +395,23 @@ def test_the_record_window_is_the_symmetric_hann():
     np.testing.assert_allclose(w, np.hanning(4096), rtol=0, atol=1e-15)
     assert not w.flags.writeable and _record_window(4096) is w
     assert _record_window(_HALF_ANGLE_MAX_N + 1) is None
+
+
+def test_the_w2_kernels_with_a_given_span_are_hann_dtfts():
+    # sigma passes the range of jp_i ∓ jp_j from jp's ends instead of reducing the (2P)²
+    # matrix: the values must be hann_dtft(m δ, power=2)'s exactly, with or without the span
+    from mvtest.dsp.spin import _W2_TABLES, _w2_on_grid
+
+    n, fs = 3001, 512.0
+    delta = fs / (2 * n)
+    jp = np.sort(np.random.default_rng(4).choice(np.arange(40, 900), 60, replace=False))
+    for m, span in (
+        (jp[:, None] - jp[None, :], (jp[0] - jp[-1], jp[-1] - jp[0])),
+        (jp[:, None] + jp[None, :], (2 * jp[0], 2 * jp[-1])),
+    ):
+        assert span == (m.min(), m.max())
+        ref = hann_dtft(m * delta, fs, n, power=2)
+        _W2_TABLES.clear()
+        assert np.array_equal(_w2_on_grid(fs, n, delta, m, span), ref)
+        _W2_TABLES.clear()
+        assert np.array_equal(_w2_on_grid(fs, n, delta, m), ref)

@@ -259,14 +259,17 @@ _W2_TABLES: dict[tuple[float, int], tuple[int, np.ndarray]] = {}
 _W2_TABLE_MAX = 1 << 18  # entries of one table (4 MiB)
 
 
-def _w2_on_grid(fs_hz: float, n: int, delta: float, m: np.ndarray) -> np.ndarray:
+def _w2_on_grid(
+    fs_hz: float, n: int, delta: float, m: np.ndarray, span: tuple[int, int] | None = None
+) -> np.ndarray:
     """``hann_dtft(m δ, fs, n, power=2)`` for integer grid steps m (any shape).
 
     Each distinct m is evaluated once (a presence table over their range instead of a sort of
     all of them), and kept per (fs, n) for the next call while the range is short; the values
-    are :func:`hann_dtft`'s own, element by element.
+    are :func:`hann_dtft`'s own, element by element. ``span``: m's (min, max) when the caller
+    knows them (from the operands of a difference or sum), else reduced from m.
     """
-    lo, hi = int(m.min()), int(m.max())
+    lo, hi = (int(m.min()), int(m.max())) if span is None else (int(span[0]), int(span[1]))
     key = (float(fs_hz), int(n))
     cached = _W2_TABLES.get(key)
     if cached is not None and cached[0] <= lo and hi < cached[0] + cached[1].size:
@@ -1034,8 +1037,9 @@ class _Fit:
         for a in range(0, p, step):
             b = min(a + step, p)
             w, near = _hann_on_grid(j[None, None, a:b, None], both, e.n_total, tabled=tabled)
-            if near.any():
-                s, bt, pt, li = np.nonzero(near)
+            flat = np.flatnonzero(near)  # (with unravel_index: np.nonzero's order, 4× cheaper)
+            if flat.size:
+                s, bt, pt, li = np.unravel_index(flat, near.shape)
                 sign = np.where(s == 0, -1.0, 1.0)
                 w[s, bt, pt, li] = hann_dtft(nu[a + pt] + sign * lines[bt, li], e.fs_hz, e.n_total)
             wm, wp = w[0], w[1]  # (B, points, L)
@@ -1240,9 +1244,10 @@ class _Fit:
         # value (the points sit on the half-bin grid, so most values repeat)
         # — integers of grid steps, so the distinct values come from a presence table over
         # their range instead of a sort of all (2P)² of them
-        jp = self._j_pts
-        cm = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] - jp[None, :])
-        cp = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] + jp[None, :])
+        jp = self._j_pts  # sorted: the differences' and sums' ranges from its ends
+        lo, hi = int(jp[0]), int(jp[-1])
+        cm = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] - jp[None, :], (lo - hi, hi - lo))
+        cp = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] + jp[None, :], (2 * lo, 2 * hi))
         rm, im, rp, ip = cm.real, cm.imag, cp.real, cp.imag
         p = nu.size
         # twice the correlation: [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]]; its half
