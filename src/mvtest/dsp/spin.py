@@ -150,6 +150,9 @@ _EXP4 = np.array([1.0, -1j, -1.0, 1j])  # e^{−iπk/2} for k mod 4
 #: Grid kernels this close to a singular point of the Dirichlet kernels (half-bin steps; the
 #: singular points are at 0 and ±2n/(n−1)) are taken from :func:`hann_dtft` itself.
 _NEAR_STEPS = 4.0
+#: Kernel values per block of :meth:`_Fit._design_batch` (points × 2 × batch × lines): the
+#: temporaries of a block stay within a core's cache.
+_DESIGN_BLOCK = 8192
 
 
 #: ``e^{iπk/(2n)}`` for k = −2n … 2n, by record length n (:func:`_hann_on_grid`): a campaign's
@@ -171,7 +174,26 @@ def _half_angle_table(n: int) -> np.ndarray | None:
     return table
 
 
-def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _grid_tabled(j: np.ndarray, xk: np.ndarray, n: int) -> bool:
+    """Whether :func:`_hann_on_grid` takes ``e^{iθ/2}`` from the table for these operands.
+
+    ``xk`` are the lines' integer positions (``rint`` of x, as integers). The table serves
+    records up to :data:`_HALF_ANGLE_MAX_N` samples when every ``j − xk`` lies in
+    ``[−2n, 2n]``: that range from its operands' (exact integers), two reductions of j and
+    xk, not of the broadcast difference.
+    """
+    return bool(
+        n <= _HALF_ANGLE_MAX_N
+        and np.size(j)
+        and np.size(xk)
+        and -2 * n <= np.min(j) - np.max(xk)
+        and np.max(j) - np.min(xk) <= 2 * n
+    )
+
+
+def _hann_on_grid(
+    j: np.ndarray, x: np.ndarray, n: int, *, tabled: bool | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """``hann_dtft((j − x) δ, fs, n)`` on the half-bin grid δ = fs / (2n), to rounding.
 
     ``j`` (integer grid indices) and ``x`` (real positions in grid steps) broadcast together.
@@ -188,6 +210,10 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     of two small sines needs both from one argument, the values are left 0 and flagged in the
     returned mask: the caller takes them from :func:`hann_dtft` (its own frequencies).
 
+    ``tabled`` (default: decided here from ``j`` and ``x``) says whether the table serves, as
+    :func:`_grid_tabled` decides it: a caller that evaluates one set of points in blocks
+    passes the whole set's decision, so every block takes the path the whole would.
+
     Returns
     -------
     w : ndarray of complex
@@ -200,15 +226,10 @@ def _hann_on_grid(j: np.ndarray, x: np.ndarray, n: int) -> tuple[np.ndarray, np.
     xk = xi.astype(np.int64)
     kk = j - xk
     u = kk - xf
-    table = _half_angle_table(n)
-    # kk's range from its operands' (exact integers): two reductions of j and x, not of the
-    # broadcast product
-    if (
-        table is not None
-        and kk.size
-        and -2 * n <= np.min(j) - np.max(xk)
-        and np.max(j) - np.min(xk) <= 2 * n
-    ):
+    if tabled is None:
+        tabled = _grid_tabled(j, xk, n)
+    if tabled and kk.size:
+        table = _half_angle_table(n)
         half = table[kk + 2 * n] * np.exp(-1j * (np.pi / (2 * n)) * xf)  # e^{iθ/2}
         c0, s0 = half.real, half.imag
     else:
@@ -238,14 +259,17 @@ _W2_TABLES: dict[tuple[float, int], tuple[int, np.ndarray]] = {}
 _W2_TABLE_MAX = 1 << 18  # entries of one table (4 MiB)
 
 
-def _w2_on_grid(fs_hz: float, n: int, delta: float, m: np.ndarray) -> np.ndarray:
+def _w2_on_grid(
+    fs_hz: float, n: int, delta: float, m: np.ndarray, span: tuple[int, int] | None = None
+) -> np.ndarray:
     """``hann_dtft(m δ, fs, n, power=2)`` for integer grid steps m (any shape).
 
     Each distinct m is evaluated once (a presence table over their range instead of a sort of
     all of them), and kept per (fs, n) for the next call while the range is short; the values
-    are :func:`hann_dtft`'s own, element by element.
+    are :func:`hann_dtft`'s own, element by element. ``span``: m's (min, max) when the caller
+    knows them (from the operands of a difference or sum), else reduced from m.
     """
-    lo, hi = int(m.min()), int(m.max())
+    lo, hi = (int(m.min()), int(m.max())) if span is None else (int(span[0]), int(span[1]))
     key = (float(fs_hz), int(n))
     cached = _W2_TABLES.get(key)
     if cached is not None and cached[0] <= lo and hi < cached[0] + cached[1].size:
@@ -268,6 +292,51 @@ def _w2_on_grid(fs_hz: float, n: int, delta: float, m: np.ndarray) -> np.ndarray
     uniq = np.flatnonzero(present)
     slot = np.cumsum(present) - 1  # value − lo → its position in uniq
     return hann_dtft((uniq + lo) * delta, fs_hz, n, power=2)[slot[m - lo]]
+
+
+#: The mean's column ``W(j δ)`` at every grid index j = 0 … n − 1, by (fs, n): the grid of
+#: every run of a campaign's record length is a subset, so one table serves all their fits
+#: (bounded: short records only, a few lengths).
+_MEAN_TABLES: dict[tuple[float, int], np.ndarray] = {}
+
+
+def _mean_table(fs_hz: float, n: int, delta: float) -> np.ndarray | None:
+    """``hann_dtft(j δ, fs, n)`` for j = 0 … n − 1 (index j), or None for a long record.
+
+    The values are :func:`hann_dtft`'s own, element by element (``j δ`` the grid's
+    frequencies as :class:`StreamingSpin` forms them), computed once per record length
+    instead of once per run over its grid.
+    """
+    if n > _HALF_ANGLE_MAX_N:
+        return None
+    key = (float(fs_hz), int(n))
+    table = _MEAN_TABLES.get(key)
+    if table is None:
+        if len(_MEAN_TABLES) >= 4:  # a few record lengths at a time
+            _MEAN_TABLES.clear()
+        table = _MEAN_TABLES[key] = hann_dtft(np.arange(n) * delta, fs_hz, n)
+    return table
+
+
+#: The whole-record Hann window by record length (short records: a campaign's runs share one).
+_RECORD_WINDOWS: dict[int, np.ndarray] = {}
+
+
+def _record_window(n: int) -> np.ndarray | None:
+    """``0.5 − 0.5 cos(2πk/(n−1))``, k = 0 … n − 1 (read-only), or None for a long record.
+
+    The values :meth:`StreamingSpin._transform` computes for a whole record, once per length.
+    """
+    if n > _HALF_ANGLE_MAX_N:
+        return None
+    w = _RECORD_WINDOWS.get(n)
+    if w is None:
+        if len(_RECORD_WINDOWS) >= 4:  # a few record lengths at a time
+            _RECORD_WINDOWS.clear()
+        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / (n - 1))
+        w.flags.writeable = False
+        _RECORD_WINDOWS[n] = w
+    return w
 
 
 class _Czt:
@@ -414,7 +483,8 @@ class StreamingSpin:
         self.nu = idx * self.delta
         self._y: np.ndarray | None = None
         self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
-        self._band_sel: list[np.ndarray] | None = None
+        self._band_sel: list[np.ndarray] | None = None  # the bands' points (masks)
+        self._band_slice: list[slice] | None = None  # the same as slices of the grid
         self._band_of: np.ndarray | None = None  # each grid point's band (the last it lies in)
         self._power_ch: np.ndarray | None = None  # |y|² per channel and grid point
         self._power: np.ndarray | None = None  # its channel sum
@@ -487,8 +557,10 @@ class StreamingSpin:
     def _transform(self, x: np.ndarray, first: int, *, in_place: bool = False) -> None:
         """Add the grid DTFT of the block ``x`` whose first sample is ``first``."""
         m = x.shape[1]
-        k = first + np.arange(m)
-        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * k / (self.n_total - 1))
+        w = _record_window(self.n_total) if first == 0 and m == self.n_total else None
+        if w is None:
+            k = first + np.arange(m)
+            w = 0.5 - 0.5 * np.cos(2.0 * np.pi * k / (self.n_total - 1))
         if in_place:  # our own buffer: windowed where it lies
             x *= w
             y = x
@@ -586,14 +658,35 @@ class StreamingSpin:
 
     def _band_floor(self, power: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
         """Median of ``power`` (..., points) over each order's band → (..., orders)."""
-        if self._band_sel is None:  # the bands' grid points (fixed: computed once)
-            self._band_sel = [(self.idx >= a) & (self.idx <= b) for a, b in self.bands]
         out = []
-        for sel in self._band_sel:
-            if keep is not None and np.count_nonzero(sel & keep) >= 8:
-                sel = sel & keep  # a new mask: the cached band stays whole for the next call
-            out.append(median_last(power[..., sel]))
+        # a band's points are a slice of the sorted grid: its values (and the kept ones among
+        # them) in the grid's order, as a mask over the whole grid would select them
+        for sel in self._band_slices():
+            band = power[..., sel]
+            if keep is not None:
+                k = keep[sel]
+                if np.count_nonzero(k) >= 8:
+                    band = band[..., k]
+            out.append(median_last(band))
         return np.stack(out, axis=-1)
+
+    def _band_slices(self) -> list[slice]:
+        """Each order's band as a slice of the grid (its points ``a ≤ idx ≤ b``, computed once).
+
+        Their masks over the grid are kept beside them (``_band_sel``: the bands' points as
+        the slices select them).
+        """
+        if self._band_slice is None:
+            lo = np.searchsorted(self.idx, [a for a, _b in self.bands], side="left")
+            hi = np.searchsorted(self.idx, [b for _a, b in self.bands], side="right")
+            self._band_slice = [slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True)]
+            sel = []
+            for band in self._band_slice:
+                mask = np.zeros(self.idx.size, dtype=bool)
+                mask[band] = True
+                sel.append(mask)
+            self._band_sel = sel
+        return self._band_slice
 
     def _check_complete(self) -> None:
         """Raise DspError unless every sample was seen and the signal is not constant."""
@@ -635,7 +728,7 @@ class StreamingSpin:
         tooth = power[span[np.clip(teeth - self.idx[0], 0, span.size - 1)]]
         # each band with a line worth the name scores the fraction of its strongest power
         # that the tooth lands on: ≤ 1 per order, so no single line outweighs the comb
-        peak = np.stack([power[sel].max() for sel in self._band_sel])  # (set by _band_floor)
+        peak = np.stack([power[sel].max() for sel in self._band_slices()])
         has_line = peak > 10.0 ** (DETECT_DB / 10.0) * floor
         self._has_line = tuple(bool(v) for v in has_line)
         score = np.sum(np.where(has_line, tooth / peak, 0.0), axis=1)
@@ -871,6 +964,7 @@ class _Fit:
         self.pts = np.flatnonzero(near <= _FIT_BINS * est.df)
         self._residual_cache: np.ndarray | None = None
         self._keep_cache: np.ndarray | None = None
+        self._dist_cache: np.ndarray | None = None
         self._ratio_cache: np.ndarray | None = None
         self._medians_cache: tuple[np.ndarray, np.ndarray] | None = None
         self._mean_pts: np.ndarray | None = None  # the mean's column at the fit's points
@@ -906,6 +1000,9 @@ class _Fit:
             if self._mean_pts is None:
                 self._mean_pts = self._mean_col(j.copy())
             return self._mean_pts
+        table = _mean_table(e.fs_hz, e.n_total, e.delta)
+        if table is not None:
+            return table[j]
         if e._mean_grid is None:
             e._mean_grid = hann_dtft(e.nu, e.fs_hz, e.n_total)
         return e._mean_grid[np.searchsorted(e.idx, j)]
@@ -914,22 +1011,18 @@ class _Fit:
         """Design matrices (B, 2 × points, 1 + 2 lines) for a batch of parameter vectors.
 
         ``nu`` are grid frequencies (Hz) and ``j`` their grid indices (``nu = j δ``). All
-        kernels of the batch in one :func:`_hann_on_grid` call (the fit evaluates the model
-        for the parameters, their finite-difference neighbours and trial steps, each a small
-        array, so the cost was the number of numpy calls rather than arithmetic); the few
-        next to a line from :func:`hann_dtft`.
+        kernels of the batch in one :func:`_hann_on_grid` call per block of points (the fit
+        evaluates the model for the parameters, their finite-difference neighbours and trial
+        steps, each a small array, so the cost was the number of numpy calls rather than
+        arithmetic; a whole grid's points go in blocks of :data:`_DESIGN_BLOCK` values); the
+        few next to a line from :func:`hann_dtft`.
         """
         e = self.e
         # the lines of every parameter vector at once: (o θ₀, extra θ) δf, as _lines
         lines = np.concatenate([thetas[:, :1] * self.o[None, :], thetas[:, 1:]], axis=1) * e.df
         x = lines / e.delta  # the lines' positions in grid steps
         both = np.stack([x, -x])[:, :, None, :]  # W(ν − F), W(ν + F): (2, B, 1, L)
-        w, near = _hann_on_grid(j[None, None, :, None], both, e.n_total)  # (2, B, P, L)
-        if near.any():
-            s, b, pt, li = np.nonzero(near)
-            sign = np.where(s == 0, -1.0, 1.0)
-            w[s, b, pt, li] = hann_dtft(nu[pt] + sign * lines[b, li], e.fs_hz, e.n_total)
-        wm, wp = w[0], w[1]
+        tabled = _grid_tabled(j, np.rint(both).astype(np.int64), e.n_total)  # for all blocks
         # columns [W(ν), W(ν − F) + W(ν + F), i (W(ν − F) − W(ν + F))], rows [Re; Im], written
         # in place (the same values as building the complex matrix and splitting it)
         p, nl = nu.size, lines.shape[1]
@@ -937,11 +1030,24 @@ class _Fit:
         mean = self._mean_col(j)
         out[:, :p, 0] = mean.real
         out[:, p:, 0] = mean.imag
-        both_sum, diff = wm + wp, wm - wp
-        out[:, :p, 1 : 1 + nl] = both_sum.real
-        out[:, p:, 1 : 1 + nl] = both_sum.imag
-        np.negative(diff.imag, out=out[:, :p, 1 + nl :])  # Re(i d) = −Im d
-        out[:, p:, 1 + nl :] = diff.real  # Im(i d) = Re d
+        # the kernels in blocks of points whose temporaries stay in the CPU's cache (a whole
+        # grid's, 10^4 values × a dozen temporaries, took twice the time per value); every
+        # value is elementwise, so the matrix is the one of a single call
+        step = max(1, _DESIGN_BLOCK // (2 * thetas.shape[0] * max(nl, 1)))
+        for a in range(0, p, step):
+            b = min(a + step, p)
+            w, near = _hann_on_grid(j[None, None, a:b, None], both, e.n_total, tabled=tabled)
+            flat = np.flatnonzero(near)  # (with unravel_index: np.nonzero's order, 4× cheaper)
+            if flat.size:
+                s, bt, pt, li = np.unravel_index(flat, near.shape)
+                sign = np.where(s == 0, -1.0, 1.0)
+                w[s, bt, pt, li] = hann_dtft(nu[a + pt] + sign * lines[bt, li], e.fs_hz, e.n_total)
+            wm, wp = w[0], w[1]  # (B, points, L)
+            both_sum, diff = wm + wp, wm - wp
+            out[:, a:b, 1 : 1 + nl] = both_sum.real
+            out[:, p + a : p + b, 1 : 1 + nl] = both_sum.imag
+            np.negative(diff.imag, out=out[:, a:b, 1 + nl :])  # Re(i d) = −Im d
+            out[:, p + a : p + b, 1 + nl :] = diff.real  # Im(i d) = Re d
         return out
 
     def _design(self, theta: np.ndarray, nu: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -1041,11 +1147,20 @@ class _Fit:
             self._residual_cache = res
         return self._residual_cache
 
+    def _line_distance(self) -> np.ndarray:
+        """Each grid point's distance to the nearest fitted line (Hz; computed once per fit).
+
+        The floor's exclusions (:meth:`_keep`) and the residual line's search window
+        (:meth:`residual_line`) both ask.
+        """
+        if self._dist_cache is None:
+            lines = self._lines(self.theta)
+            self._dist_cache = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
+        return self._dist_cache
+
     def _keep(self) -> np.ndarray:
         if self._keep_cache is None:
-            lines = self._lines(self.theta)
-            dist = np.min(np.abs(self.e.nu[:, None] - lines[None, :]), axis=1)
-            self._keep_cache = dist > _FLOOR_EXCLUDE_BINS * self.e.df
+            self._keep_cache = self._line_distance() > _FLOOR_EXCLUDE_BINS * self.e.df
         return self._keep_cache
 
     def _floored(self, medians: np.ndarray, rel: float, *, summed: bool = False) -> np.ndarray:
@@ -1107,8 +1222,7 @@ class _Fit:
         """Frequency of the strongest residual peak near a line, if it is a line itself."""
         e = self.e
         ratio = self._residual_ratio()
-        lines = self._lines(self.theta)
-        near = np.min(np.abs(e.nu[:, None] - lines[None, :]), axis=1) <= _FIT_BINS * e.df
+        near = self._line_distance() <= _FIT_BINS * e.df
         ratio = np.where(near, ratio, 0.0)
         k = int(np.argmax(ratio))
         if ratio[k] <= 10.0 ** (DETECT_DB / 10.0):
@@ -1130,9 +1244,10 @@ class _Fit:
         # value (the points sit on the half-bin grid, so most values repeat)
         # — integers of grid steps, so the distinct values come from a presence table over
         # their range instead of a sort of all (2P)² of them
-        jp = self._j_pts
-        cm = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] - jp[None, :])
-        cp = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] + jp[None, :])
+        jp = self._j_pts  # sorted: the differences' and sums' ranges from its ends
+        lo, hi = int(jp[0]), int(jp[-1])
+        cm = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] - jp[None, :], (lo - hi, hi - lo))
+        cp = _w2_on_grid(e.fs_hz, e.n_total, e.delta, jp[:, None] + jp[None, :], (2 * lo, 2 * hi))
         rm, im, rp, ip = cm.real, cm.imag, cp.real, cp.imag
         p = nu.size
         # twice the correlation: [[Re(cm+cp), Im(cp−cm)], [Im(cm+cp), Re(cm−cp)]]; its half
