@@ -42,8 +42,9 @@ Pure numpy; nothing of scipy.signal.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -161,17 +162,27 @@ _HALF_ANGLE_TABLES: dict[int, np.ndarray] = {}
 _HALF_ANGLE_MAX_N = 1 << 16  # longer records: sin and cos per value (a table would be > 4 MiB)
 
 
+def _kept(cache: dict, key: Any, make: Callable[[], np.ndarray]) -> np.ndarray:
+    """``cache[key]``, made by ``make()`` the first time it is asked for.
+
+    The per-record-length tables: a campaign's runs share a length, so the cache holds a few
+    keys at a time (cleared when a fifth comes).
+    """
+    value = cache.get(key)
+    if value is None:
+        if len(cache) >= 4:
+            cache.clear()
+        value = cache[key] = make()
+    return value
+
+
 def _half_angle_table(n: int) -> np.ndarray | None:
     """``e^{iπk/(2n)}``, k = −2n … 2n (index k + 2n), or None for a record too long to table."""
     if n > _HALF_ANGLE_MAX_N:
         return None
-    table = _HALF_ANGLE_TABLES.get(n)
-    if table is None:
-        if len(_HALF_ANGLE_TABLES) >= 4:  # a few record lengths at a time
-            _HALF_ANGLE_TABLES.clear()
-        k = np.arange(-2 * n, 2 * n + 1)
-        table = _HALF_ANGLE_TABLES[n] = np.exp(1j * (np.pi / (2 * n)) * k)
-    return table
+    return _kept(
+        _HALF_ANGLE_TABLES, n, lambda: np.exp(1j * (np.pi / (2 * n)) * np.arange(-2 * n, 2 * n + 1))
+    )
 
 
 def _grid_tabled(j: np.ndarray, xk: np.ndarray, n: int) -> bool:
@@ -309,13 +320,9 @@ def _mean_table(fs_hz: float, n: int, delta: float) -> np.ndarray | None:
     """
     if n > _HALF_ANGLE_MAX_N:
         return None
-    key = (float(fs_hz), int(n))
-    table = _MEAN_TABLES.get(key)
-    if table is None:
-        if len(_MEAN_TABLES) >= 4:  # a few record lengths at a time
-            _MEAN_TABLES.clear()
-        table = _MEAN_TABLES[key] = hann_dtft(np.arange(n) * delta, fs_hz, n)
-    return table
+    return _kept(
+        _MEAN_TABLES, (float(fs_hz), int(n)), lambda: hann_dtft(np.arange(n) * delta, fs_hz, n)
+    )
 
 
 #: The whole-record Hann window by record length (short records: a campaign's runs share one).
@@ -329,14 +336,13 @@ def _record_window(n: int) -> np.ndarray | None:
     """
     if n > _HALF_ANGLE_MAX_N:
         return None
-    w = _RECORD_WINDOWS.get(n)
-    if w is None:
-        if len(_RECORD_WINDOWS) >= 4:  # a few record lengths at a time
-            _RECORD_WINDOWS.clear()
+
+    def make() -> np.ndarray:
         w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / (n - 1))
         w.flags.writeable = False
-        _RECORD_WINDOWS[n] = w
-    return w
+        return w
+
+    return _kept(_RECORD_WINDOWS, n, make)
 
 
 class _Czt:
