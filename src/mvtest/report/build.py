@@ -542,7 +542,7 @@ def _build_report(
             detection_floors=None if detection_floors is None else str(detection_floors),
         )
         say("figures")
-        if drawers is None and can_draw_in_workers(jobs):
+        if can_draw_in_workers(jobs):
             # drawn by workers as they are built (the costliest first: DRAW_FIRST)
             drawers = FigureDrawers(fmts, jobs, vector_page=vector_pdf)
         figures = build_figures(
