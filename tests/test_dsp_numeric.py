@@ -244,3 +244,11 @@ def test_sweep_order_analysis_imports_no_scipy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     mods = json.loads(out.stdout)
     assert not [m for m in mods if m == "scipy" or m.startswith("scipy.")]
+
+
+def test_edge_padded_is_numpys_edge_pad():
+    rng = np.random.default_rng(3)
+    for n, h in [(1, 1), (1, 3), (7, 2), (50, 0), (50, 9)]:
+        p = rng.standard_normal(n)
+        # exact: copies of the same values
+        assert np.array_equal(_numeric.edge_padded(p, h), np.pad(p, h, mode="edge")), (n, h)

@@ -201,6 +201,11 @@ def running_median(p: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
+def edge_padded(p: np.ndarray, h: int) -> np.ndarray:
+    """``np.pad(p, h, mode="edge")`` of a non-empty 1-D array, without np.pad's overhead."""
+    return np.concatenate([np.full(h, p[0]), p, np.full(h, p[-1])])
+
+
 def running_median_at(p: np.ndarray, width: int, idx: np.ndarray) -> np.ndarray:
     """:func:`running_median` evaluated at the indices ``idx`` only (the same values)."""
     p = np.asarray(p, dtype=float)
@@ -215,7 +220,7 @@ def running_median_at(p: np.ndarray, width: int, idx: np.ndarray) -> np.ndarray:
         raise ValueError("running median of an empty array")
     # the edge-padded windows at idx gathered directly (the rows np.pad + sliding_window_view
     # would give, without those wrappers' overhead: two short PSDs per run)
-    padded = np.concatenate([np.full(h, p[0]), p, np.full(h, p[-1])])
+    padded = edge_padded(p, h)
     # the median of an odd count is its middle order statistic: a partition, no mean
     return np.partition(padded[idx[..., None] + np.arange(width)], h, axis=-1)[..., h]
 

@@ -489,8 +489,7 @@ class StreamingSpin:
         self.nu = idx * self.delta
         self._y: np.ndarray | None = None
         self._mean_grid: np.ndarray | None = None  # the fit's mean column (W(ν), whole grid)
-        self._band_sel: list[np.ndarray] | None = None  # the bands' points (masks)
-        self._band_slice: list[slice] | None = None  # the same as slices of the grid
+        self._band_slice: list[slice] | None = None  # the bands' points: slices of the grid
         self._band_of: np.ndarray | None = None  # each grid point's band (the last it lies in)
         self._power_ch: np.ndarray | None = None  # |y|² per channel and grid point
         self._power: np.ndarray | None = None  # its channel sum
@@ -677,22 +676,22 @@ class StreamingSpin:
         return np.stack(out, axis=-1)
 
     def _band_slices(self) -> list[slice]:
-        """Each order's band as a slice of the grid (its points ``a ≤ idx ≤ b``, computed once).
-
-        Their masks over the grid are kept beside them (``_band_sel``: the bands' points as
-        the slices select them).
-        """
+        """Each order's band as a slice of the grid (its points ``a ≤ idx ≤ b``, computed once)."""
         if self._band_slice is None:
             lo = np.searchsorted(self.idx, [a for a, _b in self.bands], side="left")
             hi = np.searchsorted(self.idx, [b for _a, b in self.bands], side="right")
             self._band_slice = [slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True)]
-            sel = []
-            for band in self._band_slice:
-                mask = np.zeros(self.idx.size, dtype=bool)
-                mask[band] = True
-                sel.append(mask)
-            self._band_sel = sel
         return self._band_slice
+
+    @property
+    def _band_sel(self) -> list[np.ndarray]:
+        """The bands' points as masks over the grid (made from :meth:`_band_slices`)."""
+        sel = []
+        for band in self._band_slices():
+            mask = np.zeros(self.idx.size, dtype=bool)
+            mask[band] = True
+            sel.append(mask)
+        return sel
 
     def _check_complete(self) -> None:
         """Raise DspError unless every sample was seen and the signal is not constant."""

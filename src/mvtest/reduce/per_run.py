@@ -415,7 +415,7 @@ def _line_setup(fs: float, n: int, spin_hz: float, s: ReduceSettings, run_id: st
             dist = np.abs(f[:, None] - freqs)  # (bins, lines)
             excluded = (f < 2.0 * df) | np.any(dist <= excl * df, axis=1)
             bins = (noise_nperseg, dist, ~excluded[:, None])
-        _nperseg, dist, kept = bins
+        dist, kept = bins[1], bins[2]
         free = np.count_nonzero((dist <= band / 2.0) & kept, axis=0)
         if int(free.min()) >= 10 or band > fs / 4:
             break
@@ -875,9 +875,7 @@ def _spectral_peaks(
     p = np.asarray(psd, dtype=float)
     if p.size < 16:
         return []
-    # edge-padded by two samples each side (np.pad's "edge" values, without its overhead)
-    edge = np.concatenate([p[:1], p[:1], p, p[-1:], p[-1:]])
-    sm = np.convolve(edge, np.ones(5) / 5.0, mode="valid")
+    sm = np.convolve(dsp_num.edge_padded(p, 2), np.ones(5) / 5.0, mode="valid")
     idx = dsp_num.peaks_with_distance(sm, max(1, int(round(4.0 / df))))
     idx = idx[(idx >= 2) & (idx < p.size - 1)]
     # the floor is only ever read at the peaks: the running median there alone (same values)
